@@ -164,8 +164,8 @@ impl Chain {
             .sum()
     }
 
-    /// Checks that the chain can be solved: at least one joint, finite transforms, and no
-    /// zero-length bone (between consecutive joints, or from the tip to the effector).
+    /// Checks that the chain can be solved: at least one joint, finite transforms, a
+    /// non-zero scale, and an effector away from the tip joint.
     pub fn validate(&self) -> Result<(), IkError> {
         self.check_transforms()?;
         let mut pose = Pose::default();
@@ -246,16 +246,21 @@ impl Pose {
         }
     }
 
-    /// Rejects zero-length bones (shorter than a millionth of the reach) and returns the
-    /// chain's reach: the sum of its bone lengths in world units.
+    /// Rejects a zero-length last bone (the effector on the tip joint, which then cannot
+    /// move it) and returns the chain's reach: the sum of its bone lengths in world
+    /// units. Consecutive joints may coincide (a ball joint split into hinges, a twist
+    /// bone): their columns stay well defined.
     pub fn check_bones(&self) -> Result<f32, IkError> {
         let points = || self.joint_world.iter().copied().chain([self.effector]);
-        let lengths = || points().zip(points().skip(1)).map(|(a, b)| a.distance(b));
-        let reach: f32 = lengths().sum();
-        let min_bone = 1e-6 * reach;
-        match lengths().position(|length| !(length > min_bone)) {
-            Some(joint) => Err(IkError::ZeroLengthBone { joint }),
-            None => Ok(reach),
+        let reach: f32 = points()
+            .zip(points().skip(1))
+            .map(|(a, b)| a.distance(b))
+            .sum();
+        let last = self.joint_world.len() - 1;
+        if self.effector.distance(self.joint_world[last]) > 1e-6 * reach {
+            Ok(reach)
+        } else {
+            Err(IkError::ZeroLengthBone { joint: last })
         }
     }
 }
@@ -266,9 +271,12 @@ mod tests {
     use approx::assert_relative_eq;
 
     fn two_link() -> Chain {
-        Chain::new(Affine3A::from_translation(Vec3::new(1.0, 0.0, 0.0)), Vec3::X)
-            .with_joint(Joint::new(Vec3::ZERO, JointModel::Ball))
-            .with_joint(Joint::new(Vec3::X * 2.0, JointModel::Ball))
+        Chain::new(
+            Affine3A::from_translation(Vec3::new(1.0, 0.0, 0.0)),
+            Vec3::X,
+        )
+        .with_joint(Joint::new(Vec3::ZERO, JointModel::Ball))
+        .with_joint(Joint::new(Vec3::X * 2.0, JointModel::Ball))
     }
 
     #[test]
@@ -277,9 +285,21 @@ mod tests {
         // Rotate the root 90 degrees about Z: the links now point along +Y.
         chain.joints[0].rotation = Quat::from_rotation_z(core::f32::consts::FRAC_PI_2);
         let points: Vec<Vec3> = chain.positions().collect();
-        assert_relative_eq!(points[0].to_array()[..], [1.0, 0.0, 0.0][..], epsilon = 1e-6);
-        assert_relative_eq!(points[1].to_array()[..], [1.0, 2.0, 0.0][..], epsilon = 1e-6);
-        assert_relative_eq!(points[2].to_array()[..], [1.0, 3.0, 0.0][..], epsilon = 1e-6);
+        assert_relative_eq!(
+            points[0].to_array()[..],
+            [1.0, 0.0, 0.0][..],
+            epsilon = 1e-6
+        );
+        assert_relative_eq!(
+            points[1].to_array()[..],
+            [1.0, 2.0, 0.0][..],
+            epsilon = 1e-6
+        );
+        assert_relative_eq!(
+            points[2].to_array()[..],
+            [1.0, 3.0, 0.0][..],
+            epsilon = 1e-6
+        );
         assert_relative_eq!(chain.reach(), 3.0, epsilon = 1e-6);
     }
 
@@ -314,12 +334,11 @@ mod tests {
             Chain::new(Affine3A::IDENTITY, Vec3::X).validate(),
             Err(IkError::EmptyChain)
         );
-        let mut zero_bone = two_link();
-        zero_bone.joints[1].translation = Vec3::ZERO;
-        assert_eq!(
-            zero_bone.validate(),
-            Err(IkError::ZeroLengthBone { joint: 0 })
-        );
+        // Coinciding joints are fine (a ball joint split into hinges)...
+        let mut coinciding = two_link();
+        coinciding.joints[1].translation = Vec3::ZERO;
+        assert_eq!(coinciding.validate(), Ok(()));
+        // ...an effector on the tip joint is not: that joint could never move it.
         let mut zero_effector = two_link();
         zero_effector.effector = Vec3::ZERO;
         assert_eq!(

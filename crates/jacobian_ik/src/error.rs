@@ -24,10 +24,10 @@ pub enum IkError {
         /// Index of the joint in the chain.
         joint: usize,
     },
-    /// The bone that starts at this joint (to the next joint, or to the effector for the
-    /// last joint) has zero length.
+    /// The last bone, from the tip joint to the end effector, has zero length, so the
+    /// tip joint cannot move the effector (often: the effector is the tip joint itself).
     ZeroLengthBone {
-        /// Index of the joint at the bone's start.
+        /// Index of the tip joint.
         joint: usize,
     },
     /// A solver parameter is out of its range.
@@ -53,7 +53,10 @@ impl fmt::Display for IkError {
             }
             IkError::DegenerateScale { joint } => write!(f, "joint {joint} has a zero scale"),
             IkError::ZeroLengthBone { joint } => {
-                write!(f, "the bone starting at joint {joint} has zero length")
+                write!(
+                    f,
+                    "the bone from joint {joint} to the end effector has zero length"
+                )
             }
             IkError::InvalidParameter { name, requirement } => {
                 write!(f, "invalid parameter `{name}`: it must be {requirement}")

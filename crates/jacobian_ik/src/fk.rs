@@ -59,7 +59,10 @@ mod tests {
             Vec3::new(45.0, 0.0, -120.0),
         ] {
             let back = angles_from_rotation(rotation_from_angles(angles));
-            assert!((back - angles).abs().max_element() < 1e-3, "{angles} -> {back}");
+            assert!(
+                (back - angles).abs().max_element() < 1e-3,
+                "{angles} -> {back}"
+            );
         }
     }
 }

@@ -188,7 +188,10 @@ mod tests {
             let p = pose.joint_world[k];
             let s = pose.effector;
             let coursework = (target - p).cross(target - s).normalize();
-            assert!(world_axis.distance(coursework) < 1e-5, "{world_axis:?} vs {coursework:?}");
+            assert!(
+                world_axis.distance(coursework) < 1e-5,
+                "{world_axis:?} vs {coursework:?}"
+            );
         }
     }
 
@@ -201,7 +204,11 @@ mod tests {
         let mut pose = Pose::default();
         pose.evaluate(&chain);
         let mut jacobian = Jacobian::default();
-        for target in [Vec3A::new(3.0, 0.0, 0.0), Vec3A::new(2.0, 0.0, 0.0), Vec3A::X] {
+        for target in [
+            Vec3A::new(3.0, 0.0, 0.0),
+            Vec3A::new(2.0, 0.0, 0.0),
+            Vec3A::X,
+        ] {
             jacobian.build(&chain, &pose, target - pose.effector);
             for k in 0..jacobian.len() {
                 assert!(jacobian.axis[k].is_finite());

@@ -31,6 +31,7 @@ mod error;
 pub mod fk;
 mod jacobian;
 mod methods;
+pub mod rigs;
 mod solver;
 
 pub use chain::{Chain, Joint, JointModel};

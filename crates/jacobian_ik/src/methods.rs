@@ -37,6 +37,13 @@ pub enum Method {
         /// Damping in metres, > 0. Larger is steadier near singularities, but slower.
         lambda: f32,
     },
+    /// Levenberg-Marquardt with error-dependent damping (Sugihara 2011):
+    /// damped least squares with `lambda^2 = |e|^2 / 2 + bias^2`, strong far from the
+    /// target and vanishing near it, so it converges fast even at the edge of reach.
+    LevenbergMarquardt {
+        /// Damping that remains at zero error, in metres, > 0.
+        bias: f32,
+    },
     /// Selectively damped least squares (Buss & Kim 2005): each singular direction is
     /// damped by how far its step would move the effector, with `gamma_max` the largest
     /// joint change per iteration (radians).
@@ -47,8 +54,9 @@ pub enum Method {
 }
 
 impl Default for Method {
+    /// [`Method::LEVENBERG_MARQUARDT`]: the fastest to converge on the tested arms.
     fn default() -> Self {
-        Method::SDLS
+        Method::LEVENBERG_MARQUARDT
     }
 }
 
@@ -60,8 +68,10 @@ impl Method {
     };
     /// The coursework's recommended damped least squares: `lambda = 0.1` m.
     pub const COURSEWORK_DLS: Method = Method::DampedLeastSquares { lambda: 0.1 };
-    /// Pseudo-inverse with a relative cut-off of 1e-3.
-    pub const PSEUDO_INVERSE: Method = Method::PseudoInverse { threshold: 1e-3 };
+    /// Pseudo-inverse with a relative cut-off of 1e-2.
+    pub const PSEUDO_INVERSE: Method = Method::PseudoInverse { threshold: 1e-2 };
+    /// Levenberg-Marquardt with a 1 cm damping floor.
+    pub const LEVENBERG_MARQUARDT: Method = Method::LevenbergMarquardt { bias: 0.01 };
     /// Selectively damped least squares with Buss & Kim's `gamma_max = pi / 4`.
     pub const SDLS: Method = Method::SelectivelyDamped {
         gamma_max: PI / 4.0,
@@ -93,6 +103,7 @@ impl Method {
                 }
             }
             Method::DampedLeastSquares { lambda } => positive("lambda", lambda),
+            Method::LevenbergMarquardt { bias } => positive("bias", bias),
             Method::SelectivelyDamped { gamma_max } => {
                 if gamma_max > 0.0 && gamma_max <= PI {
                     Ok(())
@@ -110,7 +121,7 @@ impl Method {
     /// column). Returns `false` when no finite step exists.
     pub(crate) fn step(&self, jacobian: &Jacobian, error: Vec3A, delta: &mut [f32]) -> bool {
         let columns = &jacobian.column;
-        let e = DVec3::from(Vec3A::to_array(&error).map(f64::from));
+        let e = to_f64(error);
         match *self {
             Method::JacobianTranspose { alpha } => {
                 for (d, c) in delta.iter_mut().zip(columns) {
@@ -149,16 +160,16 @@ impl Method {
                 transpose_times(columns, y, delta);
             }
             Method::DampedLeastSquares { lambda } => {
-                let mut g = gram(columns);
                 let damping = f64::from(lambda) * f64::from(lambda);
-                for i in 0..3 {
-                    g[(i, i)] += damping;
-                }
-                let Some(cholesky) = g.cholesky() else {
+                if !damped(columns, e, damping, delta) {
                     return false;
-                };
-                let y = cholesky.solve(&Vector3::new(e.x, e.y, e.z));
-                transpose_times(columns, DVec3::new(y.x, y.y, y.z), delta);
+                }
+            }
+            Method::LevenbergMarquardt { bias } => {
+                let damping = 0.5 * e.length_squared() + f64::from(bias) * f64::from(bias);
+                if !damped(columns, e, damping, delta) {
+                    return false;
+                }
             }
             Method::SelectivelyDamped { gamma_max } => {
                 selectively_damped(columns, e, f64::from(gamma_max), delta);
@@ -184,6 +195,20 @@ fn gram(columns: &[Vec3A]) -> Matrix3<f64> {
     g
 }
 
+/// `delta = J^T (J J^T + damping I)^-1 e`, by Cholesky.
+fn damped(columns: &[Vec3A], e: DVec3, damping: f64, delta: &mut [f32]) -> bool {
+    let mut g = gram(columns);
+    for i in 0..3 {
+        g[(i, i)] += damping;
+    }
+    let Some(cholesky) = g.cholesky() else {
+        return false;
+    };
+    let y = cholesky.solve(&Vector3::new(e.x, e.y, e.z));
+    transpose_times(columns, DVec3::new(y.x, y.y, y.z), delta);
+    true
+}
+
 /// `delta = J^T y`.
 #[inline]
 fn transpose_times(columns: &[Vec3A], y: DVec3, delta: &mut [f32]) {
@@ -206,7 +231,10 @@ fn singular_triples(columns: &[Vec3A]) -> Option<([DVec3; 3], [f64; 3])> {
         vectors[slot] = DVec3::new(column[0], column[1], column[2]);
         values[slot] = svd.singular_values[i].max(0.0).sqrt();
     }
-    values.iter().all(|s| s.is_finite()).then_some((vectors, values))
+    values
+        .iter()
+        .all(|s| s.is_finite())
+        .then_some((vectors, values))
 }
 
 /// Buss & Kim 2005, "Selectively damped least squares for inverse kinematics", with one
@@ -233,11 +261,7 @@ fn selectively_damped(columns: &[Vec3A], e: DVec3, gamma_max: f64, delta: &mut [
             v_max = v_max.max(v.abs());
         }
         m /= s[i];
-        let gamma = if m > 1.0 {
-            gamma_max / m
-        } else {
-            gamma_max
-        };
+        let gamma = if m > 1.0 { gamma_max / m } else { gamma_max };
         // phi_i = (alpha_i / s_i) v_i, scaled by gamma_i / (gamma_i + max|phi_i|).
         let phi_scale = alpha / s[i];
         let phi_max = phi_scale.abs() * v_max;
@@ -272,7 +296,12 @@ mod tests {
 
     #[test]
     fn pseudo_inverse_solves_full_rank_systems_exactly() {
-        let j = jacobian(&[[1.0, 0.2, 0.0], [0.0, 0.5, 0.1], [0.3, 0.0, 0.8], [0.1, 0.1, 0.1]]);
+        let j = jacobian(&[
+            [1.0, 0.2, 0.0],
+            [0.0, 0.5, 0.1],
+            [0.3, 0.0, 0.8],
+            [0.1, 0.1, 0.1],
+        ]);
         let e = Vec3A::new(0.01, -0.02, 0.015);
         let mut d = vec![0.0; 4];
         assert!(Method::PSEUDO_INVERSE.step(&j, e, &mut d));
@@ -310,9 +339,15 @@ mod tests {
         for (k, c) in j.column.iter().enumerate() {
             let c = to_f64(*c);
             let expected: f64 = (0..3)
-                .map(|i| s[i] / (s[i] * s[i] + lambda * lambda) * u[i].dot(e64) * c.dot(u[i]) / s[i])
+                .map(|i| {
+                    s[i] / (s[i] * s[i] + lambda * lambda) * u[i].dot(e64) * c.dot(u[i]) / s[i]
+                })
                 .sum();
-            assert!((f64::from(d[k]) - expected).abs() < 1e-5, "{} vs {expected}", d[k]);
+            assert!(
+                (f64::from(d[k]) - expected).abs() < 1e-5,
+                "{} vs {expected}",
+                d[k]
+            );
         }
     }
 
@@ -347,11 +382,17 @@ mod tests {
             Method::JacobianTranspose { alpha: 0.0 },
             Method::JacobianTranspose { alpha: f32::NAN },
             Method::DampedLeastSquares { lambda: -0.1 },
-            Method::DampedLeastSquares { lambda: f32::INFINITY },
+            Method::DampedLeastSquares {
+                lambda: f32::INFINITY,
+            },
             Method::PseudoInverse { threshold: 1.5 },
             Method::SelectivelyDamped { gamma_max: 0.0 },
+            Method::LevenbergMarquardt { bias: 0.0 },
         ] {
-            assert!(matches!(bad.validate(), Err(IkError::InvalidParameter { .. })), "{bad:?}");
+            assert!(
+                matches!(bad.validate(), Err(IkError::InvalidParameter { .. })),
+                "{bad:?}"
+            );
         }
         for good in [
             Method::COURSEWORK_TRANSPOSE,
@@ -359,6 +400,7 @@ mod tests {
             Method::PSEUDO_INVERSE,
             Method::SDLS,
             Method::AdaptiveTranspose,
+            Method::LEVENBERG_MARQUARDT,
         ] {
             assert_eq!(good.validate(), Ok(()));
         }

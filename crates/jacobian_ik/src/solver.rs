@@ -241,9 +241,9 @@ impl Solver {
             .zip(&self.jacobian.column)
             .zip(&self.jacobian.joint)
             .map(|((axis, column), &joint)| {
-                let world_axis = (self.pose.parent_world[joint].matrix3 * *axis).normalize_or_zero();
+                let world_axis =
+                    (self.pose.parent_world[joint].matrix3 * *axis).normalize_or_zero();
                 (world_axis.into(), (*column).into())
             })
     }
 }
-

@@ -1,0 +1,192 @@
+//! Every method on the Kyle-like right arm: a seeded set of 1,000 random reachable
+//! targets, solved from the rest pose to 1 mm. The asserted success rates are what each
+//! method achieves (see the README's table); a regression in any method fails here.
+
+use glam::Vec3;
+use jacobian_ik::rigs::{kyle_right_arm, reachable_targets, seven_joint_arm};
+use jacobian_ik::{Chain, JointModel, Method, SolveOutcome, SolveSettings, Solver};
+
+const TARGETS: usize = 1_000;
+const SEED: u64 = 2026;
+
+struct Stats {
+    success: f64,
+    mean_iterations: f64,
+    p95_iterations: u32,
+    max_iterations: u32,
+}
+
+fn run(rest: &Chain, method: Method, max_iterations: u32) -> Stats {
+    let targets = reachable_targets(rest, TARGETS, SEED);
+    let settings = SolveSettings {
+        method,
+        max_iterations,
+        tolerance: 1e-3,
+        ..SolveSettings::default()
+    };
+    let mut solver = Solver::default();
+    let mut successes = 0;
+    let mut iterations = Vec::new();
+    for target in &targets {
+        let mut chain = rest.clone();
+        let report = solver.solve(&mut chain, *target, &settings).unwrap();
+        let reached = chain.end_effector_position().distance(*target);
+        // The report tells the truth about the pose it left.
+        assert!((reached - report.error).abs() < 1e-5);
+        assert_eq!(report.outcome == SolveOutcome::Converged, reached <= 1e-3);
+        for joint in &chain.joints {
+            assert!(joint.rotation.is_finite() && joint.rotation.is_normalized());
+        }
+        if report.outcome == SolveOutcome::Converged {
+            successes += 1;
+            iterations.push(report.iterations);
+        }
+    }
+    iterations.sort_unstable();
+    let n = iterations.len().max(1);
+    Stats {
+        success: successes as f64 / TARGETS as f64,
+        mean_iterations: iterations.iter().map(|&i| f64::from(i)).sum::<f64>() / n as f64,
+        p95_iterations: iterations.get(n * 95 / 100).copied().unwrap_or(0),
+        max_iterations: iterations.last().copied().unwrap_or(0),
+    }
+}
+
+fn check(label: &str, rest: &Chain, method: Method, cap: u32, min_success: f64) {
+    let stats = run(rest, method, cap);
+    println!(
+        "{label:<40} success {:>6.1}%  mean {:>5.1} it  p95 {:>3} it  max {:>3} it  (cap {cap})",
+        stats.success * 100.0,
+        stats.mean_iterations,
+        stats.p95_iterations,
+        stats.max_iterations
+    );
+    assert!(
+        stats.success >= min_success,
+        "{label}: {:.1}% < {:.1}%",
+        stats.success * 100.0,
+        min_success * 100.0
+    );
+}
+
+/// (label, method, iteration cap, minimum success rate)
+type Case = (&'static str, Method, u32, f64);
+
+fn check_all(rig: &str, rest: &Chain, cases: &[Case]) {
+    for &(label, method, cap, min_success) in cases {
+        check(&format!("{rig}, {label}"), rest, method, cap, min_success);
+    }
+}
+
+#[test]
+fn every_method_converges_on_the_coursework_right_arm() {
+    // The coursework's joint model: one adaptive axis per joint.
+    check_all(
+        "Kyle arm (adaptive)",
+        &kyle_right_arm(JointModel::Adaptive),
+        &[
+            ("Levenberg-Marquardt", Method::LEVENBERG_MARQUARDT, 50, 1.0),
+            // Damped methods crawl on the targets that need an almost straight arm:
+            // damping is strongest in the stretch direction there.
+            ("DLS lambda 0.1", Method::COURSEWORK_DLS, 50, 0.96),
+            ("DLS lambda 0.1", Method::COURSEWORK_DLS, 200, 0.99),
+            ("SDLS", Method::SDLS, 50, 0.955),
+            ("SDLS", Method::SDLS, 200, 0.99),
+            ("pseudo-inverse", Method::PSEUDO_INVERSE, 50, 0.93),
+            ("adaptive transpose", Method::AdaptiveTranspose, 200, 0.99),
+            (
+                "transpose alpha 16 deg",
+                Method::COURSEWORK_TRANSPOSE,
+                1000,
+                0.955,
+            ),
+        ],
+    );
+}
+
+#[test]
+fn every_method_converges_on_the_right_arm_with_ball_joints() {
+    check_all(
+        "Kyle arm (ball)",
+        &kyle_right_arm(JointModel::Ball),
+        &[
+            ("Levenberg-Marquardt", Method::LEVENBERG_MARQUARDT, 50, 1.0),
+            ("DLS lambda 0.1", Method::COURSEWORK_DLS, 50, 1.0),
+            ("SDLS", Method::SDLS, 50, 1.0),
+            ("pseudo-inverse", Method::PSEUDO_INVERSE, 50, 1.0),
+            ("adaptive transpose", Method::AdaptiveTranspose, 200, 0.99),
+            (
+                "transpose alpha 16 deg",
+                Method::COURSEWORK_TRANSPOSE,
+                1000,
+                0.955,
+            ),
+        ],
+    );
+}
+
+#[test]
+fn every_method_converges_on_the_seven_joint_arm() {
+    check_all(
+        "7-joint hinge arm",
+        &seven_joint_arm(),
+        &[
+            ("Levenberg-Marquardt", Method::LEVENBERG_MARQUARDT, 50, 1.0),
+            ("DLS lambda 0.1", Method::COURSEWORK_DLS, 50, 0.99),
+            ("SDLS", Method::SDLS, 50, 0.99),
+            ("pseudo-inverse", Method::PSEUDO_INVERSE, 50, 0.99),
+            ("adaptive transpose", Method::AdaptiveTranspose, 200, 0.945),
+            (
+                "transpose alpha 16 deg",
+                Method::COURSEWORK_TRANSPOSE,
+                1000,
+                0.84,
+            ),
+        ],
+    );
+}
+
+#[test]
+fn unreachable_targets_stretch_the_arm_and_hold_still() {
+    let rest = kyle_right_arm(JointModel::Adaptive);
+    let shoulder = rest.positions().next().unwrap();
+    let far = shoulder + Vec3::new(-2.0, 0.5, 1.0);
+    for method in [
+        Method::COURSEWORK_DLS,
+        Method::SDLS,
+        Method::PSEUDO_INVERSE,
+        Method::AdaptiveTranspose,
+        Method::COURSEWORK_TRANSPOSE,
+    ] {
+        let mut chain = rest.clone();
+        let settings = SolveSettings {
+            method,
+            ..SolveSettings::default()
+        };
+        let mut solver = Solver::default();
+        let mut last_error = f32::INFINITY;
+        let mut poses = Vec::new();
+        for _frame in 0..300 {
+            let report = solver.solve(&mut chain, far, &settings).unwrap();
+            // Monotone: the error never grows from one frame to the next.
+            assert!(report.error <= last_error + 1e-6, "{method:?}");
+            last_error = report.error;
+            poses.push(chain.end_effector_position());
+        }
+        // Stretched: the effector is close to the best reachable distance...
+        let best = far.distance(shoulder) - rest.reach();
+        assert!(
+            last_error < best + 0.02,
+            "{method:?}: {last_error} vs {best}"
+        );
+        // ...and still over the last frames (no jitter).
+        let settled = &poses[poses.len() - 30..];
+        let drift = settled
+            .iter()
+            .map(|p| p.distance(settled[0]))
+            .fold(0.0, f32::max);
+        assert!(drift < 1e-3, "{method:?} drifts {drift} m");
+        let report = solver.solve(&mut chain, far, &settings).unwrap();
+        assert_eq!(report.outcome, SolveOutcome::Stalled, "{method:?}");
+    }
+}

@@ -1,0 +1,123 @@
+//! Property tests over random chains and targets: the solver never panics, never writes
+//! a non-finite rotation, never changes a bone, and never ends farther from the target
+//! than it started.
+
+use glam::{Affine3A, Quat, Vec3};
+use jacobian_ik::{Chain, Joint, JointModel, Method, SolveSettings, Solver};
+use proptest::prelude::*;
+
+fn vec3(range: f32) -> impl Strategy<Value = Vec3> {
+    (-range..range, -range..range, -range..range).prop_map(|(x, y, z)| Vec3::new(x, y, z))
+}
+
+fn rotation() -> impl Strategy<Value = Quat> {
+    (vec3(1.0), -3.1f32..3.1).prop_map(|(axis, angle)| {
+        Quat::from_axis_angle(axis.try_normalize().unwrap_or(Vec3::Y), angle)
+    })
+}
+
+fn model() -> impl Strategy<Value = JointModel> {
+    prop_oneof![
+        Just(JointModel::Adaptive),
+        Just(JointModel::Ball),
+        vec3(1.0).prop_map(|axis| JointModel::Hinge {
+            axis: axis.try_normalize().unwrap_or(Vec3::X)
+        }),
+    ]
+}
+
+fn joint() -> impl Strategy<Value = Joint> {
+    (
+        vec3(0.5),
+        rotation(),
+        model(),
+        prop::bool::weighted(0.2),
+        vec3(1.0),
+    )
+        .prop_map(|(translation, rotation, model, scaled, scale)| {
+            let joint = Joint::new(translation, model).with_rotation(rotation);
+            if scaled {
+                joint.with_scale(scale.abs() + Vec3::splat(0.2))
+            } else {
+                joint
+            }
+        })
+}
+
+fn chain() -> impl Strategy<Value = Chain> {
+    (
+        prop::collection::vec(joint(), 1..8),
+        vec3(0.3),
+        vec3(2.0),
+        rotation(),
+        0.1f32..3.0,
+    )
+        .prop_map(|(joints, effector, origin, rotation, scale)| Chain {
+            base: Affine3A::from_scale_rotation_translation(Vec3::splat(scale), rotation, origin),
+            joints,
+            effector: effector + Vec3::X * 0.05,
+        })
+}
+
+fn method() -> impl Strategy<Value = Method> {
+    prop_oneof![
+        (0.01f32..5.0).prop_map(|alpha| Method::JacobianTranspose { alpha }),
+        Just(Method::AdaptiveTranspose),
+        (1e-4f32..0.5).prop_map(|threshold| Method::PseudoInverse { threshold }),
+        (1e-3f32..1.0).prop_map(|lambda| Method::DampedLeastSquares { lambda }),
+        (1e-3f32..0.5).prop_map(|bias| Method::LevenbergMarquardt { bias }),
+        (0.05f32..3.0).prop_map(|gamma_max| Method::SelectivelyDamped { gamma_max }),
+    ]
+}
+
+fn bone_lengths(chain: &Chain) -> Vec<f32> {
+    let points: Vec<Vec3> = chain.positions().collect();
+    points.windows(2).map(|w| w[0].distance(w[1])).collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(512))]
+
+    #[test]
+    fn solving_is_safe(chain in chain(), target in vec3(4.0), method in method(), iterations in 1u32..40) {
+        let settings = SolveSettings { method, max_iterations: iterations, ..SolveSettings::default() };
+        let before = bone_lengths(&chain);
+        let start_error = chain.end_effector_position().distance(target);
+        let mut solved = chain.clone();
+        match Solver::default().solve(&mut solved, target, &settings) {
+            Ok(report) => {
+                for joint in &solved.joints {
+                    prop_assert!(joint.rotation.is_finite());
+                    prop_assert!(joint.rotation.is_normalized());
+                }
+                for (joint, original) in solved.joints.iter().zip(&chain.joints) {
+                    prop_assert_eq!(joint.translation, original.translation);
+                    prop_assert_eq!(joint.scale, original.scale);
+                }
+                // World bone lengths are invariant unless a joint scales non-uniformly
+                // (rotating inside a stretched frame legitimately shears the children).
+                let uniform = chain.joints.iter().all(|j| (j.scale - Vec3::splat(j.scale.x)).abs().max_element() < 1e-6);
+                if uniform {
+                    for (a, b) in bone_lengths(&solved).iter().zip(&before) {
+                        prop_assert!((a - b).abs() <= 1e-4 * b.max(1.0), "bone {} -> {}", b, a);
+                    }
+                }
+                prop_assert!(report.error.is_finite());
+                prop_assert!(report.error <= start_error * (1.0 + 1e-5) + 1e-6);
+                prop_assert!(report.iterations <= iterations);
+            }
+            Err(error) => {
+                // Rejected chains (e.g. an effector on the tip joint) are left untouched.
+                prop_assert_eq!(&solved, &chain, "{}", error);
+            }
+        }
+    }
+
+    #[test]
+    fn bad_targets_are_rejected_and_leave_the_chain(chain in chain(), bad in prop_oneof![Just(f32::NAN), Just(f32::INFINITY), Just(f32::NEG_INFINITY)]) {
+        let mut solved = chain.clone();
+        let result = Solver::default().solve(&mut solved, Vec3::new(0.0, bad, 0.0), &SolveSettings::default());
+        prop_assert_eq!(result, Err(jacobian_ik::IkError::NonFiniteTarget));
+        prop_assert_eq!(solved, chain);
+    }
+}
