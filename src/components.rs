@@ -1,0 +1,396 @@
+//! The IK components: what to solve ([`IkChain`]) and how it went ([`IkStatus`]).
+
+use core::f32::consts::PI;
+use core::fmt;
+
+use bevy_ecs::entity::{EntityMapper, MapEntities};
+use bevy_ecs::prelude::*;
+use bevy_math::Vec3;
+use bevy_reflect::prelude::*;
+use jacobian_ik::{JointModel, Method, SolveSettings};
+
+use crate::systems::IkSolveCache;
+
+/// An inverse kinematics chain: joints that turn so that an end effector reaches a
+/// target. Put it on any entity (the demo puts it on the chain's first joint); an
+/// [`IkStatus`] is added next to it.
+///
+/// Joints are entities with a [`Transform`](bevy_transform::components::Transform), each
+/// the child of the previous one. The solver only changes their rotations.
+#[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[reflect(Component, Default, Debug)]
+#[require(IkStatus, IkSolveCache)]
+pub struct IkChain {
+    /// The joints, root first.
+    #[entities]
+    pub joints: IkJoints,
+    /// The entity whose position (plus `effector_offset`) should reach the target: the
+    /// last joint or any of its descendants (a fingertip, a tool).
+    #[entities]
+    pub end_effector: Entity,
+    /// Offset from the end effector entity, in its local frame.
+    pub effector_offset: Vec3,
+    /// Where the effector should go.
+    #[entities]
+    pub target: IkTarget,
+    /// The step method and its parameters.
+    pub method: IkMethod,
+    /// Degrees of freedom of every joint that has no [`IkJoint`] of its own.
+    pub joint_model: IkJointModel,
+    /// Largest number of iterations per frame, >= 1. One iteration per frame gives the
+    /// coursework's slow, smooth motion.
+    pub iterations: u32,
+    /// Distance at which the effector counts as on target, in metres, > 0.
+    pub tolerance: f32,
+    /// Largest joint rotation per iteration, in radians, > 0.
+    pub max_joint_step: f32,
+    /// Largest error aimed at per iteration, as a fraction of the chain's reach, or
+    /// `None` for the whole error.
+    pub error_clamp: Option<f32>,
+    /// When false the chain is left alone.
+    pub enabled: bool,
+}
+
+impl Default for IkChain {
+    fn default() -> Self {
+        let settings = SolveSettings::default();
+        Self {
+            joints: IkJoints::Listed(Vec::new()),
+            end_effector: Entity::PLACEHOLDER,
+            effector_offset: Vec3::ZERO,
+            target: IkTarget::Point(Vec3::ZERO),
+            method: settings.method.into(),
+            joint_model: IkJointModel::default(),
+            iterations: settings.max_iterations,
+            tolerance: settings.tolerance,
+            max_joint_step: settings.max_joint_step,
+            error_clamp: settings.error_clamp,
+            enabled: true,
+        }
+    }
+}
+
+impl IkChain {
+    /// A chain over `joints` whose `end_effector` should reach `target`, with the default
+    /// method and parameters.
+    pub fn new(joints: impl Into<IkJoints>, end_effector: Entity, target: impl Into<IkTarget>) -> Self {
+        Self {
+            joints: joints.into(),
+            end_effector,
+            target: target.into(),
+            ..Self::default()
+        }
+    }
+
+    /// The same chain with another method.
+    pub fn with_method(mut self, method: impl Into<IkMethod>) -> Self {
+        self.method = method.into();
+        self
+    }
+
+    /// The same chain with another default joint model.
+    pub fn with_joint_model(mut self, model: IkJointModel) -> Self {
+        self.joint_model = model;
+        self
+    }
+
+    /// The same chain with an offset from the end effector entity (its local frame).
+    pub fn with_effector_offset(mut self, offset: Vec3) -> Self {
+        self.effector_offset = offset;
+        self
+    }
+
+    /// The same chain with another iteration budget per frame.
+    pub fn with_iterations(mut self, iterations: u32) -> Self {
+        self.iterations = iterations;
+        self
+    }
+
+    /// The same chain with another tolerance in metres.
+    pub fn with_tolerance(mut self, tolerance: f32) -> Self {
+        self.tolerance = tolerance;
+        self
+    }
+
+    /// The solver settings these fields describe.
+    pub fn settings(&self) -> SolveSettings {
+        SolveSettings {
+            method: self.method.into(),
+            max_iterations: self.iterations,
+            tolerance: self.tolerance,
+            max_joint_step: self.max_joint_step,
+            error_clamp: self.error_clamp,
+        }
+    }
+}
+
+/// Which entities form the chain.
+#[derive(Reflect, Clone, Debug, PartialEq)]
+pub enum IkJoints {
+    /// These joints, root first; each must be the child of the one before.
+    Listed(Vec<Entity>),
+    /// The `tip` joint and its `ancestors` nearest ancestors, as the coursework chose
+    /// "the wrist and its links".
+    TipAndAncestors {
+        /// The last joint of the chain.
+        tip: Entity,
+        /// How many of its ancestors also belong to the chain.
+        ancestors: u32,
+    },
+}
+
+impl From<Vec<Entity>> for IkJoints {
+    fn from(joints: Vec<Entity>) -> Self {
+        IkJoints::Listed(joints)
+    }
+}
+
+impl<const N: usize> From<[Entity; N]> for IkJoints {
+    fn from(joints: [Entity; N]) -> Self {
+        IkJoints::Listed(joints.to_vec())
+    }
+}
+
+impl MapEntities for IkJoints {
+    fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
+        match self {
+            IkJoints::Listed(joints) => joints.map_entities(mapper),
+            IkJoints::TipAndAncestors { tip, .. } => tip.map_entities(mapper),
+        }
+    }
+}
+
+/// Where the end effector should go.
+#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+pub enum IkTarget {
+    /// The world position of this entity, computed from its and its ancestors'
+    /// `Transform`s of this frame (moving it in `Update` takes effect the same frame).
+    Entity(Entity),
+    /// A fixed point in world space.
+    Point(Vec3),
+}
+
+impl From<Entity> for IkTarget {
+    fn from(entity: Entity) -> Self {
+        IkTarget::Entity(entity)
+    }
+}
+
+impl From<Vec3> for IkTarget {
+    fn from(point: Vec3) -> Self {
+        IkTarget::Point(point)
+    }
+}
+
+impl MapEntities for IkTarget {
+    fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
+        if let IkTarget::Entity(entity) = self {
+            entity.map_entities(mapper);
+        }
+    }
+}
+
+/// The step method and its parameters (the reflectable mirror of
+/// [`jacobian_ik::Method`]; see there for the formulas).
+#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+#[reflect(Default)]
+pub enum IkMethod {
+    /// `d = alpha J^T e`, alpha in radians per square metre.
+    JacobianTranspose {
+        /// Step factor, > 0.
+        alpha: f32,
+    },
+    /// Jacobian transpose with Buss's adaptive step: no parameter.
+    AdaptiveTranspose,
+    /// Pseudo-inverse by SVD with a relative singular value cut-off.
+    PseudoInverse {
+        /// Relative cut-off, in (0, 1).
+        threshold: f32,
+    },
+    /// Damped least squares with damping `lambda` in metres.
+    DampedLeastSquares {
+        /// Damping, > 0.
+        lambda: f32,
+    },
+    /// Damped least squares whose damping follows the error (Sugihara 2011).
+    LevenbergMarquardt {
+        /// Damping floor in metres, > 0.
+        bias: f32,
+    },
+    /// Selectively damped least squares (Buss & Kim 2005).
+    SelectivelyDamped {
+        /// Largest angle change per iteration, radians, in (0, pi].
+        gamma_max: f32,
+    },
+}
+
+impl Default for IkMethod {
+    fn default() -> Self {
+        Method::default().into()
+    }
+}
+
+impl IkMethod {
+    /// The coursework's transpose preset: its `16` was in degrees, so `16 pi / 180`.
+    pub const COURSEWORK_TRANSPOSE: IkMethod = IkMethod::JacobianTranspose {
+        alpha: 16.0 * PI / 180.0,
+    };
+    /// The coursework's damped least squares preset: `lambda = 0.1` m.
+    pub const COURSEWORK_DLS: IkMethod = IkMethod::DampedLeastSquares { lambda: 0.1 };
+}
+
+impl From<IkMethod> for Method {
+    fn from(method: IkMethod) -> Self {
+        match method {
+            IkMethod::JacobianTranspose { alpha } => Method::JacobianTranspose { alpha },
+            IkMethod::AdaptiveTranspose => Method::AdaptiveTranspose,
+            IkMethod::PseudoInverse { threshold } => Method::PseudoInverse { threshold },
+            IkMethod::DampedLeastSquares { lambda } => Method::DampedLeastSquares { lambda },
+            IkMethod::LevenbergMarquardt { bias } => Method::LevenbergMarquardt { bias },
+            IkMethod::SelectivelyDamped { gamma_max } => Method::SelectivelyDamped { gamma_max },
+        }
+    }
+}
+
+impl From<Method> for IkMethod {
+    fn from(method: Method) -> Self {
+        match method {
+            Method::JacobianTranspose { alpha } => IkMethod::JacobianTranspose { alpha },
+            Method::AdaptiveTranspose => IkMethod::AdaptiveTranspose,
+            Method::PseudoInverse { threshold } => IkMethod::PseudoInverse { threshold },
+            Method::DampedLeastSquares { lambda } => IkMethod::DampedLeastSquares { lambda },
+            Method::LevenbergMarquardt { bias } => IkMethod::LevenbergMarquardt { bias },
+            Method::SelectivelyDamped { gamma_max } => IkMethod::SelectivelyDamped { gamma_max },
+        }
+    }
+}
+
+/// How a joint may rotate (the reflectable mirror of [`jacobian_ik::JointModel`]).
+#[derive(Reflect, Clone, Copy, Debug, PartialEq, Default)]
+#[reflect(Default)]
+pub enum IkJointModel {
+    /// One column about the axis perpendicular to joint, effector and target (the
+    /// coursework's model).
+    #[default]
+    Adaptive,
+    /// Three columns about the parent's axes.
+    Ball,
+    /// One column about a fixed axis in the joint's local frame.
+    Hinge {
+        /// The axis, in the joint's local frame.
+        axis: Vec3,
+    },
+}
+
+impl From<IkJointModel> for JointModel {
+    fn from(model: IkJointModel) -> Self {
+        match model {
+            IkJointModel::Adaptive => JointModel::Adaptive,
+            IkJointModel::Ball => JointModel::Ball,
+            IkJointModel::Hinge { axis } => JointModel::Hinge { axis },
+        }
+    }
+}
+
+/// Overrides [`IkChain::joint_model`] for the joint entity it is on.
+#[derive(Component, Reflect, Clone, Copy, Debug, PartialEq, Default)]
+#[reflect(Component, Default, Debug)]
+pub struct IkJoint(pub IkJointModel);
+
+/// How the chain's last solve went. Added with every [`IkChain`].
+#[derive(Component, Reflect, Clone, Copy, Debug, PartialEq, Default)]
+#[reflect(Component, Default, Debug)]
+pub struct IkStatus {
+    /// Distance from the effector to the target after this frame's solve, in metres.
+    pub error: f32,
+    /// Iterations used this frame.
+    pub iterations: u32,
+    /// What the solver concluded.
+    pub state: IkState,
+}
+
+/// What the solver concluded this frame.
+#[derive(Reflect, Clone, Copy, Debug, PartialEq, Default)]
+#[reflect(Default)]
+pub enum IkState {
+    /// Not solved yet.
+    #[default]
+    Pending,
+    /// The effector is within tolerance of the target.
+    Converged,
+    /// The error is still shrinking; the next frames continue.
+    Moving,
+    /// The error stopped shrinking: the target is out of reach. The chain holds the
+    /// closest pose it found.
+    Unreachable,
+    /// `IkChain::enabled` is false.
+    Disabled,
+    /// The chain cannot be solved; its joints were left as they were.
+    Invalid(IkInvalid),
+}
+
+/// Why a chain cannot be solved.
+#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+pub enum IkInvalid {
+    /// The chain lists no joints.
+    NoJoints,
+    /// A joint entity does not exist (or has no `Transform`).
+    MissingJoint(Entity),
+    /// This joint is not the child of the joint listed before it.
+    NotAnAncestorLine(Entity),
+    /// The tip has fewer ancestors than asked for.
+    TooFewAncestors(Entity),
+    /// The end effector entity does not exist (or has no `Transform`).
+    MissingEffector(Entity),
+    /// The end effector is neither the last joint nor one of its descendants.
+    EffectorNotBelowChain(Entity),
+    /// The target entity does not exist (or has no `Transform`).
+    MissingTarget(Entity),
+    /// The target position is NaN or infinite.
+    NonFiniteTarget,
+    /// This joint (or its ancestors, or the effector offset) has a NaN or infinite
+    /// transform, or a zero scale or axis.
+    BadTransform(Entity),
+    /// The end effector sits on this tip joint, which therefore cannot move it.
+    ZeroLengthBone(Entity),
+    /// A parameter is out of range.
+    InvalidParameter {
+        /// The field.
+        name: &'static str,
+        /// What it must satisfy.
+        requirement: &'static str,
+    },
+    /// The solver produced a non-finite step (the pose was kept).
+    NumericalFailure,
+}
+
+impl fmt::Display for IkInvalid {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            IkInvalid::NoJoints => write!(f, "the chain lists no joints"),
+            IkInvalid::MissingJoint(e) => write!(f, "joint {e} does not exist or has no Transform"),
+            IkInvalid::NotAnAncestorLine(e) => {
+                write!(f, "joint {e} is not the child of the joint listed before it")
+            }
+            IkInvalid::TooFewAncestors(e) => write!(f, "tip {e} has fewer ancestors than asked"),
+            IkInvalid::MissingEffector(e) => {
+                write!(f, "end effector {e} does not exist or has no Transform")
+            }
+            IkInvalid::EffectorNotBelowChain(e) => {
+                write!(f, "end effector {e} is not the last joint or below it")
+            }
+            IkInvalid::MissingTarget(e) => write!(f, "target {e} does not exist or has no Transform"),
+            IkInvalid::NonFiniteTarget => write!(f, "the target position is not finite"),
+            IkInvalid::BadTransform(e) => {
+                write!(f, "{e} has a non-finite or degenerate transform")
+            }
+            IkInvalid::ZeroLengthBone(e) => {
+                write!(f, "the end effector sits on tip joint {e} (zero-length bone)")
+            }
+            IkInvalid::InvalidParameter { name, requirement } => {
+                write!(f, "`{name}` must be {requirement}; the chain is left as it is")
+            }
+            IkInvalid::NumericalFailure => write!(f, "the solver step was not finite"),
+        }
+    }
+}

@@ -1,0 +1,102 @@
+//! Debug drawing of IK chains with Bevy gizmos (feature `debug-draw`).
+
+use bevy_app::prelude::*;
+use bevy_color::Color;
+use bevy_color::palettes::css;
+use bevy_ecs::prelude::*;
+use bevy_gizmos::prelude::Gizmos;
+use bevy_reflect::prelude::*;
+use bevy_transform::TransformSystems;
+use bevy_transform::components::GlobalTransform;
+
+use crate::components::{IkChain, IkState, IkStatus};
+use crate::systems::IkSolveCache;
+
+/// Draws every [`IkChain`]: its bones, each joint's rotation axis of the last iteration,
+/// and the error vector from effector to target. Toggle parts with
+/// [`KinematicsDebugDraw`].
+#[derive(Default, Debug, Clone, Copy)]
+pub struct KinematicsDebugPlugin;
+
+/// What [`KinematicsDebugPlugin`] draws.
+#[derive(Resource, Reflect, Clone, Copy, Debug, PartialEq)]
+#[reflect(Resource, Default)]
+pub struct KinematicsDebugDraw {
+    /// Lines through the joints to the effector.
+    pub chain: bool,
+    /// Each degree of freedom's rotation axis at its joint.
+    pub axes: bool,
+    /// The error vector from the effector to the target.
+    pub error: bool,
+    /// Length of the drawn axes, in metres.
+    pub axis_length: f32,
+}
+
+impl Default for KinematicsDebugDraw {
+    fn default() -> Self {
+        Self {
+            chain: true,
+            axes: false,
+            error: true,
+            axis_length: 0.1,
+        }
+    }
+}
+
+impl Plugin for KinematicsDebugPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<KinematicsDebugDraw>()
+            .register_type::<KinematicsDebugDraw>()
+            .add_systems(PostUpdate, draw_chains.after(TransformSystems::Propagate));
+    }
+}
+
+fn draw_chains(
+    settings: Res<KinematicsDebugDraw>,
+    chains: Query<(&IkChain, &IkStatus, &IkSolveCache)>,
+    globals: Query<&GlobalTransform>,
+    mut gizmos: Gizmos,
+) {
+    for (chain, status, cache) in &chains {
+        if matches!(status.state, IkState::Invalid(_) | IkState::Disabled | IkState::Pending) {
+            continue;
+        }
+        let Ok(effector) = globals.get(chain.end_effector) else {
+            continue;
+        };
+        let effector = effector.transform_point(chain.effector_offset);
+        if settings.chain {
+            let mut previous = None;
+            for joint in cache.joints() {
+                let Ok(global) = globals.get(*joint) else {
+                    continue;
+                };
+                let p = global.translation();
+                if let Some(q) = previous {
+                    gizmos.line(q, p, css::GOLD);
+                }
+                gizmos.sphere(p, 0.015, css::GOLD);
+                previous = Some(p);
+            }
+            if let Some(q) = previous {
+                gizmos.line(q, effector, css::GOLD);
+            }
+        }
+        if settings.axes {
+            for (joint, axis, _) in cache.axes() {
+                if let Ok(global) = globals.get(joint) {
+                    let p = global.translation();
+                    gizmos.arrow(p, p + axis * settings.axis_length, css::DEEP_SKY_BLUE);
+                }
+            }
+        }
+        if settings.error {
+            let color: Color = match status.state {
+                IkState::Converged => css::LIME.into(),
+                IkState::Unreachable => css::ORANGE_RED.into(),
+                _ => css::YELLOW.into(),
+            };
+            gizmos.line(effector, cache.target(), color);
+        }
+    }
+}

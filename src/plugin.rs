@@ -1,0 +1,69 @@
+//! The plugin and its system sets.
+
+use bevy_app::prelude::*;
+use bevy_app::AnimationSystems;
+use bevy_ecs::prelude::*;
+use bevy_transform::TransformSystems;
+
+use crate::components::{
+    IkChain, IkInvalid, IkJoint, IkJointModel, IkJoints, IkMethod, IkState, IkStatus, IkTarget,
+};
+use crate::fk::{FkController, FkJoint, apply_fk_controllers};
+use crate::systems::{solve_ik_chains, write_ik_poses};
+
+/// Adds forward and inverse kinematics: [`FkController`]s are applied, then
+/// [`IkChain`]s are solved and written, in `PostUpdate` after animation and before
+/// transform propagation, so the pose is rendered the same frame.
+///
+/// ```
+/// use bevy_app::App;
+/// use bevy_jacobian_ik::KinematicsPlugin;
+///
+/// App::new().add_plugins(KinematicsPlugin);
+/// ```
+#[derive(Default, Debug, Clone, Copy)]
+pub struct KinematicsPlugin;
+
+/// The plugin's system sets, run in this order in `PostUpdate`.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum KinematicsSystems {
+    /// Applies and captures [`FkController`] angles.
+    ForwardKinematics,
+    /// Solves every [`IkChain`] (in parallel) and writes the joints' rotations.
+    InverseKinematics,
+}
+
+impl Plugin for KinematicsPlugin {
+    fn build(&self, app: &mut App) {
+        app.register_type::<IkChain>()
+            .register_type::<IkJoints>()
+            .register_type::<IkTarget>()
+            .register_type::<IkMethod>()
+            .register_type::<IkJointModel>()
+            .register_type::<IkJoint>()
+            .register_type::<IkStatus>()
+            .register_type::<IkState>()
+            .register_type::<IkInvalid>()
+            .register_type::<FkController>()
+            .register_type::<FkJoint>()
+            .configure_sets(
+                PostUpdate,
+                (
+                    KinematicsSystems::ForwardKinematics,
+                    KinematicsSystems::InverseKinematics,
+                )
+                    .chain()
+                    .after(AnimationSystems)
+                    .before(TransformSystems::Propagate),
+            )
+            .add_systems(
+                PostUpdate,
+                (
+                    apply_fk_controllers.in_set(KinematicsSystems::ForwardKinematics),
+                    (solve_ik_chains, write_ik_poses)
+                        .chain()
+                        .in_set(KinematicsSystems::InverseKinematics),
+                ),
+            );
+    }
+}

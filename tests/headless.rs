@@ -1,0 +1,481 @@
+//! Headless app tests: `MinimalPlugins` + `TransformPlugin` + the plugin, on the Kyle-like
+//! skeleton of Scene1.
+
+use bevy::prelude::*;
+use bevy::transform::TransformPlugin;
+use bevy_jacobian_ik::kyle::{KyleSkeleton, spawn_kyle_skeleton};
+use bevy_jacobian_ik::prelude::*;
+use bevy_jacobian_ik::{IkInvalid, jacobian_ik::rigs};
+
+struct Scene {
+    app: App,
+    skeleton: KyleSkeleton,
+    chain: Entity,
+    target: Entity,
+}
+
+/// The moving target: its path is a function of the frame number.
+#[derive(Component)]
+struct Path(fn(u32) -> Vec3);
+
+#[derive(Resource, Default)]
+struct Frame(u32);
+
+fn move_targets(mut frame: ResMut<Frame>, mut targets: Query<(&Path, &mut Transform)>) {
+    frame.0 += 1;
+    for (path, mut transform) in &mut targets {
+        transform.translation = (path.0)(frame.0);
+    }
+}
+
+const START: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
+
+fn scene(chain: impl FnOnce(&KyleSkeleton, Entity) -> IkChain) -> Scene {
+    let mut app = App::new();
+    app.add_plugins((MinimalPlugins, TransformPlugin, KinematicsPlugin))
+        .init_resource::<Frame>()
+        .add_systems(Update, move_targets);
+    let world = app.world_mut();
+    let robot = world.spawn(Transform::default()).id();
+    let target = world.spawn(Transform::from_translation(START)).id();
+    let mut commands = world.commands();
+    let skeleton = spawn_kyle_skeleton(&mut commands, robot);
+    world.flush();
+    let component = chain(&skeleton, target);
+    let chain = world.spawn(component).id();
+    Scene {
+        app,
+        skeleton,
+        chain,
+        target,
+    }
+}
+
+fn kyle_scene() -> Scene {
+    scene(|skeleton, target| skeleton.right_arm_chain(target))
+}
+
+impl Scene {
+    fn joint(&self, name: &str) -> Entity {
+        self.skeleton.joint(name).unwrap()
+    }
+
+    fn status(&self) -> IkStatus {
+        *self.app.world().get::<IkStatus>(self.chain).unwrap()
+    }
+
+    fn chain_mut(&mut self) -> Mut<'_, IkChain> {
+        self.app.world_mut().get_mut::<IkChain>(self.chain).unwrap()
+    }
+
+    /// The fingertip's rendered (propagated) world position.
+    fn fingertip(&self) -> Vec3 {
+        let effector = self.joint(rigs::KYLE_RIGHT_EFFECTOR);
+        let global = self.app.world().get::<GlobalTransform>(effector).unwrap();
+        global.transform_point(rigs::kyle_right_finger_tip_offset())
+    }
+
+    fn target_position(&self) -> Vec3 {
+        self.app.world().get::<GlobalTransform>(self.target).unwrap().translation()
+    }
+
+    fn arm_transforms(&self) -> Vec<Transform> {
+        rigs::KYLE_RIGHT_ARM
+            .iter()
+            .map(|name| *self.app.world().get::<Transform>(self.joint(name)).unwrap())
+            .collect()
+    }
+
+    fn set_path(&mut self, path: fn(u32) -> Vec3) {
+        let target = self.target;
+        self.app.world_mut().entity_mut(target).insert(Path(path));
+    }
+
+    /// Runs frames until the state is `state` (at most `frames`); returns the frames used.
+    fn run_until(&mut self, state: IkState, frames: u32) -> Option<u32> {
+        (1..=frames).find(|_| {
+            self.app.update();
+            self.status().state == state
+        })
+    }
+
+    /// Every joint of the robot has a finite local and world transform.
+    fn all_transforms_finite(&mut self) -> bool {
+        let world = self.app.world();
+        self.skeleton.joints().all(|(_, joint)| {
+            let (Some(t), Some(g)) = (world.get::<Transform>(joint), world.get::<GlobalTransform>(joint)) else {
+                // Despawned joints are gone, not broken.
+                return true;
+            };
+            t.is_finite() && g.affine().is_finite()
+        })
+    }
+}
+
+fn circle(frame: u32) -> Vec3 {
+    let t = frame as f32 / 60.0;
+    START + Vec3::new(0.08 * (2.0 * t).cos(), 0.12 * (1.5 * t).sin(), 0.08 * t.sin())
+}
+
+#[test]
+fn right_arm_follows_a_target_moved_every_frame_in_the_same_frame() {
+    let mut scene = kyle_scene();
+    scene.set_path(circle);
+    let frames = scene.run_until(IkState::Converged, 30).expect("converges from rest");
+    assert!(frames <= 3, "took {frames} frames");
+    let tolerance = scene.app.world().get::<IkChain>(scene.chain).unwrap().tolerance;
+    let bones: Vec<Vec3> = scene.arm_transforms().iter().map(|t| t.translation).collect();
+    for frame in 0..300 {
+        scene.app.update();
+        // The target moved in this frame's Update; the propagated fingertip of the same
+        // frame is on it.
+        let error = scene.fingertip().distance(scene.target_position());
+        assert!(error <= tolerance * 1.01, "frame {frame}: {error} m");
+        assert_eq!(scene.status().state, IkState::Converged, "frame {frame}");
+        assert!((scene.target_position() - circle(scene.app.world().resource::<Frame>().0)).length() < 1e-6);
+    }
+    // Bones never change length: only rotations are written.
+    let after: Vec<Vec3> = scene.arm_transforms().iter().map(|t| t.translation).collect();
+    assert_eq!(bones, after);
+    assert!(scene.all_transforms_finite());
+}
+
+#[test]
+fn every_method_tracks_the_moving_target() {
+    for method in [
+        IkMethod::default(),
+        IkMethod::COURSEWORK_DLS,
+        IkMethod::SelectivelyDamped { gamma_max: 0.785 },
+        IkMethod::PseudoInverse { threshold: 0.01 },
+        IkMethod::AdaptiveTranspose,
+    ] {
+        let mut scene = scene(|skeleton, target| skeleton.right_arm_chain(target).with_method(method).with_iterations(100));
+        scene.set_path(circle);
+        let mut worst: f32 = 0.0;
+        for frame in 0..200 {
+            scene.app.update();
+            if frame >= 20 {
+                worst = worst.max(scene.fingertip().distance(scene.target_position()));
+            }
+        }
+        assert!(worst < 2e-3, "{method:?}: worst error {worst} m");
+    }
+}
+
+#[test]
+fn status_moves_through_its_states() {
+    let mut scene = kyle_scene();
+    assert_eq!(scene.status().state, IkState::Pending);
+    scene.app.update();
+    assert_ne!(scene.status().state, IkState::Pending);
+    assert!(scene.run_until(IkState::Converged, 10).is_some());
+    assert!(scene.status().error <= 1e-3);
+    scene.app.update();
+    // Converged and still: no iteration needed, nothing written.
+    assert_eq!(scene.status().iterations, 0);
+
+    // Out of reach: the arm stretches towards it, then holds still.
+    scene.chain_mut().target = IkTarget::Point(Vec3::new(-2.0, 1.5, 1.0));
+    assert!(scene.run_until(IkState::Unreachable, 60).is_some());
+    let held = scene.arm_transforms();
+    for _ in 0..20 {
+        scene.app.update();
+    }
+    for (a, b) in held.iter().zip(scene.arm_transforms()) {
+        assert!(a.rotation.angle_between(b.rotation) < 1e-3);
+    }
+    let shoulder = scene
+        .app
+        .world()
+        .get::<GlobalTransform>(scene.joint(rigs::KYLE_RIGHT_ARM[0]))
+        .unwrap()
+        .translation();
+    let best = Vec3::new(-2.0, 1.5, 1.0).distance(shoulder) - rigs::kyle_right_arm(Default::default()).reach();
+    assert!(scene.status().error < best + 0.02);
+
+    // Back in reach.
+    scene.chain_mut().target = IkTarget::Entity(scene.target);
+    assert!(scene.run_until(IkState::Converged, 30).is_some());
+
+    // Disabled chains are left alone.
+    scene.chain_mut().enabled = false;
+    scene.set_path(circle);
+    let before = scene.arm_transforms();
+    scene.app.update();
+    assert_eq!(scene.status().state, IkState::Disabled);
+    assert_eq!(before, scene.arm_transforms());
+    scene.chain_mut().enabled = true;
+    scene.app.update();
+    assert_eq!(scene.status().state, IkState::Converged);
+}
+
+/// Sets up the chain, converges it, applies `edit`, and checks that the chain becomes
+/// invalid for `reason` with the arm untouched and every transform finite.
+fn assert_rejected(edit: impl FnOnce(&mut Scene), reason: fn(&Scene) -> IkInvalid) {
+    let mut scene = kyle_scene();
+    scene.run_until(IkState::Converged, 10).unwrap();
+    edit(&mut scene);
+    let before = scene.arm_transforms();
+    for _ in 0..3 {
+        scene.app.update();
+        assert_eq!(scene.status().state, IkState::Invalid(reason(&scene)));
+        assert_eq!(scene.arm_transforms(), before);
+    }
+    assert!(scene.all_transforms_finite());
+}
+
+#[test]
+fn non_finite_targets_are_rejected() {
+    for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+        assert_rejected(
+            |scene| scene.chain_mut().target = IkTarget::Point(Vec3::new(bad, 1.0, 0.0)),
+            |_| IkInvalid::NonFiniteTarget,
+        );
+        // A target entity moved to NaN.
+        assert_rejected(
+            |scene| {
+                let target = scene.target;
+                scene.app.world_mut().get_mut::<Transform>(target).unwrap().translation.y = bad;
+            },
+            |_| IkInvalid::NonFiniteTarget,
+        );
+    }
+}
+
+#[test]
+fn nonsense_parameters_are_rejected() {
+    let edits: [fn(&mut IkChain); 9] = [
+        |c| c.method = IkMethod::DampedLeastSquares { lambda: 0.0 },
+        |c| c.method = IkMethod::DampedLeastSquares { lambda: -0.1 },
+        |c| c.method = IkMethod::JacobianTranspose { alpha: 0.0 },
+        |c| c.method = IkMethod::JacobianTranspose { alpha: -16.0 },
+        |c| c.method = IkMethod::PseudoInverse { threshold: f32::NAN },
+        |c| c.iterations = 0,
+        |c| c.tolerance = -1.0,
+        |c| c.max_joint_step = f32::INFINITY,
+        |c| c.error_clamp = Some(0.0),
+    ];
+    for edit in edits {
+        let mut scene = kyle_scene();
+        scene.run_until(IkState::Converged, 10).unwrap();
+        edit(&mut scene.chain_mut());
+        scene.set_path(circle);
+        let before = scene.arm_transforms();
+        for _ in 0..3 {
+            scene.app.update();
+            assert!(
+                matches!(scene.status().state, IkState::Invalid(IkInvalid::InvalidParameter { .. })),
+                "{:?}",
+                scene.status()
+            );
+            assert_eq!(scene.arm_transforms(), before);
+        }
+        // Fixing the value resumes solving.
+        let fixed = IkChain {
+            target: IkTarget::Entity(scene.target),
+            ..scene.skeleton.right_arm_chain(scene.target)
+        };
+        *scene.chain_mut() = fixed;
+        assert!(scene.run_until(IkState::Converged, 10).is_some());
+    }
+}
+
+#[test]
+fn joints_that_are_not_an_ancestor_line_are_rejected() {
+    assert_rejected(
+        |scene| {
+            let joints = [rigs::KYLE_RIGHT_ARM[0], rigs::KYLE_RIGHT_ARM[2], rigs::KYLE_RIGHT_ARM[1]].map(|n| scene.joint(n));
+            scene.chain_mut().joints = IkJoints::from(joints);
+        },
+        |scene| IkInvalid::NotAnAncestorLine(scene.joint(rigs::KYLE_RIGHT_ARM[2])),
+    );
+    assert_rejected(
+        |scene| scene.chain_mut().joints = IkJoints::Listed(vec![]),
+        |_| IkInvalid::NoJoints,
+    );
+    assert_rejected(
+        |scene| {
+            let root = scene.skeleton.root;
+            scene.chain_mut().joints = IkJoints::TipAndAncestors { tip: root, ancestors: 5 };
+            scene.chain_mut().end_effector = root;
+        },
+        |scene| IkInvalid::TooFewAncestors(scene.skeleton.root),
+    );
+}
+
+#[test]
+fn an_effector_not_below_the_last_joint_is_rejected() {
+    assert_rejected(
+        |scene| scene.chain_mut().end_effector = scene.joint("Left_Middle_Finger_Joint_01c"),
+        |scene| IkInvalid::EffectorNotBelowChain(scene.joint("Left_Middle_Finger_Joint_01c")),
+    );
+}
+
+#[test]
+fn a_zero_length_bone_is_rejected() {
+    // The effector is the wrist itself, with no offset: the wrist cannot move it.
+    assert_rejected(
+        |scene| {
+            let wrist = scene.joint(rigs::KYLE_RIGHT_ARM[2]);
+            let mut chain = scene.chain_mut();
+            chain.end_effector = wrist;
+            chain.effector_offset = Vec3::ZERO;
+        },
+        |scene| IkInvalid::ZeroLengthBone(scene.joint(rigs::KYLE_RIGHT_ARM[2])),
+    );
+}
+
+#[test]
+fn despawned_joints_and_targets_are_reported_not_panicked_on() {
+    // The target goes away.
+    assert_rejected(
+        |scene| {
+            let target = scene.target;
+            scene.app.world_mut().despawn(target);
+        },
+        |scene| IkInvalid::MissingTarget(scene.target),
+    );
+    // A listed joint goes away while the chain runs (the wrist, with the hand below it).
+    let mut scene = kyle_scene();
+    let wrist = scene.joint(rigs::KYLE_RIGHT_ARM[2]);
+    let joints = rigs::KYLE_RIGHT_ARM.map(|n| scene.joint(n));
+    scene.chain_mut().joints = IkJoints::from(joints);
+    scene.set_path(circle);
+    scene.run_until(IkState::Converged, 10).unwrap();
+    scene.app.world_mut().despawn(wrist);
+    for _ in 0..3 {
+        scene.app.update();
+        assert_eq!(scene.status().state, IkState::Invalid(IkInvalid::MissingJoint(wrist)));
+    }
+    assert!(scene.all_transforms_finite());
+    // The chain entity itself can go, too.
+    let chain = scene.chain;
+    scene.app.world_mut().despawn(chain);
+    scene.app.update();
+}
+
+#[test]
+fn targets_on_a_joint_or_on_the_effector_are_handled() {
+    // Exactly on the effector: converged without a single iteration.
+    let mut scene = kyle_scene();
+    let tip = scene.fingertip();
+    scene.chain_mut().target = IkTarget::Point(tip);
+    scene.app.update();
+    assert_eq!(scene.status().state, IkState::Converged);
+    assert_eq!(scene.status().iterations, 0);
+
+    // Exactly on a joint of the chain (the elbow, the wrist) or on its base.
+    for name in [rigs::KYLE_RIGHT_ARM[1], rigs::KYLE_RIGHT_ARM[2], rigs::KYLE_RIGHT_ARM[0]] {
+        let mut scene = kyle_scene();
+        let joint = scene.app.world().get::<GlobalTransform>(scene.joint(name)).unwrap().translation();
+        scene.chain_mut().target = IkTarget::Point(joint);
+        for _ in 0..30 {
+            scene.app.update();
+            assert!(!matches!(scene.status().state, IkState::Invalid(_)), "{name}");
+        }
+        assert!(scene.all_transforms_finite());
+    }
+}
+
+/// Computes the left wrist position by hand from the bone offsets, with explicit
+/// rotation matrices (not quaternions) combined as Rz * Ry * Rx.
+fn wrist_by_hand(skeleton_angles: [Vec3; 2]) -> Vec3 {
+    fn matrix(degrees: Vec3) -> Mat3 {
+        let (x, y, z) = (degrees.x.to_radians(), degrees.y.to_radians(), degrees.z.to_radians());
+        let rx = Mat3::from_cols_array(&[1.0, 0.0, 0.0, 0.0, x.cos(), x.sin(), 0.0, -x.sin(), x.cos()]);
+        let ry = Mat3::from_cols_array(&[y.cos(), 0.0, -y.sin(), 0.0, 1.0, 0.0, y.sin(), 0.0, y.cos()]);
+        let rz = Mat3::from_cols_array(&[z.cos(), z.sin(), 0.0, -z.sin(), z.cos(), 0.0, 0.0, 0.0, 1.0]);
+        rz * ry * rx
+    }
+    let rest = |name: &str| rigs::kyle_joint(name).unwrap().rest_position;
+    let [shoulder, elbow, wrist] = rigs::KYLE_LEFT_ARM.map(rest);
+    let upper = matrix(skeleton_angles[0]);
+    let fore = matrix(skeleton_angles[1]);
+    shoulder + upper * (elbow - shoulder) + upper * fore * (wrist - elbow)
+}
+
+#[test]
+fn fk_angles_pose_the_left_arm_as_computed_by_hand() {
+    let mut scene = kyle_scene();
+    let fk = scene.skeleton.left_arm_controller();
+    let arm = scene.app.world_mut().spawn(fk).id();
+    let wrist = scene.joint(rigs::KYLE_LEFT_ARM[2]);
+    let rest_wrist = rigs::kyle_joint(rigs::KYLE_LEFT_ARM[2]).unwrap().rest_position;
+
+    // Adding the controller captures the current (rest) angles and moves nothing.
+    scene.app.update();
+    let controller = scene.app.world().get::<FkController>(arm).unwrap().clone();
+    assert!(!controller.capture);
+    assert!(controller.joints.iter().all(|j| j.angles.length() < 1e-4));
+    let at_rest = scene.app.world().get::<GlobalTransform>(wrist).unwrap().translation();
+    assert!(at_rest.distance(rest_wrist) < 1e-5);
+
+    for angles in [
+        [Vec3::new(0.0, 0.0, 90.0), Vec3::ZERO],
+        [Vec3::new(30.0, 45.0, 60.0), Vec3::new(-20.0, 10.0, 70.0)],
+        [Vec3::new(-80.0, 15.0, -35.0), Vec3::new(0.0, -90.0, 10.0)],
+    ] {
+        {
+            let mut controller = scene.app.world_mut().get_mut::<FkController>(arm).unwrap();
+            controller.joints[0].angles = angles[0];
+            controller.joints[1].angles = angles[1];
+            controller.joints[2].angles = Vec3::new(10.0, 20.0, 30.0);
+            // Not applied until asked (the Rotate button).
+        }
+        scene.app.update();
+        assert!(
+            scene.app.world().get::<GlobalTransform>(wrist).unwrap().translation().distance(wrist_by_hand(angles)) > 1e-3
+                || angles[0] == Vec3::ZERO
+        );
+        scene.app.world_mut().get_mut::<FkController>(arm).unwrap().apply = true;
+        scene.app.update();
+        let posed = scene.app.world().get::<GlobalTransform>(wrist).unwrap().translation();
+        let expected = wrist_by_hand(angles);
+        assert!(posed.distance(expected) < 1e-5, "{angles:?}: {posed} vs {expected}");
+        assert!(!scene.app.world().get::<FkController>(arm).unwrap().apply);
+
+        // Reading the angles back gives the typed ones.
+        scene.app.world_mut().get_mut::<FkController>(arm).unwrap().capture = true;
+        scene.app.update();
+        let read = scene.app.world().get::<FkController>(arm).unwrap().clone();
+        for (joint, typed) in read.joints.iter().zip([angles[0], angles[1], Vec3::new(10.0, 20.0, 30.0)]) {
+            let back = bevy_jacobian_ik::fk::rotation_from_angles(joint.angles);
+            let wanted = bevy_jacobian_ik::fk::rotation_from_angles(typed);
+            assert!(back.angle_between(wanted) < 1e-4);
+        }
+    }
+
+    // Non-finite angles leave the joint alone.
+    let before = *scene.app.world().get::<Transform>(scene.joint(rigs::KYLE_LEFT_ARM[0])).unwrap();
+    {
+        let mut controller = scene.app.world_mut().get_mut::<FkController>(arm).unwrap();
+        controller.joints[0].angles = Vec3::new(f32::NAN, 0.0, 0.0);
+        controller.apply = true;
+    }
+    scene.app.update();
+    assert_eq!(*scene.app.world().get::<Transform>(scene.joint(rigs::KYLE_LEFT_ARM[0])).unwrap(), before);
+    assert!(scene.all_transforms_finite());
+}
+
+#[test]
+fn many_chains_solve_together() {
+    let mut app = App::new();
+    app.add_plugins((MinimalPlugins, TransformPlugin, KinematicsPlugin));
+    let world = app.world_mut();
+    let mut chains = Vec::new();
+    for i in 0..64 {
+        let offset = Vec3::new((i % 8) as f32 * 2.0, 0.0, (i / 8) as f32 * 2.0);
+        let robot = world.spawn(Transform::from_translation(offset)).id();
+        let mut commands = world.commands();
+        let skeleton = spawn_kyle_skeleton(&mut commands, robot);
+        world.flush();
+        let target = offset + START + Vec3::new(0.0, (i as f32 * 0.37).sin() * 0.1, 0.0);
+        chains.push(world.spawn(skeleton.right_arm_chain(target)).id());
+    }
+    for _ in 0..5 {
+        app.update();
+    }
+    for chain in chains {
+        assert_eq!(app.world().get::<IkStatus>(chain).unwrap().state, IkState::Converged);
+    }
+}

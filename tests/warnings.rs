@@ -1,0 +1,66 @@
+//! A chain that cannot be solved logs one warning per new reason, not one per frame.
+//! (Its own test binary: it installs a global log subscriber that counts warnings.)
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use bevy::log::tracing::{self, Event, Level, Subscriber};
+use bevy::log::tracing_subscriber::layer::{Context, Layer, SubscriberExt};
+use bevy::log::tracing_subscriber::registry;
+use bevy::prelude::*;
+use bevy::transform::TransformPlugin;
+use bevy_jacobian_ik::kyle::spawn_kyle_skeleton;
+use bevy_jacobian_ik::prelude::*;
+
+struct CountWarnings(Arc<AtomicUsize>);
+
+impl<S: Subscriber> Layer<S> for CountWarnings {
+    fn on_event(&self, event: &Event<'_>, _: Context<'_, S>) {
+        if *event.metadata().level() == Level::WARN {
+            self.0.fetch_add(1, Ordering::SeqCst);
+        }
+    }
+}
+
+#[test]
+fn one_warning_per_reason() {
+    let warnings = Arc::new(AtomicUsize::new(0));
+    tracing::subscriber::set_global_default(registry().with(CountWarnings(warnings.clone())))
+        .expect("no other subscriber in this test binary");
+
+    let mut app = App::new();
+    app.add_plugins((MinimalPlugins, TransformPlugin, KinematicsPlugin));
+    let world = app.world_mut();
+    let robot = world.spawn(Transform::default()).id();
+    let mut commands = world.commands();
+    let skeleton = spawn_kyle_skeleton(&mut commands, robot);
+    world.flush();
+    let target = Vec3::new(-0.45, 1.1, 0.25);
+    let chain = world.spawn(skeleton.right_arm_chain(target)).id();
+    let count = || warnings.load(Ordering::SeqCst);
+
+    for _ in 0..5 {
+        app.update();
+    }
+    assert_eq!(count(), 0);
+
+    app.world_mut().get_mut::<IkChain>(chain).unwrap().method = IkMethod::DampedLeastSquares { lambda: -1.0 };
+    for _ in 0..10 {
+        app.update();
+    }
+    assert_eq!(count(), 1, "one warning for the bad lambda, not one a frame");
+
+    app.world_mut().get_mut::<IkChain>(chain).unwrap().target = IkTarget::Point(Vec3::NAN);
+    app.world_mut().get_mut::<IkChain>(chain).unwrap().method = IkMethod::default();
+    for _ in 0..10 {
+        app.update();
+    }
+    assert_eq!(count(), 2, "a new reason warns once more");
+
+    app.world_mut().get_mut::<IkChain>(chain).unwrap().target = IkTarget::Point(target);
+    for _ in 0..10 {
+        app.update();
+    }
+    assert_eq!(count(), 2);
+    assert_eq!(app.world().get::<IkStatus>(chain).unwrap().state, IkState::Converged);
+}
