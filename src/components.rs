@@ -73,7 +73,11 @@ impl Default for IkChain {
 impl IkChain {
     /// A chain over `joints` whose `end_effector` should reach `target`, with the default
     /// method and parameters.
-    pub fn new(joints: impl Into<IkJoints>, end_effector: Entity, target: impl Into<IkTarget>) -> Self {
+    pub fn new(
+        joints: impl Into<IkJoints>,
+        end_effector: Entity,
+        target: impl Into<IkTarget>,
+    ) -> Self {
         Self {
             joints: joints.into(),
             end_effector,
@@ -370,7 +374,10 @@ impl fmt::Display for IkInvalid {
             IkInvalid::NoJoints => write!(f, "the chain lists no joints"),
             IkInvalid::MissingJoint(e) => write!(f, "joint {e} does not exist or has no Transform"),
             IkInvalid::NotAnAncestorLine(e) => {
-                write!(f, "joint {e} is not the child of the joint listed before it")
+                write!(
+                    f,
+                    "joint {e} is not the child of the joint listed before it"
+                )
             }
             IkInvalid::TooFewAncestors(e) => write!(f, "tip {e} has fewer ancestors than asked"),
             IkInvalid::MissingEffector(e) => {
@@ -379,16 +386,24 @@ impl fmt::Display for IkInvalid {
             IkInvalid::EffectorNotBelowChain(e) => {
                 write!(f, "end effector {e} is not the last joint or below it")
             }
-            IkInvalid::MissingTarget(e) => write!(f, "target {e} does not exist or has no Transform"),
+            IkInvalid::MissingTarget(e) => {
+                write!(f, "target {e} does not exist or has no Transform")
+            }
             IkInvalid::NonFiniteTarget => write!(f, "the target position is not finite"),
             IkInvalid::BadTransform(e) => {
                 write!(f, "{e} has a non-finite or degenerate transform")
             }
             IkInvalid::ZeroLengthBone(e) => {
-                write!(f, "the end effector sits on tip joint {e} (zero-length bone)")
+                write!(
+                    f,
+                    "the end effector sits on tip joint {e} (zero-length bone)"
+                )
             }
             IkInvalid::InvalidParameter { name, requirement } => {
-                write!(f, "`{name}` must be {requirement}; the chain is left as it is")
+                write!(
+                    f,
+                    "`{name}` must be {requirement}; the chain is left as it is"
+                )
             }
             IkInvalid::NumericalFailure => write!(f, "the solver step was not finite"),
         }

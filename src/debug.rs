@@ -58,7 +58,10 @@ fn draw_chains(
     mut gizmos: Gizmos,
 ) {
     for (chain, status, cache) in &chains {
-        if matches!(status.state, IkState::Invalid(_) | IkState::Disabled | IkState::Pending) {
+        if matches!(
+            status.state,
+            IkState::Invalid(_) | IkState::Disabled | IkState::Pending
+        ) {
             continue;
         }
         let Ok(effector) = globals.get(chain.end_effector) else {

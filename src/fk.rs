@@ -73,7 +73,9 @@ impl FkController {
 
     /// The local rotation the controller gives joint `index`.
     pub fn rotation(&self, index: usize) -> Option<Quat> {
-        self.joints.get(index).map(|j| rotation_from_angles(j.angles))
+        self.joints
+            .get(index)
+            .map(|j| rotation_from_angles(j.angles))
     }
 }
 
@@ -91,7 +93,10 @@ pub fn apply_fk_controllers(
             for fk in &mut controller.joints {
                 match transforms.get(fk.joint) {
                     Ok(transform) => fk.angles = angles_from_rotation(transform.rotation),
-                    Err(_) => warn!("FK controller {entity}: joint {} has no Transform", fk.joint),
+                    Err(_) => warn!(
+                        "FK controller {entity}: joint {} has no Transform",
+                        fk.joint
+                    ),
                 }
             }
             controller.capture = false;
@@ -107,7 +112,10 @@ pub fn apply_fk_controllers(
                 }
                 match transforms.get_mut(fk.joint) {
                     Ok(mut transform) => transform.rotation = rotation_from_angles(fk.angles),
-                    Err(_) => warn!("FK controller {entity}: joint {} has no Transform", fk.joint),
+                    Err(_) => warn!(
+                        "FK controller {entity}: joint {} has no Transform",
+                        fk.joint
+                    ),
                 }
             }
             controller.apply = false;

@@ -21,7 +21,10 @@ pub struct KyleSkeleton {
 impl KyleSkeleton {
     /// The joint entity with this name (as in [`jacobian_ik::rigs::KYLE_SKELETON`]).
     pub fn joint(&self, name: &str) -> Option<Entity> {
-        self.joints.iter().find(|(n, _)| *n == name).map(|(_, e)| *e)
+        self.joints
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, e)| *e)
     }
 
     /// Every joint, parents before children.
@@ -62,7 +65,10 @@ pub fn spawn_kyle_skeleton(commands: &mut Commands, parent: Entity) -> KyleSkele
     for joint in KYLE_SKELETON {
         let (parent_entity, parent_position) = match joint.parent {
             Some(name) => {
-                let index = joints.iter().position(|(n, _)| *n == name).expect("parents come first");
+                let index = joints
+                    .iter()
+                    .position(|(n, _)| *n == name)
+                    .expect("parents come first");
                 let parent_rest = KYLE_SKELETON[index].rest_position;
                 (joints[index].1, parent_rest)
             }

@@ -1,7 +1,7 @@
 //! The plugin and its system sets.
 
-use bevy_app::prelude::*;
 use bevy_app::AnimationSystems;
+use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 use bevy_transform::TransformSystems;
 

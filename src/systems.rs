@@ -37,9 +37,12 @@ impl IkSolveCache {
     /// World rotation axis and Jacobian column of each degree of freedom of the last
     /// iteration, with the joint each belongs to.
     pub fn axes(&self) -> impl Iterator<Item = (Entity, Vec3, Vec3)> + '_ {
-        let mut owners = self.chain.joints.iter().zip(&self.entities).flat_map(|(joint, entity)| {
-            core::iter::repeat_n(*entity, joint.model.dofs())
-        });
+        let mut owners = self
+            .chain
+            .joints
+            .iter()
+            .zip(&self.entities)
+            .flat_map(|(joint, entity)| core::iter::repeat_n(*entity, joint.model.dofs()));
         self.solver
             .axes_and_columns()
             .filter_map(move |(axis, column)| owners.next().map(|e| (e, axis, column)))
@@ -158,7 +161,9 @@ fn solve_chain(
     cache.chain.joints.clear();
     let mut previous: Option<Entity> = None;
     for &entity in &cache.entities {
-        let (transform, parent) = hierarchy.get(entity).map_err(|_| IkInvalid::MissingJoint(entity))?;
+        let (transform, parent) = hierarchy
+            .get(entity)
+            .map_err(|_| IkInvalid::MissingJoint(entity))?;
         if let Some(previous) = previous
             && parent.map(ChildOf::parent) != Some(previous)
         {
@@ -175,7 +180,9 @@ fn solve_chain(
     }
 
     // The base: the first joint's parent, composed from this frame's local transforms.
-    let (_, first_parent) = hierarchy.get(first).map_err(|_| IkInvalid::MissingJoint(first))?;
+    let (_, first_parent) = hierarchy
+        .get(first)
+        .map_err(|_| IkInvalid::MissingJoint(first))?;
     cache.chain.base = match first_parent {
         Some(parent) => world_affine(hierarchy, parent.parent()).unwrap_or(Affine3A::IDENTITY),
         None => Affine3A::IDENTITY,
@@ -199,7 +206,11 @@ fn solve_chain(
 }
 
 /// Fills `entities` with the chain's joints, root first.
-fn resolve_joints(joints: &IkJoints, entities: &mut Vec<Entity>, hierarchy: &Hierarchy) -> Result<(), IkInvalid> {
+fn resolve_joints(
+    joints: &IkJoints,
+    entities: &mut Vec<Entity>,
+    hierarchy: &Hierarchy,
+) -> Result<(), IkInvalid> {
     entities.clear();
     match joints {
         IkJoints::Listed(listed) => entities.extend_from_slice(listed),
@@ -207,7 +218,9 @@ fn resolve_joints(joints: &IkJoints, entities: &mut Vec<Entity>, hierarchy: &Hie
             let mut current = *tip;
             entities.push(current);
             for _ in 0..*ancestors {
-                let (_, parent) = hierarchy.get(current).map_err(|_| IkInvalid::MissingJoint(current))?;
+                let (_, parent) = hierarchy
+                    .get(current)
+                    .map_err(|_| IkInvalid::MissingJoint(current))?;
                 current = parent.ok_or(IkInvalid::TooFewAncestors(*tip))?.parent();
                 entities.push(current);
             }
@@ -220,7 +233,11 @@ fn resolve_joints(joints: &IkJoints, entities: &mut Vec<Entity>, hierarchy: &Hie
     Ok(())
 }
 
-fn effector_in_tip_frame(chain: &IkChain, tip: Entity, hierarchy: &Hierarchy) -> Result<Vec3, IkInvalid> {
+fn effector_in_tip_frame(
+    chain: &IkChain,
+    tip: Entity,
+    hierarchy: &Hierarchy,
+) -> Result<Vec3, IkInvalid> {
     let mut point = chain.effector_offset;
     let mut current = chain.end_effector;
     for _ in 0..MAX_DEPTH {
@@ -240,19 +257,31 @@ fn effector_in_tip_frame(chain: &IkChain, tip: Entity, hierarchy: &Hierarchy) ->
 
 /// Names the entity behind a solver error.
 fn invalid(error: IkError, cache: &IkSolveCache) -> IkInvalid {
-    let entity = |index: usize| cache.entities.get(index).copied().unwrap_or(Entity::PLACEHOLDER);
+    let entity = |index: usize| {
+        cache
+            .entities
+            .get(index)
+            .copied()
+            .unwrap_or(Entity::PLACEHOLDER)
+    };
     match error {
         IkError::EmptyChain => IkInvalid::NoJoints,
         IkError::NonFiniteTarget => IkInvalid::NonFiniteTarget,
         IkError::NonFiniteBase => IkInvalid::BadTransform(entity(0)),
-        IkError::NonFiniteEffector => IkInvalid::BadTransform(entity(cache.entities.len().saturating_sub(1))),
+        IkError::NonFiniteEffector => {
+            IkInvalid::BadTransform(entity(cache.entities.len().saturating_sub(1)))
+        }
         IkError::NonFiniteJoint { joint } | IkError::DegenerateScale { joint } => {
             IkInvalid::BadTransform(entity(joint))
         }
         IkError::ZeroLengthBone { joint } => IkInvalid::ZeroLengthBone(entity(joint)),
         IkError::InvalidParameter { name, requirement } => IkInvalid::InvalidParameter {
             // The component calls the solver's `max_iterations` `iterations`.
-            name: if name == "max_iterations" { "iterations" } else { name },
+            name: if name == "max_iterations" {
+                "iterations"
+            } else {
+                name
+            },
             requirement,
         },
         IkError::NumericalFailure => IkInvalid::NumericalFailure,

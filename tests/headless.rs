@@ -76,7 +76,11 @@ impl Scene {
     }
 
     fn target_position(&self) -> Vec3 {
-        self.app.world().get::<GlobalTransform>(self.target).unwrap().translation()
+        self.app
+            .world()
+            .get::<GlobalTransform>(self.target)
+            .unwrap()
+            .translation()
     }
 
     fn arm_transforms(&self) -> Vec<Transform> {
@@ -103,7 +107,10 @@ impl Scene {
     fn all_transforms_finite(&mut self) -> bool {
         let world = self.app.world();
         self.skeleton.joints().all(|(_, joint)| {
-            let (Some(t), Some(g)) = (world.get::<Transform>(joint), world.get::<GlobalTransform>(joint)) else {
+            let (Some(t), Some(g)) = (
+                world.get::<Transform>(joint),
+                world.get::<GlobalTransform>(joint),
+            ) else {
                 // Despawned joints are gone, not broken.
                 return true;
             };
@@ -112,19 +119,42 @@ impl Scene {
     }
 }
 
+/// Rotations that move every unit vector by less than `tolerance`.
+fn same_rotation(a: Quat, b: Quat, tolerance: f32) -> bool {
+    [Vec3::X, Vec3::Y, Vec3::Z]
+        .iter()
+        .all(|v| (a * *v).distance(b * *v) < tolerance)
+}
+
 fn circle(frame: u32) -> Vec3 {
     let t = frame as f32 / 60.0;
-    START + Vec3::new(0.08 * (2.0 * t).cos(), 0.12 * (1.5 * t).sin(), 0.08 * t.sin())
+    START
+        + Vec3::new(
+            0.08 * (2.0 * t).cos(),
+            0.12 * (1.5 * t).sin(),
+            0.08 * t.sin(),
+        )
 }
 
 #[test]
 fn right_arm_follows_a_target_moved_every_frame_in_the_same_frame() {
     let mut scene = kyle_scene();
     scene.set_path(circle);
-    let frames = scene.run_until(IkState::Converged, 30).expect("converges from rest");
+    let frames = scene
+        .run_until(IkState::Converged, 30)
+        .expect("converges from rest");
     assert!(frames <= 3, "took {frames} frames");
-    let tolerance = scene.app.world().get::<IkChain>(scene.chain).unwrap().tolerance;
-    let bones: Vec<Vec3> = scene.arm_transforms().iter().map(|t| t.translation).collect();
+    let tolerance = scene
+        .app
+        .world()
+        .get::<IkChain>(scene.chain)
+        .unwrap()
+        .tolerance;
+    let bones: Vec<Vec3> = scene
+        .arm_transforms()
+        .iter()
+        .map(|t| t.translation)
+        .collect();
     for frame in 0..300 {
         scene.app.update();
         // The target moved in this frame's Update; the propagated fingertip of the same
@@ -132,10 +162,17 @@ fn right_arm_follows_a_target_moved_every_frame_in_the_same_frame() {
         let error = scene.fingertip().distance(scene.target_position());
         assert!(error <= tolerance * 1.01, "frame {frame}: {error} m");
         assert_eq!(scene.status().state, IkState::Converged, "frame {frame}");
-        assert!((scene.target_position() - circle(scene.app.world().resource::<Frame>().0)).length() < 1e-6);
+        assert!(
+            (scene.target_position() - circle(scene.app.world().resource::<Frame>().0)).length()
+                < 1e-6
+        );
     }
     // Bones never change length: only rotations are written.
-    let after: Vec<Vec3> = scene.arm_transforms().iter().map(|t| t.translation).collect();
+    let after: Vec<Vec3> = scene
+        .arm_transforms()
+        .iter()
+        .map(|t| t.translation)
+        .collect();
     assert_eq!(bones, after);
     assert!(scene.all_transforms_finite());
 }
@@ -149,7 +186,12 @@ fn every_method_tracks_the_moving_target() {
         IkMethod::PseudoInverse { threshold: 0.01 },
         IkMethod::AdaptiveTranspose,
     ] {
-        let mut scene = scene(|skeleton, target| skeleton.right_arm_chain(target).with_method(method).with_iterations(100));
+        let mut scene = scene(|skeleton, target| {
+            skeleton
+                .right_arm_chain(target)
+                .with_method(method)
+                .with_iterations(100)
+        });
         scene.set_path(circle);
         let mut worst: f32 = 0.0;
         for frame in 0..200 {
@@ -180,9 +222,8 @@ fn status_moves_through_its_states() {
     let held = scene.arm_transforms();
     for _ in 0..20 {
         scene.app.update();
-    }
-    for (a, b) in held.iter().zip(scene.arm_transforms()) {
-        assert!(a.rotation.angle_between(b.rotation) < 1e-3);
+        assert_eq!(scene.status().state, IkState::Unreachable);
+        assert_eq!(scene.arm_transforms(), held, "held still, exactly");
     }
     let shoulder = scene
         .app
@@ -190,7 +231,8 @@ fn status_moves_through_its_states() {
         .get::<GlobalTransform>(scene.joint(rigs::KYLE_RIGHT_ARM[0]))
         .unwrap()
         .translation();
-    let best = Vec3::new(-2.0, 1.5, 1.0).distance(shoulder) - rigs::kyle_right_arm(Default::default()).reach();
+    let best = Vec3::new(-2.0, 1.5, 1.0).distance(shoulder)
+        - rigs::kyle_right_arm(Default::default()).reach();
     assert!(scene.status().error < best + 0.02);
 
     // Back in reach.
@@ -235,7 +277,13 @@ fn non_finite_targets_are_rejected() {
         assert_rejected(
             |scene| {
                 let target = scene.target;
-                scene.app.world_mut().get_mut::<Transform>(target).unwrap().translation.y = bad;
+                scene
+                    .app
+                    .world_mut()
+                    .get_mut::<Transform>(target)
+                    .unwrap()
+                    .translation
+                    .y = bad;
             },
             |_| IkInvalid::NonFiniteTarget,
         );
@@ -249,7 +297,11 @@ fn nonsense_parameters_are_rejected() {
         |c| c.method = IkMethod::DampedLeastSquares { lambda: -0.1 },
         |c| c.method = IkMethod::JacobianTranspose { alpha: 0.0 },
         |c| c.method = IkMethod::JacobianTranspose { alpha: -16.0 },
-        |c| c.method = IkMethod::PseudoInverse { threshold: f32::NAN },
+        |c| {
+            c.method = IkMethod::PseudoInverse {
+                threshold: f32::NAN,
+            }
+        },
         |c| c.iterations = 0,
         |c| c.tolerance = -1.0,
         |c| c.max_joint_step = f32::INFINITY,
@@ -264,7 +316,10 @@ fn nonsense_parameters_are_rejected() {
         for _ in 0..3 {
             scene.app.update();
             assert!(
-                matches!(scene.status().state, IkState::Invalid(IkInvalid::InvalidParameter { .. })),
+                matches!(
+                    scene.status().state,
+                    IkState::Invalid(IkInvalid::InvalidParameter { .. })
+                ),
                 "{:?}",
                 scene.status()
             );
@@ -284,7 +339,12 @@ fn nonsense_parameters_are_rejected() {
 fn joints_that_are_not_an_ancestor_line_are_rejected() {
     assert_rejected(
         |scene| {
-            let joints = [rigs::KYLE_RIGHT_ARM[0], rigs::KYLE_RIGHT_ARM[2], rigs::KYLE_RIGHT_ARM[1]].map(|n| scene.joint(n));
+            let joints = [
+                rigs::KYLE_RIGHT_ARM[0],
+                rigs::KYLE_RIGHT_ARM[2],
+                rigs::KYLE_RIGHT_ARM[1],
+            ]
+            .map(|n| scene.joint(n));
             scene.chain_mut().joints = IkJoints::from(joints);
         },
         |scene| IkInvalid::NotAnAncestorLine(scene.joint(rigs::KYLE_RIGHT_ARM[2])),
@@ -296,7 +356,10 @@ fn joints_that_are_not_an_ancestor_line_are_rejected() {
     assert_rejected(
         |scene| {
             let root = scene.skeleton.root;
-            scene.chain_mut().joints = IkJoints::TipAndAncestors { tip: root, ancestors: 5 };
+            scene.chain_mut().joints = IkJoints::TipAndAncestors {
+                tip: root,
+                ancestors: 5,
+            };
             scene.chain_mut().end_effector = root;
         },
         |scene| IkInvalid::TooFewAncestors(scene.skeleton.root),
@@ -345,7 +408,10 @@ fn despawned_joints_and_targets_are_reported_not_panicked_on() {
     scene.app.world_mut().despawn(wrist);
     for _ in 0..3 {
         scene.app.update();
-        assert_eq!(scene.status().state, IkState::Invalid(IkInvalid::MissingJoint(wrist)));
+        assert_eq!(
+            scene.status().state,
+            IkState::Invalid(IkInvalid::MissingJoint(wrist))
+        );
     }
     assert!(scene.all_transforms_finite());
     // The chain entity itself can go, too.
@@ -358,6 +424,9 @@ fn despawned_joints_and_targets_are_reported_not_panicked_on() {
 fn targets_on_a_joint_or_on_the_effector_are_handled() {
     // Exactly on the effector: converged without a single iteration.
     let mut scene = kyle_scene();
+    scene.chain_mut().enabled = false;
+    scene.app.update();
+    scene.chain_mut().enabled = true;
     let tip = scene.fingertip();
     scene.chain_mut().target = IkTarget::Point(tip);
     scene.app.update();
@@ -365,13 +434,29 @@ fn targets_on_a_joint_or_on_the_effector_are_handled() {
     assert_eq!(scene.status().iterations, 0);
 
     // Exactly on a joint of the chain (the elbow, the wrist) or on its base.
-    for name in [rigs::KYLE_RIGHT_ARM[1], rigs::KYLE_RIGHT_ARM[2], rigs::KYLE_RIGHT_ARM[0]] {
+    for name in [
+        rigs::KYLE_RIGHT_ARM[1],
+        rigs::KYLE_RIGHT_ARM[2],
+        rigs::KYLE_RIGHT_ARM[0],
+    ] {
         let mut scene = kyle_scene();
-        let joint = scene.app.world().get::<GlobalTransform>(scene.joint(name)).unwrap().translation();
+        scene.chain_mut().enabled = false;
+        scene.app.update();
+        scene.chain_mut().enabled = true;
+        let joint = scene
+            .app
+            .world()
+            .get::<GlobalTransform>(scene.joint(name))
+            .unwrap()
+            .translation();
+        assert!(joint.length() > 0.5, "rest pose propagated");
         scene.chain_mut().target = IkTarget::Point(joint);
         for _ in 0..30 {
             scene.app.update();
-            assert!(!matches!(scene.status().state, IkState::Invalid(_)), "{name}");
+            assert!(
+                !matches!(scene.status().state, IkState::Invalid(_)),
+                "{name}"
+            );
         }
         assert!(scene.all_transforms_finite());
     }
@@ -381,10 +466,17 @@ fn targets_on_a_joint_or_on_the_effector_are_handled() {
 /// rotation matrices (not quaternions) combined as Rz * Ry * Rx.
 fn wrist_by_hand(skeleton_angles: [Vec3; 2]) -> Vec3 {
     fn matrix(degrees: Vec3) -> Mat3 {
-        let (x, y, z) = (degrees.x.to_radians(), degrees.y.to_radians(), degrees.z.to_radians());
-        let rx = Mat3::from_cols_array(&[1.0, 0.0, 0.0, 0.0, x.cos(), x.sin(), 0.0, -x.sin(), x.cos()]);
-        let ry = Mat3::from_cols_array(&[y.cos(), 0.0, -y.sin(), 0.0, 1.0, 0.0, y.sin(), 0.0, y.cos()]);
-        let rz = Mat3::from_cols_array(&[z.cos(), z.sin(), 0.0, -z.sin(), z.cos(), 0.0, 0.0, 0.0, 1.0]);
+        let (x, y, z) = (
+            degrees.x.to_radians(),
+            degrees.y.to_radians(),
+            degrees.z.to_radians(),
+        );
+        let rx =
+            Mat3::from_cols_array(&[1.0, 0.0, 0.0, 0.0, x.cos(), x.sin(), 0.0, -x.sin(), x.cos()]);
+        let ry =
+            Mat3::from_cols_array(&[y.cos(), 0.0, -y.sin(), 0.0, 1.0, 0.0, y.sin(), 0.0, y.cos()]);
+        let rz =
+            Mat3::from_cols_array(&[z.cos(), z.sin(), 0.0, -z.sin(), z.cos(), 0.0, 0.0, 0.0, 1.0]);
         rz * ry * rx
     }
     let rest = |name: &str| rigs::kyle_joint(name).unwrap().rest_position;
@@ -400,14 +492,21 @@ fn fk_angles_pose_the_left_arm_as_computed_by_hand() {
     let fk = scene.skeleton.left_arm_controller();
     let arm = scene.app.world_mut().spawn(fk).id();
     let wrist = scene.joint(rigs::KYLE_LEFT_ARM[2]);
-    let rest_wrist = rigs::kyle_joint(rigs::KYLE_LEFT_ARM[2]).unwrap().rest_position;
+    let rest_wrist = rigs::kyle_joint(rigs::KYLE_LEFT_ARM[2])
+        .unwrap()
+        .rest_position;
 
     // Adding the controller captures the current (rest) angles and moves nothing.
     scene.app.update();
     let controller = scene.app.world().get::<FkController>(arm).unwrap().clone();
     assert!(!controller.capture);
     assert!(controller.joints.iter().all(|j| j.angles.length() < 1e-4));
-    let at_rest = scene.app.world().get::<GlobalTransform>(wrist).unwrap().translation();
+    let at_rest = scene
+        .app
+        .world()
+        .get::<GlobalTransform>(wrist)
+        .unwrap()
+        .translation();
     assert!(at_rest.distance(rest_wrist) < 1e-5);
 
     for angles in [
@@ -424,36 +523,76 @@ fn fk_angles_pose_the_left_arm_as_computed_by_hand() {
         }
         scene.app.update();
         assert!(
-            scene.app.world().get::<GlobalTransform>(wrist).unwrap().translation().distance(wrist_by_hand(angles)) > 1e-3
+            scene
+                .app
+                .world()
+                .get::<GlobalTransform>(wrist)
+                .unwrap()
+                .translation()
+                .distance(wrist_by_hand(angles))
+                > 1e-3
                 || angles[0] == Vec3::ZERO
         );
-        scene.app.world_mut().get_mut::<FkController>(arm).unwrap().apply = true;
+        scene
+            .app
+            .world_mut()
+            .get_mut::<FkController>(arm)
+            .unwrap()
+            .apply = true;
         scene.app.update();
-        let posed = scene.app.world().get::<GlobalTransform>(wrist).unwrap().translation();
+        let posed = scene
+            .app
+            .world()
+            .get::<GlobalTransform>(wrist)
+            .unwrap()
+            .translation();
         let expected = wrist_by_hand(angles);
-        assert!(posed.distance(expected) < 1e-5, "{angles:?}: {posed} vs {expected}");
+        assert!(
+            posed.distance(expected) < 1e-5,
+            "{angles:?}: {posed} vs {expected}"
+        );
         assert!(!scene.app.world().get::<FkController>(arm).unwrap().apply);
 
         // Reading the angles back gives the typed ones.
-        scene.app.world_mut().get_mut::<FkController>(arm).unwrap().capture = true;
+        scene
+            .app
+            .world_mut()
+            .get_mut::<FkController>(arm)
+            .unwrap()
+            .capture = true;
         scene.app.update();
         let read = scene.app.world().get::<FkController>(arm).unwrap().clone();
-        for (joint, typed) in read.joints.iter().zip([angles[0], angles[1], Vec3::new(10.0, 20.0, 30.0)]) {
+        for (joint, typed) in
+            read.joints
+                .iter()
+                .zip([angles[0], angles[1], Vec3::new(10.0, 20.0, 30.0)])
+        {
             let back = bevy_jacobian_ik::fk::rotation_from_angles(joint.angles);
             let wanted = bevy_jacobian_ik::fk::rotation_from_angles(typed);
-            assert!(back.angle_between(wanted) < 1e-4);
+            assert!(same_rotation(back, wanted, 1e-4));
         }
     }
 
     // Non-finite angles leave the joint alone.
-    let before = *scene.app.world().get::<Transform>(scene.joint(rigs::KYLE_LEFT_ARM[0])).unwrap();
+    let before = *scene
+        .app
+        .world()
+        .get::<Transform>(scene.joint(rigs::KYLE_LEFT_ARM[0]))
+        .unwrap();
     {
         let mut controller = scene.app.world_mut().get_mut::<FkController>(arm).unwrap();
         controller.joints[0].angles = Vec3::new(f32::NAN, 0.0, 0.0);
         controller.apply = true;
     }
     scene.app.update();
-    assert_eq!(*scene.app.world().get::<Transform>(scene.joint(rigs::KYLE_LEFT_ARM[0])).unwrap(), before);
+    assert_eq!(
+        *scene
+            .app
+            .world()
+            .get::<Transform>(scene.joint(rigs::KYLE_LEFT_ARM[0]))
+            .unwrap(),
+        before
+    );
     assert!(scene.all_transforms_finite());
 }
 
@@ -476,6 +615,9 @@ fn many_chains_solve_together() {
         app.update();
     }
     for chain in chains {
-        assert_eq!(app.world().get::<IkStatus>(chain).unwrap().state, IkState::Converged);
+        assert_eq!(
+            app.world().get::<IkStatus>(chain).unwrap().state,
+            IkState::Converged
+        );
     }
 }

@@ -44,11 +44,16 @@ fn one_warning_per_reason() {
     }
     assert_eq!(count(), 0);
 
-    app.world_mut().get_mut::<IkChain>(chain).unwrap().method = IkMethod::DampedLeastSquares { lambda: -1.0 };
+    app.world_mut().get_mut::<IkChain>(chain).unwrap().method =
+        IkMethod::DampedLeastSquares { lambda: -1.0 };
     for _ in 0..10 {
         app.update();
     }
-    assert_eq!(count(), 1, "one warning for the bad lambda, not one a frame");
+    assert_eq!(
+        count(),
+        1,
+        "one warning for the bad lambda, not one a frame"
+    );
 
     app.world_mut().get_mut::<IkChain>(chain).unwrap().target = IkTarget::Point(Vec3::NAN);
     app.world_mut().get_mut::<IkChain>(chain).unwrap().method = IkMethod::default();
@@ -62,5 +67,8 @@ fn one_warning_per_reason() {
         app.update();
     }
     assert_eq!(count(), 2);
-    assert_eq!(app.world().get::<IkStatus>(chain).unwrap().state, IkState::Converged);
+    assert_eq!(
+        app.world().get::<IkStatus>(chain).unwrap().state,
+        IkState::Converged
+    );
 }

@@ -183,17 +183,18 @@ impl Solver {
                 }
                 scale *= 0.5;
             }
+            // A step that improves by less than a sliver is not taken either: the arm
+            // has stretched as far as it can towards an unreachable target, and creeping
+            // on would only shuffle the joints.
             match accepted {
-                Some((new_error, new_distance)) => {
-                    let progress = distance - new_distance;
+                Some((new_error, new_distance))
+                    if new_distance <= settings.tolerance
+                        || distance - new_distance > STALL_FRACTION * distance =>
+                {
                     error = new_error;
                     distance = new_distance;
-                    if progress <= STALL_FRACTION * distance && distance > settings.tolerance {
-                        outcome = SolveOutcome::Stalled;
-                        break;
-                    }
                 }
-                None => {
+                _ => {
                     self.restore(chain);
                     self.pose.evaluate(chain);
                     outcome = SolveOutcome::Stalled;
