@@ -4,7 +4,8 @@ use bevy_app::prelude::*;
 use bevy_color::Color;
 use bevy_color::palettes::css;
 use bevy_ecs::prelude::*;
-use bevy_gizmos::prelude::Gizmos;
+use bevy_gizmos::config::{GizmoConfig, GizmoConfigGroup, GizmoLineConfig};
+use bevy_gizmos::prelude::{AppGizmoBuilder, Gizmos};
 use bevy_reflect::prelude::*;
 use bevy_transform::TransformSystems;
 use bevy_transform::components::GlobalTransform;
@@ -43,11 +44,28 @@ impl Default for KinematicsDebugDraw {
     }
 }
 
+/// The gizmo group the debug drawing uses: drawn on top of the meshes (the chain runs
+/// inside the limbs), with thicker lines. Change it with `GizmoConfigStore`.
+#[derive(Default, Reflect, GizmoConfigGroup)]
+#[reflect(Default)]
+pub struct KinematicsGizmos;
+
 impl Plugin for KinematicsDebugPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<KinematicsDebugDraw>()
-            .register_type::<KinematicsDebugDraw>()
-            .add_systems(PostUpdate, draw_chains.after(TransformSystems::Propagate));
+        app.insert_gizmo_config(
+            KinematicsGizmos,
+            GizmoConfig {
+                depth_bias: -1.0,
+                line: GizmoLineConfig {
+                    width: 3.0,
+                    ..Default::default()
+                },
+                ..Default::default()
+            },
+        )
+        .init_resource::<KinematicsDebugDraw>()
+        .register_type::<KinematicsDebugDraw>()
+        .add_systems(PostUpdate, draw_chains.after(TransformSystems::Propagate));
     }
 }
 
@@ -55,7 +73,7 @@ fn draw_chains(
     settings: Res<KinematicsDebugDraw>,
     chains: Query<(&IkChain, &IkStatus, &IkSolveCache)>,
     globals: Query<&GlobalTransform>,
-    mut gizmos: Gizmos,
+    mut gizmos: Gizmos<KinematicsGizmos>,
 ) {
     for (chain, status, cache) in &chains {
         if matches!(

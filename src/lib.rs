@@ -13,7 +13,7 @@ pub use components::{
     IkChain, IkInvalid, IkJoint, IkJointModel, IkJoints, IkMethod, IkState, IkStatus, IkTarget,
 };
 #[cfg(feature = "debug-draw")]
-pub use debug::{KinematicsDebugDraw, KinematicsDebugPlugin};
+pub use debug::{KinematicsDebugDraw, KinematicsDebugPlugin, KinematicsGizmos};
 pub use fk::{FkController, FkJoint};
 /// The engine-independent solver this plugin runs.
 pub use jacobian_ik;

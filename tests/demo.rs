@@ -15,7 +15,8 @@ use bevy::app::AppExit;
 
 fn main() -> ExitCode {
     // Test harness flags (`--nocapture`, filters) are accepted and ignored.
-    let has_display = std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
+    let has_display =
+        std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
     if !has_display {
         let exe = std::env::current_exe().expect("the test binary's path");
         let status = Command::new("xvfb-run")
@@ -51,9 +52,15 @@ fn main() -> ExitCode {
     match image::open(&screenshot) {
         Ok(image) => {
             let rgb = image.to_rgb8();
-            let luma: Vec<f64> = rgb.pixels().map(|p| 0.299 * f64::from(p[0]) + 0.587 * f64::from(p[1]) + 0.114 * f64::from(p[2])).collect();
+            let luma: Vec<f64> = rgb
+                .pixels()
+                .map(|p| {
+                    0.299 * f64::from(p[0]) + 0.587 * f64::from(p[1]) + 0.114 * f64::from(p[2])
+                })
+                .collect();
             let mean = luma.iter().sum::<f64>() / luma.len() as f64;
-            let spread = (luma.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / luma.len() as f64).sqrt();
+            let spread =
+                (luma.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / luma.len() as f64).sqrt();
             let mut colors: Vec<[u8; 3]> = rgb.pixels().step_by(7).map(|p| p.0).collect();
             colors.sort_unstable();
             colors.dedup();
@@ -67,7 +74,10 @@ fn main() -> ExitCode {
                 failures.push("the screenshot is blank".into());
             }
         }
-        Err(error) => failures.push(format!("no screenshot at {}: {error}", screenshot.display())),
+        Err(error) => failures.push(format!(
+            "no screenshot at {}: {error}",
+            screenshot.display()
+        )),
     }
     for failure in &failures {
         eprintln!("demo: {failure}");

@@ -33,7 +33,8 @@ pub fn orbit_camera(
     mut dragging: Local<Option<MouseButton>>,
 ) {
     let (mut transform, mut orbit) = camera.into_inner();
-    let blocked = egui_input.wants_any_pointer_input() || gizmos.iter().any(|g| g.is_focused() || g.is_active());
+    let blocked = egui_input.wants_any_pointer_input()
+        || gizmos.iter().any(|g| g.is_focused() || g.is_active());
     for button in [MouseButton::Right, MouseButton::Middle] {
         if buttons.just_pressed(button) && !blocked {
             *dragging = Some(button);

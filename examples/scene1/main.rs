@@ -4,8 +4,8 @@
 //! translation gizmo.
 //!
 //! ```text
-//! cargo run --release --example scene1
-//! cargo run --release --example scene1 -- --smoke-test docs/scene1.png
+//! cargo run --example scene1
+//! cargo run --example scene1 -- --smoke-test docs/scene1.png
 //! ```
 //!
 //! `--smoke-test PATH` runs a scripted session (the sphere moves along a path, FK angles
@@ -27,7 +27,9 @@ use bevy_jacobian_ik::fk::rotation_from_angles;
 use bevy_jacobian_ik::jacobian_ik::rigs::{KYLE_LEFT_ARM, KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR};
 use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{KinematicsDebugDraw, KinematicsDebugPlugin};
-use transform_gizmo_bevy::{GizmoCamera, GizmoMode, GizmoOptions, GizmoTarget, TransformGizmoPlugin};
+use transform_gizmo_bevy::{
+    GizmoCamera, GizmoMode, GizmoOptions, GizmoTarget, TransformGizmoPlugin,
+};
 
 use camera::OrbitCamera;
 use robot::BodyPart;
@@ -59,7 +61,11 @@ pub struct DemoOptions {
 impl DemoOptions {
     pub fn from_args() -> Self {
         let args: Vec<String> = std::env::args().collect();
-        let value = |flag: &str| args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1));
+        let value = |flag: &str| {
+            args.iter()
+                .position(|a| a == flag)
+                .and_then(|i| args.get(i + 1))
+        };
         let method = value("--method").map(|name| match name.as_str() {
             "transpose" => IkMethod::COURSEWORK_TRANSPOSE,
             "adaptive-transpose" => IkMethod::AdaptiveTranspose,
@@ -69,7 +75,9 @@ impl DemoOptions {
                 gamma_max: core::f32::consts::FRAC_PI_4,
             },
             "lm" => IkMethod::default(),
-            other => panic!("unknown method {other}: transpose, adaptive-transpose, pinv, dls, sdls or lm"),
+            other => panic!(
+                "unknown method {other}: transpose, adaptive-transpose, pinv, dls, sdls or lm"
+            ),
         });
         Self {
             smoke_test: value("--smoke-test").map(PathBuf::from),
@@ -155,7 +163,13 @@ fn setup(
         yaw: -0.35,
         pitch: 0.12,
     };
-    commands.spawn((Name::new("Camera"), Camera3d::default(), orbit.transform(), orbit, GizmoCamera));
+    commands.spawn((
+        Name::new("Camera"),
+        Camera3d::default(),
+        orbit.transform(),
+        orbit,
+        GizmoCamera,
+    ));
     commands.spawn((
         Name::new("Sun"),
         DirectionalLight {
@@ -201,12 +215,17 @@ fn setup(
     }
     commands.entity(right_arm).insert((IkArm, chain));
     let left_arm = skeleton.joint(KYLE_LEFT_ARM[0]).expect("left arm");
-    commands.entity(left_arm).insert((FkArm, skeleton.left_arm_controller()));
+    commands
+        .entity(left_arm)
+        .insert((FkArm, skeleton.left_arm_controller()));
 }
 
 fn draw_floor_grid(mut gizmos: Gizmos) {
     gizmos.grid(
-        Isometry3d::new(Vec3::new(0.0, 0.001, 0.0), Quat::from_rotation_x(core::f32::consts::FRAC_PI_2)),
+        Isometry3d::new(
+            Vec3::new(0.0, 0.001, 0.0),
+            Quat::from_rotation_x(core::f32::consts::FRAC_PI_2),
+        ),
         UVec2::splat(24),
         Vec2::splat(0.5),
         Color::srgba(0.6, 0.65, 0.75, 0.15),
@@ -250,13 +269,22 @@ struct Script {
 }
 
 /// FK angles typed in the script: shoulder, elbow, wrist (degrees).
-const TYPED_ANGLES: [Vec3; 3] = [Vec3::new(0.0, -20.0, 55.0), Vec3::new(0.0, 0.0, 50.0), Vec3::new(15.0, 0.0, 20.0)];
+const TYPED_ANGLES: [Vec3; 3] = [
+    Vec3::new(0.0, -20.0, 55.0),
+    Vec3::new(0.0, 0.0, 50.0),
+    Vec3::new(15.0, 0.0, 20.0),
+];
 const MOVE_FRAMES: u32 = 240;
 const SCREENSHOT_FRAME: u32 = 320;
 
 fn script_path(frame: u32) -> Vec3 {
     let t = frame as f32 / 60.0;
-    TARGET_START + Vec3::new(-0.06 * (1.0 - (1.3 * t).cos()), 0.12 * (1.1 * t).sin(), 0.07 * (0.8 * t).sin())
+    TARGET_START
+        + Vec3::new(
+            -0.06 * (1.0 - (1.3 * t).cos()),
+            0.12 * (1.1 * t).sin(),
+            0.07 * (0.8 * t).sin(),
+        )
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -311,7 +339,12 @@ fn check_and_exit(
     mut exit: MessageWriter<AppExit>,
 ) {
     let mut failures = Vec::new();
-    let joint = |name: &str| names.iter().find(|(_, n)| n.as_str() == name).map(|(e, _)| e);
+    let joint = |name: &str| {
+        names
+            .iter()
+            .find(|(_, n)| n.as_str() == name)
+            .map(|(e, _)| e)
+    };
     let (chain, status) = chains.single().expect("the IK arm");
     let effector = joint(KYLE_RIGHT_EFFECTOR).and_then(|e| globals.get(e).ok());
     let target = targets.single().expect("the target").translation();
@@ -319,9 +352,15 @@ fn check_and_exit(
         Some(global) => {
             let tip = global.transform_point(chain.effector_offset);
             let error = tip.distance(target);
-            println!("smoke test: fingertip {error:.6} m from the target ({:?})", status.state);
+            println!(
+                "smoke test: fingertip {error:.6} m from the target ({:?})",
+                status.state
+            );
             if error > chain.tolerance || status.state != IkState::Converged {
-                failures.push(format!("fingertip {error} m from the target, state {:?}", status.state));
+                failures.push(format!(
+                    "fingertip {error} m from the target, state {:?}",
+                    status.state
+                ));
             }
             if target.distance(script_path(MOVE_FRAMES)) > 1e-5 {
                 failures.push("the target did not follow the scripted path".into());
@@ -330,9 +369,15 @@ fn check_and_exit(
         None => failures.push("no fingertip".into()),
     }
     for (name, angles) in KYLE_LEFT_ARM.iter().zip(TYPED_ANGLES) {
-        let rotation = joint(name).and_then(|e| transforms.get(e).ok()).map(|t| t.rotation);
+        let rotation = joint(name)
+            .and_then(|e| transforms.get(e).ok())
+            .map(|t| t.rotation);
         let wanted = rotation_from_angles(angles);
-        let ok = rotation.is_some_and(|r| [Vec3::X, Vec3::Y, Vec3::Z].iter().all(|v| (r * *v).distance(wanted * *v) < 1e-4));
+        let ok = rotation.is_some_and(|r| {
+            [Vec3::X, Vec3::Y, Vec3::Z]
+                .iter()
+                .all(|v| (r * *v).distance(wanted * *v) < 1e-4)
+        });
         println!("smoke test: {name} at the typed angles {angles}: {ok}");
         if !ok {
             failures.push(format!("{name} is not at {angles}"));

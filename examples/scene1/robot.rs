@@ -30,7 +30,11 @@ pub fn spawn_robot(
     materials: &mut Assets<StandardMaterial>,
 ) -> KyleSkeleton {
     let robot = commands
-        .spawn((Name::new("Robot"), Transform::default(), Visibility::default()))
+        .spawn((
+            Name::new("Robot"),
+            Transform::default(),
+            Visibility::default(),
+        ))
         .id();
     let skeleton = spawn_kyle_skeleton(commands, robot);
     for (_, joint) in skeleton.joints() {
@@ -88,7 +92,13 @@ impl Dresser<'_, '_, '_> {
         self.skeleton.joint(name).expect("a Kyle joint")
     }
 
-    fn part(&mut self, joint: &str, mesh: Mesh, material: Handle<StandardMaterial>, transform: Transform) {
+    fn part(
+        &mut self,
+        joint: &str,
+        mesh: Mesh,
+        material: Handle<StandardMaterial>,
+        transform: Transform,
+    ) {
         let joint = self.joint(joint);
         let mesh = self.meshes.add(mesh);
         self.commands.spawn((
@@ -105,7 +115,12 @@ impl Dresser<'_, '_, '_> {
         let length = offset.length();
         let transform = Transform::from_translation(offset * 0.5)
             .with_rotation(Quat::from_rotation_arc(Vec3::Y, offset / length));
-        self.part(from, Capsule3d::new(radius, length).into(), material, transform);
+        self.part(
+            from,
+            Capsule3d::new(radius, length).into(),
+            material,
+            transform,
+        );
     }
 
     /// A capsule between two joints of the table, attached to the first.
@@ -114,7 +129,12 @@ impl Dresser<'_, '_, '_> {
     }
 
     fn ball(&mut self, at: &str, radius: f32, material: Handle<StandardMaterial>) {
-        self.part(at, Sphere::new(radius).mesh().uv(24, 16), material, Transform::IDENTITY);
+        self.part(
+            at,
+            Sphere::new(radius).mesh().uv(24, 16),
+            material,
+            Transform::IDENTITY,
+        );
     }
 
     fn body(&mut self) {
@@ -125,7 +145,12 @@ impl Dresser<'_, '_, '_> {
             self.palette.visor.clone(),
         );
         // Pelvis, abdomen, chest with a blue plate, neck, head with a glowing visor.
-        self.part("Hip", Cuboid::new(0.27, 0.13, 0.17).into(), shell.clone(), Transform::from_xyz(0.0, -0.04, 0.0));
+        self.part(
+            "Hip",
+            Cuboid::new(0.27, 0.13, 0.17).into(),
+            shell.clone(),
+            Transform::from_xyz(0.0, -0.04, 0.0),
+        );
         self.bone("Hip", "Ribs", 0.085, frame.clone());
         self.part(
             "Ribs",
@@ -139,15 +164,39 @@ impl Dresser<'_, '_, '_> {
             accent.clone(),
             Transform::from_xyz(0.0, 0.21, 0.095),
         );
-        self.part("Ribs", Cuboid::new(0.42, 0.07, 0.13).into(), frame.clone(), Transform::from_xyz(0.0, 0.25, -0.01));
+        self.part(
+            "Ribs",
+            Cuboid::new(0.42, 0.07, 0.13).into(),
+            frame.clone(),
+            Transform::from_xyz(0.0, 0.25, -0.01),
+        );
         self.bone("Neck", "Head", 0.035, frame.clone());
-        self.part("Head", Cuboid::new(0.20, 0.22, 0.22).into(), shell.clone(), Transform::from_xyz(0.0, 0.10, 0.01));
-        self.part("Head", Cuboid::new(0.17, 0.05, 0.02).into(), visor, Transform::from_xyz(0.0, 0.12, 0.125));
-        self.part("Head", Cylinder::new(0.012, 0.08).into(), frame, Transform::from_xyz(0.06, 0.25, -0.02));
+        self.part(
+            "Head",
+            Cuboid::new(0.20, 0.22, 0.22).into(),
+            shell.clone(),
+            Transform::from_xyz(0.0, 0.10, 0.01),
+        );
+        self.part(
+            "Head",
+            Cuboid::new(0.17, 0.05, 0.02).into(),
+            visor,
+            Transform::from_xyz(0.0, 0.12, 0.125),
+        );
+        self.part(
+            "Head",
+            Cylinder::new(0.012, 0.08).into(),
+            frame,
+            Transform::from_xyz(0.06, 0.25, -0.02),
+        );
     }
 
     fn arm(&mut self, side: &str) {
-        let (shell, frame, accent) = (self.palette.shell.clone(), self.palette.frame.clone(), self.palette.accent.clone());
+        let (shell, frame, accent) = (
+            self.palette.shell.clone(),
+            self.palette.frame.clone(),
+            self.palette.accent.clone(),
+        );
         let name = |part: &str| format!("{side}_{part}_Joint_01");
         self.bone(&name("Shoulder"), &name("Upper_Arm"), 0.035, frame.clone());
         self.ball(&name("Upper_Arm"), 0.062, accent.clone());
@@ -165,9 +214,24 @@ impl Dresser<'_, '_, '_> {
         // A palm from the wrist to the knuckles, wide across the fingers (z).
         let transform = Transform::from_translation(palm * 0.5 + Vec3::new(0.0, 0.0, -0.01))
             .with_rotation(Quat::from_rotation_arc(Vec3::Y, palm.normalize()));
-        self.part(&wrist, Cuboid::new(0.03, palm.length() + 0.02, 0.10).into(), shell.clone(), transform);
-        for finger in ["Index_Finger", "Middle_Finger", "Ring_Finger", "Pinky_Finger", "Thumb"] {
-            let segments: &[&str] = if finger == "Thumb" { &["a", "b"] } else { &["a", "b", "c"] };
+        self.part(
+            &wrist,
+            Cuboid::new(0.03, palm.length() + 0.02, 0.10).into(),
+            shell.clone(),
+            transform,
+        );
+        for finger in [
+            "Index_Finger",
+            "Middle_Finger",
+            "Ring_Finger",
+            "Pinky_Finger",
+            "Thumb",
+        ] {
+            let segments: &[&str] = if finger == "Thumb" {
+                &["a", "b"]
+            } else {
+                &["a", "b", "c"]
+            };
             let joint = |s: &str| format!("{side}_{finger}_Joint_01{s}");
             for pair in segments.windows(2) {
                 self.bone(&joint(pair[0]), &joint(pair[1]), 0.009, frame.clone());
@@ -177,7 +241,12 @@ impl Dresser<'_, '_, '_> {
             let last = segments[segments.len() - 1];
             let before = segments[segments.len() - 2];
             let direction = (rest(&joint(last)) - rest(&joint(before))).normalize();
-            self.limb(&joint(last), direction * FINGER_TIP_LENGTH, 0.0085, shell.clone());
+            self.limb(
+                &joint(last),
+                direction * FINGER_TIP_LENGTH,
+                0.0085,
+                shell.clone(),
+            );
         }
     }
 
@@ -193,7 +262,17 @@ impl Dresser<'_, '_, '_> {
         let ankle = rest(&name("Ankle"));
         let toe = rest(&name("Toe"));
         let center = Vec3::new(0.0, 0.035 - ankle.y, (toe.z + ankle.z) * 0.5 - ankle.z);
-        self.part(&name("Ankle"), Cuboid::new(0.1, 0.07, 0.22).into(), shell, Transform::from_translation(center));
-        self.part(&name("Toe"), Cuboid::new(0.1, 0.05, 0.06).into(), frame, Transform::from_xyz(0.0, 0.025 - toe.y, 0.04));
+        self.part(
+            &name("Ankle"),
+            Cuboid::new(0.1, 0.07, 0.22).into(),
+            shell,
+            Transform::from_translation(center),
+        );
+        self.part(
+            &name("Toe"),
+            Cuboid::new(0.1, 0.05, 0.06).into(),
+            frame,
+            Transform::from_xyz(0.0, 0.025 - toe.y, 0.04),
+        );
     }
 }

@@ -49,7 +49,11 @@ pub struct ErrorHistory {
 
 const HISTORY_SECONDS: f64 = 6.0;
 
-pub fn record_error(time: Res<Time>, chains: Query<&IkStatus, With<IkArm>>, mut history: ResMut<ErrorHistory>) {
+pub fn record_error(
+    time: Res<Time>,
+    chains: Query<&IkStatus, With<IkArm>>,
+    mut history: ResMut<ErrorHistory>,
+) {
     let Ok(status) = chains.single() else {
         return;
     };
@@ -57,8 +61,14 @@ pub fn record_error(time: Res<Time>, chains: Query<&IkStatus, With<IkArm>>, mut 
         return;
     }
     let now = time.elapsed_secs_f64();
-    history.samples.push_back([now, f64::from(status.error) * 1000.0]);
-    while history.samples.front().is_some_and(|s| s[0] < now - HISTORY_SECONDS) {
+    history
+        .samples
+        .push_back([now, f64::from(status.error) * 1000.0]);
+    while history
+        .samples
+        .front()
+        .is_some_and(|s| s[0] < now - HISTORY_SECONDS)
+    {
         history.samples.pop_front();
     }
 }
@@ -94,7 +104,9 @@ impl UiState {
             2 => IkMethod::PseudoInverse {
                 threshold: self.threshold,
             },
-            3 => IkMethod::DampedLeastSquares { lambda: self.lambda },
+            3 => IkMethod::DampedLeastSquares {
+                lambda: self.lambda,
+            },
             4 => IkMethod::LevenbergMarquardt { bias: self.bias },
             _ => IkMethod::SelectivelyDamped {
                 gamma_max: self.gamma_max_degrees.to_radians(),
@@ -109,7 +121,9 @@ impl UiState {
             IkMethod::PseudoInverse { threshold } => self.threshold = threshold,
             IkMethod::DampedLeastSquares { lambda } => self.lambda = lambda,
             IkMethod::LevenbergMarquardt { bias } => self.bias = bias,
-            IkMethod::SelectivelyDamped { gamma_max } => self.gamma_max_degrees = gamma_max.to_degrees(),
+            IkMethod::SelectivelyDamped { gamma_max } => {
+                self.gamma_max_degrees = gamma_max.to_degrees()
+            }
             IkMethod::AdaptiveTranspose => {}
         }
     }
@@ -120,7 +134,11 @@ pub fn press_rotate(controller: &mut FkController) {
     controller.apply = true;
 }
 
-pub fn menu_bar(mut contexts: EguiContexts, mut state: ResMut<UiState>, mut fk: Query<&mut FkController, With<FkArm>>) -> Result {
+pub fn menu_bar(
+    mut contexts: EguiContexts,
+    mut state: ResMut<UiState>,
+    mut fk: Query<&mut FkController, With<FkArm>>,
+) -> Result {
     let ctx = contexts.ctx_mut()?;
     let state = &mut *state;
     egui::TopBottomPanel::top("menu").show(ctx, |ui| {
@@ -168,26 +186,42 @@ pub fn kinematics_window(
         .open(&mut open)
         .default_pos([10.0, 36.0])
         .default_width(320.0)
+        .default_height(600.0)
         .resizable(false)
         .vscroll(true)
         .show(ctx, |ui| {
             if let Ok((entity, mut controller)) = fk.single_mut() {
                 ui.heading("Options FK");
-                egui::Grid::new("fk").num_columns(4).spacing([6.0, 4.0]).show(ui, |ui| {
-                    ui.label("");
-                    for axis in ["X", "Y", "Z"] {
-                        ui.label(axis);
-                    }
-                    ui.end_row();
-                    let controller = &mut *controller;
-                    for (label, joint) in ["Shoulder", "Elbow", "Wrist"].iter().zip(controller.joints.iter_mut()) {
-                        ui.label(*label);
-                        for value in [&mut joint.angles.x, &mut joint.angles.y, &mut joint.angles.z] {
-                            ui.add(egui::DragValue::new(value).speed(1.0).range(-180.0..=180.0).suffix("°"));
+                egui::Grid::new("fk")
+                    .num_columns(4)
+                    .spacing([6.0, 4.0])
+                    .show(ui, |ui| {
+                        ui.label("");
+                        for axis in ["X", "Y", "Z"] {
+                            ui.label(axis);
                         }
                         ui.end_row();
-                    }
-                });
+                        let controller = &mut *controller;
+                        for (label, joint) in ["Shoulder", "Elbow", "Wrist"]
+                            .iter()
+                            .zip(controller.joints.iter_mut())
+                        {
+                            ui.label(*label);
+                            for value in [
+                                &mut joint.angles.x,
+                                &mut joint.angles.y,
+                                &mut joint.angles.z,
+                            ] {
+                                ui.add(
+                                    egui::DragValue::new(value)
+                                        .speed(1.0)
+                                        .range(-180.0..=180.0)
+                                        .suffix("°"),
+                                );
+                            }
+                            ui.end_row();
+                        }
+                    });
                 ui.horizontal(|ui| {
                     if ui.button("Rotate").clicked() {
                         press_rotate(&mut controller);
@@ -214,70 +248,89 @@ pub fn kinematics_window(
                     method = state.method(index);
                 }
             }
-            egui::Grid::new("ik").num_columns(2).spacing([8.0, 4.0]).show(ui, |ui| {
-                match &mut method {
-                    IkMethod::JacobianTranspose { alpha } => {
-                        // Shown in the coursework's units: its 16 was applied in degrees.
-                        let mut degrees = alpha.to_degrees();
-                        ui.label("alpha (coursework units)");
-                        ui.add(egui::DragValue::new(&mut degrees).speed(0.2).range(0.01..=500.0))
+            egui::Grid::new("ik")
+                .num_columns(2)
+                .spacing([8.0, 4.0])
+                .show(ui, |ui| {
+                    match &mut method {
+                        IkMethod::JacobianTranspose { alpha } => {
+                            // Shown in the coursework's units: its 16 was applied in degrees.
+                            let mut degrees = alpha.to_degrees();
+                            ui.label("alpha (coursework units)");
+                            ui.add(
+                                egui::DragValue::new(&mut degrees)
+                                    .speed(0.2)
+                                    .range(0.01..=500.0),
+                            )
                             .on_hover_text("d = alpha * J^T e; 16 (deg) = 0.279 rad/m^2");
-                        *alpha = degrees.to_radians();
-                        ui.end_row();
+                            *alpha = degrees.to_radians();
+                            ui.end_row();
+                        }
+                        IkMethod::PseudoInverse { threshold } => {
+                            ui.label("threshold (relative)");
+                            ui.add(
+                                egui::DragValue::new(threshold)
+                                    .speed(0.001)
+                                    .range(1e-4..=0.5),
+                            );
+                            ui.end_row();
+                        }
+                        IkMethod::DampedLeastSquares { lambda } => {
+                            ui.label("lambda (m)");
+                            ui.add(egui::DragValue::new(lambda).speed(0.005).range(0.001..=2.0));
+                            ui.end_row();
+                        }
+                        IkMethod::LevenbergMarquardt { bias } => {
+                            ui.label("bias (m)");
+                            ui.add(egui::DragValue::new(bias).speed(0.001).range(0.0001..=1.0));
+                            ui.end_row();
+                        }
+                        IkMethod::SelectivelyDamped { gamma_max } => {
+                            let mut degrees = gamma_max.to_degrees();
+                            ui.label("gamma max (°)");
+                            ui.add(
+                                egui::DragValue::new(&mut degrees)
+                                    .speed(0.5)
+                                    .range(0.5..=180.0),
+                            );
+                            *gamma_max = degrees.to_radians();
+                            ui.end_row();
+                        }
+                        IkMethod::AdaptiveTranspose => {
+                            ui.label("alpha");
+                            ui.label("adaptive (Buss)");
+                            ui.end_row();
+                        }
                     }
-                    IkMethod::PseudoInverse { threshold } => {
-                        ui.label("threshold (relative)");
-                        ui.add(egui::DragValue::new(threshold).speed(0.001).range(1e-4..=0.5));
-                        ui.end_row();
+                    let mut iterations = chain.iterations;
+                    ui.label("iterations / frame");
+                    ui.add(egui::DragValue::new(&mut iterations).range(1..=500));
+                    ui.end_row();
+                    let mut tolerance_mm = chain.tolerance * 1000.0;
+                    ui.label("tolerance (mm)");
+                    ui.add(
+                        egui::DragValue::new(&mut tolerance_mm)
+                            .speed(0.05)
+                            .range(0.01..=100.0),
+                    );
+                    ui.end_row();
+                    let mut model = chain.joint_model;
+                    ui.label("joints");
+                    ui.horizontal(|ui| {
+                        ui.radio_value(&mut model, IkJointModel::Adaptive, "adaptive axis");
+                        ui.radio_value(&mut model, IkJointModel::Ball, "ball");
+                    });
+                    ui.end_row();
+                    if iterations != chain.iterations {
+                        chain.iterations = iterations;
                     }
-                    IkMethod::DampedLeastSquares { lambda } => {
-                        ui.label("lambda (m)");
-                        ui.add(egui::DragValue::new(lambda).speed(0.005).range(0.001..=2.0));
-                        ui.end_row();
+                    if (tolerance_mm / 1000.0 - chain.tolerance).abs() > 1e-9 {
+                        chain.tolerance = tolerance_mm / 1000.0;
                     }
-                    IkMethod::LevenbergMarquardt { bias } => {
-                        ui.label("bias (m)");
-                        ui.add(egui::DragValue::new(bias).speed(0.001).range(0.0001..=1.0));
-                        ui.end_row();
+                    if model != chain.joint_model {
+                        chain.joint_model = model;
                     }
-                    IkMethod::SelectivelyDamped { gamma_max } => {
-                        let mut degrees = gamma_max.to_degrees();
-                        ui.label("gamma max (°)");
-                        ui.add(egui::DragValue::new(&mut degrees).speed(0.5).range(0.5..=180.0));
-                        *gamma_max = degrees.to_radians();
-                        ui.end_row();
-                    }
-                    IkMethod::AdaptiveTranspose => {
-                        ui.label("alpha");
-                        ui.label("adaptive (Buss)");
-                        ui.end_row();
-                    }
-                }
-                let mut iterations = chain.iterations;
-                ui.label("iterations / frame");
-                ui.add(egui::DragValue::new(&mut iterations).range(1..=500));
-                ui.end_row();
-                let mut tolerance_mm = chain.tolerance * 1000.0;
-                ui.label("tolerance (mm)");
-                ui.add(egui::DragValue::new(&mut tolerance_mm).speed(0.05).range(0.01..=100.0));
-                ui.end_row();
-                let mut model = chain.joint_model;
-                ui.label("joints");
-                ui.horizontal(|ui| {
-                    ui.radio_value(&mut model, IkJointModel::Adaptive, "adaptive axis");
-                    ui.radio_value(&mut model, IkJointModel::Ball, "ball");
                 });
-                ui.end_row();
-                if iterations != chain.iterations {
-                    chain.iterations = iterations;
-                }
-                if (tolerance_mm / 1000.0 - chain.tolerance).abs() > 1e-9 {
-                    chain.tolerance = tolerance_mm / 1000.0;
-                }
-                if model != chain.joint_model {
-                    chain.joint_model = model;
-                }
-            });
             state.remember(&method);
             if method != chain.method {
                 chain.method = method;
@@ -327,7 +380,11 @@ pub fn kinematics_window(
                 .x_axis_label("s")
                 .y_axis_label("error (mm)")
                 .show(ui, |plot| {
-                    plot.line(Line::new("error", PlotPoints::from(relative)).color(egui::Color32::LIGHT_RED).width(1.5));
+                    plot.line(
+                        Line::new("error", PlotPoints::from(relative))
+                            .color(egui::Color32::LIGHT_RED)
+                            .width(1.5),
+                    );
                 });
 
             ui.separator();
@@ -346,7 +403,10 @@ fn describe(status: &IkStatus) -> (String, egui::Color32) {
     match status.state {
         IkState::Converged => ("on target".into(), egui::Color32::LIGHT_GREEN),
         IkState::Moving => ("moving towards the target".into(), egui::Color32::YELLOW),
-        IkState::Unreachable => ("out of reach: holding the closest pose".into(), egui::Color32::from_rgb(255, 140, 60)),
+        IkState::Unreachable => (
+            "out of reach: holding the closest pose".into(),
+            egui::Color32::from_rgb(255, 140, 60),
+        ),
         IkState::Disabled => ("disabled".into(), egui::Color32::GRAY),
         IkState::Pending => ("not solved yet".into(), egui::Color32::GRAY),
         IkState::Invalid(reason) => (invalid_text(reason), egui::Color32::LIGHT_RED),
