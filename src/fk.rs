@@ -89,7 +89,9 @@ pub fn apply_fk_controllers(
             continue;
         }
         let controller = &mut *controller;
-        if controller.capture {
+        // Angles set to be applied win over a pending capture (e.g. `new` then
+        // `set_angles` before the first update).
+        if controller.capture && !controller.apply {
             for fk in &mut controller.joints {
                 match transforms.get(fk.joint) {
                     Ok(transform) => fk.angles = angles_from_rotation(transform.rotation),
@@ -99,8 +101,8 @@ pub fn apply_fk_controllers(
                     ),
                 }
             }
-            controller.capture = false;
         }
+        controller.capture = false;
         if controller.apply {
             for fk in &controller.joints {
                 if !fk.angles.is_finite() {

@@ -80,7 +80,8 @@ pub fn solve_ik_chains(
     chains
         .par_iter_mut()
         .for_each(|(entity, chain, mut status, mut cache)| {
-            let cache = &mut *cache;
+            // Scratch space: writing it is not a change anyone needs to see.
+            let cache = cache.bypass_change_detection();
             cache.pending_write = false;
             if !chain.enabled {
                 if status.state != IkState::Disabled {
@@ -127,6 +128,7 @@ pub fn write_ik_poses(mut chains: Query<&mut IkSolveCache>, mut transforms: Quer
         if !cache.pending_write {
             continue;
         }
+        let cache = cache.bypass_change_detection();
         cache.pending_write = false;
         for (entity, joint) in cache.entities.iter().zip(&cache.chain.joints) {
             // The solver never produces a non-finite rotation; this is the last guard.
@@ -173,7 +175,12 @@ fn solve_chain(
         let model = joint_models.get(entity).map_or(chain.joint_model, |j| j.0);
         cache.chain.joints.push(Joint {
             translation: transform.translation,
-            rotation: transform.rotation,
+            // A non-unit quaternion would scale the joint; Bevy users mean the rotation.
+            rotation: if transform.rotation.length_squared() > 1e-12 {
+                transform.rotation.normalize()
+            } else {
+                transform.rotation
+            },
             scale: transform.scale,
             model: model.into(),
         });

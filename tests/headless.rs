@@ -458,6 +458,9 @@ fn targets_on_a_joint_or_on_the_effector_are_handled() {
                 "{name}"
             );
         }
+        // The arm folds so the fingertip reaches the joint's old position.
+        assert_eq!(scene.status().state, IkState::Converged, "{name}");
+        assert!(scene.fingertip().distance(joint) <= 1e-3, "{name}");
         assert!(scene.all_transforms_finite());
     }
 }

@@ -29,9 +29,7 @@ impl Jacobian {
     /// Builds the columns for `chain` in `pose`, for a world-space error `error`
     /// (`target - effector`, used by the adaptive axis model only).
     pub fn build(&mut self, chain: &Chain, pose: &Pose, error: Vec3A) {
-        self.joint.clear();
-        self.axis.clear();
-        self.column.clear();
+        self.clear();
         for (index, joint) in chain.joints.iter().enumerate() {
             let linear = pose.parent_world[index].matrix3;
             let r = pose.to_effector[index];
@@ -64,6 +62,13 @@ impl Jacobian {
     pub fn len(&self) -> usize {
         self.column.len()
     }
+
+    /// Forgets every column.
+    pub fn clear(&mut self) {
+        self.joint.clear();
+        self.axis.clear();
+        self.column.clear();
+    }
 }
 
 /// The coursework's adaptive axis, generalised to any parent frame: the unit axis `b`
@@ -81,8 +86,8 @@ fn adaptive_axis(linear: Mat3A, r: Vec3A, error: Vec3A) -> Vec3A {
     let length = axis.length();
     if length > DEGENERATE * scale && length > 0.0 {
         axis / length
-    } else if r.length_squared() > 0.0 {
-        r.any_orthonormal_vector()
+    } else if let Some(direction) = r.try_normalize() {
+        direction.any_orthonormal_vector()
     } else {
         Vec3A::X
     }
@@ -193,6 +198,23 @@ mod tests {
                 "{world_axis:?} vs {coursework:?}"
             );
         }
+    }
+
+    #[test]
+    fn collinear_fallback_axis_is_a_unit_perpendicular() {
+        // A diagonal bone in a centimetre-scaled rig, the target on its line.
+        let chain = Chain::new(
+            Affine3A::from_scale(Vec3::splat(0.01)),
+            Vec3::new(30.0, 30.0, 0.0),
+        )
+        .with_joint(Joint::new(Vec3::ZERO, JointModel::Adaptive));
+        let mut pose = Pose::default();
+        pose.evaluate(&chain);
+        let mut jacobian = Jacobian::default();
+        jacobian.build(&chain, &pose, pose.effector * 0.5);
+        let axis = jacobian.axis[0];
+        assert!((axis.length() - 1.0).abs() < 1e-5, "{axis:?}");
+        assert!(axis.dot(pose.to_effector[0]).abs() < 1e-4);
     }
 
     #[test]

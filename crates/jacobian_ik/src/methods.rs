@@ -2,8 +2,9 @@
 //!
 //! All methods work through the 3x3 matrix `G = J J^T` (position goals have three
 //! rows), so one iteration costs O(joints) whatever the method: for the SVD-based
-//! methods, `J = U S V^T` gives `G = U S^2 U^T`, so nalgebra's SVD of `G` yields `U`
-//! and `S`, and each right singular vector is `v_i = J^T u_i / s_i`.
+//! methods, the SVD `J = U S V^T` gives `G = U S^2 U^T`, so nalgebra's symmetric
+//! eigendecomposition of `G` yields `U` and `S` (without squaring `G` again, as a general
+//! SVD of `G` would), and each right singular vector is `v_i = J^T u_i / s_i`.
 
 use core::f32::consts::PI;
 
@@ -121,6 +122,9 @@ impl Method {
     /// column). Returns `false` when no finite step exists.
     pub(crate) fn step(&self, jacobian: &Jacobian, error: Vec3A, delta: &mut [f32]) -> bool {
         let columns = &jacobian.column;
+        if !(error.is_finite() && columns.iter().all(|c| c.is_finite())) {
+            return false;
+        }
         let e = to_f64(error);
         match *self {
             Method::JacobianTranspose { alpha } => {
@@ -136,11 +140,12 @@ impl Method {
                     jjte += c * c.dot(e);
                 }
                 let denominator = jjte.length_squared();
-                if denominator <= f64::MIN_POSITIVE {
+                let alpha = (e.dot(jjte) / denominator) as f32;
+                if !alpha.is_finite() {
+                    // J J^T e vanishes: no descent direction along the gradient.
                     delta.fill(0.0);
                     return true;
                 }
-                let alpha = (e.dot(jjte) / denominator) as f32;
                 for (d, c) in delta.iter_mut().zip(columns) {
                     *d = alpha * c.dot(error);
                 }
@@ -148,7 +153,11 @@ impl Method {
             Method::PseudoInverse { threshold } => {
                 // d = J^T U S^-2 U^T e over the kept singular values.
                 let Some((u, s)) = singular_triples(columns) else {
-                    return false;
+                    // The decomposition did not converge (never seen): a lightly
+                    // damped solve is the closest well-defined step.
+                    let g = gram(columns);
+                    let damping = f64::from(threshold).powi(2) * g.trace();
+                    return damped(columns, e, damping, delta);
                 };
                 let cutoff = f64::from(threshold) * s[0];
                 let mut y = DVec3::ZERO;
@@ -198,6 +207,8 @@ fn gram(columns: &[Vec3A]) -> Matrix3<f64> {
 /// `delta = J^T (J J^T + damping I)^-1 e`, by Cholesky.
 fn damped(columns: &[Vec3A], e: DVec3, damping: f64, delta: &mut [f32]) -> bool {
     let mut g = gram(columns);
+    // A floor relative to the matrix keeps the factorisation defined for any damping.
+    let damping = damping.max(1e-12 * g.trace()).max(f64::MIN_POSITIVE);
     for i in 0..3 {
         g[(i, i)] += damping;
     }
@@ -218,18 +229,17 @@ fn transpose_times(columns: &[Vec3A], y: DVec3, delta: &mut [f32]) {
 }
 
 /// Left singular vectors `u_i` and singular values `s_i` of `J` (largest first), from
-/// the SVD of `J J^T`.
+/// the symmetric eigendecomposition `J J^T = U S^2 U^T`.
 fn singular_triples(columns: &[Vec3A]) -> Option<([DVec3; 3], [f64; 3])> {
-    let svd = gram(columns).svd(true, false);
-    let u = svd.u?;
+    let eigen = gram(columns).try_symmetric_eigen(f64::EPSILON, 1000)?;
     let mut order = [0usize, 1, 2];
-    order.sort_by(|&a, &b| svd.singular_values[b].total_cmp(&svd.singular_values[a]));
+    order.sort_by(|&a, &b| eigen.eigenvalues[b].total_cmp(&eigen.eigenvalues[a]));
     let mut vectors = [DVec3::ZERO; 3];
     let mut values = [0.0; 3];
     for (slot, &i) in order.iter().enumerate() {
-        let column = u.column(i);
+        let column = eigen.eigenvectors.column(i);
         vectors[slot] = DVec3::new(column[0], column[1], column[2]);
-        values[slot] = svd.singular_values[i].max(0.0).sqrt();
+        values[slot] = eigen.eigenvalues[i].max(0.0).sqrt();
     }
     values
         .iter()

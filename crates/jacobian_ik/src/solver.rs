@@ -74,8 +74,9 @@ pub enum SolveOutcome {
     Converged,
     /// The iteration budget ran out while the error was still shrinking.
     Moving,
-    /// No step reduced the error any further: the target is out of reach (or the chain
-    /// is stuck in a singular pose). The pose is the closest one found.
+    /// The error stopped shrinking: the target is out of reach (no step gains more than
+    /// a sliver), or no step reduces the error at all (a singular pose). The pose is the
+    /// closest one found.
     Stalled,
 }
 
@@ -84,7 +85,7 @@ pub enum SolveOutcome {
 pub struct SolveReport {
     /// Distance from the effector to the target after the solve, in metres.
     pub error: f32,
-    /// Iterations (accepted or rejected steps) used.
+    /// Iterations (Jacobian evaluations) used.
     pub iterations: u32,
     /// How the solve ended.
     pub outcome: SolveOutcome,
@@ -118,6 +119,7 @@ pub struct Solver {
     jacobian: Jacobian,
     delta: Vec<f32>,
     saved: Vec<Quat>,
+    initial: Vec<Quat>,
 }
 
 impl Solver {
@@ -134,9 +136,15 @@ impl Solver {
             return Err(IkError::NonFiniteTarget);
         }
         chain.check_transforms()?;
+        // The Jacobian describes the pose of the last iteration of this solve only.
+        self.jacobian.clear();
         self.pose.evaluate(chain);
         let reach = self.pose.check_bones()?;
         let target = Vec3A::from(target);
+        // Beyond the reach of the straightened chain: progress can only be a creep.
+        let out_of_reach = target.distance(self.pose.joint_world[0]) > reach;
+        self.initial.clear();
+        self.initial.extend(chain.joints.iter().map(|j| j.rotation));
 
         let mut error = target - self.pose.effector;
         let mut distance = error.length();
@@ -157,9 +165,12 @@ impl Solver {
             self.delta.clear();
             self.delta.resize(self.jacobian.len(), 0.0);
             if !settings.method.step(&self.jacobian, aim, &mut self.delta) {
+                for (joint, rotation) in chain.joints.iter_mut().zip(&self.initial) {
+                    joint.rotation = *rotation;
+                }
                 return Err(IkError::NumericalFailure);
             }
-            let largest = self.delta.iter().fold(0.0f32, |m, d| m.max(d.abs()));
+            let largest = self.largest_turn();
             if largest > settings.max_joint_step {
                 let shrink = settings.max_joint_step / largest;
                 self.delta.iter_mut().for_each(|d| *d *= shrink);
@@ -183,12 +194,14 @@ impl Solver {
                 }
                 scale *= 0.5;
             }
-            // A step that improves by less than a sliver is not taken either: the arm
-            // has stretched as far as it can towards an unreachable target, and creeping
-            // on would only shuffle the joints.
+            // Towards a target out of reach, a step that improves by less than a sliver
+            // is not taken either: the arm has stretched as far as it can, and creeping
+            // on would only shuffle the joints. Towards a reachable target any strict
+            // improvement is kept, however slow.
             match accepted {
                 Some((new_error, new_distance))
-                    if new_distance <= settings.tolerance
+                    if !out_of_reach
+                        || new_distance <= settings.tolerance
                         || distance - new_distance > STALL_FRACTION * distance =>
                 {
                     error = new_error;
@@ -225,6 +238,23 @@ impl Solver {
             let turn = Quat::from_scaled_axis(rotation_vector.into());
             joint.rotation = (turn * self.saved[index]).normalize();
         }
+    }
+
+    /// The largest rotation angle any joint makes in the step (a ball joint turns by the
+    /// length of its rotation vector, not by its largest component).
+    fn largest_turn(&self) -> f32 {
+        let mut largest = 0.0f32;
+        let mut k = 0;
+        while k < self.jacobian.len() {
+            let joint = self.jacobian.joint[k];
+            let mut rotation_vector = Vec3A::ZERO;
+            while k < self.jacobian.len() && self.jacobian.joint[k] == joint {
+                rotation_vector += self.jacobian.axis[k] * self.delta[k];
+                k += 1;
+            }
+            largest = largest.max(rotation_vector.length());
+        }
+        largest
     }
 
     fn restore(&self, chain: &mut Chain) {
