@@ -26,7 +26,8 @@ pub fn rotation_from_angles(degrees: Vec3) -> Quat {
 pub fn angles_from_rotation(rotation: Quat) -> Vec3 {
     // glam's ZYX order is intrinsic Z, then Y, then X: exactly qz * qy * qx.
     let (z, y, x) = rotation.normalize().to_euler(EulerRot::ZYX);
-    Vec3::new(x.to_degrees(), y.to_degrees(), z.to_degrees())
+    // `+ 0.0` turns -0 into 0, which a window would otherwise print as "-0".
+    Vec3::new(x.to_degrees(), y.to_degrees(), z.to_degrees()) + Vec3::ZERO
 }
 
 #[cfg(test)]
