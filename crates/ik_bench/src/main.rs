@@ -1,0 +1,223 @@
+//! Benchmarks of the solver and the plugin. Run them in release:
+//!
+//! ```text
+//! cargo run --release -p ik_bench -- all          # everything, a few minutes
+//! cargo run --release -p ik_bench -- all --smoke  # a few targets and frames (CI)
+//! cargo run --release -p ik_bench -- kernel | convergence | scale [--threads N]
+//! ```
+//!
+//! Timing: every figure is the median of many samples after a warm-up, with the 10th
+//! and 90th percentiles as the spread. Markdown tables go to standard output; `--svg DIR`
+//! also writes the plots.
+
+mod harness;
+mod scale;
+mod svg;
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use glam::{Affine3A, Quat, Vec3};
+use jacobian_ik::rigs::{kyle_right_arm, reachable_targets, seven_joint_arm};
+use jacobian_ik::{Chain, Joint, JointModel, Method, SolveOutcome, SolveSettings, Solver};
+
+use harness::{Summary, fit_exponent, summarize};
+
+/// Every method, with the parameters the README recommends.
+const METHODS: [(&str, Method); 6] = [
+    ("transpose (alpha 16 deg)", Method::COURSEWORK_TRANSPOSE),
+    ("adaptive transpose", Method::AdaptiveTranspose),
+    ("pseudo-inverse 0.01", Method::PSEUDO_INVERSE),
+    ("DLS lambda 0.1", Method::COURSEWORK_DLS),
+    ("Levenberg-Marquardt", Method::LEVENBERG_MARQUARDT),
+    ("SDLS", Method::SDLS),
+];
+
+struct Options {
+    smoke: bool,
+    threads: Option<usize>,
+    svg: Option<std::path::PathBuf>,
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let value = |flag: &str| {
+        args.iter()
+            .position(|a| a == flag)
+            .and_then(|i| args.get(i + 1))
+    };
+    let options = Options {
+        smoke: args.iter().any(|a| a == "--smoke"),
+        threads: value("--threads").and_then(|t| t.parse().ok()),
+        svg: value("--svg").map(Into::into),
+    };
+    let mode = args.first().map_or("all", String::as_str);
+    if cfg!(debug_assertions) && !options.smoke {
+        eprintln!("warning: benchmarks built without optimisations; use --release");
+    }
+    match mode {
+        "kernel" => kernel(&options),
+        "convergence" => convergence(&options),
+        "scale" => scale::run(&options),
+        "all" => {
+            kernel(&options);
+            convergence(&options);
+            scale::run(&options);
+        }
+        other => {
+            eprintln!("unknown mode {other}: kernel, convergence, scale or all");
+            std::process::exit(2);
+        }
+    }
+}
+
+/// A chain of `n` hinge joints with alternating axes and a total length of 1 m,
+/// bent in its start pose.
+fn hinge_chain(n: usize) -> Chain {
+    let link = 1.0 / n as f32;
+    let mut chain = Chain::new(Affine3A::IDENTITY, Vec3::Y * link);
+    for i in 0..n {
+        let axis = [Vec3::Z, Vec3::X, Vec3::Y][i % 3];
+        let offset = if i == 0 { Vec3::ZERO } else { Vec3::Y * link };
+        chain.joints.push(
+            Joint::new(offset, JointModel::Hinge { axis })
+                .with_rotation(Quat::from_axis_angle(axis, 0.3 / (1.0 + i as f32 * 0.1))),
+        );
+    }
+    chain
+}
+
+/// 1. Time per iteration of each method on chains of 3, 7, 30 and 100 joints.
+fn kernel(options: &Options) {
+    println!("## Solver kernel: time per iteration\n");
+    println!(
+        "Hinge chains of 1 m with alternating axes; one solve of up to 10 iterations from a bent pose towards a target at 60% of the reach, timed {} times; the time of a solve divided by its iterations.\n",
+        if options.smoke { 20 } else { 2000 }
+    );
+    println!("| method | 3 joints | 7 joints | 30 joints | 100 joints | growth exponent |");
+    println!("|---|---|---|---|---|---|");
+    let sizes = [3usize, 7, 30, 100];
+    let mut series = Vec::new();
+    for (name, method) in METHODS {
+        let mut cells = Vec::new();
+        let mut medians = Vec::new();
+        for &n in &sizes {
+            let rest = hinge_chain(n);
+            let target = Vec3::new(0.35, 0.4, 0.2);
+            let settings = SolveSettings {
+                method,
+                max_iterations: 10,
+                tolerance: 1e-7,
+                ..SolveSettings::default()
+            };
+            let mut solver = Solver::default();
+            let mut chain = rest.clone();
+            let samples = if options.smoke { 20 } else { 2000 };
+            let mut times = Vec::with_capacity(samples);
+            for sample in 0..(samples + samples / 10) {
+                chain.joints.copy_from_slice(&rest.joints);
+                let start = Instant::now();
+                let report = solver
+                    .solve(black_box(&mut chain), black_box(target), &settings)
+                    .unwrap();
+                let elapsed = start.elapsed().as_secs_f64();
+                if sample >= samples / 10 {
+                    times.push(elapsed / f64::from(report.iterations.max(1)));
+                }
+            }
+            let summary = summarize(&mut times);
+            medians.push(summary.median);
+            cells.push(summary.micros());
+        }
+        let exponent = fit_exponent(&sizes.map(|n| n as f64), &medians);
+        println!("| {name} | {} | {exponent:.2} |", cells.join(" | "));
+        series.push((
+            name,
+            sizes
+                .iter()
+                .map(|&n| n as f64)
+                .zip(medians.iter().map(|m| m * 1e6))
+                .collect::<Vec<_>>(),
+        ));
+    }
+    println!(
+        "\nTimes in microseconds: median (10th-90th percentile). The exponent is the slope of log(time) against log(joints).\n"
+    );
+    if let Some(dir) = &options.svg {
+        svg::write(
+            &dir.join("bench-time-vs-joints.svg"),
+            "Time per iteration vs joints",
+            "joints",
+            "µs per iteration",
+            &series,
+        );
+    }
+}
+
+/// 2. Success rate, iterations and time per solve over 1,000 seeded reachable targets.
+fn convergence(options: &Options) {
+    let count = if options.smoke { 20 } else { 1000 };
+    println!("## Convergence: {count} seeded random reachable targets, 1 mm, from the rest pose\n");
+    println!("| arm | method | cap | success | mean it. | p95 it. | mean time | p95 time |");
+    println!("|---|---|---|---|---|---|---|---|");
+    let arms = [
+        ("Kyle arm (adaptive)", kyle_right_arm(JointModel::Adaptive)),
+        ("Kyle arm (ball)", kyle_right_arm(JointModel::Ball)),
+        ("7-joint hinge arm", seven_joint_arm()),
+    ];
+    for (arm, rest) in &arms {
+        let targets = reachable_targets(rest, count, 2026);
+        for (name, method) in METHODS {
+            let cap = match method {
+                Method::JacobianTranspose { .. } => 1000,
+                Method::AdaptiveTranspose => 200,
+                _ => 100,
+            };
+            let settings = SolveSettings {
+                method,
+                max_iterations: cap,
+                tolerance: 1e-3,
+                ..SolveSettings::default()
+            };
+            let mut solver = Solver::default();
+            let mut iterations = Vec::new();
+            let mut times = Vec::new();
+            let mut successes = 0;
+            for target in &targets {
+                let mut chain = rest.clone();
+                let start = Instant::now();
+                let report = solver.solve(&mut chain, *target, &settings).unwrap();
+                let elapsed = start.elapsed().as_secs_f64();
+                times.push(elapsed);
+                if report.outcome == SolveOutcome::Converged {
+                    successes += 1;
+                    iterations.push(f64::from(report.iterations));
+                }
+            }
+            let iterations = summarize(&mut iterations);
+            let times = summarize(&mut times);
+            println!(
+                "| {arm} | {name} | {cap} | {:.1}% | {:.1} | {:.0} | {:.2} µs | {:.2} µs |",
+                100.0 * successes as f64 / count as f64,
+                iterations.mean,
+                iterations.p95,
+                times.mean * 1e6,
+                times.p95 * 1e6
+            );
+        }
+    }
+    println!(
+        "\nIterations over the successful solves; times over all solves (failures run to the cap).\n"
+    );
+}
+
+impl Summary {
+    fn micros(&self) -> String {
+        format!(
+            "{:.3} ({:.3}-{:.3})",
+            self.median * 1e6,
+            self.p10 * 1e6,
+            self.p90 * 1e6
+        )
+    }
+}

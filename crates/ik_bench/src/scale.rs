@@ -1,0 +1,192 @@
+//! 4. Scale in Bevy: N robots, each right arm chasing its own moving target, solved by the
+//! plugin's systems. Time per frame of the IK systems, chains per second, thread
+//! scaling, and heap allocations per frame (a counting allocator).
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::process::Command;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::ExecutorKind;
+use bevy_jacobian_ik::kyle::spawn_kyle_skeleton;
+use bevy_jacobian_ik::{IkState, IkStatus, solve_ik_chains, write_ik_poses};
+use bevy_tasks::{ComputeTaskPool, TaskPoolBuilder};
+use bevy_transform::components::Transform;
+use glam::Vec3;
+
+use crate::Options;
+use crate::harness::{fit_exponent, summarize};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+const START: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
+
+pub fn run(options: &Options) {
+    let Some(threads) = options.threads else {
+        // A compute pool is set once per process: measure each thread count in a child.
+        println!("## Scale in Bevy: N robots, each right arm chasing its own moving target\n");
+        println!(
+            "Time of the plugin's IK systems per frame (`solve_ik_chains` + `write_ik_poses`), median (10th-90th percentile) over the measured frames, after a warm-up. Targets move about 1.5 mm a frame; tolerance 1 mm; default method (Levenberg-Marquardt).\n"
+        );
+        println!(
+            "| threads | chains | IK time per frame | chains solved per second | iterations per chain per frame | heap allocations per frame |"
+        );
+        println!("|---|---|---|---|---|---|");
+        let exe = std::env::current_exe().expect("own path");
+        let mut series = Vec::new();
+        for threads in [1usize, 2] {
+            let mut args = vec!["scale".to_string(), "--threads".into(), threads.to_string()];
+            if options.smoke {
+                args.push("--smoke".into());
+            }
+            let output = Command::new(&exe)
+                .args(&args)
+                .output()
+                .expect("run the scale child");
+            let text = String::from_utf8_lossy(&output.stdout);
+            let mut points = Vec::new();
+            for line in text.lines() {
+                println!("{line}");
+                let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+                if let (Some(n), Some(ms)) = (
+                    cells.get(2).and_then(|c| c.parse::<f64>().ok()),
+                    cells
+                        .get(3)
+                        .and_then(|c| c.split(' ').next()?.parse::<f64>().ok()),
+                ) {
+                    points.push((n, ms));
+                }
+            }
+            if !output.status.success() {
+                eprintln!(
+                    "scale child failed: {}",
+                    String::from_utf8_lossy(&output.stderr)
+                );
+                std::process::exit(1);
+            }
+            let exponent = fit_exponent(
+                &points.iter().map(|p| p.0).collect::<Vec<_>>(),
+                &points.iter().map(|p| p.1).collect::<Vec<_>>(),
+            );
+            series.push((
+                if threads == 1 {
+                    "1 thread"
+                } else {
+                    "2 threads"
+                },
+                points,
+                exponent,
+            ));
+        }
+        println!();
+        for (name, _, exponent) in &series {
+            println!("Growth with chains, {name}: time ~ chains^{exponent:.2}.");
+        }
+        println!();
+        if let Some(dir) = &options.svg {
+            let plot: Vec<(&str, Vec<(f64, f64)>)> =
+                series.iter().map(|(n, p, _)| (*n, p.clone())).collect();
+            crate::svg::write(
+                &dir.join("bench-time-vs-chains.svg"),
+                "IK time per frame vs chains",
+                "chains",
+                "ms per frame",
+                &plot,
+            );
+        }
+        return;
+    };
+    ComputeTaskPool::get_or_init(|| TaskPoolBuilder::new().num_threads(threads).build());
+    let sizes: &[usize] = if options.smoke {
+        &[1, 100]
+    } else {
+        &[1, 100, 1_000, 10_000]
+    };
+    for &n in sizes {
+        measure(threads, n, options.smoke);
+    }
+}
+
+fn measure(threads: usize, robots: usize, smoke: bool) {
+    let mut world = World::new();
+    let mut targets = Vec::with_capacity(robots);
+    let side = (robots as f64).sqrt().ceil() as usize;
+    for i in 0..robots {
+        let origin = Vec3::new((i % side) as f32 * 2.0, 0.0, (i / side) as f32 * 2.0);
+        let robot = world.spawn(Transform::from_translation(origin)).id();
+        let mut commands = world.commands();
+        let skeleton = spawn_kyle_skeleton(&mut commands, robot);
+        world.flush();
+        let target = world
+            .spawn(Transform::from_translation(origin + START))
+            .id();
+        world.spawn(skeleton.right_arm_chain(target));
+        targets.push((target, origin, i as f32 * 0.7));
+    }
+    let mut schedule = Schedule::default();
+    schedule.set_executor_kind(ExecutorKind::SingleThreaded);
+    schedule.add_systems((solve_ik_chains, write_ik_poses).chain());
+
+    let (warm_up, frames) = if smoke { (5, 10) } else { (30, 120) };
+    let mut times = Vec::with_capacity(frames);
+    let mut allocations = 0u64;
+    let mut iterations = 0u64;
+    let mut statuses = world.query::<&IkStatus>();
+    for frame in 0..(warm_up + frames) {
+        let t = frame as f32 / 60.0;
+        for (target, origin, phase) in &targets {
+            let wobble = Vec3::new((3.0 * t + phase).cos(), (3.0 * t + phase).sin(), 0.0) * 0.05;
+            if let Some(mut transform) = world.get_mut::<Transform>(*target) {
+                transform.translation = *origin + START + wobble;
+            }
+        }
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let start = Instant::now();
+        schedule.run(&mut world);
+        let elapsed = start.elapsed().as_secs_f64();
+        let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        if frame >= warm_up {
+            times.push(elapsed);
+            allocations += allocated;
+            iterations += statuses
+                .iter(&world)
+                .map(|s| u64::from(s.iterations))
+                .sum::<u64>();
+        }
+    }
+    let converged = statuses
+        .iter(&world)
+        .filter(|s| s.state == IkState::Converged)
+        .count();
+    assert_eq!(converged, robots, "every chain on target");
+    let summary = summarize(&mut times);
+    println!(
+        "| {threads} | {robots} | {:.3} ms ({:.3}-{:.3}) | {:.0} | {:.2} | {:.1} |",
+        summary.median * 1e3,
+        summary.p10 * 1e3,
+        summary.p90 * 1e3,
+        robots as f64 / summary.median,
+        iterations as f64 / (frames * robots) as f64,
+        allocations as f64 / frames as f64
+    );
+}
