@@ -3,7 +3,7 @@
 //! ```text
 //! cargo run --release -p ik_bench -- all          # everything, a few minutes
 //! cargo run --release -p ik_bench -- all --smoke  # a few targets and frames (CI)
-//! cargo run --release -p ik_bench -- kernel | convergence | scale [--threads N]
+//! cargo run --release -p ik_bench -- kernel | convergence | peers | scale [--threads N]
 //! ```
 //!
 //! Timing: every figure is the median of many samples after a warm-up, with the 10th
@@ -11,6 +11,7 @@
 //! also writes the plots.
 
 mod harness;
+mod peers;
 mod scale;
 mod svg;
 
@@ -59,13 +60,15 @@ fn main() {
         "kernel" => kernel(&options),
         "convergence" => convergence(&options),
         "scale" => scale::run(&options),
+        "peers" => peers::run(&options),
         "all" => {
             kernel(&options);
             convergence(&options);
+            peers::run(&options);
             scale::run(&options);
         }
         other => {
-            eprintln!("unknown mode {other}: kernel, convergence, scale or all");
+            eprintln!("unknown mode {other}: kernel, convergence, peers, scale or all");
             std::process::exit(2);
         }
     }

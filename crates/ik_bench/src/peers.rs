@@ -1,0 +1,227 @@
+//! 3. Peers on the same problems in the same run: the `k` crate's `JacobianIkSolver`
+//! (openrr; pseudo-inverse by SVD), on the same chains converted exactly, the same
+//! targets, the same start pose and the same 1 mm tolerance.
+
+use std::time::Instant;
+
+use glam::{Quat, Vec3};
+use jacobian_ik::rigs::{kyle_right_arm, reachable_targets, seven_joint_arm};
+use jacobian_ik::{Chain, JointModel, Method, SolveOutcome, SolveSettings, Solver};
+use k::nalgebra::{Isometry3, Quaternion, Translation3, Unit, UnitQuaternion, Vector3};
+use k::prelude::*;
+use k::{Constraints, JacobianIkSolver, JointType, NodeBuilder};
+
+use crate::Options;
+use crate::harness::summarize;
+
+/// One revolute joint of the converted chain: offset and rest rotation from its parent,
+/// axis in its own frame.
+struct Hinge {
+    translation: Vec3,
+    rotation: Quat,
+    axis: Vec3,
+}
+
+/// The chain as revolute joints: hinges as they are, each ball joint as three coincident
+/// hinges about X, Y and Z (the same reachable set; adaptive joints are ball joints
+/// whose axis the solver picks).
+fn hinges(chain: &Chain) -> Vec<Hinge> {
+    let mut out = Vec::new();
+    for joint in &chain.joints {
+        match joint.model {
+            JointModel::Hinge { axis } => out.push(Hinge {
+                translation: joint.translation,
+                rotation: joint.rotation,
+                axis: axis.normalize(),
+            }),
+            JointModel::Ball | JointModel::Adaptive => {
+                for (i, axis) in [Vec3::X, Vec3::Y, Vec3::Z].into_iter().enumerate() {
+                    out.push(Hinge {
+                        translation: if i == 0 {
+                            joint.translation
+                        } else {
+                            Vec3::ZERO
+                        },
+                        rotation: if i == 0 {
+                            joint.rotation
+                        } else {
+                            Quat::IDENTITY
+                        },
+                        axis,
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+fn translation(v: Vec3) -> Translation3<f64> {
+    Translation3::new(f64::from(v.x), f64::from(v.y), f64::from(v.z))
+}
+
+fn rotation(q: Quat) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_quaternion(Quaternion::new(
+        f64::from(q.w),
+        f64::from(q.x),
+        f64::from(q.y),
+        f64::from(q.z),
+    ))
+}
+
+/// The chain as a `k::SerialChain` from its base to a fixed effector link.
+fn to_k(chain: &Chain, hinges: &[Hinge]) -> k::SerialChain<f64> {
+    let (_, base_rotation, base_translation) = chain.base.to_scale_rotation_translation();
+    let base: k::Node<f64> = NodeBuilder::new()
+        .name("base")
+        .joint_type(JointType::Fixed)
+        .translation(translation(base_translation))
+        .rotation(rotation(base_rotation))
+        .finalize()
+        .into();
+    let mut parent = base.clone();
+    for (i, hinge) in hinges.iter().enumerate() {
+        let axis = Unit::new_normalize(Vector3::new(
+            f64::from(hinge.axis.x),
+            f64::from(hinge.axis.y),
+            f64::from(hinge.axis.z),
+        ));
+        let node: k::Node<f64> = NodeBuilder::new()
+            .name(&format!("joint{i}"))
+            .joint_type(JointType::Rotational { axis })
+            .translation(translation(hinge.translation))
+            .rotation(rotation(hinge.rotation))
+            .finalize()
+            .into();
+        node.set_parent(&parent);
+        parent = node;
+    }
+    let effector: k::Node<f64> = NodeBuilder::new()
+        .name("effector")
+        .joint_type(JointType::Fixed)
+        .translation(translation(chain.effector))
+        .finalize()
+        .into();
+    effector.set_parent(&parent);
+    k::SerialChain::from_end(&effector)
+}
+
+fn k_effector(arm: &k::SerialChain<f64>) -> Vec3 {
+    arm.update_transforms();
+    let p = arm.end_transform().translation.vector;
+    Vec3::new(p.x as f32, p.y as f32, p.z as f32)
+}
+
+/// Checks that `k`'s forward kinematics matches ours to 1e-6 m at rest and in random
+/// poses of the hinges.
+fn check_conversion(chain: &Chain, hinges: &[Hinge], arm: &k::SerialChain<f64>) {
+    let mut random = jacobian_ik::rigs::SplitMix64::new(7);
+    for pose in 0..20 {
+        let angles: Vec<f64> = if pose == 0 {
+            vec![0.0; hinges.len()]
+        } else {
+            (0..hinges.len())
+                .map(|_| f64::from(random.range(-3.0, 3.0)))
+                .collect()
+        };
+        arm.set_joint_positions(&angles).expect("no limits");
+        let theirs = k_effector(arm);
+        // Ours: the same hinges as a chain of hinge joints.
+        let mut ours = Chain::new(chain.base, chain.effector);
+        for (hinge, angle) in hinges.iter().zip(&angles) {
+            ours.joints.push(
+                jacobian_ik::Joint::new(hinge.translation, JointModel::Hinge { axis: hinge.axis })
+                    .with_rotation(
+                        hinge.rotation * Quat::from_axis_angle(hinge.axis, *angle as f32),
+                    ),
+            );
+        }
+        let mine = ours.end_effector_position();
+        assert!(
+            mine.distance(theirs) < 1e-6,
+            "conversion differs by {} m",
+            mine.distance(theirs)
+        );
+        if pose == 0 {
+            assert!(mine.distance(chain.end_effector_position()) < 1e-6);
+        }
+    }
+    arm.set_joint_positions(&vec![0.0; hinges.len()])
+        .expect("no limits");
+}
+
+pub fn run(options: &Options) {
+    let count = if options.smoke { 20 } else { 1000 };
+    println!("## Peers: the same {count} targets, start pose and 1 mm tolerance\n");
+    println!(
+        "The `k` crate (0.32, openrr) `JacobianIkSolver`, position only (`Constraints` without rotation), on the chain converted to revolute joints (a ball joint as three coincident hinges); its forward kinematics is checked against ours to 1e-6 m in 20 poses before timing. `k` defaults: `JacobianIkSolver::default()` (1 mm, multiplier 0.5, 10 tries); tuned: multiplier 1.0 and 100 tries. Ours: Levenberg-Marquardt, cap 100.\n"
+    );
+    println!("| arm | solver | success | mean time | p95 time | mean time vs ours |");
+    println!("|---|---|---|---|---|---|");
+    let arms = [
+        ("Kyle arm", kyle_right_arm(JointModel::Ball)),
+        ("7-joint hinge arm", seven_joint_arm()),
+    ];
+    for (name, rest) in &arms {
+        let targets = reachable_targets(rest, count, 2026);
+        let joints = hinges(rest);
+        let arm = to_k(rest, &joints);
+        check_conversion(rest, &joints, &arm);
+
+        // Ours, on the arm as we model it.
+        let settings = SolveSettings {
+            method: Method::LEVENBERG_MARQUARDT,
+            max_iterations: 100,
+            ..SolveSettings::default()
+        };
+        let mut solver = Solver::default();
+        let mut times = Vec::new();
+        let mut successes = 0;
+        for target in &targets {
+            let mut chain = rest.clone();
+            let start = Instant::now();
+            let report = solver.solve(&mut chain, *target, &settings).expect("valid");
+            times.push(start.elapsed().as_secs_f64());
+            successes += usize::from(report.outcome == SolveOutcome::Converged);
+        }
+        let ours = summarize(&mut times);
+        println!(
+            "| {name} | ours (Levenberg-Marquardt) | {:.1}% | {:.2} µs | {:.2} µs | 1.0x |",
+            100.0 * successes as f64 / count as f64,
+            ours.mean * 1e6,
+            ours.p95 * 1e6
+        );
+
+        let constraints = Constraints {
+            rotation_x: false,
+            rotation_y: false,
+            rotation_z: false,
+            ..Constraints::default()
+        };
+        for (label, peer) in [
+            ("k, defaults", JacobianIkSolver::default()),
+            ("k, tuned", JacobianIkSolver::new(0.001, 0.005, 1.0, 100)),
+        ] {
+            let zeros = vec![0.0; joints.len()];
+            let mut times = Vec::new();
+            let mut successes = 0;
+            for target in &targets {
+                arm.set_joint_positions(&zeros).expect("no limits");
+                let goal = Isometry3::from_parts(translation(*target), UnitQuaternion::identity());
+                let start = Instant::now();
+                let _ = peer.solve_with_constraints(&arm, &goal, &constraints);
+                times.push(start.elapsed().as_secs_f64());
+                successes += usize::from(k_effector(&arm).distance(*target) <= 1e-3);
+            }
+            let theirs = summarize(&mut times);
+            println!(
+                "| {name} | {label} | {:.1}% | {:.2} µs | {:.2} µs | {:.1}x |",
+                100.0 * successes as f64 / count as f64,
+                theirs.mean * 1e6,
+                theirs.p95 * 1e6,
+                theirs.mean / ours.mean
+            );
+        }
+    }
+    println!("\nrapier3d's multibody `inverse_kinematics` is not in this table yet.\n");
+}
