@@ -90,7 +90,7 @@ fn hinge_chain(n: usize) -> Chain {
     chain
 }
 
-/// 1. Time per iteration of each method on chains of 3, 7, 30 and 100 joints.
+/// Time per iteration of each method on chains of 3, 7, 30 and 100 joints.
 fn kernel(options: &Options) {
     println!("## Solver kernel: time per iteration\n");
     println!(
@@ -157,7 +157,7 @@ fn kernel(options: &Options) {
     }
 }
 
-/// 2. Success rate, iterations and time per solve over 1,000 seeded reachable targets.
+/// Success rate, iterations and time per solve over 1,000 seeded reachable targets.
 fn convergence(options: &Options) {
     let count = if options.smoke { 20 } else { 1000 };
     println!("## Convergence: {count} seeded random reachable targets, 1 mm, from the rest pose\n");

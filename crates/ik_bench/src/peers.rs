@@ -1,4 +1,4 @@
-//! 3. Peers on the same problems in the same run: the `k` crate's `JacobianIkSolver`
+//! Peers on the same problems in the same run: the `k` crate's `JacobianIkSolver`
 //! (openrr; pseudo-inverse by SVD), on the same chains converted exactly, the same
 //! targets, the same start pose and the same 1 mm tolerance.
 

@@ -1,4 +1,4 @@
-//! 4. Scale in Bevy: N robots, each right arm chasing its own moving target, solved by the
+//! Scale in Bevy: N robots, each right arm chasing its own moving target, solved by the
 //! plugin's systems. Time per frame of the IK systems, chains per second, thread
 //! scaling, and heap allocations per frame (a counting allocator).
 
