@@ -77,6 +77,8 @@ pub fn solve_ik_chains(
     hierarchy: Hierarchy,
     joint_models: Query<&IkJoint>,
 ) {
+    // Most apps have no per-joint override: skip a lookup per joint then.
+    let overrides = (!joint_models.is_empty()).then_some(&joint_models);
     chains
         .par_iter_mut()
         .for_each(|(entity, chain, mut status, mut cache)| {
@@ -90,7 +92,7 @@ pub fn solve_ik_chains(
                 }
                 return;
             }
-            let result = solve_chain(chain, cache, &hierarchy, &joint_models);
+            let result = solve_chain(chain, cache, &hierarchy, overrides);
             let next = match result {
                 Ok(report) => {
                     cache.pending_write = report.iterations > 0;
@@ -149,7 +151,7 @@ fn solve_chain(
     chain: &IkChain,
     cache: &mut IkSolveCache,
     hierarchy: &Hierarchy,
-    joint_models: &Query<&IkJoint>,
+    joint_models: Option<&Query<&IkJoint>>,
 ) -> Result<SolveReport, IkInvalid> {
     let settings = chain.settings();
     settings.validate().map_err(|e| invalid(e, cache))?;
@@ -172,7 +174,9 @@ fn solve_chain(
             return Err(IkInvalid::NotAnAncestorLine(entity));
         }
         previous = Some(entity);
-        let model = joint_models.get(entity).map_or(chain.joint_model, |j| j.0);
+        let model = joint_models
+            .and_then(|models| models.get(entity).ok())
+            .map_or(chain.joint_model, |j| j.0);
         cache.chain.joints.push(Joint {
             translation: transform.translation,
             // A non-unit quaternion would scale the joint; Bevy users mean the rotation.

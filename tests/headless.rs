@@ -624,3 +624,27 @@ fn many_chains_solve_together() {
         );
     }
 }
+
+#[test]
+fn a_joint_override_makes_the_elbow_a_hinge() {
+    let mut scene = kyle_scene();
+    let elbow = scene.joint(rigs::KYLE_RIGHT_ARM[1]);
+    scene
+        .app
+        .world_mut()
+        .entity_mut(elbow)
+        .insert(IkJoint(IkJointModel::Hinge { axis: Vec3::Z }));
+    scene.set_path(circle);
+    assert!(scene.run_until(IkState::Converged, 10).is_some());
+    for _ in 0..60 {
+        scene.app.update();
+    }
+    // The elbow only ever turned about its local Z axis (its rest rotation is identity).
+    let rotation = scene.app.world().get::<Transform>(elbow).unwrap().rotation;
+    assert!(
+        rotation.x.abs() < 1e-5 && rotation.y.abs() < 1e-5,
+        "{rotation:?}"
+    );
+    assert!(rotation.z.abs() > 1e-3, "the elbow moved");
+    assert_eq!(scene.status().state, IkState::Converged);
+}
