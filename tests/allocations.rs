@@ -2,11 +2,14 @@
 //! targets that move every frame, solved by the plugin's systems. (Its own test binary:
 //! it counts every allocation of the process.)
 //!
-//! The compute pool has one thread here, so Bevy's parallel iteration runs inline: the
-//! allocations counted are the plugin's own. Bevy's multi-threaded `par_iter` dispatch
-//! allocates its task handles, which is Bevy's cost, not the solver's.
+//! The compute pool has one thread here, so Bevy's parallel iteration runs inline on the
+//! test's thread, and only that thread's allocations are counted (the pool's idle worker
+//! and the test harness may allocate on their own threads at any time, e.g. a worker
+//! starting late on a cold machine). Bevy's multi-threaded `par_iter` dispatch allocates
+//! its task handles, which is Bevy's cost, not the solver's.
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use bevy::ecs::schedule::ExecutorKind;
@@ -21,16 +24,27 @@ struct Counting;
 
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    /// Set on the thread whose allocations are counted.
+    static COUNTED: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTED.try_with(Cell::get).unwrap_or(false) {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -88,11 +102,22 @@ fn steady_state_frames_do_not_allocate() {
     for n in 0..30 {
         frame(&mut world, n);
     }
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    // The counter sees this thread's allocations.
+    COUNTED.with(|c| c.set(true));
+    std::hint::black_box(vec![0u8; 16]);
+    COUNTED.with(|c| c.set(false));
+    assert_eq!(
+        ALLOCATIONS.swap(0, Ordering::SeqCst),
+        1,
+        "the counter works"
+    );
+
+    COUNTED.with(|c| c.set(true));
     for n in 30..330 {
         frame(&mut world, n);
     }
-    let allocations = ALLOCATIONS.load(Ordering::SeqCst) - before;
+    COUNTED.with(|c| c.set(false));
+    let allocations = ALLOCATIONS.load(Ordering::SeqCst);
 
     let mut statuses = world.query::<&IkStatus>();
     let solved: u32 = statuses.iter(&world).map(|s| s.iterations).sum();
