@@ -71,11 +71,11 @@ impl Plugin for KinematicsDebugPlugin {
 
 fn draw_chains(
     settings: Res<KinematicsDebugDraw>,
-    chains: Query<(&IkChain, &IkStatus, &IkSolveCache)>,
+    mut chains: Query<(&IkChain, &IkStatus, &mut IkSolveCache)>,
     globals: Query<&GlobalTransform>,
     mut gizmos: Gizmos<KinematicsGizmos>,
 ) {
-    for (chain, status, cache) in &chains {
+    for (chain, status, mut cache) in &mut chains {
         if matches!(
             status.state,
             IkState::Invalid(_) | IkState::Disabled | IkState::Pending
@@ -104,6 +104,8 @@ fn draw_chains(
             }
         }
         if settings.axes {
+            let cache = cache.bypass_change_detection();
+            cache.refresh_axes();
             for (joint, axis, _) in cache.axes() {
                 if let Ok(global) = globals.get(joint) {
                     let p = global.translation();

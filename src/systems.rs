@@ -34,6 +34,12 @@ impl IkSolveCache {
         self.target
     }
 
+    /// Makes [`IkSolveCache::axes`] show the current pose's axes even when the last solve
+    /// needed no iteration (debug drawing).
+    pub fn refresh_axes(&mut self) {
+        self.solver.refresh_axes(&self.chain, self.target);
+    }
+
     /// World rotation axis and Jacobian column of each degree of freedom of the last
     /// iteration, with the joint each belongs to.
     pub fn axes(&self) -> impl Iterator<Item = (Entity, Vec3, Vec3)> + '_ {

@@ -263,8 +263,22 @@ impl Solver {
         }
     }
 
+    /// Builds the Jacobian of the pose the last solve left, if that solve needed no
+    /// iteration (so [`Solver::axes_and_columns`] has something to show at rest). Only
+    /// for debug drawing: the solve itself never needs it.
+    pub fn refresh_axes(&mut self, chain: &Chain, target: Vec3) {
+        if self.jacobian.len() == 0
+            && !chain.joints.is_empty()
+            && self.pose.parent_world.len() == chain.joints.len()
+            && target.is_finite()
+        {
+            self.jacobian
+                .build(chain, &self.pose, Vec3A::from(target) - self.pose.effector);
+        }
+    }
+
     /// World-space rotation axis and Jacobian column of every degree of freedom, from the
-    /// last iteration of the last solve (for debug drawing).
+    /// last iteration of the last solve (see [`Solver::refresh_axes`]; for debug drawing).
     pub fn axes_and_columns(&self) -> impl Iterator<Item = (Vec3, Vec3)> + '_ {
         self.jacobian
             .axis
