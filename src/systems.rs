@@ -162,22 +162,26 @@ fn solve_chain(
     let settings = chain.settings();
     settings.validate().map_err(|e| invalid(e, cache))?;
     resolve_joints(&chain.joints, &mut cache.entities, hierarchy)?;
-    let (&first, &last) = match (cache.entities.first(), cache.entities.last()) {
-        (Some(first), Some(last)) => (first, last),
-        _ => return Err(IkInvalid::NoJoints),
+    let Some(&last) = cache.entities.last() else {
+        return Err(IkInvalid::NoJoints);
     };
 
-    // Joints, checked to form a line from parent to child.
+    // Joints, checked to form a line from parent to child; the first one's parent is
+    // the chain's base.
     cache.chain.joints.clear();
     let mut previous: Option<Entity> = None;
+    let mut base_parent: Option<Entity> = None;
     for &entity in &cache.entities {
         let (transform, parent) = hierarchy
             .get(entity)
             .map_err(|_| IkInvalid::MissingJoint(entity))?;
-        if let Some(previous) = previous
-            && parent.map(ChildOf::parent) != Some(previous)
-        {
-            return Err(IkInvalid::NotAnAncestorLine(entity));
+        let parent = parent.map(ChildOf::parent);
+        match previous {
+            Some(previous) if parent != Some(previous) => {
+                return Err(IkInvalid::NotAnAncestorLine(entity));
+            }
+            Some(_) => {}
+            None => base_parent = parent,
         }
         previous = Some(entity);
         let model = joint_models
@@ -196,14 +200,10 @@ fn solve_chain(
         });
     }
 
-    // The base: the first joint's parent, composed from this frame's local transforms.
-    let (_, first_parent) = hierarchy
-        .get(first)
-        .map_err(|_| IkInvalid::MissingJoint(first))?;
-    cache.chain.base = match first_parent {
-        Some(parent) => world_affine(hierarchy, parent.parent()).unwrap_or(Affine3A::IDENTITY),
-        None => Affine3A::IDENTITY,
-    };
+    // The base, composed from this frame's local transforms.
+    cache.chain.base = base_parent
+        .and_then(|parent| world_affine(hierarchy, parent))
+        .unwrap_or(Affine3A::IDENTITY);
 
     // The effector in the last joint's frame: walk up from the effector entity.
     cache.chain.effector = effector_in_tip_frame(chain, last, hierarchy)?;

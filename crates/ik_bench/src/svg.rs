@@ -38,41 +38,30 @@ pub fn write(
         r#"<rect width="100%" height="100%" fill="white"/><text x="{}" y="22" font-size="15">{title}</text>"#,
         left
     );
-    for decade in (ly0.floor() as i32)..=(ly1.ceil() as i32) {
-        for step in [1.0, 2.0, 5.0] {
-            let y = step * 10f64.powi(decade);
-            if y.log10() < ly0 || y.log10() > ly1 {
-                continue;
-            }
-            let _ = writeln!(
-                out,
-                r##"<line x1="{left}" x2="{}" y1="{:.1}" y2="{:.1}" stroke="#ddd"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##,
-                width - right,
-                sy(y),
-                sy(y),
-                left - 6.0,
-                sy(y) + 4.0,
-                label(y)
-            );
-        }
+    // Grid lines and labels at 1, 2 and 5 times each power of ten.
+    for y in ticks(ly0, ly1) {
+        let _ = writeln!(
+            out,
+            r##"<line x1="{left}" x2="{}" y1="{:.1}" y2="{:.1}" stroke="#ddd"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##,
+            width - right,
+            sy(y),
+            sy(y),
+            left - 6.0,
+            sy(y) + 4.0,
+            label(y)
+        );
     }
-    for decade in (lx0.floor() as i32)..=(lx1.ceil() as i32) {
-        for step in [1.0, 2.0, 5.0] {
-            let x = step * 10f64.powi(decade);
-            if x.log10() < lx0 || x.log10() > lx1 {
-                continue;
-            }
-            let _ = writeln!(
-                out,
-                r##"<line y1="{top}" y2="{}" x1="{:.1}" x2="{:.1}" stroke="#ddd"/><text y="{}" x="{:.1}" text-anchor="middle">{}</text>"##,
-                height - bottom,
-                sx(x),
-                sx(x),
-                height - bottom + 16.0,
-                sx(x),
-                label(x)
-            );
-        }
+    for x in ticks(lx0, lx1) {
+        let _ = writeln!(
+            out,
+            r##"<line y1="{top}" y2="{}" x1="{:.1}" x2="{:.1}" stroke="#ddd"/><text y="{}" x="{:.1}" text-anchor="middle">{}</text>"##,
+            height - bottom,
+            sx(x),
+            sx(x),
+            height - bottom + 16.0,
+            sx(x),
+            label(x)
+        );
     }
     let _ = writeln!(
         out,
@@ -115,6 +104,13 @@ pub fn write(
     if let Err(error) = std::fs::write(path, out) {
         eprintln!("could not write {}: {error}", path.display());
     }
+}
+
+/// 1, 2 and 5 times the powers of ten between 10^low and 10^high (logarithms).
+fn ticks(low: f64, high: f64) -> impl Iterator<Item = f64> {
+    ((low.floor() as i32)..=(high.ceil() as i32))
+        .flat_map(|decade| [1.0, 2.0, 5.0].map(|step| step * 10f64.powi(decade)))
+        .filter(move |v| (low..=high).contains(&v.log10()))
 }
 
 fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
