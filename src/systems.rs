@@ -197,6 +197,7 @@ fn solve_chain(
             },
             scale: transform.scale,
             model: model.into(),
+            limits: None,
         });
     }
 

@@ -2,7 +2,7 @@
 
 use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
 
-use crate::IkError;
+use crate::{IkError, JointLimits};
 
 /// How a joint may rotate, which decides the Jacobian columns it contributes.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -47,6 +47,8 @@ pub struct Joint {
     pub scale: Vec3,
     /// Degrees of freedom of this joint.
     pub model: JointModel,
+    /// Angle limits, or `None` for a free joint.
+    pub limits: Option<JointLimits>,
 }
 
 impl Joint {
@@ -57,12 +59,19 @@ impl Joint {
             rotation: Quat::IDENTITY,
             scale: Vec3::ONE,
             model,
+            limits: None,
         }
     }
 
     /// The same joint with the given local rotation.
     pub fn with_rotation(mut self, rotation: Quat) -> Self {
         self.rotation = rotation;
+        self
+    }
+
+    /// The same joint with angle limits.
+    pub fn with_limits(mut self, limits: JointLimits) -> Self {
+        self.limits = Some(limits);
         self
     }
 
@@ -100,6 +109,9 @@ pub struct Chain {
     pub joints: Vec<Joint>,
     /// The end effector in the last joint's local frame.
     pub effector: Vec3,
+    /// The end effector's rotation in the last joint's local frame (for orientation
+    /// goals).
+    pub effector_rotation: Quat,
 }
 
 impl Chain {
@@ -109,6 +121,7 @@ impl Chain {
             base,
             joints: Vec::new(),
             effector,
+            effector_rotation: Quat::IDENTITY,
         }
     }
 
@@ -139,6 +152,12 @@ impl Chain {
                 Vec3::from(world.translation)
             })
             .chain(core::iter::once(self.end_effector_position()))
+    }
+
+    /// World rotation of the end effector frame (the rotation part of the tip's world
+    /// transform, times `effector_rotation`).
+    pub fn end_effector_rotation(&self) -> Quat {
+        world_rotation(&self.tip_matrix()) * self.effector_rotation
     }
 
     /// World transform of the tip joint.
@@ -181,7 +200,10 @@ impl Chain {
         if !self.base.is_finite() {
             return Err(IkError::NonFiniteBase);
         }
-        if !self.effector.is_finite() {
+        if !(self.effector.is_finite()
+            && self.effector_rotation.is_finite()
+            && self.effector_rotation.length_squared() > 1e-12)
+        {
             return Err(IkError::NonFiniteEffector);
         }
         for (index, joint) in self.joints.iter().enumerate() {
@@ -200,6 +222,9 @@ impl Chain {
             if joint.scale.abs().min_element() < 1e-12 {
                 return Err(IkError::DegenerateScale { joint: index });
             }
+            if let Some(limits) = &joint.limits {
+                limits.validate()?;
+            }
         }
         Ok(())
     }
@@ -217,6 +242,8 @@ pub(crate) struct Pose {
     pub joint_world: Vec<Vec3A>,
     /// World position of the end effector.
     pub effector: Vec3A,
+    /// World transform of the tip joint.
+    pub tip_world: Affine3A,
 }
 
 impl Pose {
@@ -233,6 +260,7 @@ impl Pose {
             self.joint_world.push(world.translation);
         }
         self.effector = world.transform_point3a(chain.effector.into());
+        self.tip_world = world;
 
         // Backward pass: the effector expressed in each joint's local frame, turned into
         // the joint-to-effector vector in the parent frame (`R * (S * local)`).
@@ -263,6 +291,19 @@ impl Pose {
             Err(IkError::ZeroLengthBone { joint: last })
         }
     }
+}
+
+/// The rotation part of an affine transform (its columns normalised; exact without
+/// shear).
+pub(crate) fn world_rotation(transform: &Affine3A) -> Quat {
+    let m = transform.matrix3;
+    let columns = [m.x_axis, m.y_axis, m.z_axis].map(|c| c.normalize_or_zero());
+    let mut rotation = Mat3A::from_cols(columns[0], columns[1], columns[2]);
+    if rotation.determinant() < 0.0 {
+        // A mirrored frame: flip one axis so the rest is a rotation.
+        rotation.x_axis = -rotation.x_axis;
+    }
+    Quat::from_mat3a(&rotation).normalize()
 }
 
 #[cfg(test)]

@@ -20,6 +20,9 @@ pub(crate) struct Jacobian {
     pub axis: Vec<Vec3A>,
     /// World-space column `d s / d theta` (metres per radian).
     pub column: Vec<Vec3A>,
+    /// World-space angular column `d omega / d theta` (the world rotation axis), built
+    /// only for orientation goals (empty otherwise).
+    pub angular: Vec<Vec3A>,
 }
 
 /// Cross products below this (relative to the lengths involved) count as zero.
@@ -29,12 +32,22 @@ impl Jacobian {
     /// Builds the columns for `chain` in `pose`, for a world-space error `error`
     /// (`target - effector`, used by the adaptive axis model only).
     pub fn build(&mut self, chain: &Chain, pose: &Pose, error: Vec3A) {
+        self.build_with(chain, pose, error, false);
+    }
+
+    /// As [`Jacobian::build`], with the angular rows too when `angular` is set. The
+    /// angular column of a rotation about parent-frame axis `b` is the world axis
+    /// `normalize(L_parent b)`: exact for parents without shear (rotation and uniform
+    /// scale), the nearest rotation otherwise.
+    pub fn build_with(&mut self, chain: &Chain, pose: &Pose, error: Vec3A, angular: bool) {
         self.clear();
         for (index, joint) in chain.joints.iter().enumerate() {
             let linear = pose.parent_world[index].matrix3;
             let r = pose.to_effector[index];
             match joint.model {
                 JointModel::Adaptive => {
+                    // With an orientation goal the adaptive plane still follows the
+                    // position error; rotation is taken up by the other joints.
                     self.push(index, linear, r, adaptive_axis(linear, r, error));
                 }
                 JointModel::Ball => {
@@ -45,6 +58,25 @@ impl Jacobian {
                 JointModel::Hinge { axis } => {
                     let axis = (Mat3A::from_quat(joint.rotation) * Vec3A::from(axis)).normalize();
                     self.push(index, linear, r, axis);
+                }
+            }
+        }
+        if angular {
+            for (axis, &joint) in self.axis.iter().zip(&self.joint) {
+                let world = pose.parent_world[joint].matrix3 * *axis;
+                self.angular.push(world.normalize_or_zero());
+            }
+        }
+    }
+
+    /// Removes a joint's degrees of freedom from this Jacobian (zero columns: every
+    /// method then leaves that joint still).
+    pub fn lock(&mut self, joint: usize) {
+        for k in 0..self.column.len() {
+            if self.joint[k] == joint {
+                self.column[k] = Vec3A::ZERO;
+                if let Some(angular) = self.angular.get_mut(k) {
+                    *angular = Vec3A::ZERO;
                 }
             }
         }
@@ -68,6 +100,7 @@ impl Jacobian {
         self.joint.clear();
         self.axis.clear();
         self.column.clear();
+        self.angular.clear();
     }
 }
 
@@ -169,6 +202,53 @@ mod tests {
                 let chain = arm(model, base);
                 let target = base.transform_point3(Vec3::new(-0.3, -0.2, 0.3));
                 check_against_finite_differences(&chain, target);
+            }
+        }
+    }
+
+    #[test]
+    fn angular_columns_match_finite_differences_of_the_effector_rotation() {
+        // Parents without shear (rotation and uniform scale), where the angular column
+        // is exact.
+        let bases = [
+            Affine3A::from_translation(Vec3::new(-0.19, 1.39, -0.03)),
+            Affine3A::from_scale_rotation_translation(
+                Vec3::splat(0.01),
+                Quat::from_rotation_y(1.0),
+                Vec3::new(1.0, 2.0, 3.0),
+            ),
+        ];
+        let models = [
+            JointModel::Ball,
+            JointModel::Hinge {
+                axis: Vec3::new(0.3, 1.0, -0.2),
+            },
+        ];
+        for base in bases {
+            for model in models {
+                let mut chain = arm(model, base);
+                chain.effector_rotation = Quat::from_rotation_x(0.4);
+                let mut pose = Pose::default();
+                pose.evaluate(&chain);
+                let mut jacobian = Jacobian::default();
+                jacobian.build_with(&chain, &pose, Vec3A::X, true);
+                assert_eq!(jacobian.angular.len(), jacobian.len());
+                let h = 1e-3;
+                for k in 0..jacobian.len() {
+                    let turned = |h: f32| {
+                        let mut moved = chain.clone();
+                        let joint = &mut moved.joints[jacobian.joint[k]];
+                        joint.rotation =
+                            Quat::from_axis_angle(jacobian.axis[k].into(), h) * joint.rotation;
+                        moved.end_effector_rotation()
+                    };
+                    let numeric = (turned(h) * turned(-h).inverse()).to_scaled_axis() / (2.0 * h);
+                    let analytic = Vec3::from(jacobian.angular[k]);
+                    assert!(
+                        (numeric - analytic).length() < 2e-3,
+                        "column {k}: analytic {analytic:?}, numeric {numeric:?}"
+                    );
+                }
             }
         }
     }

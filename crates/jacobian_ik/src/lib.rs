@@ -30,11 +30,13 @@ mod chain;
 mod error;
 pub mod fk;
 mod jacobian;
+mod limits;
 mod methods;
 pub mod rigs;
 mod solver;
 
 pub use chain::{Chain, Joint, JointModel};
 pub use error::IkError;
+pub use limits::JointLimits;
 pub use methods::Method;
-pub use solver::{SolveOutcome, SolveReport, SolveSettings, Solver};
+pub use solver::{Goal, Pole, SolveOutcome, SolveReport, SolveSettings, Solver};

@@ -9,7 +9,7 @@
 use core::f32::consts::PI;
 
 use glam::{DVec3, Vec3A};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 use crate::IkError;
 use crate::jacobian::Jacobian;
@@ -188,6 +188,164 @@ impl Method {
     }
 }
 
+impl Method {
+    /// The same methods for six rows (a position and an orientation block): `columns`
+    /// are the weighted Jacobian columns and `e` the weighted error. The 3-row
+    /// [`Method::step`] is the same arithmetic on the position block alone; a test checks
+    /// that both agree when the orientation rows are zero.
+    pub(crate) fn step_rows(
+        &self,
+        columns: &[Vector6<f64>],
+        e: &Vector6<f64>,
+        delta: &mut [f32],
+    ) -> bool {
+        if !(e.iter().all(|x| x.is_finite())
+            && columns.iter().all(|c| c.iter().all(|x| x.is_finite())))
+        {
+            return false;
+        }
+        let transpose_times = |y: &Vector6<f64>, delta: &mut [f32]| {
+            for (d, c) in delta.iter_mut().zip(columns) {
+                *d = c.dot(y) as f32;
+            }
+        };
+        match *self {
+            Method::JacobianTranspose { alpha } => {
+                transpose_times(&(e * f64::from(alpha)), delta);
+            }
+            Method::AdaptiveTranspose => {
+                let mut jjte = Vector6::<f64>::zeros();
+                for c in columns {
+                    jjte += c * c.dot(e);
+                }
+                let alpha = e.dot(&jjte) / jjte.norm_squared();
+                if !alpha.is_finite() {
+                    delta.fill(0.0);
+                    return true;
+                }
+                transpose_times(&(e * alpha), delta);
+            }
+            Method::PseudoInverse { threshold } => {
+                let g = gram_rows(columns);
+                let Some(eigen) = g.try_symmetric_eigen(f64::EPSILON, 1000) else {
+                    let damping = f64::from(threshold).powi(2) * g.trace();
+                    return damped_rows(columns, e, damping, delta);
+                };
+                let s_max = eigen.eigenvalues.max().max(0.0).sqrt();
+                let cutoff = f64::from(threshold) * s_max;
+                let mut y = Vector6::<f64>::zeros();
+                for i in 0..6 {
+                    let s = eigen.eigenvalues[i].max(0.0).sqrt();
+                    if s > cutoff && s > 0.0 {
+                        let u = eigen.eigenvectors.column(i);
+                        y += u * (u.dot(e) / (s * s));
+                    }
+                }
+                transpose_times(&y, delta);
+            }
+            Method::DampedLeastSquares { lambda } => {
+                let damping = f64::from(lambda) * f64::from(lambda);
+                if !damped_rows(columns, e, damping, delta) {
+                    return false;
+                }
+            }
+            Method::LevenbergMarquardt { bias } => {
+                let damping = 0.5 * e.norm_squared() + f64::from(bias) * f64::from(bias);
+                if !damped_rows(columns, e, damping, delta) {
+                    return false;
+                }
+            }
+            Method::SelectivelyDamped { gamma_max } => {
+                selectively_damped_rows(columns, e, f64::from(gamma_max), delta);
+            }
+        }
+        delta.iter().all(|d| d.is_finite())
+    }
+}
+
+/// `G = J J^T` for six rows.
+fn gram_rows(columns: &[Vector6<f64>]) -> Matrix6<f64> {
+    let mut g = Matrix6::<f64>::zeros();
+    for c in columns {
+        g += c * c.transpose();
+    }
+    g
+}
+
+/// `delta = J^T (J J^T + damping I)^-1 e` for six rows, by Cholesky.
+fn damped_rows(
+    columns: &[Vector6<f64>],
+    e: &Vector6<f64>,
+    damping: f64,
+    delta: &mut [f32],
+) -> bool {
+    let mut g = gram_rows(columns);
+    let damping = damping.max(1e-12 * g.trace()).max(f64::MIN_POSITIVE);
+    for i in 0..6 {
+        g[(i, i)] += damping;
+    }
+    let Some(cholesky) = g.cholesky() else {
+        return false;
+    };
+    let y = cholesky.solve(e);
+    for (d, c) in delta.iter_mut().zip(columns) {
+        *d = c.dot(&y) as f32;
+    }
+    true
+}
+
+/// Sum of the lengths of the 3-row blocks of `v` (Buss & Kim's `N_i` and `rho_j` for
+/// several goal blocks).
+fn block_norms(v: &Vector6<f64>) -> f64 {
+    (0..2).map(|b| v.fixed_rows::<3>(3 * b).norm()).sum()
+}
+
+/// Selectively damped least squares (Buss & Kim 2005) for two goal blocks:
+/// `N_i = sum_b |u_i,b|`, `M_i = (1/s_i) sum_j |v_ji| rho_j`, `rho_j = sum_b |c_j,b|`.
+fn selectively_damped_rows(
+    columns: &[Vector6<f64>],
+    e: &Vector6<f64>,
+    gamma_max: f64,
+    delta: &mut [f32],
+) {
+    delta.fill(0.0);
+    let Some(eigen) = gram_rows(columns).try_symmetric_eigen(f64::EPSILON, 1000) else {
+        return;
+    };
+    let s_max = eigen.eigenvalues.max().max(0.0).sqrt();
+    let floor = 1e-6 * s_max;
+    for i in 0..6 {
+        let s = eigen.eigenvalues[i].max(0.0).sqrt();
+        if !(s > floor && s > 1e-10) {
+            continue;
+        }
+        let u: Vector6<f64> = eigen.eigenvectors.column(i).into();
+        let alpha = u.dot(e);
+        let n = block_norms(&u);
+        let mut m = 0.0;
+        let mut v_max: f64 = 0.0;
+        for c in columns {
+            let v = c.dot(&u) / s;
+            m += v.abs() * block_norms(c);
+            v_max = v_max.max(v.abs());
+        }
+        m /= s;
+        let gamma = if m > n { gamma_max * n / m } else { gamma_max };
+        let phi_scale = alpha / s;
+        let phi_max = phi_scale.abs() * v_max;
+        let scale = phi_scale * gamma / (gamma + phi_max) / s;
+        for (d, c) in delta.iter_mut().zip(columns) {
+            *d += (scale * c.dot(&u)) as f32;
+        }
+    }
+    let largest = delta.iter().fold(0.0f32, |m, d| m.max(d.abs()));
+    let gamma_max = gamma_max as f32;
+    if largest > gamma_max {
+        let shrink = gamma_max / (gamma_max + largest);
+        delta.iter_mut().for_each(|d| *d *= shrink);
+    }
+}
+
 #[inline]
 fn to_f64(v: Vec3A) -> DVec3 {
     DVec3::new(f64::from(v.x), f64::from(v.y), f64::from(v.z))
@@ -297,6 +455,7 @@ mod tests {
             joint: (0..columns.len()).collect(),
             axis: vec![Vec3A::X; columns.len()],
             column: columns.iter().map(|c| Vec3A::from_array(*c)).collect(),
+            angular: Vec::new(),
         }
     }
 
@@ -384,6 +543,43 @@ mod tests {
         let j = jacobian(&[[0.3, 0.1, 0.0], [0.0, 0.2, 0.1], [0.2, 0.0, 0.25]]);
         assert!(Method::SDLS.step(&j, e, &mut d));
         assert!(apply(&j, &d).distance(e) < 0.05 * e.length());
+    }
+
+    #[test]
+    fn six_rows_agree_with_three_when_the_orientation_rows_are_zero() {
+        let j = jacobian(&[
+            [0.3, 0.1, 0.0],
+            [0.0, 0.2, 0.1],
+            [0.2, 0.0, 0.25],
+            [0.05, -0.1, 0.02],
+        ]);
+        let rows: Vec<Vector6<f64>> = j
+            .column
+            .iter()
+            .map(|c| Vector6::new(c.x.into(), c.y.into(), c.z.into(), 0.0, 0.0, 0.0))
+            .collect();
+        for e in [Vec3A::new(0.05, -0.02, 0.03), Vec3A::new(2.0, 1.0, -3.0)] {
+            let e_rows = Vector6::new(e.x.into(), e.y.into(), e.z.into(), 0.0, 0.0, 0.0);
+            for method in [
+                Method::COURSEWORK_TRANSPOSE,
+                Method::AdaptiveTranspose,
+                Method::PSEUDO_INVERSE,
+                Method::COURSEWORK_DLS,
+                Method::LEVENBERG_MARQUARDT,
+                Method::SDLS,
+            ] {
+                let mut fast = vec![0.0; 4];
+                let mut general = vec![0.0; 4];
+                assert!(method.step(&j, e, &mut fast));
+                assert!(method.step_rows(&rows, &e_rows, &mut general));
+                for (a, b) in fast.iter().zip(&general) {
+                    assert!(
+                        (a - b).abs() < 1e-5 * (1.0 + a.abs()),
+                        "{method:?}: {fast:?} vs {general:?}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -4,7 +4,9 @@ use core::f32::consts::FRAC_PI_4;
 
 use glam::{Quat, Vec3, Vec3A};
 
-use crate::chain::{Chain, Pose};
+use nalgebra::Vector6;
+
+use crate::chain::{Chain, Pose, world_rotation};
 use crate::jacobian::Jacobian;
 use crate::{IkError, Method};
 
@@ -17,6 +19,9 @@ pub struct SolveSettings {
     pub max_iterations: u32,
     /// Distance between effector and target at which the solve stops, in metres, > 0.
     pub tolerance: f32,
+    /// With an orientation goal, the angle between effector and target frames at which
+    /// the solve may stop (with `tolerance` met too), in radians, > 0.
+    pub angular_tolerance: f32,
     /// Largest change of any joint angle in one iteration, in radians, > 0. The whole
     /// step is scaled down when it would exceed this (Buss uses 5 to 45 degrees).
     pub max_joint_step: f32,
@@ -32,6 +37,7 @@ impl Default for SolveSettings {
             method: Method::default(),
             max_iterations: 20,
             tolerance: 1e-3,
+            angular_tolerance: 1e-3,
             max_joint_step: FRAC_PI_4,
             error_clamp: Some(0.5),
         }
@@ -59,6 +65,7 @@ impl SolveSettings {
             }
         };
         positive("tolerance", self.tolerance)?;
+        positive("angular_tolerance", self.angular_tolerance)?;
         positive("max_joint_step", self.max_joint_step)?;
         if let Some(clamp) = self.error_clamp {
             positive("error_clamp", clamp)?;
@@ -85,6 +92,9 @@ pub enum SolveOutcome {
 pub struct SolveReport {
     /// Distance from the effector to the target after the solve, in metres.
     pub error: f32,
+    /// Angle between the effector frame and the target rotation after the solve, in
+    /// radians (0 without an orientation goal).
+    pub angle_error: f32,
     /// Iterations (Jacobian evaluations) used.
     pub iterations: u32,
     /// How the solve ended.
@@ -118,8 +128,181 @@ pub struct Solver {
     pose: Pose,
     jacobian: Jacobian,
     delta: Vec<f32>,
+    /// Rotations before the current iteration (restored when it fails).
     saved: Vec<Quat>,
+    /// Rotations the step is applied to: `saved` with clamped joints at their limits.
+    step_from: Vec<Quat>,
+    /// Joints removed from the Jacobian for the rest of the iteration.
+    locked: Vec<bool>,
+    /// Weighted 6-row columns for orientation goals.
+    rows: Vec<Vector6<f64>>,
     initial: Vec<Quat>,
+}
+
+/// What the end effector should reach: a position, optionally an orientation of the
+/// effector frame, and optionally a pole the chain's elbow turns towards.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Goal {
+    /// Target position, world space, metres.
+    pub position: Vec3,
+    /// Target world rotation of the effector frame, or `None` for position only.
+    pub rotation: Option<Quat>,
+    /// Weight of the position rows (>= 0). Only the ratio to `rotation_weight` matters
+    /// for one effector.
+    pub position_weight: f32,
+    /// Weight of the orientation rows in metres per radian (>= 0): how many metres of
+    /// position error one radian of orientation error is worth.
+    pub rotation_weight: f32,
+    /// The joint that should bend towards a point (an elbow towards a pole).
+    pub pole: Option<Pole>,
+}
+
+/// A pole (hint) target: after each solve the chain turns about the line from its
+/// first joint to its effector, so that `joint` lies on the pole's side.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pole {
+    /// Pole position, world space.
+    pub position: Vec3,
+    /// Index of the joint that points at the pole (the elbow), >= 1.
+    pub joint: usize,
+}
+
+impl Goal {
+    /// A position goal.
+    pub fn position(position: Vec3) -> Self {
+        Self {
+            position,
+            rotation: None,
+            position_weight: 1.0,
+            rotation_weight: DEFAULT_ROTATION_WEIGHT,
+            pole: None,
+        }
+    }
+
+    /// The goal with a target rotation for the effector frame, weighted by `weight`
+    /// metres per radian.
+    pub fn with_rotation(mut self, rotation: Quat, weight: f32) -> Self {
+        self.rotation = Some(rotation);
+        self.rotation_weight = weight;
+        self
+    }
+
+    /// The goal with a pole for joint `joint`.
+    pub fn with_pole(mut self, position: Vec3, joint: usize) -> Self {
+        self.pole = Some(Pole { position, joint });
+        self
+    }
+
+    /// Checks the goal for a chain of `joints` joints.
+    pub fn validate(&self, joints: usize) -> Result<(), IkError> {
+        if !self.position.is_finite() {
+            return Err(IkError::NonFiniteTarget);
+        }
+        if let Some(rotation) = self.rotation
+            && !(rotation.is_finite() && rotation.length_squared() > 1e-12)
+        {
+            return Err(IkError::NonFiniteTarget);
+        }
+        let weight = |name, value: f32| {
+            if value.is_finite() && value >= 0.0 {
+                Ok(())
+            } else {
+                Err(IkError::InvalidParameter {
+                    name,
+                    requirement: "finite and at least 0",
+                })
+            }
+        };
+        weight("position_weight", self.position_weight)?;
+        weight("rotation_weight", self.rotation_weight)?;
+        if self.rotation.is_some() && self.position_weight + self.rotation_weight <= 0.0 {
+            return Err(IkError::InvalidParameter {
+                name: "position_weight",
+                requirement: "with rotation_weight, not both 0",
+            });
+        }
+        if let Some(pole) = self.pole {
+            if !pole.position.is_finite() {
+                return Err(IkError::NonFiniteTarget);
+            }
+            if pole.joint == 0 || pole.joint >= joints {
+                return Err(IkError::InvalidParameter {
+                    name: "pole joint",
+                    requirement: "a joint of the chain after the first",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Metres of position error one radian of orientation error is worth by default.
+pub const DEFAULT_ROTATION_WEIGHT: f32 = 0.2;
+/// Below this angle between the pole and the root-to-effector line the pole fades out.
+const POLE_FADE: f32 = 0.25;
+/// Largest turn towards the pole in one solve, in radians: when the target crosses the
+/// line through the first joint and the pole, the elbow swings over to the pole's new
+/// side in about 20 frames instead of flipping in one.
+const POLE_MAX_TURN: f32 = 0.15;
+
+/// The error of a pose against a goal.
+#[derive(Clone, Copy, Debug)]
+struct Residual {
+    /// `target - effector`, world.
+    position: Vec3A,
+    /// Rotation vector from the effector frame to the target rotation, world (zero
+    /// without an orientation goal).
+    rotation: Vec3A,
+    distance: f32,
+    angle: f32,
+    /// The weighted error the acceptance rule decreases (the distance for position
+    /// goals).
+    cost: f32,
+}
+
+impl Residual {
+    fn measure(pose: &Pose, chain: &Chain, goal: &Goal) -> Self {
+        let position = Vec3A::from(goal.position) - pose.effector;
+        let distance = position.length();
+        let (rotation, angle) = match goal.rotation {
+            Some(target) => {
+                let current = world_rotation(&pose.tip_world) * chain.effector_rotation;
+                let mut difference = (target * current.inverse()).normalize();
+                if difference.w < 0.0 {
+                    difference = -difference;
+                }
+                let rotation = Vec3A::from(difference.to_scaled_axis());
+                (rotation, rotation.length())
+            }
+            None => (Vec3A::ZERO, 0.0),
+        };
+        let cost = if goal.rotation.is_some() {
+            (goal.position_weight * distance).hypot(goal.rotation_weight * angle)
+        } else {
+            distance
+        };
+        Self {
+            position,
+            rotation,
+            distance,
+            angle,
+            cost,
+        }
+    }
+
+    fn within(&self, settings: &SolveSettings, oriented: bool) -> bool {
+        self.distance <= settings.tolerance
+            && (!oriented || self.angle <= settings.angular_tolerance)
+    }
+}
+
+/// Clamps every limited joint into its limits.
+fn clamp_all(chain: &mut Chain) {
+    for joint in &mut chain.joints {
+        if let Some(limits) = joint.limits {
+            joint.rotation = limits.clamp(joint.model, joint.rotation).0;
+        }
+    }
 }
 
 impl Solver {
@@ -131,65 +314,143 @@ impl Solver {
         target: Vec3,
         settings: &SolveSettings,
     ) -> Result<SolveReport, IkError> {
+        self.solve_goal(chain, &Goal::position(target), settings)
+    }
+
+    /// Moves `chain`'s joints towards `goal`: a position, optionally an orientation of
+    /// the end effector frame and a pole for the elbow. Joint limits are enforced.
+    /// On error the chain is left exactly as it was.
+    ///
+    /// ```
+    /// use glam::{Affine3A, Quat, Vec3};
+    /// use jacobian_ik::rigs::seven_joint_arm;
+    /// use jacobian_ik::{Goal, SolveOutcome, SolveSettings, Solver};
+    ///
+    /// let mut arm = seven_joint_arm();
+    /// // A pose the arm can take: its own effector frame after some joint turns.
+    /// let mut posed = arm.clone();
+    /// for (i, joint) in posed.joints.iter_mut().enumerate() {
+    ///     joint.rotation *= Quat::from_rotation_z(0.2 * i as f32);
+    /// }
+    /// let goal = Goal::position(posed.end_effector_position())
+    ///     .with_rotation(posed.end_effector_rotation(), 0.2);
+    /// let settings = SolveSettings { max_iterations: 100, ..Default::default() };
+    /// let report = Solver::default().solve_goal(&mut arm, &goal, &settings).unwrap();
+    /// assert_eq!(report.outcome, SolveOutcome::Converged);
+    /// assert!(report.error < 1e-3 && report.angle_error < 1e-3);
+    /// ```
+    pub fn solve_goal(
+        &mut self,
+        chain: &mut Chain,
+        goal: &Goal,
+        settings: &SolveSettings,
+    ) -> Result<SolveReport, IkError> {
         settings.validate()?;
-        if !target.is_finite() {
-            return Err(IkError::NonFiniteTarget);
-        }
+        goal.validate(chain.joints.len())?;
         chain.check_transforms()?;
+        self.initial.clear();
+        self.initial.extend(chain.joints.iter().map(|j| j.rotation));
+        // A pose outside the limits (animation, or limits just added) is brought inside
+        // them first.
+        let limited = chain.joints.iter().any(|j| j.limits.is_some());
+        if limited {
+            for joint in &mut chain.joints {
+                if let Some(limits) = joint.limits {
+                    joint.rotation = limits.clamp(joint.model, joint.rotation).0;
+                }
+            }
+        }
         // The Jacobian describes the pose of the last iteration of this solve only.
         self.jacobian.clear();
         self.pose.evaluate(chain);
-        let reach = self.pose.check_bones()?;
-        let target = Vec3A::from(target);
+        let reach = match self.pose.check_bones() {
+            Ok(reach) => reach,
+            Err(error) => {
+                self.reset(chain);
+                return Err(error);
+            }
+        };
+        let target = Vec3A::from(goal.position);
         // Beyond the reach of the straightened chain: progress can only be a creep.
         let out_of_reach = target.distance(self.pose.joint_world[0]) > reach;
-        self.initial.clear();
-        self.initial.extend(chain.joints.iter().map(|j| j.rotation));
+        let oriented = goal.rotation.is_some();
 
-        let mut error = target - self.pose.effector;
-        let mut distance = error.length();
+        let mut residual = Residual::measure(&self.pose, chain, goal);
         let mut iterations = 0;
         let mut outcome = SolveOutcome::Moving;
         let max_error = settings.error_clamp.map(|f| f * reach);
+        let max_angle = settings.error_clamp.map(|f| f * core::f32::consts::PI);
 
-        while distance > settings.tolerance {
+        while !residual.within(settings, oriented) {
             if iterations == settings.max_iterations {
                 break;
             }
             iterations += 1;
-            self.jacobian.build(chain, &self.pose, error);
-            let aim = match max_error {
-                Some(limit) if distance > limit => error * (limit / distance),
-                _ => error,
-            };
-            self.delta.clear();
-            self.delta.resize(self.jacobian.len(), 0.0);
-            if !settings.method.step(&self.jacobian, aim, &mut self.delta) {
-                for (joint, rotation) in chain.joints.iter_mut().zip(&self.initial) {
+            self.saved.clear();
+            self.saved.extend(chain.joints.iter().map(|j| j.rotation));
+            self.step_from.clear();
+            self.step_from.extend_from_slice(&self.saved);
+            self.locked.clear();
+            self.locked.resize(chain.joints.len(), false);
+
+            // The step, with joints that would leave their limits clamped there and
+            // removed from the Jacobian, so the others take up the error. Each pass
+            // locks at least one more joint, so this ends.
+            let mut aim_from = residual;
+            for _pass in 0..=chain.joints.len() {
+                self.jacobian
+                    .build_with(chain, &self.pose, aim_from.position, oriented);
+                for (joint, locked) in self.locked.iter().enumerate() {
+                    if *locked {
+                        self.jacobian.lock(joint);
+                    }
+                }
+                if !self.step(settings, goal, &aim_from, max_error, max_angle) {
+                    self.reset(chain);
+                    return Err(IkError::NumericalFailure);
+                }
+                if !limited {
+                    break;
+                }
+                self.rotate(chain, 1.0);
+                let mut clamped_any = false;
+                for (index, joint) in chain.joints.iter().enumerate() {
+                    let Some(limits) = joint.limits else { continue };
+                    if self.locked[index] {
+                        continue;
+                    }
+                    let (clamped, changed) = limits.clamp(joint.model, joint.rotation);
+                    if changed {
+                        self.locked[index] = true;
+                        self.step_from[index] = clamped;
+                        clamped_any = true;
+                    }
+                }
+                if !clamped_any {
+                    break;
+                }
+                // Re-aim from the pose with the clamped joints at their limits.
+                for (joint, rotation) in chain.joints.iter_mut().zip(&self.step_from) {
                     joint.rotation = *rotation;
                 }
-                return Err(IkError::NumericalFailure);
-            }
-            let largest = self.largest_turn();
-            if largest > settings.max_joint_step {
-                let shrink = settings.max_joint_step / largest;
-                self.delta.iter_mut().for_each(|d| *d *= shrink);
+                self.pose.evaluate(chain);
+                aim_from = Residual::measure(&self.pose, chain, goal);
             }
 
             // Accept the step only if it brings the effector closer; otherwise halve it.
             // This keeps every method monotone, so an unreachable target is approached
             // and then held still instead of oscillated around.
-            self.saved.clear();
-            self.saved.extend(chain.joints.iter().map(|j| j.rotation));
             let mut scale = 1.0;
             let mut accepted = None;
             for _ in 0..=MAX_HALVINGS {
                 self.rotate(chain, scale);
+                if limited {
+                    clamp_all(chain);
+                }
                 self.pose.evaluate(chain);
-                let new_error = target - self.pose.effector;
-                let new_distance = new_error.length();
-                if new_distance < distance {
-                    accepted = Some((new_error, new_distance));
+                let candidate = Residual::measure(&self.pose, chain, goal);
+                if candidate.cost < residual.cost {
+                    accepted = Some(candidate);
                     break;
                 }
                 scale *= 0.5;
@@ -199,13 +460,12 @@ impl Solver {
             // on would only shuffle the joints. Towards a reachable target any strict
             // improvement is kept, however slow.
             match accepted {
-                Some((new_error, new_distance))
+                Some(candidate)
                     if !out_of_reach
-                        || new_distance <= settings.tolerance
-                        || distance - new_distance > STALL_FRACTION * distance =>
+                        || candidate.within(settings, oriented)
+                        || residual.cost - candidate.cost > STALL_FRACTION * residual.cost =>
                 {
-                    error = new_error;
-                    distance = new_distance;
+                    residual = candidate;
                 }
                 _ => {
                     self.restore(chain);
@@ -215,17 +475,133 @@ impl Solver {
                 }
             }
         }
-        if distance <= settings.tolerance {
+        if let Some(pole) = goal.pole
+            && self.swivel(chain, pole, settings.max_joint_step)
+        {
+            if limited {
+                clamp_all(chain);
+            }
+            self.pose.evaluate(chain);
+            residual = Residual::measure(&self.pose, chain, goal);
+        }
+        if residual.within(settings, oriented) {
             outcome = SolveOutcome::Converged;
         }
         Ok(SolveReport {
-            error: distance,
+            error: residual.distance,
+            angle_error: residual.angle,
             iterations,
             outcome,
         })
     }
 
-    /// Sets every joint to its saved rotation turned by `scale * delta` about the
+    /// Computes the step for the current Jacobian into `delta`, scaled so that no joint
+    /// turns more than `max_joint_step`. `false` when no finite step exists.
+    fn step(
+        &mut self,
+        settings: &SolveSettings,
+        goal: &Goal,
+        residual: &Residual,
+        max_error: Option<f32>,
+        max_angle: Option<f32>,
+    ) -> bool {
+        let clamp = |v: Vec3A, length: f32, limit: Option<f32>| match limit {
+            Some(limit) if length > limit => v * (limit / length),
+            _ => v,
+        };
+        let aim = clamp(residual.position, residual.distance, max_error);
+        self.delta.clear();
+        self.delta.resize(self.jacobian.len(), 0.0);
+        let finite = if goal.rotation.is_some() {
+            let turn = clamp(residual.rotation, residual.angle, max_angle);
+            let (wp, wr) = (
+                f64::from(goal.position_weight),
+                f64::from(goal.rotation_weight),
+            );
+            let rows = |p: Vec3A, r: Vec3A| {
+                Vector6::new(
+                    wp * f64::from(p.x),
+                    wp * f64::from(p.y),
+                    wp * f64::from(p.z),
+                    wr * f64::from(r.x),
+                    wr * f64::from(r.y),
+                    wr * f64::from(r.z),
+                )
+            };
+            self.rows.clear();
+            self.rows.extend(
+                self.jacobian
+                    .column
+                    .iter()
+                    .zip(&self.jacobian.angular)
+                    .map(|(p, r)| rows(*p, *r)),
+            );
+            settings
+                .method
+                .step_rows(&self.rows, &rows(aim, turn), &mut self.delta)
+        } else {
+            settings.method.step(&self.jacobian, aim, &mut self.delta)
+        };
+        if !finite {
+            return false;
+        }
+        let largest = self.largest_turn();
+        if largest > settings.max_joint_step {
+            let shrink = settings.max_joint_step / largest;
+            self.delta.iter_mut().for_each(|d| *d *= shrink);
+        }
+        true
+    }
+
+    /// Turns the chain about the line from its first joint to its effector (which keeps
+    /// the effector in place) so that `pole.joint` points towards `pole.position`.
+    /// The turn fades out as the pole nears that line, where its direction is undefined,
+    /// and is at most `POLE_MAX_TURN` (and `max_turn`), so the elbow never flips in one
+    /// frame. Returns whether the chain moved.
+    fn swivel(&mut self, chain: &mut Chain, pole: Pole, max_turn: f32) -> bool {
+        let root = self.pose.joint_world[0];
+        let Some(axis) = (self.pose.effector - root).try_normalize() else {
+            return false;
+        };
+        let reject = |v: Vec3A| v - axis * axis.dot(v);
+        let elbow = reject(self.pose.joint_world[pole.joint] - root);
+        let to_pole = Vec3A::from(pole.position) - root;
+        let towards = reject(to_pole);
+        let (elbow_length, towards_length) = (elbow.length(), towards.length());
+        // The elbow on the line (a straight arm) has no direction to turn.
+        if elbow_length <= 1e-4 * self.pose.effector.distance(root) || towards_length <= 0.0 {
+            return false;
+        }
+        // Full strength once the pole is more than POLE_FADE radians off the line,
+        // fading quadratically towards it.
+        let sine = towards_length / to_pole.length();
+        let strength = (sine / POLE_FADE.sin()).min(1.0).powi(2);
+        let angle = axis.dot(elbow.cross(towards)).atan2(elbow.dot(towards));
+        let max_turn = max_turn.min(POLE_MAX_TURN);
+        let turn = (angle * strength).clamp(-max_turn, max_turn);
+        if turn.abs() < 1e-6 {
+            return false;
+        }
+        // The world axis in the first joint's parent frame.
+        let linear = self.pose.parent_world[0].matrix3;
+        let local_axis = (linear.inverse() * axis).normalize_or_zero();
+        if local_axis == Vec3A::ZERO {
+            return false;
+        }
+        let joint = &mut chain.joints[0];
+        joint.rotation =
+            (Quat::from_axis_angle(local_axis.into(), turn) * joint.rotation).normalize();
+        true
+    }
+
+    /// Puts the chain back as it was when the solve began.
+    fn reset(&self, chain: &mut Chain) {
+        for (joint, rotation) in chain.joints.iter_mut().zip(&self.initial) {
+            joint.rotation = *rotation;
+        }
+    }
+
+    /// Sets every joint to its step-start rotation turned by `scale * delta` about the
     /// columns' axes (all joints from the same Jacobian: a simultaneous step).
     fn rotate(&self, chain: &mut Chain, scale: f32) {
         let mut k = 0;
@@ -236,7 +612,7 @@ impl Solver {
                 k += 1;
             }
             let turn = Quat::from_scaled_axis(rotation_vector.into());
-            joint.rotation = (turn * self.saved[index]).normalize();
+            joint.rotation = (turn * self.step_from[index]).normalize();
         }
     }
 

@@ -56,6 +56,7 @@ fn chain() -> impl Strategy<Value = Chain> {
             base: Affine3A::from_scale_rotation_translation(Vec3::splat(scale), rotation, origin),
             joints,
             effector: effector + Vec3::X * 0.05,
+            effector_rotation: Quat::IDENTITY,
         })
 }
 

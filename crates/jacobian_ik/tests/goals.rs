@@ -1,0 +1,269 @@
+//! Beyond position goals: joint limits, orientation goals and pole targets, on the
+//! 7-joint arm and the Kyle arm, over seeded random reachable goals.
+
+use glam::{Quat, Vec3};
+use jacobian_ik::rigs::{SplitMix64, kyle_right_arm, seven_joint_arm};
+use jacobian_ik::{
+    Chain, Goal, JointLimits, JointModel, Method, SolveOutcome, SolveSettings, Solver,
+};
+
+/// The 7-joint arm with every hinge limited to `range` radians either side of its home
+/// rotation.
+fn limited_seven_joint_arm(range: f32) -> Chain {
+    let mut arm = seven_joint_arm();
+    for joint in &mut arm.joints {
+        joint.limits = Some(JointLimits::hinge(-range, range).with_rest(joint.rotation));
+    }
+    arm
+}
+
+/// A pose of `chain` with every hinge turned by a random angle in `[-range, range]`
+/// from its rest rotation (ball and adaptive joints by a random rotation of at most
+/// `range`).
+fn random_pose(chain: &Chain, range: f32, random: &mut SplitMix64) -> Chain {
+    let mut posed = chain.clone();
+    for joint in &mut posed.joints {
+        let turn = match joint.model {
+            JointModel::Hinge { axis } => {
+                Quat::from_axis_angle(axis.normalize(), random.range(-range, range))
+            }
+            JointModel::Ball | JointModel::Adaptive => {
+                let axis = Vec3::new(
+                    random.range(-1.0, 1.0),
+                    random.range(-1.0, 1.0),
+                    random.range(-1.0, 1.0),
+                )
+                .normalize_or(Vec3::X);
+                Quat::from_axis_angle(axis, random.range(0.0, range))
+            }
+        };
+        joint.rotation = (joint.rotation * turn).normalize();
+    }
+    posed
+}
+
+fn within_limits(chain: &Chain) -> bool {
+    chain.joints.iter().all(|joint| {
+        joint
+            .limits
+            .is_none_or(|limits| limits.contains(joint.model, joint.rotation))
+    })
+}
+
+#[test]
+fn hinge_limits_hold_and_targets_inside_them_are_reached() {
+    let rest = limited_seven_joint_arm(1.2);
+    let mut random = SplitMix64::new(11);
+    let settings = SolveSettings {
+        max_iterations: 100,
+        ..SolveSettings::default()
+    };
+    let mut solver = Solver::default();
+    let (count, mut reached) = (500, 0);
+    for _ in 0..count {
+        // A target the arm reaches with every joint inside its limits.
+        let target = random_pose(&rest, 1.1, &mut random).end_effector_position();
+        let mut arm = rest.clone();
+        let report = solver.solve(&mut arm, target, &settings).unwrap();
+        assert!(within_limits(&arm), "limits exceeded for {target:?}");
+        reached += usize::from(report.outcome == SolveOutcome::Converged);
+    }
+    println!("hinge limits: {reached} / {count} reached");
+    assert!(reached * 100 >= count * 97, "{reached} / {count}");
+}
+
+#[test]
+fn limits_hold_after_every_iteration() {
+    let rest = limited_seven_joint_arm(0.6);
+    let mut random = SplitMix64::new(12);
+    let settings = SolveSettings {
+        max_iterations: 1,
+        ..SolveSettings::default()
+    };
+    let mut solver = Solver::default();
+    for _ in 0..100 {
+        // Targets anywhere, most of them beyond what the limits allow.
+        let target = Vec3::new(
+            random.range(-1.0, 1.0),
+            random.range(-0.2, 1.2),
+            random.range(-1.0, 1.0),
+        );
+        let mut arm = rest.clone();
+        for _ in 0..30 {
+            solver.solve(&mut arm, target, &settings).unwrap();
+            assert!(within_limits(&arm));
+        }
+    }
+}
+
+#[test]
+fn ball_joint_cones_hold_and_targets_inside_them_are_reached() {
+    let mut rest = kyle_right_arm(JointModel::Ball);
+    for index in 0..rest.joints.len() {
+        // Twist about the bone to the next joint (or to the effector).
+        let bone = rest
+            .joints
+            .get(index + 1)
+            .map_or(rest.effector, |next| next.translation);
+        rest.joints[index].limits = Some(JointLimits::cone(bone, 1.0, -0.5, 0.5));
+    }
+    let mut random = SplitMix64::new(13);
+    let settings = SolveSettings {
+        max_iterations: 100,
+        ..SolveSettings::default()
+    };
+    let mut solver = Solver::default();
+    let (count, mut reached) = (500, 0);
+    for _ in 0..count {
+        // Inside the cones: a turn of at most 0.45 rad has swing and twist below 0.5.
+        let target = random_pose(&rest, 0.45, &mut random).end_effector_position();
+        let mut arm = rest.clone();
+        let report = solver.solve(&mut arm, target, &settings).unwrap();
+        assert!(within_limits(&arm), "limits exceeded for {target:?}");
+        reached += usize::from(report.outcome == SolveOutcome::Converged);
+    }
+    println!("ball limits: {reached} / {count} reached");
+    assert!(reached * 100 >= count * 97, "{reached} / {count}");
+}
+
+#[test]
+fn a_limited_joint_leaves_the_error_to_the_others() {
+    // The elbow's range ends where the target would need it to go on bending: a solver
+    // that only clamps after the step stalls there; removing the elbow from the
+    // Jacobian lets the shoulder and wrist finish the job.
+    let mut rest = seven_joint_arm();
+    let mut random = SplitMix64::new(14);
+    let settings = SolveSettings {
+        max_iterations: 100,
+        ..SolveSettings::default()
+    };
+    let mut solver = Solver::default();
+    let (count, mut reached) = (300, 0);
+    let elbow = 3;
+    rest.joints[elbow].limits =
+        Some(JointLimits::hinge(-0.15, 0.15).with_rest(rest.joints[elbow].rotation));
+    for _ in 0..count {
+        let mut posed = random_pose(&rest, 1.0, &mut random);
+        posed.joints[elbow].rotation = rest.joints[elbow].rotation;
+        let target = posed.end_effector_position();
+        let mut arm = rest.clone();
+        let report = solver.solve(&mut arm, target, &settings).unwrap();
+        assert!(within_limits(&arm));
+        reached += usize::from(report.outcome == SolveOutcome::Converged);
+    }
+    println!("one tight elbow: {reached} / {count} reached");
+    assert!(reached * 100 >= count * 97, "{reached} / {count}");
+}
+
+#[test]
+fn orientation_goals_are_met_with_the_position_on_the_seven_joint_arm() {
+    let rest = seven_joint_arm();
+    let mut random = SplitMix64::new(21);
+    let mut solver = Solver::default();
+    // Fraction of goals each method must meet (seen: 100%, 95.2%, 97.4%, 99.4%).
+    for (method, required) in [
+        (Method::LEVENBERG_MARQUARDT, 1.0),
+        (Method::COURSEWORK_DLS, 0.94),
+        (Method::PSEUDO_INVERSE, 0.96),
+        (Method::SDLS, 0.98),
+    ] {
+        let settings = SolveSettings {
+            method,
+            max_iterations: 200,
+            ..SolveSettings::default()
+        };
+        let (count, mut reached) = (500, 0);
+        let mut iterations = 0;
+        for _ in 0..count {
+            let posed = random_pose(&rest, core::f32::consts::PI, &mut random);
+            let goal = Goal::position(posed.end_effector_position())
+                .with_rotation(posed.end_effector_rotation(), 0.2);
+            let mut arm = rest.clone();
+            let report = solver.solve_goal(&mut arm, &goal, &settings).unwrap();
+            let (distance, angle) = (
+                arm.end_effector_position().distance(goal.position),
+                arm.end_effector_rotation()
+                    .angle_between(posed.end_effector_rotation()),
+            );
+            if report.outcome == SolveOutcome::Converged {
+                assert!(distance <= settings.tolerance * 1.01, "{distance}");
+                assert!(angle <= settings.angular_tolerance * 1.5, "{angle}");
+                reached += 1;
+                iterations += report.iterations;
+            }
+        }
+        println!(
+            "{method:?} orientation: {reached} / {count}, mean {} iterations",
+            iterations / reached.max(1) as u32
+        );
+        assert!(
+            reached as f32 >= required * count as f32,
+            "{method:?}: {reached}"
+        );
+    }
+}
+
+#[test]
+fn the_elbow_bends_towards_the_pole_and_never_flips() {
+    let rest = kyle_right_arm(JointModel::Ball);
+    let shoulder = rest.positions().next().unwrap();
+    let settings = SolveSettings {
+        max_iterations: 50,
+        ..SolveSettings::default()
+    };
+    let mut solver = Solver::default();
+    let elbow = 1;
+    // A pole behind and below the shoulder; the target sweeps across the line from the
+    // shoulder to the pole, in 1 cm steps, as if dragged.
+    let pole = shoulder + Vec3::new(-0.2, -0.3, -0.4);
+    let through = shoulder + (pole - shoulder).normalize() * 0.45;
+    let across = Vec3::new(0.0, 0.0, 1.0).cross(pole - shoulder).normalize();
+    let mut arm = rest.clone();
+    let mut previous_elbow: Option<Vec3> = None;
+    let mut largest_jump: f32 = 0.0;
+    for step in -30..=30 {
+        let target = through + across * (step as f32 * 0.01);
+        let goal = Goal::position(target).with_pole(pole, elbow);
+        // One solve per frame, as the plugin does.
+        solver.solve_goal(&mut arm, &goal, &settings).unwrap();
+        assert!(arm.end_effector_position().distance(target) < 2e-3);
+        let elbow_position = arm.positions().nth(elbow).unwrap();
+        if let Some(previous) = previous_elbow {
+            let jump = elbow_position.distance(previous);
+            // A swing of at most 0.15 rad at about 0.2 m from the axis, plus the 1 cm
+            // the target moved: a flip in one frame would move the elbow 0.3 m.
+            assert!(jump < 0.045, "elbow jumped {jump} m at step {step}");
+            largest_jump = largest_jump.max(jump);
+        }
+        previous_elbow = Some(elbow_position);
+    }
+    println!("largest elbow move in one frame: {largest_jump} m");
+    // After the crossing the elbow has swung over to the pole's new side.
+    let axis = (arm.end_effector_position() - shoulder).normalize();
+    let reject = |v: Vec3| v - axis * axis.dot(v);
+    let side = reject(previous_elbow.unwrap() - shoulder).normalize();
+    assert!(side.dot(reject(pole - shoulder).normalize()) > 0.9);
+    // Away from the line, the elbow lies in the pole's half-plane.
+    for target in [
+        shoulder + Vec3::new(-0.3, -0.1, 0.35),
+        shoulder + Vec3::new(-0.45, 0.1, 0.2),
+        shoulder + Vec3::new(-0.2, -0.4, 0.1),
+    ] {
+        let goal = Goal::position(target).with_pole(pole, elbow);
+        let mut arm = rest.clone();
+        // From rest the elbow may be up to half a turn away: 0.15 rad per frame.
+        for _ in 0..30 {
+            solver.solve_goal(&mut arm, &goal, &settings).unwrap();
+        }
+        let points: Vec<Vec3> = arm.positions().collect();
+        let axis = (points[points.len() - 1] - shoulder).normalize();
+        let reject = |v: Vec3| v - axis * axis.dot(v);
+        let bend = reject(points[elbow] - shoulder).normalize();
+        let towards = reject(pole - shoulder).normalize();
+        assert!(
+            bend.dot(towards) > 0.99,
+            "elbow {bend:?} vs pole {towards:?} for {target:?}"
+        );
+        assert!(arm.end_effector_position().distance(target) < 2e-3);
+    }
+}
