@@ -5,9 +5,9 @@ use core::fmt;
 
 use bevy_ecs::entity::{EntityMapper, MapEntities};
 use bevy_ecs::prelude::*;
-use bevy_math::Vec3;
+use bevy_math::{Quat, Vec3};
 use bevy_reflect::prelude::*;
-use jacobian_ik::{JointModel, Method, SolveSettings};
+use jacobian_ik::{DEFAULT_ROTATION_WEIGHT, JointLimits, JointModel, Method, SolveSettings};
 
 use crate::systems::IkSolveCache;
 
@@ -47,6 +47,18 @@ pub struct IkChain {
     /// Largest error aimed at per iteration, as a fraction of the chain's reach, or
     /// `None` for the whole error.
     pub error_clamp: Option<f32>,
+    /// Whether the effector's rotation should match a rotation too.
+    pub orientation: IkOrientation,
+    /// With an orientation goal, the angle at which the effector counts as on target,
+    /// in radians, > 0.
+    pub angular_tolerance: f32,
+    /// A pole (hint) entity the chain's elbow bends towards, or `None`.
+    #[entities]
+    pub pole: Option<IkPole>,
+    /// How much of the IK pose is laid over the pose the joints had this frame (from
+    /// animation, or from the last frame), in `[0, 1]`: 1 is pure IK, 0 leaves the joints
+    /// alone.
+    pub weight: f32,
     /// When false the chain is left alone.
     pub enabled: bool,
 }
@@ -65,6 +77,10 @@ impl Default for IkChain {
             tolerance: settings.tolerance,
             max_joint_step: settings.max_joint_step,
             error_clamp: settings.error_clamp,
+            orientation: IkOrientation::Free,
+            angular_tolerance: settings.angular_tolerance,
+            pole: None,
+            weight: 1.0,
             enabled: true,
         }
     }
@@ -84,6 +100,12 @@ impl IkChain {
             target: target.into(),
             ..Self::default()
         }
+    }
+
+    /// The same chain with another target.
+    pub fn with_target(mut self, target: impl Into<IkTarget>) -> Self {
+        self.target = target.into();
+        self
     }
 
     /// The same chain with another method.
@@ -116,14 +138,162 @@ impl IkChain {
         self
     }
 
+    /// The same chain with an orientation goal.
+    pub fn with_orientation(mut self, orientation: IkOrientation) -> Self {
+        self.orientation = orientation;
+        self
+    }
+
+    /// The same chain with a pole: joint number `joint` (0 is the first) bends towards
+    /// the entity `pole`.
+    pub fn with_pole(mut self, pole: Entity, joint: u32) -> Self {
+        self.pole = Some(IkPole {
+            entity: pole,
+            joint,
+        });
+        self
+    }
+
+    /// The same chain blended over the animated pose with `weight` in `[0, 1]`.
+    pub fn with_weight(mut self, weight: f32) -> Self {
+        self.weight = weight;
+        self
+    }
+
     /// The solver settings these fields describe.
     pub fn settings(&self) -> SolveSettings {
         SolveSettings {
             method: self.method.into(),
             max_iterations: self.iterations,
             tolerance: self.tolerance,
+            angular_tolerance: self.angular_tolerance,
             max_joint_step: self.max_joint_step,
             error_clamp: self.error_clamp,
+        }
+    }
+}
+
+/// Whether the end effector's rotation is part of the goal.
+#[derive(Reflect, Clone, Copy, Debug, PartialEq, Default)]
+#[reflect(Default)]
+pub enum IkOrientation {
+    /// Position only.
+    #[default]
+    Free,
+    /// The effector's world rotation should match the target entity's (identity for a
+    /// point target).
+    MatchTarget {
+        /// Metres of position error one radian of orientation error is worth, >= 0.
+        weight: f32,
+    },
+    /// The effector's world rotation should be `rotation`.
+    Fixed {
+        /// The world rotation.
+        rotation: Quat,
+        /// Metres of position error one radian of orientation error is worth, >= 0.
+        weight: f32,
+    },
+}
+
+impl IkOrientation {
+    /// Match the target entity's rotation with the default weight.
+    pub const MATCH_TARGET: IkOrientation = IkOrientation::MatchTarget {
+        weight: DEFAULT_ROTATION_WEIGHT,
+    };
+}
+
+/// A pole (hint) target: after each solve the chain turns about the line from its first
+/// joint to its effector so that `joint` points towards `entity`.
+#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+pub struct IkPole {
+    /// The entity whose world position is the pole.
+    pub entity: Entity,
+    /// Index in the chain of the joint that points at the pole (the elbow), >= 1.
+    pub joint: u32,
+}
+
+impl MapEntities for IkPole {
+    fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
+        self.entity.map_entities(mapper);
+    }
+}
+
+/// Angle limits of the joint entity it is on, relative to `rest` (see
+/// [`jacobian_ik::JointLimits`]): a hinge's angle stays in `[min, max]`; a ball or
+/// adaptive joint's `twist_axis` swings at most `swing` from rest and twists in
+/// `[min, max]`. Radians. For a rig whose rest rotations are not identity, set `rest`
+/// to the joint's rest `Transform::rotation`.
+///
+/// ```
+/// use bevy_jacobian_ik::IkJointLimits;
+/// use bevy_math::Vec3;
+///
+/// // An elbow hinge from straight to 150 degrees; a shoulder cone of 80 degrees.
+/// let elbow = IkJointLimits::hinge(0.0, 150f32.to_radians());
+/// let shoulder = IkJointLimits::cone(Vec3::NEG_Y, 80f32.to_radians(), -1.0, 1.0);
+/// assert!(elbow.max > elbow.min && shoulder.swing > 1.0);
+/// ```
+#[derive(Component, Reflect, Clone, Copy, Debug, PartialEq)]
+#[reflect(Component, Default, Debug)]
+pub struct IkJointLimits {
+    /// The local rotation the angles are measured from.
+    pub rest: Quat,
+    /// Smallest hinge angle or twist, radians, >= -pi.
+    pub min: f32,
+    /// Largest hinge angle or twist, radians, <= pi.
+    pub max: f32,
+    /// Ball and adaptive joints: largest swing, radians, in `[0, pi]`.
+    pub swing: f32,
+    /// Ball and adaptive joints: the twist axis in the joint's frame.
+    pub twist_axis: Vec3,
+}
+
+impl Default for IkJointLimits {
+    /// No limit at all.
+    fn default() -> Self {
+        Self::cone(Vec3::Y, PI, -PI, PI)
+    }
+}
+
+impl IkJointLimits {
+    /// Hinge limits `[min, max]` from the identity rotation.
+    pub fn hinge(min: f32, max: f32) -> Self {
+        JointLimits::hinge(min, max).into()
+    }
+
+    /// A swing cone of half-angle `swing` about the rest direction of `twist_axis`, and a
+    /// twist in `[min, max]`, from the identity rotation.
+    pub fn cone(twist_axis: Vec3, swing: f32, min: f32, max: f32) -> Self {
+        JointLimits::cone(twist_axis, swing, min, max).into()
+    }
+
+    /// The same limits measured from `rest`.
+    pub fn with_rest(mut self, rest: Quat) -> Self {
+        self.rest = rest;
+        self
+    }
+}
+
+impl From<JointLimits> for IkJointLimits {
+    fn from(limits: JointLimits) -> Self {
+        Self {
+            rest: limits.rest,
+            min: limits.min,
+            max: limits.max,
+            swing: limits.swing,
+            twist_axis: limits.twist_axis,
+        }
+    }
+}
+
+impl From<IkJointLimits> for JointLimits {
+    fn from(limits: IkJointLimits) -> Self {
+        Self {
+            rest: limits.rest,
+            min: limits.min,
+            max: limits.max,
+            swing: limits.swing,
+            twist_axis: limits.twist_axis,
         }
     }
 }
@@ -307,6 +477,9 @@ pub struct IkJoint(pub IkJointModel);
 pub struct IkStatus {
     /// Distance from the effector to the target after this frame's solve, in metres.
     pub error: f32,
+    /// With an orientation goal, the angle between effector and target rotations after
+    /// this frame's solve, in radians (0 otherwise).
+    pub angle_error: f32,
     /// Iterations used this frame.
     pub iterations: u32,
     /// What the solver concluded.
@@ -350,6 +523,8 @@ pub enum IkInvalid {
     EffectorNotBelowChain(Entity),
     /// The target entity does not exist (or has no `Transform`).
     MissingTarget(Entity),
+    /// The pole entity does not exist (or has no `Transform`).
+    MissingPole(Entity),
     /// The target position is NaN or infinite.
     NonFiniteTarget,
     /// This joint (or its ancestors, or the effector offset) has a NaN or infinite
@@ -389,7 +564,12 @@ impl fmt::Display for IkInvalid {
             IkInvalid::MissingTarget(e) => {
                 write!(f, "target {e} does not exist or has no Transform")
             }
-            IkInvalid::NonFiniteTarget => write!(f, "the target position is not finite"),
+            IkInvalid::MissingPole(e) => {
+                write!(f, "pole {e} does not exist or has no Transform")
+            }
+            IkInvalid::NonFiniteTarget => {
+                write!(f, "the target position, rotation or pole is not finite")
+            }
             IkInvalid::BadTransform(e) => {
                 write!(f, "{e} has a non-finite or degenerate transform")
             }

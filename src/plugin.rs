@@ -6,9 +6,11 @@ use bevy_ecs::prelude::*;
 use bevy_transform::TransformSystems;
 
 use crate::components::{
-    IkChain, IkInvalid, IkJoint, IkJointModel, IkJoints, IkMethod, IkState, IkStatus, IkTarget,
+    IkChain, IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod, IkOrientation,
+    IkPole, IkState, IkStatus, IkTarget,
 };
 use crate::fk::{FkController, FkJoint, apply_fk_controllers};
+use crate::named::{IkChainByName, resolve_chains_by_name};
 use crate::systems::{solve_ik_chains, write_ik_poses};
 
 /// Adds forward and inverse kinematics: [`FkController`]s are applied, then
@@ -41,6 +43,10 @@ impl Plugin for KinematicsPlugin {
             .register_type::<IkMethod>()
             .register_type::<IkJointModel>()
             .register_type::<IkJoint>()
+            .register_type::<IkJointLimits>()
+            .register_type::<IkOrientation>()
+            .register_type::<IkPole>()
+            .register_type::<IkChainByName>()
             .register_type::<IkStatus>()
             .register_type::<IkState>()
             .register_type::<IkInvalid>()
@@ -60,7 +66,7 @@ impl Plugin for KinematicsPlugin {
                 PostUpdate,
                 (
                     apply_fk_controllers.in_set(KinematicsSystems::ForwardKinematics),
-                    (solve_ik_chains, write_ik_poses)
+                    (resolve_chains_by_name, solve_ik_chains, write_ik_poses)
                         .chain()
                         .in_set(KinematicsSystems::InverseKinematics),
                 ),

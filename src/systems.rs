@@ -2,11 +2,16 @@
 
 use bevy_ecs::prelude::*;
 use bevy_log::warn;
-use bevy_math::{Affine3A, Vec3};
+use bevy_math::{Affine3A, Quat, Vec3};
+use bevy_tasks::ComputeTaskPool;
 use bevy_transform::components::Transform;
-use jacobian_ik::{IkError, Joint, SolveOutcome, SolveReport, Solver};
+use jacobian_ik::{Goal, IkError, Joint, SolveOutcome, SolveReport, Solver};
 
-use crate::components::{IkChain, IkInvalid, IkJoint, IkJoints, IkState, IkStatus, IkTarget};
+use crate::components::{
+    IkChain, IkInvalid, IkJoint, IkJointLimits, IkJoints, IkOrientation, IkState, IkStatus,
+    IkTarget,
+};
+use crate::workers::Workers;
 
 /// Deeper hierarchies than this are treated as broken (a guard, not a real limit).
 const MAX_DEPTH: usize = 4096;
@@ -21,6 +26,10 @@ pub struct IkSolveCache {
     pub(crate) entities: Vec<Entity>,
     pub(crate) pending_write: bool,
     pub(crate) target: Vec3,
+    /// The joints' rotations as gathered this frame (the animated pose), for blending.
+    pub(crate) gathered: Vec<Quat>,
+    /// The status the last solve produced, copied to `IkStatus` when it differs.
+    pub(crate) next_status: IkStatus,
 }
 
 impl IkSolveCache {
@@ -77,57 +86,131 @@ pub(crate) fn world_affine(hierarchy: &Hierarchy, entity: Entity) -> Option<Affi
     None
 }
 
-/// Solves every enabled chain, in parallel, into its [`IkSolveCache`].
+/// The solve's per-system state: the worker pool and the list of chains of this frame
+/// (kept, so it does not allocate once grown).
+pub struct SolveWork {
+    workers: Workers,
+    items: Vec<WorkItem>,
+}
+
+impl FromWorld for SolveWork {
+    fn from_world(_: &mut World) -> Self {
+        // As many threads as Bevy's compute pool, which `par_iter` would use.
+        let threads = ComputeTaskPool::try_get().map_or(1, |pool| pool.thread_num());
+        Self {
+            workers: Workers::new(threads),
+            items: Vec::new(),
+        }
+    }
+}
+
+/// One chain to solve this frame.
+struct WorkItem {
+    entity: Entity,
+    chain: *const IkChain,
+    cache: *mut IkSolveCache,
+    status: IkStatus,
+}
+
+// SAFETY: the pointers come from one query iteration in `solve_ik_chains`, so each cache
+// is reached through one item only, and they are used only while that system runs.
+unsafe impl Send for WorkItem {}
+unsafe impl Sync for WorkItem {}
+
+/// Chains per part handed to a worker: small enough to balance uneven solves.
+const CHAINS_PER_PART: usize = 64;
+
+/// Solves every enabled chain, in parallel on a persistent pool, into its
+/// [`IkSolveCache`].
 pub fn solve_ik_chains(
     mut chains: Query<(Entity, &IkChain, &mut IkStatus, &mut IkSolveCache)>,
     hierarchy: Hierarchy,
-    joint_models: Query<&IkJoint>,
+    joint_models: Query<&'static IkJoint>,
+    joint_limits: Query<&'static IkJointLimits>,
+    mut work: Local<SolveWork>,
 ) {
-    // Most apps have no per-joint override: skip a lookup per joint then.
-    let overrides = (!joint_models.is_empty()).then_some(&joint_models);
-    chains
-        .par_iter_mut()
-        .for_each(|(entity, chain, mut status, mut cache)| {
-            // Scratch space: writing it is not a change anyone needs to see.
-            let cache = cache.bypass_change_detection();
-            cache.pending_write = false;
-            if !chain.enabled {
-                if status.state != IkState::Disabled {
-                    status.state = IkState::Disabled;
-                    status.iterations = 0;
-                }
-                return;
-            }
-            let result = solve_chain(chain, cache, &hierarchy, overrides);
-            let next = match result {
-                Ok(report) => {
-                    cache.pending_write = report.iterations > 0;
-                    IkStatus {
-                        error: report.error,
-                        iterations: report.iterations,
-                        state: match report.outcome {
-                            SolveOutcome::Converged => IkState::Converged,
-                            SolveOutcome::Moving => IkState::Moving,
-                            SolveOutcome::Stalled => IkState::Unreachable,
-                        },
-                    }
-                }
-                Err(reason) => {
-                    if status.state != IkState::Invalid(reason) {
-                        warn!("IK chain {entity}: {reason}");
-                    }
-                    IkStatus {
-                        error: status.error,
-                        iterations: 0,
-                        state: IkState::Invalid(reason),
-                    }
-                }
-            };
-            // Only touch the status when it changes, so change detection stays useful.
-            if *status != next {
-                *status = next;
-            }
+    // Most apps have no per-joint override or limit: skip a lookup per joint then.
+    let per_joint = PerJoint {
+        models: (!joint_models.is_empty()).then_some(&joint_models),
+        limits: (!joint_limits.is_empty()).then_some(&joint_limits),
+    };
+    let work = &mut *work;
+    work.items.clear();
+    for (entity, chain, status, mut cache) in &mut chains {
+        // Scratch space: writing it is not a change anyone needs to see.
+        let cache = cache.bypass_change_detection();
+        work.items.push(WorkItem {
+            entity,
+            chain,
+            cache,
+            status: *status,
         });
+    }
+    let items = &work.items;
+    let parts = items.len().div_ceil(CHAINS_PER_PART);
+    work.workers.run(parts, &|part| {
+        let end = ((part + 1) * CHAINS_PER_PART).min(items.len());
+        for item in &items[part * CHAINS_PER_PART..end] {
+            // SAFETY: see `WorkItem`; the chain is only read, and each cache is written
+            // by the one part that holds its item.
+            let (chain, cache) = unsafe { (&*item.chain, &mut *item.cache) };
+            cache.next_status = next_status(item, chain, cache, &hierarchy, &per_joint);
+        }
+    });
+    // Only touch a status when it changes, so change detection stays useful.
+    for (_, _, mut status, cache) in &mut chains {
+        if *status != cache.next_status {
+            *status = cache.next_status;
+        }
+    }
+}
+
+/// Solves one chain and returns its new status.
+fn next_status(
+    item: &WorkItem,
+    chain: &IkChain,
+    cache: &mut IkSolveCache,
+    hierarchy: &Hierarchy,
+    per_joint: &PerJoint,
+) -> IkStatus {
+    let status = item.status;
+    cache.pending_write = false;
+    if !chain.enabled {
+        return if status.state == IkState::Disabled {
+            status
+        } else {
+            IkStatus {
+                state: IkState::Disabled,
+                iterations: 0,
+                ..status
+            }
+        };
+    }
+    match solve_chain(chain, cache, hierarchy, per_joint) {
+        Ok(report) => {
+            cache.pending_write = report.moved;
+            IkStatus {
+                error: report.error,
+                angle_error: report.angle_error,
+                iterations: report.iterations,
+                state: match report.outcome {
+                    SolveOutcome::Converged => IkState::Converged,
+                    SolveOutcome::Moving => IkState::Moving,
+                    SolveOutcome::Stalled => IkState::Unreachable,
+                },
+            }
+        }
+        Err(reason) => {
+            if status.state != IkState::Invalid(reason) {
+                warn!("IK chain {}: {reason}", item.entity);
+            }
+            IkStatus {
+                iterations: 0,
+                state: IkState::Invalid(reason),
+                ..status
+            }
+        }
+    }
 }
 
 /// Writes the rotations solved this frame to the joints' `Transform`s.
@@ -152,15 +235,37 @@ pub fn write_ik_poses(mut chains: Query<&mut IkSolveCache>, mut transforms: Quer
     }
 }
 
+/// Per-joint components, `None` when no entity has one.
+struct PerJoint<'a, 'w, 's> {
+    models: Option<&'a Query<'w, 's, &'static IkJoint>>,
+    limits: Option<&'a Query<'w, 's, &'static IkJointLimits>>,
+}
+
+/// What a solve did, for the status.
+struct ChainReport {
+    error: f32,
+    angle_error: f32,
+    iterations: u32,
+    outcome: SolveOutcome,
+    /// Whether the joints changed without an iteration (limits, pole, blending).
+    moved: bool,
+}
+
 /// Gathers the chain's pose of this frame and solves it.
 fn solve_chain(
     chain: &IkChain,
     cache: &mut IkSolveCache,
     hierarchy: &Hierarchy,
-    joint_models: Option<&Query<&IkJoint>>,
-) -> Result<SolveReport, IkInvalid> {
+    per_joint: &PerJoint,
+) -> Result<ChainReport, IkInvalid> {
     let settings = chain.settings();
     settings.validate().map_err(|e| invalid(e, cache))?;
+    if !(0.0..=1.0).contains(&chain.weight) {
+        return Err(IkInvalid::InvalidParameter {
+            name: "weight",
+            requirement: "between 0 and 1",
+        });
+    }
     resolve_joints(&chain.joints, &mut cache.entities, hierarchy)?;
     let Some(&last) = cache.entities.last() else {
         return Err(IkInvalid::NoJoints);
@@ -184,9 +289,14 @@ fn solve_chain(
             None => base_parent = parent,
         }
         previous = Some(entity);
-        let model = joint_models
+        let model = per_joint
+            .models
             .and_then(|models| models.get(entity).ok())
             .map_or(chain.joint_model, |j| j.0);
+        let limits = per_joint
+            .limits
+            .and_then(|limits| limits.get(entity).ok())
+            .map(|limits| (*limits).into());
         cache.chain.joints.push(Joint {
             translation: transform.translation,
             // A non-unit quaternion would scale the joint; Bevy users mean the rotation.
@@ -197,7 +307,7 @@ fn solve_chain(
             },
             scale: transform.scale,
             model: model.into(),
-            limits: None,
+            limits,
         });
     }
 
@@ -207,20 +317,87 @@ fn solve_chain(
         .unwrap_or(Affine3A::IDENTITY);
 
     // The effector in the last joint's frame: walk up from the effector entity.
-    cache.chain.effector = effector_in_tip_frame(chain, last, hierarchy)?;
+    (cache.chain.effector, cache.chain.effector_rotation) =
+        effector_in_tip_frame(chain, last, hierarchy)?;
 
-    cache.target = match chain.target {
-        IkTarget::Entity(target) => world_affine(hierarchy, target)
-            .ok_or(IkInvalid::MissingTarget(target))?
-            .translation
-            .into(),
-        IkTarget::Point(point) => point,
+    let (target, target_rotation) = match chain.target {
+        IkTarget::Entity(target) => {
+            let world = world_affine(hierarchy, target).ok_or(IkInvalid::MissingTarget(target))?;
+            (world.translation.into(), world_rotation(&world))
+        }
+        IkTarget::Point(point) => (point, Quat::IDENTITY),
     };
+    cache.target = target;
+    let mut goal = Goal::position(target);
+    match chain.orientation {
+        IkOrientation::Free => {}
+        IkOrientation::MatchTarget { weight } => {
+            goal = goal.with_rotation(target_rotation, weight);
+        }
+        IkOrientation::Fixed { rotation, weight } => goal = goal.with_rotation(rotation, weight),
+    }
+    if let Some(pole) = chain.pole {
+        let world =
+            world_affine(hierarchy, pole.entity).ok_or(IkInvalid::MissingPole(pole.entity))?;
+        goal = goal.with_pole(world.translation.into(), pole.joint as usize);
+    }
 
+    cache.gathered.clear();
     cache
+        .gathered
+        .extend(cache.chain.joints.iter().map(|joint| joint.rotation));
+    let report: SolveReport = cache
         .solver
-        .solve(&mut cache.chain, cache.target, &settings)
-        .map_err(|e| invalid(e, cache))
+        .solve_goal(&mut cache.chain, &goal, &settings)
+        .map_err(|e| invalid(e, cache))?;
+    let mut result = ChainReport {
+        error: report.error,
+        angle_error: report.angle_error,
+        iterations: report.iterations,
+        outcome: report.outcome,
+        moved: cache
+            .chain
+            .joints
+            .iter()
+            .zip(&cache.gathered)
+            .any(|(joint, gathered)| joint.rotation != *gathered),
+    };
+    if chain.weight < 1.0 {
+        blend(cache, chain.weight, &goal, &settings, &mut result);
+    }
+    Ok(result)
+}
+
+/// Lays the solved pose over the gathered (animated) one with `weight`, and reports the
+/// error of the blended pose.
+fn blend(
+    cache: &mut IkSolveCache,
+    weight: f32,
+    goal: &Goal,
+    settings: &jacobian_ik::SolveSettings,
+    result: &mut ChainReport,
+) {
+    for (joint, gathered) in cache.chain.joints.iter_mut().zip(&cache.gathered) {
+        joint.rotation = gathered.slerp(joint.rotation, weight).normalize();
+    }
+    result.moved = weight > 0.0 && result.moved;
+    result.error = cache.chain.end_effector_position().distance(goal.position);
+    if let Some(rotation) = goal.rotation {
+        result.angle_error = cache.chain.end_effector_rotation().angle_between(rotation);
+    }
+    let within = result.error <= settings.tolerance
+        && (goal.rotation.is_none() || result.angle_error <= settings.angular_tolerance);
+    if result.outcome == SolveOutcome::Converged && !within {
+        // Converged as IK, but the blend holds the effector off the target: still
+        // moving towards it over the next frames.
+        result.outcome = SolveOutcome::Moving;
+    }
+}
+
+/// The rotation part of an affine transform (columns normalised).
+fn world_rotation(world: &Affine3A) -> Quat {
+    let (_, rotation, _) = world.to_scale_rotation_translation();
+    rotation.normalize()
 }
 
 /// Fills `entities` with the chain's joints, root first.
@@ -251,21 +428,24 @@ fn resolve_joints(
     Ok(())
 }
 
+/// The effector's position and rotation in the tip joint's frame.
 fn effector_in_tip_frame(
     chain: &IkChain,
     tip: Entity,
     hierarchy: &Hierarchy,
-) -> Result<Vec3, IkInvalid> {
+) -> Result<(Vec3, Quat), IkInvalid> {
     let mut point = chain.effector_offset;
+    let mut rotation = Quat::IDENTITY;
     let mut current = chain.end_effector;
     for _ in 0..MAX_DEPTH {
         if current == tip {
-            return Ok(point);
+            return Ok((point, rotation));
         }
         let (transform, parent) = hierarchy
             .get(current)
             .map_err(|_| IkInvalid::MissingEffector(chain.end_effector))?;
         point = transform.transform_point(point);
+        rotation = transform.rotation * rotation;
         current = parent
             .ok_or(IkInvalid::EffectorNotBelowChain(chain.end_effector))?
             .parent();

@@ -64,6 +64,10 @@ impl Scene {
         *self.app.world().get::<IkStatus>(self.chain).unwrap()
     }
 
+    fn chain(&self) -> &IkChain {
+        self.app.world().get::<IkChain>(self.chain).unwrap()
+    }
+
     fn chain_mut(&mut self) -> Mut<'_, IkChain> {
         self.app.world_mut().get_mut::<IkChain>(self.chain).unwrap()
     }
@@ -647,4 +651,279 @@ fn a_joint_override_makes_the_elbow_a_hinge() {
     );
     assert!(rotation.z.abs() > 1e-3, "the elbow moved");
     assert_eq!(scene.status().state, IkState::Converged);
+}
+
+/// The right arm's joints, upper arm first.
+fn right_arm(scene: &Scene) -> [Entity; 3] {
+    rigs::KYLE_RIGHT_ARM.map(|name| scene.joint(name))
+}
+
+/// Cone limits on the right arm: each joint's bone swings at most `swing` and twists
+/// at most `twist`.
+fn limit_right_arm(scene: &mut Scene, swing: f32, twist: f32) -> Vec<IkJointLimits> {
+    let joints = right_arm(scene);
+    let mut limits = Vec::new();
+    for (index, joint) in joints.iter().enumerate() {
+        let next = joints
+            .get(index + 1)
+            .copied()
+            .unwrap_or(scene.joint(rigs::KYLE_RIGHT_EFFECTOR));
+        let bone = scene
+            .app
+            .world()
+            .get::<Transform>(next)
+            .unwrap()
+            .translation;
+        let limit = IkJointLimits::cone(bone, swing, -twist, twist);
+        scene.app.world_mut().entity_mut(*joint).insert(limit);
+        limits.push(limit);
+    }
+    limits
+}
+
+#[test]
+fn joint_limits_hold_every_frame_and_reachable_targets_are_still_reached() {
+    let mut scene = kyle_scene();
+    let limits = limit_right_arm(&mut scene, 0.9, 0.4);
+    let joints = right_arm(&scene);
+    let inside = |scene: &Scene| {
+        joints.iter().zip(&limits).all(|(joint, limit)| {
+            let rotation = scene.app.world().get::<Transform>(*joint).unwrap().rotation;
+            jacobian_ik::JointLimits::from(*limit)
+                .contains(jacobian_ik::JointModel::Adaptive, rotation)
+        })
+    };
+    // A target path that asks for more than the limits allow in places.
+    scene
+        .set_path(|frame| circle(frame) + Vec3::new(0.15, -0.1, 0.1) * (frame as f32 / 40.0).sin());
+    for _ in 0..120 {
+        scene.app.update();
+        assert!(inside(&scene), "a joint left its limits");
+        assert!(scene.all_transforms_finite());
+    }
+    // A target the arm reaches inside its limits: its fingertip in a pose within them.
+    let mut posed = rigs::kyle_right_arm(jacobian_ik::JointModel::Ball);
+    posed.joints[0].rotation = Quat::from_rotation_x(-0.6);
+    posed.joints[1].rotation = Quat::from_rotation_z(0.5);
+    let target = posed.end_effector_position();
+    let mut scene = kyle_scene();
+    limit_right_arm(&mut scene, 0.9, 0.4);
+    scene.chain_mut().target = IkTarget::Point(target);
+    assert!(scene.run_until(IkState::Converged, 10).is_some());
+    assert!(scene.fingertip().distance(target) < 1e-3);
+    assert!(inside(&scene));
+}
+
+#[test]
+fn an_orientation_goal_matches_the_target_entity_rotation() {
+    let mut scene = scene(|skeleton, target| {
+        skeleton
+            .right_arm_chain(target)
+            .with_joint_model(IkJointModel::Ball)
+            .with_orientation(IkOrientation::MATCH_TARGET)
+            .with_iterations(50)
+    });
+    // A reachable pose: the fingertip frame with the arm raised and bent.
+    let joints = right_arm(&scene);
+    let effector = scene.joint(rigs::KYLE_RIGHT_EFFECTOR);
+    scene.chain_mut().enabled = false;
+    let turns = [
+        Quat::from_rotation_x(-0.7),
+        Quat::from_rotation_z(0.6),
+        Quat::from_rotation_y(0.4),
+    ];
+    for (joint, turn) in joints.iter().zip(turns) {
+        scene
+            .app
+            .world_mut()
+            .get_mut::<Transform>(*joint)
+            .unwrap()
+            .rotation = turn;
+    }
+    scene.app.update();
+    let goal = *scene.app.world().get::<GlobalTransform>(effector).unwrap();
+    let goal_position = scene.fingertip();
+    let goal_rotation = goal.rotation();
+    for joint in joints {
+        scene
+            .app
+            .world_mut()
+            .get_mut::<Transform>(joint)
+            .unwrap()
+            .rotation = Quat::IDENTITY;
+    }
+    let target = scene.target;
+    *scene.app.world_mut().get_mut::<Transform>(target).unwrap() =
+        Transform::from_translation(goal_position).with_rotation(goal_rotation);
+    scene.chain_mut().enabled = true;
+    assert!(scene.run_until(IkState::Converged, 10).is_some());
+    let reached = scene
+        .app
+        .world()
+        .get::<GlobalTransform>(effector)
+        .unwrap()
+        .rotation();
+    assert!(scene.fingertip().distance(goal_position) < 1e-3);
+    assert!(
+        reached.angle_between(goal_rotation) < 2e-3,
+        "{}",
+        reached.angle_between(goal_rotation)
+    );
+    assert!(scene.status().angle_error < 1e-3);
+}
+
+#[test]
+fn a_pole_entity_turns_the_elbow_towards_it() {
+    for pole_offset in [Vec3::new(0.0, 0.0, -0.5), Vec3::new(0.0, 0.6, 0.0)] {
+        let mut scene = kyle_scene();
+        let shoulder = scene.joint(rigs::KYLE_RIGHT_ARM[0]);
+        let elbow = scene.joint(rigs::KYLE_RIGHT_ARM[1]);
+        scene.app.update();
+        let shoulder_at = scene
+            .app
+            .world()
+            .get::<GlobalTransform>(shoulder)
+            .unwrap()
+            .translation();
+        let pole = scene
+            .app
+            .world_mut()
+            .spawn(Transform::from_translation(shoulder_at + pole_offset))
+            .id();
+        scene.chain_mut().pole = Some(IkPole {
+            entity: pole,
+            joint: 1,
+        });
+        for _ in 0..40 {
+            scene.app.update();
+        }
+        assert_eq!(scene.status().state, IkState::Converged);
+        let elbow_at = scene
+            .app
+            .world()
+            .get::<GlobalTransform>(elbow)
+            .unwrap()
+            .translation();
+        let axis = (scene.fingertip() - shoulder_at).normalize();
+        let reject = |v: Vec3| v - axis * axis.dot(v);
+        let bend = reject(elbow_at - shoulder_at).normalize();
+        let towards = reject(pole_offset).normalize();
+        assert!(bend.dot(towards) > 0.99, "{bend:?} vs {towards:?}");
+    }
+}
+
+/// Poses the right arm every frame, in the animation set, as an `AnimationPlayer` would.
+fn animate_right_arm(mut joints: Query<(&Name, &mut Transform)>) {
+    for (name, mut transform) in &mut joints {
+        if name.as_str() == rigs::KYLE_RIGHT_ARM[0] {
+            transform.rotation = Quat::from_rotation_z(-0.3);
+        } else if name.as_str() == rigs::KYLE_RIGHT_ARM[1] {
+            transform.rotation = Quat::from_rotation_x(0.4);
+        } else if name.as_str() == rigs::KYLE_RIGHT_ARM[2] {
+            transform.rotation = Quat::from_rotation_y(0.2);
+        }
+    }
+}
+
+#[test]
+fn weight_blends_the_ik_pose_over_the_animated_pose() {
+    let run = |weight: f32| {
+        let mut scene = kyle_scene();
+        scene.app.add_systems(
+            PostUpdate,
+            animate_right_arm.in_set(bevy::app::AnimationSystems),
+        );
+        scene.chain_mut().weight = weight;
+        for _ in 0..5 {
+            scene.app.update();
+        }
+        let rotations: Vec<Quat> = scene.arm_transforms().iter().map(|t| t.rotation).collect();
+        (
+            rotations,
+            scene.fingertip(),
+            scene.target_position(),
+            scene.status(),
+        )
+    };
+    let (animated, _, _, untouched) = run(0.0);
+    let (full, fingertip, target, status) = run(1.0);
+    let (half, _, _, blended) = run(0.5);
+    assert_eq!(animated[0], Quat::from_rotation_z(-0.3));
+    assert_eq!(animated[1], Quat::from_rotation_x(0.4));
+    // Every frame starts from the animated pose, so the solve is the same whatever the
+    // weight.
+    assert_eq!(untouched.iterations, blended.iterations);
+    assert!(fingertip.distance(target) < 1e-3);
+    assert_eq!(status.state, IkState::Converged);
+    // Half the IK on top of the animation, every frame: the slerp halfway.
+    for ((a, f), h) in animated.iter().zip(&full).zip(&half) {
+        assert!(same_rotation(*h, a.slerp(*f, 0.5), 1e-5), "{h:?}");
+    }
+    assert!(
+        blended.error > 1e-2,
+        "the blended effector is off the target"
+    );
+    assert_eq!(blended.state, IkState::Moving);
+}
+
+#[test]
+fn bad_poles_weights_and_limits_are_rejected() {
+    assert_rejected(
+        |scene| {
+            let pole = scene
+                .app
+                .world_mut()
+                .spawn(Transform::from_xyz(0.0, f32::NAN, 0.0))
+                .id();
+            scene.chain_mut().pole = Some(IkPole {
+                entity: pole,
+                joint: 1,
+            });
+        },
+        |_| IkInvalid::NonFiniteTarget,
+    );
+    assert_rejected(
+        |scene| {
+            let pole = scene.app.world_mut().spawn_empty().id();
+            scene.chain_mut().pole = Some(IkPole {
+                entity: pole,
+                joint: 1,
+            });
+        },
+        |scene| IkInvalid::MissingPole(scene.chain().pole.unwrap().entity),
+    );
+    assert_rejected(
+        |scene| {
+            let pole = scene.app.world_mut().spawn(Transform::default()).id();
+            scene.chain_mut().pole = Some(IkPole {
+                entity: pole,
+                joint: 7,
+            });
+        },
+        |_| IkInvalid::InvalidParameter {
+            name: "pole joint",
+            requirement: "a joint of the chain after the first",
+        },
+    );
+    assert_rejected(
+        |scene| scene.chain_mut().weight = 1.5,
+        |_| IkInvalid::InvalidParameter {
+            name: "weight",
+            requirement: "between 0 and 1",
+        },
+    );
+    assert_rejected(
+        |scene| {
+            let elbow = scene.joint(rigs::KYLE_RIGHT_ARM[1]);
+            scene
+                .app
+                .world_mut()
+                .entity_mut(elbow)
+                .insert(IkJointLimits::hinge(1.0, -1.0));
+        },
+        |_| IkInvalid::InvalidParameter {
+            name: "limits",
+            requirement: "-pi <= min <= max <= pi, 0 <= swing <= pi, a finite rest and a non-zero twist axis",
+        },
+    );
 }

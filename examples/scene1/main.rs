@@ -13,6 +13,7 @@
 //! exits; `tests/demo.rs` runs it in CI.
 
 mod camera;
+mod goals;
 mod robot;
 mod ui;
 
@@ -56,6 +57,8 @@ pub struct DemoOptions {
     pub method: Option<IkMethod>,
     /// Start with every debug drawing on (`--draw-all`).
     pub draw_all: bool,
+    /// Start with joint limits, the orientation goal and the pole on (`--goals`).
+    pub goals: bool,
 }
 
 impl DemoOptions {
@@ -83,6 +86,7 @@ impl DemoOptions {
             smoke_test: value("--smoke-test").map(PathBuf::from),
             method,
             draw_all: args.iter().any(|a| a == "--draw-all"),
+            goals: args.iter().any(|a| a == "--goals"),
         }
     }
 }
@@ -122,10 +126,14 @@ pub fn build_app(options: DemoOptions) -> App {
         axis_length: 0.12,
     })
     .insert_resource(StartMethod(options.method))
+    .insert_resource(StartGoals(options.goals))
     .init_resource::<UiState>()
     .init_resource::<ErrorHistory>()
-    .add_systems(Startup, setup)
-    .add_systems(Update, (camera::orbit_camera, draw_floor_grid))
+    .add_systems(Startup, (setup, start_goals).chain())
+    .add_systems(
+        Update,
+        (camera::orbit_camera, draw_floor_grid, goals::draw_goals),
+    )
     .add_systems(
         EguiPrimaryContextPass,
         (ui::menu_bar, ui::kinematics_window, ui::inspector_window).chain(),
@@ -150,6 +158,24 @@ fn main() {
 /// The method the chain starts with, from the command line.
 #[derive(Resource)]
 struct StartMethod(Option<IkMethod>);
+
+#[derive(Resource)]
+struct StartGoals(bool);
+
+fn start_goals(
+    start: Res<StartGoals>,
+    mut switches: goals::GoalSwitches,
+    mut chains: Query<&mut IkChain, With<IkArm>>,
+) {
+    if !start.0 {
+        return;
+    }
+    switches.set_limits(true);
+    if let Ok(mut chain) = chains.single_mut() {
+        switches.set_orientation(&mut chain, true);
+        switches.set_pole(&mut chain, true);
+    }
+}
 
 fn setup(
     mut commands: Commands,
@@ -208,6 +234,25 @@ fn setup(
 
     // The IK chain lives on the right upper arm, the FK controller on the left one, so
     // the inspector finds them on the arms.
+    let pole = commands
+        .spawn((
+            Name::new("Pole"),
+            goals::Pole,
+            Mesh3d(meshes.add(Sphere::new(0.03).mesh().uv(24, 12))),
+            MeshMaterial3d(materials.add(StandardMaterial {
+                base_color: Color::srgb(1.0, 0.55, 0.1),
+                emissive: LinearRgba::rgb(0.3, 0.15, 0.0),
+                ..default()
+            })),
+            Transform::from_translation(goals::POLE_START),
+            Visibility::Hidden,
+        ))
+        .id();
+    commands.insert_resource(goals::GoalEntities {
+        arm: KYLE_RIGHT_ARM.map(|name| skeleton.joint(name).expect("right arm")),
+        pole,
+    });
+
     let right_arm = skeleton.joint(KYLE_RIGHT_ARM[0]).expect("right arm");
     let mut chain = skeleton.right_arm_chain(target);
     if let Some(method) = start.0 {
@@ -234,9 +279,12 @@ fn draw_floor_grid(mut gizmos: Gizmos) {
 
 /// Left click: the sphere gets the translation gizmo; a robot part is shown in the
 /// inspector; empty space deselects.
+/// The spheres the gizmo drags: the target and the pole.
+type Draggable = Or<(With<Target>, With<goals::Pole>)>;
+
 fn select_on_click(
     mut click: On<Pointer<Click>>,
-    targets: Query<(), With<Target>>,
+    targets: Query<(), Draggable>,
     parts: Query<&BodyPart>,
     windows: Query<(), With<Window>>,
     selected: Query<Entity, With<GizmoTarget>>,
@@ -249,6 +297,12 @@ fn select_on_click(
     click.propagate(false);
     let entity = click.entity;
     if targets.contains(entity) {
+        // One dragged sphere at a time: the target or the pole.
+        for other in &selected {
+            if other != entity {
+                commands.entity(other).remove::<GizmoTarget>();
+            }
+        }
         commands.entity(entity).insert(GizmoTarget::default());
         state.inspected = Some(entity);
     } else if let Ok(part) = parts.get(entity) {

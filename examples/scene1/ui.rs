@@ -10,6 +10,7 @@ use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{IkInvalid, KinematicsDebugDraw};
 use egui_plot::{Line, Plot, PlotPoints};
 
+use super::goals::GoalSwitches;
 use super::{FkArm, IkArm, Target};
 
 /// What the windows show, and the parameters of the methods not selected right now (so
@@ -172,6 +173,7 @@ pub fn open_kinematics(state: &mut UiState, fk: &mut Query<&mut FkController, Wi
 #[allow(clippy::too_many_arguments)]
 pub fn kinematics_window(
     mut contexts: EguiContexts,
+    mut switches: GoalSwitches,
     mut state: ResMut<UiState>,
     mut debug: ResMut<KinematicsDebugDraw>,
     history: Res<ErrorHistory>,
@@ -354,12 +356,60 @@ pub fn kinematics_window(
             }
 
             ui.separator();
+            ui.heading("Goals");
+            let mut limits = switches.limits();
+            if ui
+                .checkbox(&mut limits, "joint limits")
+                .on_hover_text("shoulder 100°, elbow 130°, wrist 70° cones, with twist ranges")
+                .changed()
+            {
+                switches.set_limits(limits);
+            }
+            let mut orientation = chain.orientation != IkOrientation::Free;
+            ui.horizontal(|ui| {
+                if ui
+                    .checkbox(&mut orientation, "match the sphere's rotation")
+                    .on_hover_text("the gizmo rotates the sphere too")
+                    .changed()
+                {
+                    switches.set_orientation(&mut chain, orientation);
+                }
+                if let IkOrientation::MatchTarget { weight } = chain.orientation {
+                    let mut edited = weight;
+                    ui.add(
+                        egui::DragValue::new(&mut edited)
+                            .speed(0.005)
+                            .range(0.0..=2.0)
+                            .suffix(" m/rad"),
+                    )
+                    .on_hover_text("metres of position error one radian is worth");
+                    if edited != weight {
+                        chain.orientation = IkOrientation::MatchTarget { weight: edited };
+                    }
+                }
+            });
+            let mut pole = chain.pole.is_some();
+            if ui
+                .checkbox(&mut pole, "elbow pole (orange sphere)")
+                .on_hover_text("click the orange sphere to drag it")
+                .changed()
+            {
+                switches.set_pole(&mut chain, pole);
+            }
+
+            ui.separator();
             ui.heading("Status");
             let (text, color) = describe(status);
             ui.horizontal(|ui| {
                 ui.label("distance to target:");
                 ui.monospace(format!("{:8.3} mm", status.error * 1000.0));
             });
+            if chain.orientation != IkOrientation::Free {
+                ui.horizontal(|ui| {
+                    ui.label("angle to target:");
+                    ui.monospace(format!("{:8.3}°", status.angle_error.to_degrees()));
+                });
+            }
             ui.horizontal(|ui| {
                 ui.label("iterations this frame:");
                 ui.monospace(format!("{}", status.iterations));

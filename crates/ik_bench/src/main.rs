@@ -12,6 +12,7 @@
 
 mod harness;
 mod peers;
+mod rapier;
 mod scale;
 mod svg;
 

@@ -1,6 +1,7 @@
 //! Peers on the same problems in the same run: the `k` crate's `JacobianIkSolver`
-//! (openrr; pseudo-inverse by SVD), on the same chains converted exactly, the same
-//! targets, the same start pose and the same 1 mm tolerance.
+//! (openrr; pseudo-inverse by SVD) and rapier3d's multibody `inverse_kinematics`
+//! (damped least squares), on the same chains converted exactly, the same targets, the
+//! same start pose and the same 1 mm tolerance.
 
 use std::time::Instant;
 
@@ -13,13 +14,17 @@ use k::{Constraints, JacobianIkSolver, JointType, NodeBuilder};
 
 use crate::Options;
 use crate::harness::summarize;
+use crate::rapier::{self, RapierArm};
 
 /// One revolute joint of the converted chain: offset and rest rotation from its parent,
 /// axis in its own frame.
-struct Hinge {
-    translation: Vec3,
-    rotation: Quat,
-    axis: Vec3,
+/// rapier3d's damping when tuned for 1 mm on these arms (its default is 1.0).
+const RAPIER_TUNED_DAMPING: f32 = 0.1;
+
+pub struct Hinge {
+    pub translation: Vec3,
+    pub rotation: Quat,
+    pub axis: Vec3,
 }
 
 /// The chain as revolute joints: hinges as they are, each ball joint as three coincident
@@ -112,9 +117,14 @@ fn k_effector(arm: &k::SerialChain<f64>) -> Vec3 {
     Vec3::new(p.x as f32, p.y as f32, p.z as f32)
 }
 
-/// Checks that `k`'s forward kinematics matches ours to 1e-6 m at rest and in random
-/// poses of the hinges.
-fn check_conversion(chain: &Chain, hinges: &[Hinge], arm: &k::SerialChain<f64>) {
+/// Checks that a peer's forward kinematics (`theirs`: hinge angles to effector) matches
+/// ours to 1e-6 m at rest and in random poses of the hinges.
+fn check_conversion(
+    peer: &str,
+    chain: &Chain,
+    hinges: &[Hinge],
+    mut theirs: impl FnMut(&[f64]) -> Vec3,
+) {
     let mut random = jacobian_ik::rigs::SplitMix64::new(7);
     for pose in 0..20 {
         let angles: Vec<f64> = if pose == 0 {
@@ -124,8 +134,7 @@ fn check_conversion(chain: &Chain, hinges: &[Hinge], arm: &k::SerialChain<f64>) 
                 .map(|_| f64::from(random.range(-3.0, 3.0)))
                 .collect()
         };
-        arm.set_joint_positions(&angles).expect("no limits");
-        let theirs = k_effector(arm);
+        let theirs = theirs(&angles);
         // Ours: the same hinges as a chain of hinge joints.
         let mut ours = Chain::new(chain.base, chain.effector);
         for (hinge, angle) in hinges.iter().zip(&angles) {
@@ -139,22 +148,43 @@ fn check_conversion(chain: &Chain, hinges: &[Hinge], arm: &k::SerialChain<f64>) 
         let mine = ours.end_effector_position();
         assert!(
             mine.distance(theirs) < 1e-6,
-            "conversion differs by {} m",
+            "{peer}: conversion differs by {} m",
             mine.distance(theirs)
         );
         if pose == 0 {
             assert!(mine.distance(chain.end_effector_position()) < 1e-6);
         }
     }
-    arm.set_joint_positions(&vec![0.0; hinges.len()])
-        .expect("no limits");
+}
+
+/// One table row from the solve times and the number of solves that ended within 1 mm.
+fn row(
+    arm: &str,
+    solver: &str,
+    count: usize,
+    successes: usize,
+    times: &mut [f64],
+    ours: f64,
+) -> f64 {
+    let summary = summarize(times);
+    println!(
+        "| {arm} | {solver} | {:.1}% | {:.2} µs | {:.2} µs | {:.1}x |",
+        100.0 * successes as f64 / count as f64,
+        summary.mean * 1e6,
+        summary.p95 * 1e6,
+        if ours > 0.0 { summary.mean / ours } else { 1.0 }
+    );
+    summary.mean
 }
 
 pub fn run(options: &Options) {
     let count = if options.smoke { 20 } else { 1000 };
     println!("## Peers: the same {count} targets, start pose and 1 mm tolerance\n");
     println!(
-        "The `k` crate (0.32, openrr) `JacobianIkSolver`, position only (`Constraints` without rotation), on the chain converted to revolute joints (a ball joint as three coincident hinges); its forward kinematics is checked against ours to 1e-6 m in 20 poses before timing. `k` defaults: `JacobianIkSolver::default()` (1 mm, multiplier 0.5, 10 tries); tuned: multiplier 1.0 and 100 tries. Ours: Levenberg-Marquardt, cap 100.\n"
+        "Every peer solves position only, on the chain converted to revolute joints (a ball joint as three coincident hinges); each peer's forward kinematics is checked against ours to 1e-6 m in 20 poses before timing. A solve succeeds when the peer's own forward kinematics puts the effector within 1 mm of the target.\n\n\
+         - The `k` crate (0.32, openrr) `JacobianIkSolver` (pseudo-inverse), `Constraints` without rotation. Defaults: `JacobianIkSolver::default()` (1 mm, multiplier 0.5, 10 tries); tuned: multiplier 1.0 and 100 tries.\n\
+         - rapier3d (0.36.1) `Multibody::inverse_kinematics` (damped least squares), `constrained_axes` = the three linear axes. Defaults: `InverseKinematicsOption::default()` otherwise (damping 1.0, 10 iterations, 1 mm); tuned: damping {RAPIER_TUNED_DAMPING} and 100 iterations.\n\
+         - Ours: Levenberg-Marquardt, cap 100.\n"
     );
     println!("| arm | solver | success | mean time | p95 time | mean time vs ours |");
     println!("|---|---|---|---|---|---|");
@@ -166,7 +196,17 @@ pub fn run(options: &Options) {
         let targets = reachable_targets(rest, count, 2026);
         let joints = hinges(rest);
         let arm = to_k(rest, &joints);
-        check_conversion(rest, &joints, &arm);
+        check_conversion("k", rest, &joints, |angles| {
+            arm.set_joint_positions(angles).expect("no limits");
+            k_effector(&arm)
+        });
+        let zeros = vec![0.0; joints.len()];
+        arm.set_joint_positions(&zeros).expect("no limits");
+        let multibody = RapierArm::new(rest, &joints);
+        check_conversion("rapier3d", rest, &joints, |angles| {
+            let angles: Vec<f32> = angles.iter().map(|a| *a as f32).collect();
+            multibody.effector(&angles)
+        });
 
         // Ours, on the arm as we model it.
         let settings = SolveSettings {
@@ -184,12 +224,13 @@ pub fn run(options: &Options) {
             times.push(start.elapsed().as_secs_f64());
             successes += usize::from(report.outcome == SolveOutcome::Converged);
         }
-        let ours = summarize(&mut times);
-        println!(
-            "| {name} | ours (Levenberg-Marquardt) | {:.1}% | {:.2} µs | {:.2} µs | 1.0x |",
-            100.0 * successes as f64 / count as f64,
-            ours.mean * 1e6,
-            ours.p95 * 1e6
+        let ours = row(
+            name,
+            "ours (Levenberg-Marquardt)",
+            count,
+            successes,
+            &mut times,
+            0.0,
         );
 
         let constraints = Constraints {
@@ -202,7 +243,6 @@ pub fn run(options: &Options) {
             ("k, defaults", JacobianIkSolver::default()),
             ("k, tuned", JacobianIkSolver::new(0.001, 0.005, 1.0, 100)),
         ] {
-            let zeros = vec![0.0; joints.len()];
             let mut times = Vec::new();
             let mut successes = 0;
             for target in &targets {
@@ -213,15 +253,29 @@ pub fn run(options: &Options) {
                 times.push(start.elapsed().as_secs_f64());
                 successes += usize::from(k_effector(&arm).distance(*target) <= 1e-3);
             }
-            let theirs = summarize(&mut times);
-            println!(
-                "| {name} | {label} | {:.1}% | {:.2} µs | {:.2} µs | {:.1}x |",
-                100.0 * successes as f64 / count as f64,
-                theirs.mean * 1e6,
-                theirs.p95 * 1e6,
-                theirs.mean / ours.mean
-            );
+            row(name, label, count, successes, &mut times, ours);
+        }
+
+        for (label, peer) in [
+            ("rapier3d, defaults", rapier::options(1.0, 10)),
+            (
+                "rapier3d, tuned",
+                rapier::options(RAPIER_TUNED_DAMPING, 100),
+            ),
+        ] {
+            let mut times = Vec::new();
+            let mut successes = 0;
+            let mut displacements = multibody.rest();
+            for target in &targets {
+                displacements.fill(0.0);
+                let start = Instant::now();
+                multibody.solve(*target, &peer, &mut displacements);
+                times.push(start.elapsed().as_secs_f64());
+                let reached = multibody.effector(displacements.as_slice());
+                successes += usize::from(reached.distance(*target) <= 1e-3);
+            }
+            row(name, label, count, successes, &mut times, ours);
         }
     }
-    println!("\nrapier3d's multibody `inverse_kinematics` is not in this table yet.\n");
+    println!();
 }

@@ -39,4 +39,6 @@ pub use chain::{Chain, Joint, JointModel};
 pub use error::IkError;
 pub use limits::JointLimits;
 pub use methods::Method;
-pub use solver::{Goal, Pole, SolveOutcome, SolveReport, SolveSettings, Solver};
+pub use solver::{
+    DEFAULT_ROTATION_WEIGHT, Goal, Pole, SolveOutcome, SolveReport, SolveSettings, Solver,
+};

@@ -1,0 +1,443 @@
+//! Writes the Kyle-like robot of [`KYLE_SKELETON`] as a rigged, skinned glTF binary.
+//!
+//! `cargo run -p jacobian_ik --example export_kyle_gltf -- [OUT_PATH]` (default
+//! `assets/kyle_robot.glb`).
+//!
+//! The node tree is Mixamo-like, so loaders' scale handling is exercised: `Kyle` →
+//! `Armature` (uniform scale 0.01, joint translations in centimetres) → the skeleton, with
+//! a non-uniform scale on `Ribs`. Local translations are chosen so each joint's world rest
+//! position is the table's. The mesh is one box a bone, in bind-pose world coordinates
+//! (metres), each skinned rigidly to the bone's parent joint. The output is deterministic,
+//! so a test can compare the committed asset with [`kyle_glb`] byte for byte.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use glam::{DMat4, DQuat, DVec3, Vec3};
+use jacobian_ik::rigs::KYLE_SKELETON;
+
+const DEFAULT_OUT_PATH: &str = "assets/kyle_robot.glb";
+const GENERATOR: &str = "bevy_jacobian_ik export_kyle_gltf";
+
+/// The Armature's uniform scale: joint translations are in centimetres.
+const ARMATURE_SCALE: f64 = 0.01;
+/// The one joint with a (non-uniform) scale, and its scale.
+const SCALED_JOINT: &str = "Ribs";
+const SCALED_JOINT_SCALE: DVec3 = DVec3::new(1.0, 1.25, 0.8);
+
+/// Cross-section side of a bone's box, in metres.
+const BONE_THICKNESS: f32 = 0.05;
+/// Cross-section side of a finger or thumb bone's box.
+const FINGER_THICKNESS: f32 = 0.015;
+/// Half extents of the torso box (x, z); its height spans `Hip` to `Neck`.
+const TORSO_HALF_WIDTH: f32 = 0.12;
+const TORSO_HALF_DEPTH: f32 = 0.09;
+/// The head box: centre relative to `Head`, and half extents.
+const HEAD_CENTRE_OFFSET: Vec3 = Vec3::new(0.0, 0.095, 0.01);
+const HEAD_HALF_EXTENTS: Vec3 = Vec3::new(0.1, 0.105, 0.1);
+
+/// glTF constants.
+const FLOAT: u32 = 5126;
+const UNSIGNED_SHORT: u32 = 5123;
+const ARRAY_BUFFER: u32 = 34962;
+const ELEMENT_ARRAY_BUFFER: u32 = 34963;
+const GLB_MAGIC: u32 = 0x4654_6C67;
+const CHUNK_JSON: u32 = 0x4E4F_534A;
+const CHUNK_BIN: u32 = 0x004E_4942;
+
+// A test includes this file with `#[path]` to compare the asset with `kyle_glb`.
+#[cfg_attr(test, allow(dead_code))]
+fn main() -> std::io::Result<()> {
+    let out = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| DEFAULT_OUT_PATH.to_owned());
+    let glb = kyle_glb();
+    if let Some(dir) = Path::new(&out)
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+    {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(&out, &glb)?;
+    println!("wrote {out} ({} bytes)", glb.len());
+    Ok(())
+}
+
+/// The robot as a glTF binary (`.glb`), identical from run to run.
+pub fn kyle_glb() -> Vec<u8> {
+    let rig = rig();
+    let mesh = robot_mesh(&rig);
+
+    // Binary data: one bufferView an accessor, each aligned to 4 bytes.
+    let mut bin = BinaryBuilder::default();
+    let (min, max) = bounds(&mesh.positions);
+    let view = bin.view(
+        &floats(mesh.positions.iter().flat_map(|p| p.to_array())),
+        Some(ARRAY_BUFFER),
+    );
+    let position = bin.accessor(view, FLOAT, mesh.positions.len(), "VEC3", Some((min, max)));
+    let view = bin.view(
+        &floats(mesh.normals.iter().flat_map(|n| n.to_array())),
+        Some(ARRAY_BUFFER),
+    );
+    let normal = bin.accessor(view, FLOAT, mesh.normals.len(), "VEC3", None);
+    let joint_bytes: Vec<u8> = mesh
+        .joints
+        .iter()
+        .flat_map(|&j| [j, 0, 0, 0])
+        .flat_map(u16::to_le_bytes)
+        .collect();
+    let view = bin.view(&joint_bytes, Some(ARRAY_BUFFER));
+    let joints = bin.accessor(view, UNSIGNED_SHORT, mesh.joints.len(), "VEC4", None);
+    let view = bin.view(
+        &floats(mesh.joints.iter().flat_map(|_| [1.0, 0.0, 0.0, 0.0])),
+        Some(ARRAY_BUFFER),
+    );
+    let weights = bin.accessor(view, FLOAT, mesh.joints.len(), "VEC4", None);
+    let index_bytes: Vec<u8> = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
+    let view = bin.view(&index_bytes, Some(ELEMENT_ARRAY_BUFFER));
+    let indices = bin.accessor(view, UNSIGNED_SHORT, mesh.indices.len(), "SCALAR", None);
+    let inverse_binds = floats(
+        rig.iter()
+            .flat_map(|j| j.world.inverse().to_cols_array())
+            .map(|x| x as f32),
+    );
+    let view = bin.view(&inverse_binds, None);
+    let inverse_bind_matrices = bin.accessor(view, FLOAT, rig.len(), "MAT4", None);
+    bin.pad();
+
+    // Nodes: 0 `Kyle`, 1 `Armature`, then the joints in table order, then the mesh node.
+    const FIRST_JOINT_NODE: usize = 2;
+    let mesh_node = FIRST_JOINT_NODE + rig.len();
+    let joint_node = |index: usize| FIRST_JOINT_NODE + index;
+    let children_of = |parent: Option<usize>| -> Vec<usize> {
+        (0..rig.len())
+            .filter(|&i| rig[i].parent == parent)
+            .map(joint_node)
+            .collect()
+    };
+    let mut nodes = vec![
+        format!(r#"{{"name":"Kyle","children":[1,{mesh_node}]}}"#),
+        format!(
+            r#"{{"name":"Armature","scale":{},"children":{}}}"#,
+            vec3(Vec3::splat(ARMATURE_SCALE as f32)),
+            list(children_of(None))
+        ),
+    ];
+    for (index, joint) in rig.iter().enumerate() {
+        let mut node = format!(
+            r#"{{"name":"{}","translation":{}"#,
+            json_name(joint.name),
+            vec3(joint.translation)
+        );
+        if let Some(scale) = joint.scale {
+            write!(node, r#","scale":{}"#, vec3(scale)).unwrap();
+        }
+        let children = children_of(Some(index));
+        if !children.is_empty() {
+            write!(node, r#","children":{}"#, list(children)).unwrap();
+        }
+        node.push('}');
+        nodes.push(node);
+    }
+    nodes.push(r#"{"name":"Kyle_Mesh","mesh":0,"skin":0}"#.to_owned());
+    let root = rig
+        .iter()
+        .position(|j| j.parent.is_none())
+        .expect("the skeleton has a root");
+
+    let mut json = String::new();
+    write!(
+        json,
+        r#"{{"asset":{{"version":"2.0","generator":"{GENERATOR}"}},"scene":0,"scenes":[{{"name":"Scene","nodes":[0]}}],"#
+    )
+    .unwrap();
+    write!(json, r#""nodes":[{}],"#, nodes.join(",")).unwrap();
+    write!(
+        json,
+        r#""skins":[{{"name":"Kyle_Skin","inverseBindMatrices":{inverse_bind_matrices},"skeleton":{},"joints":{}}}],"#,
+        joint_node(root),
+        list((0..rig.len()).map(joint_node).collect()),
+    )
+    .unwrap();
+    write!(
+        json,
+        r#""meshes":[{{"name":"Kyle_Mesh","primitives":[{{"attributes":{{"POSITION":{position},"NORMAL":{normal},"JOINTS_0":{joints},"WEIGHTS_0":{weights}}},"indices":{indices},"material":0}}]}}],"#
+    )
+    .unwrap();
+    json.push_str(r#""materials":[{"name":"Robot_Grey","pbrMetallicRoughness":{"baseColorFactor":[0.55,0.56,0.58,1],"metallicFactor":0.6,"roughnessFactor":0.45}}],"#);
+    write!(
+        json,
+        r#""buffers":[{{"byteLength":{}}}],"bufferViews":[{}],"accessors":[{}]}}"#,
+        bin.data.len(),
+        bin.views.join(","),
+        bin.accessors.join(",")
+    )
+    .unwrap();
+
+    glb(json, bin.data)
+}
+
+/// A skeleton joint as a glTF node, with its world matrix at rest.
+struct RigJoint {
+    name: &'static str,
+    parent: Option<usize>,
+    translation: Vec3,
+    scale: Option<Vec3>,
+    world: DMat4,
+}
+
+/// The joints of [`KYLE_SKELETON`] in table order, each local translation chosen so the
+/// world position (under the Armature's and ancestors' scales; rest rotations are
+/// identity) is the table's. The world matrices are rebuilt from the f32 values written to
+/// the file, in f64.
+fn rig() -> Vec<RigJoint> {
+    let armature_scale = DVec3::splat(ARMATURE_SCALE);
+    let mut rig: Vec<RigJoint> = Vec::with_capacity(KYLE_SKELETON.len());
+    // Each joint's accumulated scale (its own included): its frame's axes in world units.
+    let mut world_scales: Vec<DVec3> = Vec::with_capacity(KYLE_SKELETON.len());
+    for joint in KYLE_SKELETON {
+        let parent = joint.parent.map(|name| {
+            rig.iter()
+                .position(|j| j.name == name)
+                .unwrap_or_else(|| panic!("{name} is not listed before its child {}", joint.name))
+        });
+        let (parent_position, parent_scale) = parent.map_or((DVec3::ZERO, armature_scale), |p| {
+            (decimal(KYLE_SKELETON[p].rest_position), world_scales[p])
+        });
+        let translation =
+            ((decimal(joint.rest_position) - parent_position) / parent_scale).as_vec3();
+        let own_scale = if joint.name == SCALED_JOINT {
+            SCALED_JOINT_SCALE
+        } else {
+            DVec3::ONE
+        };
+        let scale = (own_scale != DVec3::ONE).then(|| own_scale.as_vec3());
+        let local = DMat4::from_scale_rotation_translation(
+            scale.unwrap_or(Vec3::ONE).as_dvec3(),
+            DQuat::IDENTITY,
+            translation.as_dvec3(),
+        );
+        let parent_world = parent.map_or_else(
+            || DMat4::from_scale(Vec3::splat(ARMATURE_SCALE as f32).as_dvec3()),
+            |p| rig[p].world,
+        );
+        world_scales.push(parent_scale * own_scale);
+        rig.push(RigJoint {
+            name: joint.name,
+            parent,
+            translation,
+            scale,
+            world: parent_world * local,
+        });
+    }
+    rig
+}
+
+/// The table's f32 positions stand for centimetre-rounded decimals: read back as their
+/// shortest round-trip decimal, the written translations stay clean (`-3`, not
+/// `-3.0000005`).
+fn decimal(v: Vec3) -> DVec3 {
+    DVec3::from_array(v.to_array().map(|x| {
+        x.to_string()
+            .parse()
+            .expect("an f32's Display parses as f64")
+    }))
+}
+
+/// Flat-shaded boxes, each skinned to one joint (an index into the skin's joints).
+#[derive(Default)]
+struct Mesh {
+    positions: Vec<Vec3>,
+    normals: Vec<Vec3>,
+    joints: Vec<u16>,
+    indices: Vec<u16>,
+}
+
+impl Mesh {
+    /// A box of 24 vertices (4 a face, outward normals, counter-clockwise from outside).
+    /// `half_axes` are half-extent vectors, orthogonal and right-handed.
+    fn push_box(&mut self, centre: Vec3, half_axes: [Vec3; 3], joint: usize) {
+        let joint = u16::try_from(joint).expect("joint index fits u16");
+        let [x, y, z] = half_axes;
+        // Each face: its normal axis `n` and two axes `a`, `b` with a × b = n.
+        for (n, a, b) in [
+            (x, y, z),
+            (-x, z, y),
+            (y, z, x),
+            (-y, x, z),
+            (z, x, y),
+            (-z, y, x),
+        ] {
+            let first = u16::try_from(self.positions.len()).expect("vertex count fits u16");
+            for (sa, sb) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+                self.positions.push(centre + n + a * sa + b * sb);
+                self.normals.push(n.normalize());
+                self.joints.push(joint);
+            }
+            self.indices
+                .extend([0, 1, 2, 0, 2, 3].map(|corner| first + corner));
+        }
+    }
+}
+
+/// One box a bone (parent joint to child joint), a torso and a head, in bind-pose world
+/// coordinates.
+fn robot_mesh(rig: &[RigJoint]) -> Mesh {
+    let rest = |index: usize| KYLE_SKELETON[index].rest_position;
+    let named = |name: &str| {
+        rig.iter()
+            .position(|j| j.name == name)
+            .unwrap_or_else(|| panic!("{name} is not a Kyle joint"))
+    };
+    let mut mesh = Mesh::default();
+    for (index, joint) in rig.iter().enumerate() {
+        let Some(parent) = joint.parent else {
+            continue;
+        };
+        let thickness = if joint.name.contains("Finger") || joint.name.contains("Thumb") {
+            FINGER_THICKNESS
+        } else {
+            BONE_THICKNESS
+        };
+        let (start, end) = (rest(parent), rest(index));
+        let along = end - start;
+        let direction = along.normalize();
+        let helper = if direction.y.abs() < 0.9 {
+            Vec3::Y
+        } else {
+            Vec3::Z
+        };
+        let side = direction.cross(helper).normalize();
+        let up = direction.cross(side);
+        mesh.push_box(
+            (start + end) * 0.5,
+            [side * thickness * 0.5, up * thickness * 0.5, along * 0.5],
+            parent,
+        );
+    }
+
+    let (hip, neck, head) = (named("Hip"), named("Neck"), named("Head"));
+    let (bottom, top) = (rest(hip), rest(neck));
+    mesh.push_box(
+        (bottom + top) * 0.5,
+        [
+            Vec3::X * TORSO_HALF_WIDTH,
+            Vec3::Y * (top.y - bottom.y) * 0.5,
+            Vec3::Z * TORSO_HALF_DEPTH,
+        ],
+        rig[neck].parent.expect("Neck has a parent"),
+    );
+    mesh.push_box(
+        rest(head) + HEAD_CENTRE_OFFSET,
+        [
+            Vec3::X * HEAD_HALF_EXTENTS.x,
+            Vec3::Y * HEAD_HALF_EXTENTS.y,
+            Vec3::Z * HEAD_HALF_EXTENTS.z,
+        ],
+        head,
+    );
+    mesh
+}
+
+/// The BIN chunk under construction, with the JSON of its bufferViews and accessors.
+#[derive(Default)]
+struct BinaryBuilder {
+    data: Vec<u8>,
+    views: Vec<String>,
+    accessors: Vec<String>,
+}
+
+impl BinaryBuilder {
+    fn pad(&mut self) {
+        self.data.resize(self.data.len().next_multiple_of(4), 0);
+    }
+
+    /// Appends a 4-byte aligned bufferView and returns its index.
+    fn view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
+        self.pad();
+        let mut view = format!(
+            r#"{{"buffer":0,"byteOffset":{},"byteLength":{}"#,
+            self.data.len(),
+            bytes.len()
+        );
+        if let Some(target) = target {
+            write!(view, r#","target":{target}"#).unwrap();
+        }
+        view.push('}');
+        self.data.extend_from_slice(bytes);
+        self.views.push(view);
+        self.views.len() - 1
+    }
+
+    /// Appends an accessor reading a whole bufferView and returns its index.
+    fn accessor(
+        &mut self,
+        view: usize,
+        component_type: u32,
+        count: usize,
+        kind: &str,
+        min_max: Option<(Vec3, Vec3)>,
+    ) -> usize {
+        let mut accessor = format!(
+            r#"{{"bufferView":{view},"componentType":{component_type},"count":{count},"type":"{kind}""#
+        );
+        if let Some((min, max)) = min_max {
+            write!(accessor, r#","min":{},"max":{}"#, vec3(min), vec3(max)).unwrap();
+        }
+        accessor.push('}');
+        self.accessors.push(accessor);
+        self.accessors.len() - 1
+    }
+}
+
+/// The 12-byte header, the JSON chunk padded with spaces, the BIN chunk padded with zeros.
+fn glb(mut json: String, mut bin: Vec<u8>) -> Vec<u8> {
+    while !json.len().is_multiple_of(4) {
+        json.push(' ');
+    }
+    bin.resize(bin.len().next_multiple_of(4), 0);
+    let total = 12 + 8 + json.len() + 8 + bin.len();
+    let word = |n: usize| u32::try_from(n).expect("glb fits 4 GiB").to_le_bytes();
+    let mut out = Vec::with_capacity(total);
+    out.extend(GLB_MAGIC.to_le_bytes());
+    out.extend(2u32.to_le_bytes());
+    out.extend(word(total));
+    out.extend(word(json.len()));
+    out.extend(CHUNK_JSON.to_le_bytes());
+    out.extend(json.as_bytes());
+    out.extend(word(bin.len()));
+    out.extend(CHUNK_BIN.to_le_bytes());
+    out.extend(bin);
+    out
+}
+
+fn floats(values: impl IntoIterator<Item = f32>) -> Vec<u8> {
+    values.into_iter().flat_map(f32::to_le_bytes).collect()
+}
+
+fn bounds(points: &[Vec3]) -> (Vec3, Vec3) {
+    points.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(min, max), &p| (min.min(p), max.max(p)),
+    )
+}
+
+/// A JSON array of three numbers; `f32`'s `Display` is the shortest round-trip decimal.
+fn vec3(v: Vec3) -> String {
+    format!("[{},{},{}]", v.x, v.y, v.z)
+}
+
+fn list(items: Vec<usize>) -> String {
+    let items: Vec<String> = items.iter().map(usize::to_string).collect();
+    format!("[{}]", items.join(","))
+}
+
+/// Joint names go into the JSON unescaped, so they must need no escaping.
+fn json_name(name: &str) -> &str {
+    assert!(
+        name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'),
+        "joint name {name:?} needs JSON escaping"
+    );
+    name
+}

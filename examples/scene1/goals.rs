@@ -1,0 +1,136 @@
+//! The goals beyond the coursework, switched on from the Kinematics window: joint limits
+//! on the right arm, matching the sphere's rotation, and a pole for the elbow.
+
+use bevy::ecs::system::SystemParam;
+use bevy::prelude::*;
+use bevy_jacobian_ik::jacobian_ik::rigs::{KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR, kyle_joint};
+use bevy_jacobian_ik::prelude::*;
+use transform_gizmo_bevy::{GizmoMode, GizmoOptions};
+
+use super::{IkArm, Target};
+
+/// The pole the right elbow bends towards (an orange sphere; drag it like the target).
+#[derive(Component)]
+pub struct Pole;
+
+/// Where the pole starts: behind and below the right elbow.
+pub const POLE_START: Vec3 = Vec3::new(-0.55, 0.95, -0.45);
+
+/// The entities the goal switches act on.
+#[derive(Resource)]
+pub struct GoalEntities {
+    pub arm: [Entity; 3],
+    pub pole: Entity,
+}
+
+/// Human-like limits for the right arm, each about the bone to the next joint: the
+/// shoulder swings 100 degrees and twists 60 either way, the elbow 130 and 20, the
+/// wrist 70 and 30.
+pub fn arm_limits() -> [IkJointLimits; 3] {
+    let bone = |from: &str, to: &str| {
+        let position = |name: &str| kyle_joint(name).expect("a Kyle joint").rest_position;
+        position(to) - position(from)
+    };
+    let [shoulder, elbow, wrist] = KYLE_RIGHT_ARM;
+    [
+        IkJointLimits::cone(bone(shoulder, elbow), 100f32.to_radians(), -1.05, 1.05),
+        IkJointLimits::cone(bone(elbow, wrist), 130f32.to_radians(), -0.35, 0.35),
+        IkJointLimits::cone(
+            bone(wrist, KYLE_RIGHT_EFFECTOR),
+            70f32.to_radians(),
+            -0.52,
+            0.52,
+        ),
+    ]
+}
+
+/// The switches, as the window (and `--goals`) use them.
+#[derive(SystemParam)]
+pub struct GoalSwitches<'w, 's> {
+    commands: Commands<'w, 's>,
+    entities: Res<'w, GoalEntities>,
+    limited: Query<'w, 's, (), With<IkJointLimits>>,
+    gizmo: ResMut<'w, GizmoOptions>,
+    poles: Query<'w, 's, &'static mut Visibility, With<Pole>>,
+}
+
+impl GoalSwitches<'_, '_> {
+    pub fn limits(&self) -> bool {
+        self.entities
+            .arm
+            .iter()
+            .any(|joint| self.limited.contains(*joint))
+    }
+
+    pub fn set_limits(&mut self, on: bool) {
+        for (joint, limits) in self.entities.arm.iter().zip(arm_limits()) {
+            if on {
+                self.commands.entity(*joint).insert(limits);
+            } else {
+                self.commands.entity(*joint).remove::<IkJointLimits>();
+            }
+        }
+    }
+
+    /// Match the sphere's rotation (and let the gizmo rotate it), or position only.
+    pub fn set_orientation(&mut self, chain: &mut IkChain, on: bool) {
+        chain.orientation = if on {
+            IkOrientation::MATCH_TARGET
+        } else {
+            IkOrientation::Free
+        };
+        self.gizmo.gizmo_modes = if on {
+            GizmoMode::all_translate() | GizmoMode::all_rotate()
+        } else {
+            GizmoMode::all_translate()
+        };
+    }
+
+    /// Bend the elbow (joint 1 of the chain) towards the pole, and show the pole.
+    pub fn set_pole(&mut self, chain: &mut IkChain, on: bool) {
+        chain.pole = on.then_some(IkPole {
+            entity: self.entities.pole,
+            joint: 1,
+        });
+        for mut visibility in &mut self.poles {
+            *visibility = if on {
+                Visibility::Inherited
+            } else {
+                Visibility::Hidden
+            };
+        }
+    }
+}
+
+/// With an orientation goal, axes at the sphere and at the fingertip (they coincide when
+/// the rotation is matched); with a pole, a line from the elbow to it.
+pub fn draw_goals(
+    mut gizmos: Gizmos,
+    chains: Query<&IkChain, With<IkArm>>,
+    globals: Query<&GlobalTransform>,
+    targets: Query<Entity, With<Target>>,
+    entities: Res<GoalEntities>,
+) {
+    let Ok(chain) = chains.single() else {
+        return;
+    };
+    if chain.orientation != IkOrientation::Free {
+        if let Some(target) = targets.single().ok().and_then(|t| globals.get(t).ok()) {
+            gizmos.axes(target.compute_transform().with_scale(Vec3::ONE), 0.12);
+        }
+        if let Ok(effector) = globals.get(chain.end_effector) {
+            let mut frame = effector.compute_transform().with_scale(Vec3::ONE);
+            frame.translation = effector.transform_point(chain.effector_offset);
+            gizmos.axes(frame, 0.08);
+        }
+    }
+    if let Some(pole) = chain.pole
+        && let (Ok(pole), Ok(elbow)) = (globals.get(pole.entity), globals.get(entities.arm[1]))
+    {
+        gizmos.line(
+            elbow.translation(),
+            pole.translation(),
+            Color::srgba(1.0, 0.55, 0.1, 0.8),
+        );
+    }
+}

@@ -1,0 +1,146 @@
+//! The glTF example's rig, headless (no window, no renderer): the chain is found by
+//! name once the scene spawns, the 0.01 armature and `Ribs`' non-uniform scale come
+//! through, and the hand reaches targets to 1 mm.
+
+#[path = "../examples/gltf_rig.rs"]
+#[allow(dead_code)]
+mod gltf_rig;
+
+use std::time::{Duration, Instant};
+
+use bevy::prelude::*;
+use bevy::render::RenderPlugin;
+use bevy::render::settings::{RenderCreation, WgpuSettings};
+use bevy::window::ExitCondition;
+use bevy::winit::WinitPlugin;
+use bevy_jacobian_ik::jacobian_ik::rigs::{KYLE_RIGHT_EFFECTOR, KYLE_SKELETON};
+use bevy_jacobian_ik::prelude::*;
+
+#[derive(Resource)]
+struct Root(Entity);
+
+fn headless_app() -> App {
+    let mut app = App::new();
+    app.add_plugins((
+        DefaultPlugins
+            .set(WindowPlugin {
+                primary_window: None,
+                exit_condition: ExitCondition::DontExit,
+                ..default()
+            })
+            .set(RenderPlugin {
+                render_creation: RenderCreation::Automatic(WgpuSettings {
+                    backends: None,
+                    ..default()
+                }),
+                ..default()
+            })
+            .disable::<WinitPlugin>(),
+        KinematicsPlugin,
+    ))
+    .add_systems(
+        Startup,
+        |mut commands: Commands, assets: Res<AssetServer>| {
+            let root = gltf_rig::spawn_rig(&mut commands, &assets);
+            commands.insert_resource(Root(root));
+        },
+    );
+    app
+}
+
+fn named(app: &mut App, name: &str) -> Entity {
+    let mut names = app.world_mut().query::<(Entity, &Name)>();
+    names
+        .iter(app.world())
+        .find(|(_, n)| n.as_str() == name)
+        .map(|(e, _)| e)
+        .unwrap_or_else(|| panic!("no entity named {name}"))
+}
+
+#[test]
+fn the_gltf_rig_is_found_by_name_and_its_hand_reaches_targets() {
+    let mut app = headless_app();
+    // What `App::run` does first: plugins register some things (the glTF loader) in
+    // `finish`.
+    app.finish();
+    app.cleanup();
+    app.update();
+    let root = app.world().resource::<Root>().0;
+    // The asset loads on other threads: update until the chain is resolved.
+    let start = Instant::now();
+    while app.world().get::<IkChain>(root).is_none() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the glTF scene never spawned its named joints"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+        app.update();
+    }
+    app.update();
+
+    // The rig is Mixamo-like: a 0.01 armature and a non-uniform scale above the arm.
+    let armature = named(&mut app, "Armature");
+    let ribs = named(&mut app, "Ribs");
+    assert_eq!(
+        app.world().get::<Transform>(armature).unwrap().scale,
+        Vec3::splat(0.01)
+    );
+    assert_eq!(
+        app.world().get::<Transform>(ribs).unwrap().scale,
+        Vec3::new(1.0, 1.25, 0.8)
+    );
+    // The spawned joints stand where the skeleton table says (the arm may have moved).
+    for joint in KYLE_SKELETON
+        .iter()
+        .filter(|j| !j.name.starts_with("Right_"))
+    {
+        let entity = named(&mut app, joint.name);
+        let at = app
+            .world()
+            .get::<GlobalTransform>(entity)
+            .unwrap()
+            .translation();
+        assert!(
+            at.distance(joint.rest_position) < 1e-4,
+            "{} at {at} instead of {}",
+            joint.name,
+            joint.rest_position
+        );
+    }
+    let mut skinned = app
+        .world_mut()
+        .query::<&bevy::mesh::skinning::SkinnedMesh>();
+    assert_eq!(skinned.iter(app.world()).count(), 1, "one skinned mesh");
+
+    // Targets around the circle of the example: each reached to 1 mm within a few
+    // frames, through the sheared frames of the scaled parents.
+    let effector = named(&mut app, KYLE_RIGHT_EFFECTOR);
+    let target = {
+        let mut targets = app
+            .world_mut()
+            .query_filtered::<Entity, With<gltf_rig::RigTarget>>();
+        targets.single(app.world()).unwrap()
+    };
+    for step in 0..12 {
+        let goal = gltf_rig::circle(step as f32 * 0.4);
+        app.world_mut()
+            .get_mut::<Transform>(target)
+            .unwrap()
+            .translation = goal;
+        for _ in 0..3 {
+            app.update();
+        }
+        let status = *app.world().get::<IkStatus>(root).unwrap();
+        let tip = app
+            .world()
+            .get::<GlobalTransform>(effector)
+            .unwrap()
+            .translation();
+        assert_eq!(status.state, IkState::Converged, "step {step}: {status:?}");
+        assert!(
+            tip.distance(goal) < 1e-3,
+            "step {step}: {} m",
+            tip.distance(goal)
+        );
+    }
+}
