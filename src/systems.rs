@@ -26,10 +26,6 @@ pub struct IkSolveCache {
     pub(crate) entities: Vec<Entity>,
     pub(crate) pending_write: bool,
     pub(crate) target: Vec3,
-    /// The joints' rotations as gathered this frame (the animated pose), for blending.
-    pub(crate) gathered: Vec<Quat>,
-    /// The status the last solve produced, copied to `IkStatus` when it differs.
-    pub(crate) next_status: IkStatus,
 }
 
 impl IkSolveCache {
@@ -104,21 +100,28 @@ impl FromWorld for SolveWork {
     }
 }
 
-/// One chain to solve this frame.
+/// One chain to solve this frame. `'static` stands for the system's world borrow: the
+/// items are cleared before `solve_ik_chains` returns.
 struct WorkItem {
     entity: Entity,
     chain: *const IkChain,
     cache: *mut IkSolveCache,
-    status: IkStatus,
+    status: Mut<'static, IkStatus>,
 }
 
-// SAFETY: the pointers come from one query iteration in `solve_ik_chains`, so each cache
-// is reached through one item only, and they are used only while that system runs.
+// SAFETY: the items come from one query iteration in `solve_ik_chains`, so each chain's
+// data is reached through one item only, and they are dropped before that system ends.
 unsafe impl Send for WorkItem {}
 unsafe impl Sync for WorkItem {}
 
+/// The items as a shared pointer, so each part can take its own range mutably.
+struct Items(*mut WorkItem, usize);
+
+// SAFETY: parts take disjoint ranges (see `solve_ik_chains`).
+unsafe impl Sync for Items {}
+
 /// Chains per part handed to a worker: small enough to balance uneven solves.
-const CHAINS_PER_PART: usize = 64;
+const CHAINS_PER_PART: usize = 128;
 
 /// Solves every enabled chain, in parallel on a persistent pool, into its
 /// [`IkSolveCache`].
@@ -135,45 +138,63 @@ pub fn solve_ik_chains(
         limits: (!joint_limits.is_empty()).then_some(&joint_limits),
     };
     let work = &mut *work;
+    if chains.iter().len() > CHAINS_PER_PART {
+        // Several parts: get the workers spinning while the list is made.
+        work.workers.prepare();
+    }
     work.items.clear();
     for (entity, chain, status, mut cache) in &mut chains {
         // Scratch space: writing it is not a change anyone needs to see.
-        let cache = cache.bypass_change_detection();
+        let cache: *mut IkSolveCache = cache.bypass_change_detection();
+        // SAFETY: only the lifetime changes; the item is dropped before this system
+        // returns (the `clear` below).
+        let status =
+            unsafe { core::mem::transmute::<Mut<'_, IkStatus>, Mut<'static, IkStatus>>(status) };
         work.items.push(WorkItem {
             entity,
             chain,
             cache,
-            status: *status,
+            status,
         });
     }
-    let items = &work.items;
-    let parts = items.len().div_ceil(CHAINS_PER_PART);
+    let items = Items(work.items.as_mut_ptr(), work.items.len());
+    let parts = items.1.div_ceil(CHAINS_PER_PART);
+    // Capture the wrapper, not its raw pointer field.
+    let items = &items;
     work.workers.run(parts, &|part| {
-        let end = ((part + 1) * CHAINS_PER_PART).min(items.len());
-        for item in &items[part * CHAINS_PER_PART..end] {
-            // SAFETY: see `WorkItem`; the chain is only read, and each cache is written
-            // by the one part that holds its item.
+        let start = part * CHAINS_PER_PART;
+        let end = (start + CHAINS_PER_PART).min(items.1);
+        // SAFETY: every part has its own range of the items.
+        let range = unsafe { core::slice::from_raw_parts_mut(items.0.add(start), end - start) };
+        for item in range {
+            // SAFETY: see `WorkItem`; the chain is only read.
             let (chain, cache) = unsafe { (&*item.chain, &mut *item.cache) };
-            cache.next_status = next_status(item, chain, cache, &hierarchy, &per_joint);
+            let next = next_status(
+                item.entity,
+                *item.status,
+                chain,
+                cache,
+                &hierarchy,
+                &per_joint,
+            );
+            // Only touch the status when it changes, so change detection stays useful.
+            if *item.status != next {
+                *item.status = next;
+            }
         }
     });
-    // Only touch a status when it changes, so change detection stays useful.
-    for (_, _, mut status, cache) in &mut chains {
-        if *status != cache.next_status {
-            *status = cache.next_status;
-        }
-    }
+    work.items.clear();
 }
 
 /// Solves one chain and returns its new status.
 fn next_status(
-    item: &WorkItem,
+    entity: Entity,
+    status: IkStatus,
     chain: &IkChain,
     cache: &mut IkSolveCache,
     hierarchy: &Hierarchy,
     per_joint: &PerJoint,
 ) -> IkStatus {
-    let status = item.status;
     cache.pending_write = false;
     if !chain.enabled {
         return if status.state == IkState::Disabled {
@@ -202,7 +223,7 @@ fn next_status(
         }
         Err(reason) => {
             if status.state != IkState::Invalid(reason) {
-                warn!("IK chain {}: {reason}", item.entity);
+                warn!("IK chain {entity}: {reason}");
             }
             IkStatus {
                 iterations: 0,
@@ -323,7 +344,12 @@ fn solve_chain(
     let (target, target_rotation) = match chain.target {
         IkTarget::Entity(target) => {
             let world = world_affine(hierarchy, target).ok_or(IkInvalid::MissingTarget(target))?;
-            (world.translation.into(), world_rotation(&world))
+            // The rotation costs a decomposition: only for orientation goals.
+            let rotation = match chain.orientation {
+                IkOrientation::MatchTarget { .. } => world_rotation(&world),
+                _ => Quat::IDENTITY,
+            };
+            (world.translation.into(), rotation)
         }
         IkTarget::Point(point) => (point, Quat::IDENTITY),
     };
@@ -342,10 +368,6 @@ fn solve_chain(
         goal = goal.with_pole(world.translation.into(), pole.joint as usize);
     }
 
-    cache.gathered.clear();
-    cache
-        .gathered
-        .extend(cache.chain.joints.iter().map(|joint| joint.rotation));
     let report: SolveReport = cache
         .solver
         .solve_goal(&mut cache.chain, &goal, &settings)
@@ -359,7 +381,7 @@ fn solve_chain(
             .chain
             .joints
             .iter()
-            .zip(&cache.gathered)
+            .zip(cache.solver.initial_rotations())
             .any(|(joint, gathered)| joint.rotation != *gathered),
     };
     if chain.weight < 1.0 {
@@ -377,7 +399,12 @@ fn blend(
     settings: &jacobian_ik::SolveSettings,
     result: &mut ChainReport,
 ) {
-    for (joint, gathered) in cache.chain.joints.iter_mut().zip(&cache.gathered) {
+    for (joint, gathered) in cache
+        .chain
+        .joints
+        .iter_mut()
+        .zip(cache.solver.initial_rotations())
+    {
         joint.rotation = gathered.slerp(joint.rotation, weight).normalize();
     }
     result.moved = weight > 0.0 && result.moved;

@@ -7,9 +7,10 @@
 //! allocation, no spinning).
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 /// A job's function with its lifetime erased. It is only called while [`Workers::run`]
 /// (which holds the real reference) waits for every worker to let go of it.
@@ -27,14 +28,12 @@ unsafe impl Send for Job {}
 struct State {
     /// Bumped for every job.
     generation: u64,
+    /// Bumped by `prepare`: workers wake and spin briefly for the coming job.
+    ready: u64,
     /// The job being run, `None` between jobs.
     job: Option<Job>,
-    /// Parts not finished yet.
-    pending: usize,
     /// Workers that hold the job's pointer.
     active: usize,
-    /// A part panicked.
-    panicked: bool,
     /// The pool is being dropped.
     exit: bool,
 }
@@ -47,6 +46,12 @@ struct Shared {
     done: Condvar,
     /// The next part to hand out.
     next: AtomicUsize,
+    /// Parts not finished yet (atomic, so finishing a part takes no lock).
+    pending: AtomicUsize,
+    /// A part panicked.
+    panicked: AtomicBool,
+    /// `State::generation`, readable without the lock (for spinning).
+    published: AtomicU64,
 }
 
 impl Shared {
@@ -68,11 +73,13 @@ impl Shared {
             // SAFETY: `run` waits for `pending == 0 && active == 0` before the
             // reference behind `job.run` ends.
             let f = unsafe { &*job.run };
-            let ok = catch_unwind(AssertUnwindSafe(|| f(part))).is_ok();
-            let mut state = self.lock();
-            state.panicked |= !ok;
-            state.pending -= 1;
-            if state.pending == 0 {
+            if catch_unwind(AssertUnwindSafe(|| f(part))).is_err() {
+                self.panicked.store(true, Ordering::Relaxed);
+            }
+            if self.pending.fetch_sub(1, Ordering::AcqRel) == 1 {
+                // The last part: wake the caller (under the lock, so the wake-up is not
+                // lost between its check and its wait).
+                let _state = self.lock();
                 self.done.notify_all();
             }
         }
@@ -93,6 +100,9 @@ impl Workers {
             wake: Condvar::new(),
             done: Condvar::new(),
             next: AtomicUsize::new(0),
+            pending: AtomicUsize::new(0),
+            panicked: AtomicBool::new(false),
+            published: AtomicU64::new(0),
         });
         let handles = (1..threads.max(1))
             .filter_map(|index| {
@@ -112,6 +122,21 @@ impl Workers {
         self.handles.len() + 1
     }
 
+    /// Wakes the workers ahead of a [`Workers::run`] that follows shortly: they spin
+    /// (for at most `SPIN`) instead of sleeping, so the job starts on all threads at once.
+    /// Waking a sleeping thread can take a good part of a millisecond on a virtual
+    /// machine.
+    pub fn prepare(&self) {
+        if self.handles.is_empty() {
+            return;
+        }
+        {
+            let mut state = self.shared.lock();
+            state.ready = state.ready.wrapping_add(1);
+        }
+        self.shared.wake.notify_all();
+    }
+
     /// Calls `f(part)` for every part in `0..parts` across the pool; returns when all
     /// have returned. Panics (after all parts are done) if one of them panicked.
     pub fn run(&self, parts: usize, f: &(dyn Fn(usize) + Sync)) {
@@ -128,15 +153,18 @@ impl Workers {
         {
             let mut state = self.shared.lock();
             self.shared.next.store(0, Ordering::Relaxed);
+            self.shared.pending.store(parts, Ordering::Relaxed);
+            self.shared.panicked.store(false, Ordering::Relaxed);
             state.generation = state.generation.wrapping_add(1);
             state.job = Some(job);
-            state.pending = parts;
-            state.panicked = false;
+            self.shared
+                .published
+                .store(state.generation, Ordering::Release);
         }
         self.shared.wake.notify_all();
         self.shared.work(job);
         let mut state = self.shared.lock();
-        while state.pending > 0 || state.active > 0 {
+        while self.shared.pending.load(Ordering::Acquire) > 0 || state.active > 0 {
             state = self
                 .shared
                 .done
@@ -144,18 +172,21 @@ impl Workers {
                 .unwrap_or_else(|poisoned| poisoned.into_inner());
         }
         state.job = None;
-        let panicked = state.panicked;
         drop(state);
+        let panicked = self.shared.panicked.load(Ordering::Relaxed);
         assert!(!panicked, "an IK solve panicked on a worker thread");
     }
 }
 
+/// How long a prepared worker spins for the job before sleeping again.
+const SPIN: Duration = Duration::from_micros(500);
+
 fn worker(shared: &Shared) {
-    let mut seen = 0;
+    let (mut seen, mut seen_ready) = (0, 0);
     loop {
         let job = {
             let mut state = shared.lock();
-            while state.generation == seen && !state.exit {
+            while state.generation == seen && state.ready == seen_ready && !state.exit {
                 state = shared
                     .wake
                     .wait(state)
@@ -163,6 +194,16 @@ fn worker(shared: &Shared) {
             }
             if state.exit {
                 return;
+            }
+            seen_ready = state.ready;
+            if state.generation == seen {
+                // Prepared: spin until the job is published (or give up).
+                drop(state);
+                let start = Instant::now();
+                while shared.published.load(Ordering::Acquire) == seen && start.elapsed() < SPIN {
+                    core::hint::spin_loop();
+                }
+                continue;
             }
             seen = state.generation;
             // The job may already be over (the others finished it): wait for the next.
@@ -173,7 +214,7 @@ fn worker(shared: &Shared) {
         shared.work(job);
         let mut state = shared.lock();
         state.active -= 1;
-        if state.active == 0 && state.pending == 0 {
+        if state.active == 0 {
             shared.done.notify_all();
         }
     }
@@ -192,7 +233,6 @@ impl Drop for Workers {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::sync::atomic::AtomicU64;
 
     #[test]
     fn every_part_runs_once_per_job() {
@@ -200,7 +240,10 @@ mod tests {
         assert_eq!(workers.threads(), 3);
         for parts in [0, 1, 2, 7, 64] {
             let counts: Vec<AtomicU64> = (0..parts).map(|_| AtomicU64::new(0)).collect();
-            for _ in 0..50 {
+            for round in 0..50 {
+                if round % 2 == 0 {
+                    workers.prepare();
+                }
                 workers.run(parts, &|part| {
                     counts[part].fetch_add(1, Ordering::Relaxed);
                 });

@@ -2,15 +2,14 @@
 //! targets that move every frame, solved by the plugin's systems. (Its own test binary:
 //! it counts every allocation of the process.)
 //!
-//! The compute pool has one thread here, so Bevy's parallel iteration runs inline on the
-//! test's thread, and only that thread's allocations are counted (the pool's idle worker
-//! and the test harness may allocate on their own threads at any time, e.g. a worker
-//! starting late on a cold machine). Bevy's multi-threaded `par_iter` dispatch allocates
-//! its task handles, which is Bevy's cost, not the solver's.
+//! Bevy's compute pool has two threads, so the plugin's worker pool solves on two: the
+//! test's thread and one IK worker, and every thread's allocations are counted except
+//! those of Bevy's own pool threads, which the plugin does not use (they may allocate
+//! on their own at any time, e.g. starting late on a cold machine).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use bevy::ecs::schedule::ExecutorKind;
 use bevy::prelude::*;
@@ -24,13 +23,16 @@ struct Counting;
 
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+/// Allocations are counted while this is set.
+static COUNTING: AtomicBool = AtomicBool::new(false);
+
 thread_local! {
-    /// Set on the thread whose allocations are counted.
-    static COUNTED: Cell<bool> = const { Cell::new(false) };
+    /// Set on Bevy's pool threads, whose allocations are not counted.
+    static EXCLUDED: Cell<bool> = const { Cell::new(false) };
 }
 
 fn count() {
-    if COUNTED.try_with(Cell::get).unwrap_or(false) {
+    if COUNTING.load(Ordering::Relaxed) && !EXCLUDED.try_with(Cell::get).unwrap_or(true) {
         ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
     }
 }
@@ -54,10 +56,16 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn steady_state_frames_do_not_allocate() {
-    ComputeTaskPool::get_or_init(|| TaskPoolBuilder::new().num_threads(1).build());
+    ComputeTaskPool::get_or_init(|| {
+        TaskPoolBuilder::new()
+            .num_threads(2)
+            .on_thread_spawn(|| EXCLUDED.with(|e| e.set(true)))
+            .build()
+    });
     let mut world = World::new();
     let mut chains = Vec::new();
-    for i in 0..16 {
+    // Enough chains for several parts of the worker pool (64 chains a part).
+    for i in 0..200 {
         let robot = world
             .spawn(Transform::from_xyz(i as f32 * 2.0, 0.0, 0.0))
             .id();
@@ -102,21 +110,23 @@ fn steady_state_frames_do_not_allocate() {
     for n in 0..30 {
         frame(&mut world, n);
     }
-    // The counter sees this thread's allocations.
-    COUNTED.with(|c| c.set(true));
+    // The counter sees this thread's allocations and another thread's.
+    COUNTING.store(true, Ordering::SeqCst);
     std::hint::black_box(vec![0u8; 16]);
-    COUNTED.with(|c| c.set(false));
-    assert_eq!(
-        ALLOCATIONS.swap(0, Ordering::SeqCst),
-        1,
+    std::thread::scope(|scope| {
+        scope.spawn(|| std::hint::black_box(vec![0u8; 16]));
+    });
+    COUNTING.store(false, Ordering::SeqCst);
+    assert!(
+        ALLOCATIONS.swap(0, Ordering::SeqCst) >= 2,
         "the counter works"
     );
 
-    COUNTED.with(|c| c.set(true));
+    COUNTING.store(true, Ordering::SeqCst);
     for n in 30..330 {
         frame(&mut world, n);
     }
-    COUNTED.with(|c| c.set(false));
+    COUNTING.store(false, Ordering::SeqCst);
     let allocations = ALLOCATIONS.load(Ordering::SeqCst);
 
     let mut statuses = world.query::<&IkStatus>();

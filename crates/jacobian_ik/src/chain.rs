@@ -2,7 +2,7 @@
 
 use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
 
-use crate::{IkError, JointLimits};
+use crate::{IkError, JointBuffer, JointLimits};
 
 /// How a joint may rotate, which decides the Jacobian columns it contributes.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -235,11 +235,11 @@ impl Chain {
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Pose {
     /// World transform of each joint's parent (`base` for joint 0).
-    pub parent_world: Vec<Affine3A>,
+    pub parent_world: JointBuffer<Affine3A>,
     /// Vector from each joint to the effector, in that joint's parent frame.
-    pub to_effector: Vec<Vec3A>,
+    pub to_effector: JointBuffer<Vec3A>,
     /// World position of each joint.
-    pub joint_world: Vec<Vec3A>,
+    pub joint_world: JointBuffer<Vec3A>,
     /// World position of the end effector.
     pub effector: Vec3A,
     /// World transform of the tip joint.

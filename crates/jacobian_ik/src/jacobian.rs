@@ -9,17 +9,18 @@
 
 use glam::{Mat3A, Vec3A};
 
+use crate::DofBuffer;
 use crate::chain::{Chain, JointModel, Pose};
 
 /// The Jacobian of the end effector position: one column per degree of freedom.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Jacobian {
     /// Index of the joint each column belongs to (non-decreasing).
-    pub joint: Vec<usize>,
+    pub joint: DofBuffer<usize>,
     /// Unit rotation axis of each column, in the joint's parent frame.
-    pub axis: Vec<Vec3A>,
+    pub axis: DofBuffer<Vec3A>,
     /// World-space column `d s / d theta` (metres per radian).
-    pub column: Vec<Vec3A>,
+    pub column: DofBuffer<Vec3A>,
     /// World-space angular column `d omega / d theta` (the world rotation axis), built
     /// only for orientation goals (empty otherwise).
     pub angular: Vec<Vec3A>,

@@ -35,6 +35,11 @@ mod methods;
 pub mod rigs;
 mod solver;
 
+/// A buffer with one entry per joint, inline for chains of up to 4 joints.
+pub(crate) type JointBuffer<T> = smallvec::SmallVec<[T; 4]>;
+/// A buffer with one entry per degree of freedom, inline for up to 8.
+pub(crate) type DofBuffer<T> = smallvec::SmallVec<[T; 8]>;
+
 pub use chain::{Chain, Joint, JointModel};
 pub use error::IkError;
 pub use limits::JointLimits;

@@ -453,7 +453,7 @@ mod tests {
     fn jacobian(columns: &[[f32; 3]]) -> Jacobian {
         Jacobian {
             joint: (0..columns.len()).collect(),
-            axis: vec![Vec3A::X; columns.len()],
+            axis: core::iter::repeat_n(Vec3A::X, columns.len()).collect(),
             column: columns.iter().map(|c| Vec3A::from_array(*c)).collect(),
             angular: Vec::new(),
         }

@@ -8,7 +8,7 @@ use nalgebra::Vector6;
 
 use crate::chain::{Chain, Pose, world_rotation};
 use crate::jacobian::Jacobian;
-use crate::{IkError, Method};
+use crate::{DofBuffer, IkError, JointBuffer, Method};
 
 /// Parameters of one solve.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -127,16 +127,16 @@ const MAX_HALVINGS: u32 = 4;
 pub struct Solver {
     pose: Pose,
     jacobian: Jacobian,
-    delta: Vec<f32>,
+    delta: DofBuffer<f32>,
     /// Rotations before the current iteration (restored when it fails).
-    saved: Vec<Quat>,
+    saved: JointBuffer<Quat>,
     /// Rotations the step is applied to: `saved` with clamped joints at their limits.
     step_from: Vec<Quat>,
     /// Joints removed from the Jacobian for the rest of the iteration.
     locked: Vec<bool>,
     /// Weighted 6-row columns for orientation goals.
     rows: Vec<Vector6<f64>>,
-    initial: Vec<Quat>,
+    initial: JointBuffer<Quat>,
 }
 
 /// What the end effector should reach: a position, optionally an orientation of the
@@ -388,10 +388,13 @@ impl Solver {
             iterations += 1;
             self.saved.clear();
             self.saved.extend(chain.joints.iter().map(|j| j.rotation));
-            self.step_from.clear();
-            self.step_from.extend_from_slice(&self.saved);
-            self.locked.clear();
-            self.locked.resize(chain.joints.len(), false);
+            if limited {
+                // Each buffer is a separate heap block: touch these only when needed.
+                self.step_from.clear();
+                self.step_from.extend_from_slice(&self.saved);
+                self.locked.clear();
+                self.locked.resize(chain.joints.len(), false);
+            }
 
             // The step, with joints that would leave their limits clamped there and
             // removed from the Jacobian, so the others take up the error. Each pass
@@ -400,9 +403,11 @@ impl Solver {
             for _pass in 0..=chain.joints.len() {
                 self.jacobian
                     .build_with(chain, &self.pose, aim_from.position, oriented);
-                for (joint, locked) in self.locked.iter().enumerate() {
-                    if *locked {
-                        self.jacobian.lock(joint);
+                if limited {
+                    for (joint, locked) in self.locked.iter().enumerate() {
+                        if *locked {
+                            self.jacobian.lock(joint);
+                        }
                     }
                 }
                 if !self.step(settings, goal, &aim_from, max_error, max_angle) {
@@ -412,7 +417,7 @@ impl Solver {
                 if !limited {
                     break;
                 }
-                self.rotate(chain, 1.0);
+                self.rotate(chain, 1.0, limited);
                 let mut clamped_any = false;
                 for (index, joint) in chain.joints.iter().enumerate() {
                     let Some(limits) = joint.limits else { continue };
@@ -443,7 +448,7 @@ impl Solver {
             let mut scale = 1.0;
             let mut accepted = None;
             for _ in 0..=MAX_HALVINGS {
-                self.rotate(chain, scale);
+                self.rotate(chain, scale, limited);
                 if limited {
                     clamp_all(chain);
                 }
@@ -594,6 +599,12 @@ impl Solver {
         true
     }
 
+    /// The joints' rotations when the last solve began (before any clamp into limits):
+    /// the pose an IK result can be blended over.
+    pub fn initial_rotations(&self) -> &[Quat] {
+        &self.initial
+    }
+
     /// Puts the chain back as it was when the solve began.
     fn reset(&self, chain: &mut Chain) {
         for (joint, rotation) in chain.joints.iter_mut().zip(&self.initial) {
@@ -601,9 +612,16 @@ impl Solver {
         }
     }
 
-    /// Sets every joint to its step-start rotation turned by `scale * delta` about the
+    /// Sets every joint to its step-start rotation (`saved`, or `step_from` with joint
+    /// limits) turned by `scale * delta` about the
     /// columns' axes (all joints from the same Jacobian: a simultaneous step).
-    fn rotate(&self, chain: &mut Chain, scale: f32) {
+    #[inline]
+    fn rotate(&self, chain: &mut Chain, scale: f32, limited: bool) {
+        let from: &[Quat] = if limited {
+            &self.step_from
+        } else {
+            &self.saved
+        };
         let mut k = 0;
         for (index, joint) in chain.joints.iter_mut().enumerate() {
             let mut rotation_vector = Vec3A::ZERO;
@@ -612,7 +630,7 @@ impl Solver {
                 k += 1;
             }
             let turn = Quat::from_scaled_axis(rotation_vector.into());
-            joint.rotation = (turn * self.step_from[index]).normalize();
+            joint.rotation = (turn * from[index]).normalize();
         }
     }
 
