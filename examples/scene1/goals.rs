@@ -72,9 +72,12 @@ impl GoalSwitches<'_, '_> {
         }
     }
 
-    /// Match the sphere's rotation (and let the gizmo rotate it), or position only.
+    /// Match the sphere's rotation (and let the gizmo rotate it), or position only. Three
+    /// adaptive joints have three degrees of freedom, too few for a position and a
+    /// rotation: the orientation goal switches the arm to ball joints.
     pub fn set_orientation(&mut self, chain: &mut IkChain, on: bool) {
         chain.orientation = if on {
+            chain.joint_model = IkJointModel::Ball;
             IkOrientation::MATCH_TARGET
         } else {
             IkOrientation::Free

@@ -18,8 +18,10 @@ use crate::rapier::{self, RapierArm};
 
 /// One revolute joint of the converted chain: offset and rest rotation from its parent,
 /// axis in its own frame.
-/// rapier3d's damping when tuned for 1 mm on these arms (its default is 1.0).
+/// rapier3d tuned for 1 mm on these arms: damping 0.1 (its default is 1.0; 0.02 to 0.4
+/// all end near 85% at 100 iterations) and 1000 iterations, which its success needs.
 const RAPIER_TUNED_DAMPING: f32 = 0.1;
+const RAPIER_TUNED_ITERATIONS: usize = 1000;
 
 pub struct Hinge {
     pub translation: Vec3,
@@ -183,7 +185,7 @@ pub fn run(options: &Options) {
     println!(
         "Every peer solves position only, on the chain converted to revolute joints (a ball joint as three coincident hinges); each peer's forward kinematics is checked against ours to 1e-6 m in 20 poses before timing. A solve succeeds when the peer's own forward kinematics puts the effector within 1 mm of the target.\n\n\
          - The `k` crate (0.32, openrr) `JacobianIkSolver` (pseudo-inverse), `Constraints` without rotation. Defaults: `JacobianIkSolver::default()` (1 mm, multiplier 0.5, 10 tries); tuned: multiplier 1.0 and 100 tries.\n\
-         - rapier3d (0.36.1) `Multibody::inverse_kinematics` (damped least squares), `constrained_axes` = the three linear axes. Defaults: `InverseKinematicsOption::default()` otherwise (damping 1.0, 10 iterations, 1 mm); tuned: damping {RAPIER_TUNED_DAMPING} and 100 iterations.\n\
+         - rapier3d (0.36.1) `Multibody::inverse_kinematics` (damped least squares), `constrained_axes` = the three linear axes. Defaults: `InverseKinematicsOption::default()` otherwise (damping 1.0, 10 iterations, 1 mm); tuned: damping {RAPIER_TUNED_DAMPING} and {RAPIER_TUNED_ITERATIONS} iterations. Its masked angular rows stay in its 6x6 system with a zero goal, so \"rotation free\" behaves as \"do not rotate\" each iteration, which is why it needs so many.\n\
          - Ours: Levenberg-Marquardt, cap 100.\n"
     );
     println!("| arm | solver | success | mean time | p95 time | mean time vs ours |");
@@ -260,7 +262,7 @@ pub fn run(options: &Options) {
             ("rapier3d, defaults", rapier::options(1.0, 10)),
             (
                 "rapier3d, tuned",
-                rapier::options(RAPIER_TUNED_DAMPING, 100),
+                rapier::options(RAPIER_TUNED_DAMPING, RAPIER_TUNED_ITERATIONS),
             ),
         ] {
             let mut times = Vec::new();

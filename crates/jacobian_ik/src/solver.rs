@@ -157,8 +157,9 @@ pub struct Goal {
     pub pole: Option<Pole>,
 }
 
-/// A pole (hint) target: after each solve the chain turns about the line from its
-/// first joint to its effector, so that `joint` lies on the pole's side.
+/// A pole (hint) target: at the start of each solve the chain turns about the line from
+/// its first joint to its effector, so that `joint` lies on the pole's side; the
+/// iterations then restore whatever else the goal asks for.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pole {
     /// Pole position, world space.
@@ -370,6 +371,16 @@ impl Solver {
                 return Err(error);
             }
         };
+        // The pole first: the swivel keeps the effector in place, and the iterations
+        // then take up what it changes (the effector's rotation, a clamped limit).
+        if let Some(pole) = goal.pole
+            && self.swivel(chain, pole, settings.max_joint_step)
+        {
+            if limited {
+                clamp_all(chain);
+            }
+            self.pose.evaluate(chain);
+        }
         let target = Vec3A::from(goal.position);
         // Beyond the reach of the straightened chain: progress can only be a creep.
         let out_of_reach = target.distance(self.pose.joint_world[0]) > reach;
@@ -479,15 +490,6 @@ impl Solver {
                     break;
                 }
             }
-        }
-        if let Some(pole) = goal.pole
-            && self.swivel(chain, pole, settings.max_joint_step)
-        {
-            if limited {
-                clamp_all(chain);
-            }
-            self.pose.evaluate(chain);
-            residual = Residual::measure(&self.pose, chain, goal);
         }
         if residual.within(settings, oriented) {
             outcome = SolveOutcome::Converged;

@@ -267,3 +267,34 @@ fn the_elbow_bends_towards_the_pole_and_never_flips() {
         assert!(arm.end_effector_position().distance(target) < 2e-3);
     }
 }
+
+#[test]
+fn a_pole_and_an_orientation_goal_are_met_together() {
+    // The swivel changes the effector's rotation; the iterations after it restore it.
+    let rest = kyle_right_arm(JointModel::Ball);
+    let shoulder = rest.positions().next().unwrap();
+    let mut random = SplitMix64::new(31);
+    let settings = SolveSettings {
+        max_iterations: 50,
+        ..SolveSettings::default()
+    };
+    let mut solver = Solver::default();
+    for _ in 0..50 {
+        let posed = random_pose(&rest, 1.0, &mut random);
+        let goal = Goal::position(posed.end_effector_position())
+            .with_rotation(posed.end_effector_rotation(), 0.2)
+            .with_pole(shoulder + Vec3::new(-0.1, -0.4, -0.4), 1);
+        let mut arm = rest.clone();
+        let mut report = solver.solve_goal(&mut arm, &goal, &settings).unwrap();
+        for _ in 0..30 {
+            report = solver.solve_goal(&mut arm, &goal, &settings).unwrap();
+        }
+        assert_eq!(report.outcome, SolveOutcome::Converged, "{report:?}");
+        assert!(arm.end_effector_position().distance(goal.position) <= 1e-3);
+        assert!(
+            arm.end_effector_rotation()
+                .angle_between(posed.end_effector_rotation())
+                < 2e-3
+        );
+    }
+}
