@@ -369,7 +369,9 @@ pub fn kinematics_window(
             ui.horizontal(|ui| {
                 if ui
                     .checkbox(&mut orientation, "match the sphere's rotation")
-                    .on_hover_text("the gizmo rotates the sphere too; switches the arm to ball joints")
+                    .on_hover_text(
+                        "the gizmo rotates the sphere too; switches the arm to ball joints",
+                    )
                     .changed()
                 {
                     switches.set_orientation(&mut chain, orientation);

@@ -50,24 +50,38 @@ fn within_limits(chain: &Chain) -> bool {
     })
 }
 
-#[test]
-fn hinge_limits_hold_and_targets_inside_them_are_reached() {
-    let rest = limited_seven_joint_arm(1.2);
-    let mut random = SplitMix64::new(11);
+/// Solves `count` targets from `rest` (each the effector of `posed(random)`, a pose the
+/// limits allow), asserting the limits hold after every solve; returns how many were
+/// reached.
+fn reached_within_limits(
+    rest: &Chain,
+    count: usize,
+    seed: u64,
+    mut posed: impl FnMut(&mut SplitMix64) -> Chain,
+) -> usize {
+    let mut random = SplitMix64::new(seed);
     let settings = SolveSettings {
         max_iterations: 100,
         ..SolveSettings::default()
     };
     let mut solver = Solver::default();
-    let (count, mut reached) = (500, 0);
+    let mut reached = 0;
     for _ in 0..count {
-        // A target the arm reaches with every joint inside its limits.
-        let target = random_pose(&rest, 1.1, &mut random).end_effector_position();
+        let target = posed(&mut random).end_effector_position();
         let mut arm = rest.clone();
         let report = solver.solve(&mut arm, target, &settings).unwrap();
         assert!(within_limits(&arm), "limits exceeded for {target:?}");
         reached += usize::from(report.outcome == SolveOutcome::Converged);
     }
+    reached
+}
+
+#[test]
+fn hinge_limits_hold_and_targets_inside_them_are_reached() {
+    let rest = limited_seven_joint_arm(1.2);
+    let count = 500;
+    // Targets the arm reaches with every joint inside its limits.
+    let reached = reached_within_limits(&rest, count, 11, |random| random_pose(&rest, 1.1, random));
     println!("hinge limits: {reached} / {count} reached");
     assert!(reached * 100 >= count * 97, "{reached} / {count}");
 }
@@ -107,50 +121,28 @@ fn ball_joint_cones_hold_and_targets_inside_them_are_reached() {
             .map_or(rest.effector, |next| next.translation);
         rest.joints[index].limits = Some(JointLimits::cone(bone, 1.0, -0.5, 0.5));
     }
-    let mut random = SplitMix64::new(13);
-    let settings = SolveSettings {
-        max_iterations: 100,
-        ..SolveSettings::default()
-    };
-    let mut solver = Solver::default();
-    let (count, mut reached) = (500, 0);
-    for _ in 0..count {
-        // Inside the cones: a turn of at most 0.45 rad has swing and twist below 0.5.
-        let target = random_pose(&rest, 0.45, &mut random).end_effector_position();
-        let mut arm = rest.clone();
-        let report = solver.solve(&mut arm, target, &settings).unwrap();
-        assert!(within_limits(&arm), "limits exceeded for {target:?}");
-        reached += usize::from(report.outcome == SolveOutcome::Converged);
-    }
+    let count = 500;
+    // Inside the cones: a turn of at most 0.45 rad has swing and twist below 0.5.
+    let reached =
+        reached_within_limits(&rest, count, 13, |random| random_pose(&rest, 0.45, random));
     println!("ball limits: {reached} / {count} reached");
     assert!(reached * 100 >= count * 97, "{reached} / {count}");
 }
 
 #[test]
 fn a_limited_joint_leaves_the_error_to_the_others() {
-    // The elbow's range ends where the target would need it to go on bending: a solver
-    // that only clamps after the step stalls there; removing the elbow from the
-    // Jacobian lets the shoulder and wrist finish the job.
+    // The elbow may turn only 0.15 rad either way: once it is clamped and out of the
+    // Jacobian, the shoulder and wrist take up the rest of the error.
     let mut rest = seven_joint_arm();
-    let mut random = SplitMix64::new(14);
-    let settings = SolveSettings {
-        max_iterations: 100,
-        ..SolveSettings::default()
-    };
-    let mut solver = Solver::default();
-    let (count, mut reached) = (300, 0);
     let elbow = 3;
     rest.joints[elbow].limits =
         Some(JointLimits::hinge(-0.15, 0.15).with_rest(rest.joints[elbow].rotation));
-    for _ in 0..count {
-        let mut posed = random_pose(&rest, 1.0, &mut random);
+    let count = 300;
+    let reached = reached_within_limits(&rest, count, 14, |random| {
+        let mut posed = random_pose(&rest, 1.0, random);
         posed.joints[elbow].rotation = rest.joints[elbow].rotation;
-        let target = posed.end_effector_position();
-        let mut arm = rest.clone();
-        let report = solver.solve(&mut arm, target, &settings).unwrap();
-        assert!(within_limits(&arm));
-        reached += usize::from(report.outcome == SolveOutcome::Converged);
-    }
+        posed
+    });
     println!("one tight elbow: {reached} / {count} reached");
     assert!(reached * 100 >= count * 97, "{reached} / {count}");
 }
