@@ -57,7 +57,9 @@ pub struct IkChain {
     pub pole: Option<IkPole>,
     /// How much of the IK pose is laid over the pose the joints had this frame (from
     /// animation, or from the last frame), in `[0, 1]`: 1 is pure IK, 0 leaves the joints
-    /// alone.
+    /// alone (the solve still runs, so the status shows what IK would do). The blend is
+    /// a slerp between the two poses, so it respects joint limits only as far as the
+    /// animated pose does.
     pub weight: f32,
     /// When false the chain is left alone.
     pub enabled: bool,
@@ -144,8 +146,9 @@ impl IkChain {
         self
     }
 
-    /// The same chain with a pole: joint number `joint` (0 is the first) bends towards
-    /// the entity `pole`.
+    /// The same chain with a pole: joint number `joint` (counted from 0 at the first
+    /// joint, so at least 1: the elbow of a shoulder-elbow-wrist chain) bends towards the
+    /// entity `pole`.
     pub fn with_pole(mut self, pole: Entity, joint: u32) -> Self {
         self.pole = Some(IkPole {
             entity: pole,
@@ -202,8 +205,9 @@ impl IkOrientation {
     };
 }
 
-/// A pole (hint) target: after each solve the chain turns about the line from its first
-/// joint to its effector so that `joint` points towards `entity`.
+/// A pole (hint) target: at the start of each solve the chain turns about the line from
+/// its first joint to its effector so that `joint` points towards `entity`; the
+/// iterations then restore whatever else the goal asks for.
 #[derive(Reflect, Clone, Copy, Debug, PartialEq)]
 pub struct IkPole {
     /// The entity whose world position is the pole.

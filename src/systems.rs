@@ -161,7 +161,8 @@ pub fn solve_ik_chains(
     let parts = items.1.div_ceil(CHAINS_PER_PART);
     // Capture the wrapper, not its raw pointer field.
     let items = &items;
-    work.workers.run(parts, &|part| {
+    let workers = &mut work.workers;
+    workers.run(parts, &|part| {
         let start = part * CHAINS_PER_PART;
         let end = (start + CHAINS_PER_PART).min(items.1);
         // SAFETY: every part has its own range of the items.
@@ -360,7 +361,15 @@ fn solve_chain(
         IkOrientation::MatchTarget { weight } => {
             goal = goal.with_rotation(target_rotation, weight);
         }
-        IkOrientation::Fixed { rotation, weight } => goal = goal.with_rotation(rotation, weight),
+        IkOrientation::Fixed { rotation, weight } => {
+            // A typed rotation may not be unit length; a zero one fails validation.
+            let rotation = if rotation.length_squared() > 1e-12 {
+                rotation.normalize()
+            } else {
+                rotation
+            };
+            goal = goal.with_rotation(rotation, weight);
+        }
     }
     if let Some(pole) = chain.pole {
         let world =

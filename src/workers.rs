@@ -4,7 +4,8 @@
 //! The pool runs one job at a time: `run(parts, f)` calls `f(part)` once for every part
 //! in `0..parts`, on the workers and the calling thread, and returns when all are done.
 //! Threads wait on a condition variable between jobs (futex-based on Linux: no
-//! allocation, no spinning).
+//! allocation); after `prepare` they spin for at most half a millisecond instead, so the
+//! next job starts on all threads at once.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
@@ -139,7 +140,8 @@ impl Workers {
 
     /// Calls `f(part)` for every part in `0..parts` across the pool; returns when all
     /// have returned. Panics (after all parts are done) if one of them panicked.
-    pub fn run(&self, parts: usize, f: &(dyn Fn(usize) + Sync)) {
+    /// `&mut self`: one job at a time.
+    pub fn run(&mut self, parts: usize, f: &(dyn Fn(usize) + Sync)) {
         if self.handles.is_empty() || parts <= 1 {
             (0..parts).for_each(f);
             return;
@@ -236,7 +238,7 @@ mod tests {
 
     #[test]
     fn every_part_runs_once_per_job() {
-        let workers = Workers::new(3);
+        let mut workers = Workers::new(3);
         assert_eq!(workers.threads(), 3);
         for parts in [0, 1, 2, 7, 64] {
             let counts: Vec<AtomicU64> = (0..parts).map(|_| AtomicU64::new(0)).collect();
@@ -254,7 +256,7 @@ mod tests {
 
     #[test]
     fn a_panicking_part_is_reported_and_the_pool_still_works() {
-        let workers = Workers::new(2);
+        let mut workers = Workers::new(2);
         let result = catch_unwind(AssertUnwindSafe(|| {
             workers.run(4, &|part| assert_ne!(part, 2, "part 2 fails"));
         }));

@@ -64,8 +64,8 @@ fn steady_state_frames_do_not_allocate() {
     });
     let mut world = World::new();
     let mut chains = Vec::new();
-    // Enough chains for several parts of the worker pool (64 chains a part).
-    for i in 0..200 {
+    // Enough chains for several parts of the worker pool (128 chains a part).
+    for i in 0..400 {
         let robot = world
             .spawn(Transform::from_xyz(i as f32 * 2.0, 0.0, 0.0))
             .id();

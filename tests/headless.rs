@@ -927,3 +927,78 @@ fn bad_poles_weights_and_limits_are_rejected() {
         },
     );
 }
+
+#[test]
+fn weight_blends_over_an_animation_player_driving_the_same_joints() {
+    use bevy::animation::{AnimatedBy, AnimationTargetId, animated_field};
+    use bevy::math::curve::{ConstantCurve, Interval};
+
+    // An `AnimationPlayer` holds the right arm in a pose (a clip with a constant rotation
+    // curve per joint, looped); the IK runs after it every frame.
+    let pose = [
+        Quat::from_rotation_z(-0.3),
+        Quat::from_rotation_x(0.4),
+        Quat::from_rotation_y(0.2),
+    ];
+    let run = |weight: f32| {
+        let mut scene = kyle_scene();
+        scene.app.add_plugins((
+            bevy::asset::AssetPlugin::default(),
+            bevy::animation::AnimationPlugin,
+        ));
+        let joints = right_arm(&scene);
+        let mut clip = AnimationClip::default();
+        for (joint, rotation) in joints.iter().zip(pose) {
+            let name = scene.app.world().get::<Name>(*joint).unwrap().clone();
+            clip.add_curve_to_target(
+                AnimationTargetId::from_name(&name),
+                AnimatableCurve::new(
+                    animated_field!(Transform::rotation),
+                    ConstantCurve::new(Interval::new(0.0, 1.0).unwrap(), rotation),
+                ),
+            );
+        }
+        let world = scene.app.world_mut();
+        let clip = world.resource_mut::<Assets<AnimationClip>>().add(clip);
+        let (graph, node) = AnimationGraph::from_clip(clip);
+        let graph = world.resource_mut::<Assets<AnimationGraph>>().add(graph);
+        let mut player = AnimationPlayer::default();
+        player.play(node).repeat();
+        let player = world.spawn((player, AnimationGraphHandle(graph))).id();
+        for joint in joints {
+            let name = world.get::<Name>(joint).unwrap().clone();
+            world
+                .entity_mut(joint)
+                .insert((AnimationTargetId::from_name(&name), AnimatedBy(player)));
+        }
+        scene.chain_mut().weight = weight;
+        scene.app.finish();
+        scene.app.cleanup();
+        for _ in 0..8 {
+            scene.app.update();
+        }
+        let rotations: Vec<Quat> = scene.arm_transforms().iter().map(|t| t.rotation).collect();
+        (
+            rotations,
+            scene.fingertip().distance(scene.target_position()),
+            scene.status(),
+        )
+    };
+    let (animated, _, _) = run(0.0);
+    let (full, error, status) = run(1.0);
+    let (half, _, _) = run(0.5);
+    for (rotation, posed) in animated.iter().zip(pose) {
+        assert!(
+            same_rotation(*rotation, posed, 1e-5),
+            "the player drives the arm"
+        );
+    }
+    assert_eq!(status.state, IkState::Converged);
+    assert!(
+        error < 1e-3,
+        "IK over the animation reaches the target: {error}"
+    );
+    for ((a, f), h) in animated.iter().zip(&full).zip(&half) {
+        assert!(same_rotation(*h, a.slerp(*f, 0.5), 1e-5), "{h:?}");
+    }
+}

@@ -103,7 +103,8 @@ impl JointLimits {
     /// The rotation closest to `rotation` within the limits, and whether it differs
     /// (beyond float noise). A hinge keeps only its angle about `axis`.
     pub fn clamp(&self, model: JointModel, rotation: Quat) -> (Quat, bool) {
-        let relative = (self.rest.inverse() * rotation).normalize();
+        let rest = self.rest.normalize();
+        let relative = (rest.inverse() * rotation).normalize();
         match model {
             JointModel::Hinge { axis } => {
                 let axis = axis.normalize();
@@ -111,11 +112,14 @@ impl JointLimits {
                 // sin(swing / 2): a hinge the solver turned has none.
                 let swing = relative * Quat::from_axis_angle(axis, -angle);
                 let swung = Vec3::new(swing.x, swing.y, swing.z).length();
-                let clamped = angle.clamp(self.min, self.max);
+                let clamped = clamp_on_circle(angle, self.min, self.max);
                 if (angle - clamped).abs() <= SLACK && swung <= SLACK {
                     (rotation, false)
                 } else {
-                    (self.rest * Quat::from_axis_angle(axis, clamped), true)
+                    (
+                        (rest * Quat::from_axis_angle(axis, clamped)).normalize(),
+                        true,
+                    )
                 }
             }
             JointModel::Ball | JointModel::Adaptive => {
@@ -124,7 +128,7 @@ impl JointLimits {
                 let swing = relative * Quat::from_axis_angle(axis, -twist);
                 let (swing_axis, swing_angle) = swing.to_axis_angle();
                 let swing_angle = wrap(swing_angle);
-                let clamped_twist = twist.clamp(self.min, self.max);
+                let clamped_twist = clamp_on_circle(twist, self.min, self.max);
                 let clamped_swing = swing_angle.clamp(-self.swing, self.swing);
                 if (twist - clamped_twist).abs() <= SLACK
                     && (swing_angle - clamped_swing).abs() <= SLACK
@@ -133,7 +137,7 @@ impl JointLimits {
                 } else {
                     let swing = Quat::from_axis_angle(swing_axis, clamped_swing);
                     let twist = Quat::from_axis_angle(axis, clamped_twist);
-                    ((self.rest * swing * twist).normalize(), true)
+                    ((rest * swing * twist).normalize(), true)
                 }
             }
         }
@@ -150,6 +154,17 @@ impl JointLimits {
 pub(crate) fn twist_angle(q: Quat, axis: Vec3) -> f32 {
     let along = Vec3::new(q.x, q.y, q.z).dot(axis);
     wrap(2.0 * along.atan2(q.w))
+}
+
+/// `angle` (in `(-pi, pi]`) moved into `[min, max]`: to whichever end is nearer on the
+/// circle, so an angle just past `max` near `pi` goes back to `max`, not round to `min`.
+fn clamp_on_circle(angle: f32, min: f32, max: f32) -> f32 {
+    if (min..=max).contains(&angle) {
+        return angle;
+    }
+    let to_min = wrap(angle - min).abs();
+    let to_max = wrap(angle - max).abs();
+    if to_min < to_max { min } else { max }
 }
 
 /// `angle` wrapped into `(-pi, pi]`.
@@ -207,6 +222,30 @@ mod tests {
         let limits = JointLimits::cone(Vec3::X, 1.0, -0.5, 0.5);
         let inside = Quat::from_rotation_y(0.4) * Quat::from_rotation_x(0.2);
         assert_eq!(limits.clamp(JointModel::Ball, inside), (inside, false));
+    }
+
+    #[test]
+    fn angles_past_a_limit_near_pi_go_back_to_it() {
+        // A range reaching close to pi: 3.2 rad wraps to -3.08, which is nearer to the
+        // upper limit (0.2 away) than to the lower one.
+        let limits = JointLimits::hinge(0.0, 3.0);
+        let (clamped, changed) = limits.clamp(HINGE, Quat::from_rotation_z(3.2));
+        assert!(changed);
+        assert_relative_eq!(twist_angle(clamped, Vec3::Z), 3.0, epsilon = 1e-5);
+        let (clamped, _) = limits.clamp(HINGE, Quat::from_rotation_z(-0.2));
+        assert_relative_eq!(twist_angle(clamped, Vec3::Z), 0.0, epsilon = 1e-5);
+        // The same for a twist.
+        let cone = JointLimits::cone(Vec3::Y, 1.0, -3.0, 0.5);
+        let (clamped, _) = cone.clamp(JointModel::Ball, Quat::from_rotation_y(-3.2));
+        assert_relative_eq!(twist_angle(clamped, Vec3::Y), -3.0, epsilon = 1e-5);
+    }
+
+    #[test]
+    fn a_non_unit_rest_still_gives_unit_rotations() {
+        let limits = JointLimits::hinge(-0.5, 0.5).with_rest(Quat::from_rotation_x(0.3) * 2.0);
+        let (clamped, changed) = limits.clamp(HINGE, Quat::from_rotation_z(1.0));
+        assert!(changed);
+        assert_relative_eq!(clamped.length(), 1.0, epsilon = 1e-6);
     }
 
     #[test]

@@ -291,9 +291,14 @@ impl Residual {
         }
     }
 
-    fn within(&self, settings: &SolveSettings, oriented: bool) -> bool {
-        self.distance <= settings.tolerance
-            && (!oriented || self.angle <= settings.angular_tolerance)
+    /// Whether the goal is met. A zero weight takes its error out of the goal.
+    fn within(&self, settings: &SolveSettings, goal: &Goal) -> bool {
+        let position = goal.rotation.is_some() && goal.position_weight == 0.0
+            || self.distance <= settings.tolerance;
+        let rotation = goal.rotation.is_none()
+            || goal.rotation_weight == 0.0
+            || self.angle <= settings.angular_tolerance;
+        position && rotation
     }
 }
 
@@ -392,7 +397,7 @@ impl Solver {
         let max_error = settings.error_clamp.map(|f| f * reach);
         let max_angle = settings.error_clamp.map(|f| f * core::f32::consts::PI);
 
-        while !residual.within(settings, oriented) {
+        while !residual.within(settings, goal) {
             if iterations == settings.max_iterations {
                 break;
             }
@@ -478,7 +483,7 @@ impl Solver {
             match accepted {
                 Some(candidate)
                     if !out_of_reach
-                        || candidate.within(settings, oriented)
+                        || candidate.within(settings, goal)
                         || residual.cost - candidate.cost > STALL_FRACTION * residual.cost =>
                 {
                     residual = candidate;
@@ -491,7 +496,7 @@ impl Solver {
                 }
             }
         }
-        if residual.within(settings, oriented) {
+        if residual.within(settings, goal) {
             outcome = SolveOutcome::Converged;
         }
         Ok(SolveReport {

@@ -261,7 +261,7 @@ fn the_elbow_bends_towards_the_pole_and_never_flips() {
 }
 
 #[test]
-fn a_pole_and_an_orientation_goal_are_met_together() {
+fn a_pole_does_not_keep_an_orientation_goal_from_being_met() {
     // The swivel changes the effector's rotation; the iterations after it restore it.
     let rest = kyle_right_arm(JointModel::Ball);
     let shoulder = rest.positions().next().unwrap();
@@ -271,6 +271,7 @@ fn a_pole_and_an_orientation_goal_are_met_together() {
         ..SolveSettings::default()
     };
     let mut solver = Solver::default();
+    let mut on_pole_side = 0;
     for _ in 0..50 {
         let posed = random_pose(&rest, 1.0, &mut random);
         let goal = Goal::position(posed.end_effector_position())
@@ -288,5 +289,35 @@ fn a_pole_and_an_orientation_goal_are_met_together() {
                 .angle_between(posed.end_effector_rotation())
                 < 2e-3
         );
+        // With a rotation to match too, the iterations after the swivel may turn the
+        // elbow back (the pole is not a null-space task): count how often it stays on
+        // the pole's side.
+        let points: Vec<Vec3> = arm.positions().collect();
+        let axis = (points[points.len() - 1] - shoulder).normalize();
+        let reject = |v: Vec3| v - axis * axis.dot(v);
+        let pole = goal.pole.unwrap().position;
+        on_pole_side +=
+            usize::from(reject(points[1] - shoulder).dot(reject(pole - shoulder)) > 0.0);
     }
+    println!("pole and orientation: elbow on the pole's side in {on_pole_side} / 50");
+    assert!(on_pole_side >= 45, "seen 49 of 50");
+}
+
+#[test]
+fn a_zero_weight_takes_its_error_out_of_the_goal() {
+    let rest = seven_joint_arm();
+    let posed = random_pose(&rest, 1.0, &mut SplitMix64::new(41));
+    // Rotation weight 0: the position alone decides, and the solve converges.
+    let goal = Goal::position(posed.end_effector_position())
+        .with_rotation(Quat::from_rotation_x(2.0), 0.0);
+    let mut arm = rest.clone();
+    let settings = SolveSettings {
+        max_iterations: 100,
+        ..SolveSettings::default()
+    };
+    let report = Solver::default()
+        .solve_goal(&mut arm, &goal, &settings)
+        .unwrap();
+    assert_eq!(report.outcome, SolveOutcome::Converged, "{report:?}");
+    assert!(report.error <= 1e-3);
 }
