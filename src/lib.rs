@@ -20,7 +20,7 @@ pub use debug::{KinematicsDebugDraw, KinematicsDebugPlugin, KinematicsGizmos};
 pub use fk::{FkController, FkJoint};
 /// The engine-independent solver this plugin runs.
 pub use jacobian_ik;
-pub use named::{IkChainByName, resolve_chains_by_name};
+pub use named::{IkChainByName, NAME_WAIT_FRAMES, resolve_chains_by_name};
 pub use plugin::{KinematicsPlugin, KinematicsSystems};
 pub use systems::{IkSolveCache, SolveWork, solve_ik_chains, write_ik_poses};
 

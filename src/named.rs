@@ -2,6 +2,7 @@
 
 use bevy_ecs::name::Name;
 use bevy_ecs::prelude::*;
+use bevy_log::warn;
 use bevy_reflect::prelude::*;
 
 use crate::components::{IkChain, IkJoints};
@@ -37,7 +38,14 @@ pub struct IkChainByName {
     /// The target, method and every other setting (its joints and effector are
     /// replaced by the named ones).
     pub chain: IkChain,
+    /// Frames spent looking for the names (a warning after [`NAME_WAIT_FRAMES`]).
+    #[reflect(ignore)]
+    frames_waited: u32,
 }
+
+/// Frames after which a chain whose names have not appeared is reported (once): about
+/// five seconds at 60 fps, longer than any scene takes to spawn.
+pub const NAME_WAIT_FRAMES: u32 = 300;
 
 impl IkChainByName {
     /// A chain over the joint named `tip` and its `ancestors` nearest ancestors, whose
@@ -53,6 +61,7 @@ impl IkChainByName {
             ancestors,
             end_effector: end_effector.into(),
             chain,
+            frames_waited: 0,
         }
     }
 }
@@ -60,18 +69,27 @@ impl IkChainByName {
 /// Inserts the [`IkChain`] of every [`IkChainByName`] whose joints have appeared.
 pub fn resolve_chains_by_name(
     mut commands: Commands,
-    pending: Query<(Entity, &IkChainByName), Without<IkChain>>,
+    mut pending: Query<(Entity, &mut IkChainByName), Without<IkChain>>,
     children: Query<&Children>,
     names: Query<&Name>,
 ) {
-    for (root, named) in &pending {
+    for (root, mut named) in &mut pending {
         let find = |wanted: &str| {
             children
                 .iter_descendants(root)
                 .find(|entity| names.get(*entity).is_ok_and(|name| name.as_str() == wanted))
         };
         let (Some(tip), Some(end_effector)) = (find(&named.tip), find(&named.end_effector)) else {
-            // Not spawned yet: look again next frame.
+            // Not spawned yet: look again next frame, and say so once if it takes long
+            // (a misspelt name).
+            let named = named.bypass_change_detection();
+            named.frames_waited = named.frames_waited.saturating_add(1);
+            if named.frames_waited == NAME_WAIT_FRAMES {
+                warn!(
+                    "IkChainByName on {root}: after {NAME_WAIT_FRAMES} frames there is still no `{}` and `{}` below it",
+                    named.tip, named.end_effector
+                );
+            }
             continue;
         };
         commands.entity(root).insert(IkChain {

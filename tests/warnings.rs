@@ -71,4 +71,22 @@ fn one_warning_per_reason() {
         app.world().get::<IkStatus>(chain).unwrap().state,
         IkState::Converged
     );
+
+    // A chain by name whose names never appear (a typo: the joint is `..._01`) is
+    // reported once.
+    app.world_mut().entity_mut(robot).insert(IkChainByName::new(
+        "Right_Wrist_Joint_1",
+        2,
+        "Right_Middle_Finger_Joint_01c",
+        IkChain::default().with_target(target),
+    ));
+    for _ in 0..(bevy_jacobian_ik::NAME_WAIT_FRAMES + 20) {
+        app.update();
+    }
+    assert_eq!(
+        count(),
+        3,
+        "one warning for the missing names, not one a frame"
+    );
+    assert!(app.world().get::<IkChain>(robot).is_none());
 }
