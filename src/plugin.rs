@@ -11,7 +11,7 @@ use crate::components::{
 };
 use crate::fk::{FkController, FkJoint, apply_fk_controllers};
 use crate::named::{IkChainByName, resolve_chains_by_name};
-use crate::systems::{solve_ik_chains, write_ik_poses};
+use crate::systems::{IkWorkers, solve_ik_chains, write_ik_poses};
 
 /// Adds forward and inverse kinematics: [`FkController`]s are applied, then
 /// [`IkChain`]s are solved and written, in `PostUpdate` after animation and before
@@ -37,7 +37,8 @@ pub enum KinematicsSystems {
 
 impl Plugin for KinematicsPlugin {
     fn build(&self, app: &mut App) {
-        app.register_type::<IkChain>()
+        app.init_resource::<IkWorkers>()
+            .register_type::<IkChain>()
             .register_type::<IkJoints>()
             .register_type::<IkTarget>()
             .register_type::<IkMethod>()

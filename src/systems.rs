@@ -3,9 +3,13 @@
 use bevy_ecs::prelude::*;
 use bevy_log::warn;
 use bevy_math::{Affine3A, Quat, Vec3};
+use std::collections::HashSet;
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use bevy_tasks::ComputeTaskPool;
 use bevy_transform::components::Transform;
 use jacobian_ik::{Goal, IkError, Joint, SolveOutcome, SolveReport, Solver};
+use smallvec::SmallVec;
 
 use crate::components::{
     IkChain, IkInvalid, IkJoint, IkJointLimits, IkJoints, IkOrientation, IkState, IkStatus,
@@ -26,6 +30,9 @@ pub struct IkSolveCache {
     pub(crate) entities: Vec<Entity>,
     pub(crate) pending_write: bool,
     pub(crate) target: Vec3,
+    /// `entities` as of the last check that no two chains share a joint (inline, next to
+    /// `entities`, so comparing them every frame costs no memory traffic).
+    pub(crate) claimed: SmallVec<[Entity; 4]>,
 }
 
 impl IkSolveCache {
@@ -82,22 +89,33 @@ pub(crate) fn world_affine(hierarchy: &Hierarchy, entity: Entity) -> Option<Affi
     None
 }
 
-/// The solve's per-system state: the worker pool and the list of chains of this frame
-/// (kept, so it does not allocate once grown).
-pub struct SolveWork {
+/// The plugin's persistent worker pool, shared by the solve and the write-back, sized
+/// like Bevy's compute pool (which `par_iter` would use). Added by [`KinematicsPlugin`];
+/// without it the systems run on the calling thread.
+///
+/// [`KinematicsPlugin`]: crate::KinematicsPlugin
+#[derive(Resource)]
+pub struct IkWorkers {
     workers: Workers,
-    items: Vec<WorkItem>,
+    /// Set by the solve when a chain's joints are not the ones last checked.
+    joints_changed: AtomicBool,
 }
 
-impl FromWorld for SolveWork {
+impl FromWorld for IkWorkers {
     fn from_world(_: &mut World) -> Self {
-        // As many threads as Bevy's compute pool, which `par_iter` would use.
         let threads = ComputeTaskPool::try_get().map_or(1, |pool| pool.thread_num());
         Self {
             workers: Workers::new(threads),
-            items: Vec::new(),
+            joints_changed: AtomicBool::new(true),
         }
     }
+}
+
+/// The solve's per-system state: the list of chains of this frame (kept, so it does
+/// not allocate once grown).
+#[derive(Default)]
+pub struct SolveWork {
+    items: Vec<WorkItem>,
 }
 
 /// One chain to solve this frame. `'static` stands for the system's world borrow: the
@@ -131,6 +149,7 @@ pub fn solve_ik_chains(
     joint_models: Query<&'static IkJoint>,
     joint_limits: Query<&'static IkJointLimits>,
     mut work: Local<SolveWork>,
+    mut pool: Option<ResMut<IkWorkers>>,
 ) {
     // Most apps have no per-joint override or limit: skip a lookup per joint then.
     let per_joint = PerJoint {
@@ -138,9 +157,11 @@ pub fn solve_ik_chains(
         limits: (!joint_limits.is_empty()).then_some(&joint_limits),
     };
     let work = &mut *work;
-    if chains.iter().len() > CHAINS_PER_PART {
+    if let Some(pool) = &pool
+        && chains.iter().len() > CHAINS_PER_PART
+    {
         // Several parts: get the workers spinning while the list is made.
-        work.workers.prepare();
+        pool.workers.prepare();
     }
     work.items.clear();
     for (entity, chain, status, mut cache) in &mut chains {
@@ -161,8 +182,8 @@ pub fn solve_ik_chains(
     let parts = items.1.div_ceil(CHAINS_PER_PART);
     // Capture the wrapper, not its raw pointer field.
     let items = &items;
-    let workers = &mut work.workers;
-    workers.run(parts, &|part| {
+    let joints_changed = AtomicBool::new(false);
+    let solve_part = |part: usize| {
         let start = part * CHAINS_PER_PART;
         let end = (start + CHAINS_PER_PART).min(items.1);
         // SAFETY: every part has its own range of the items.
@@ -183,7 +204,16 @@ pub fn solve_ik_chains(
                 *item.status = next;
             }
         }
-    });
+    };
+    match pool.as_deref_mut() {
+        Some(pool) => {
+            pool.workers.run(parts, &solve_part);
+            if joints_changed.into_inner() {
+                pool.joints_changed.store(true, Ordering::Relaxed);
+            }
+        }
+        None => (0..parts).for_each(solve_part),
+    }
     work.items.clear();
 }
 
@@ -235,26 +265,89 @@ fn next_status(
     }
 }
 
-/// Writes the rotations solved this frame to the joints' `Transform`s.
-pub fn write_ik_poses(mut chains: Query<&mut IkSolveCache>, mut transforms: Query<&mut Transform>) {
-    for mut cache in &mut chains {
-        if !cache.pending_write {
-            continue;
+/// Whether any two chains share a joint, from the last check.
+#[derive(Default)]
+pub struct JointClaims {
+    joints: HashSet<Entity>,
+    shared: bool,
+    /// This frame's chains with rotations to write.
+    items: Vec<WriteItem>,
+}
+
+/// A chain whose rotations are written this frame.
+struct WriteItem(*mut IkSolveCache);
+
+// SAFETY: the pointers come from one query iteration in `write_ik_poses` and are used
+// only while it runs.
+unsafe impl Send for WriteItem {}
+unsafe impl Sync for WriteItem {}
+
+/// Writes the rotations solved this frame to the joints' `Transform`s: in parallel when
+/// no two chains share a joint (checked again whenever a chain's joints change), else
+/// one chain after the other, the last one winning.
+pub fn write_ik_poses(
+    mut chains: Query<&mut IkSolveCache>,
+    transforms: Query<&mut Transform>,
+    mut claims: Local<JointClaims>,
+    mut pool: Option<ResMut<IkWorkers>>,
+) {
+    let claims = &mut *claims;
+    // Parallel only with a pool, and only when no two chains share a joint.
+    let parallel = match pool.as_deref() {
+        Some(pool) => {
+            if pool.joints_changed.swap(false, Ordering::Relaxed) {
+                // Allocates only when the set of joints grows.
+                claims.joints.clear();
+                claims.shared = false;
+                for mut cache in &mut chains {
+                    let cache = cache.bypass_change_detection();
+                    for entity in &cache.entities {
+                        claims.shared |= !claims.joints.insert(*entity);
+                    }
+                    cache.claimed.clear();
+                    cache.claimed.extend_from_slice(&cache.entities);
+                }
+            }
+            !claims.shared
         }
-        let cache = cache.bypass_change_detection();
-        cache.pending_write = false;
-        for (entity, joint) in cache.entities.iter().zip(&cache.chain.joints) {
-            // The solver never produces a non-finite rotation; this is the last guard.
-            if !joint.rotation.is_finite() {
-                continue;
-            }
-            if let Ok(mut transform) = transforms.get_mut(*entity)
-                && transform.rotation != joint.rotation
-            {
-                transform.rotation = joint.rotation;
-            }
+        None => false,
+    };
+    claims.items.clear();
+    for mut cache in &mut chains {
+        if cache.pending_write {
+            let cache: *mut IkSolveCache = cache.bypass_change_detection();
+            claims.items.push(WriteItem(cache));
         }
     }
+    let items = &claims.items;
+    let write_part = |part: usize| {
+        let end = ((part + 1) * CHAINS_PER_PART).min(items.len());
+        for item in &items[part * CHAINS_PER_PART..end] {
+            // SAFETY: each item is its own chain's cache (see `WriteItem`).
+            let cache = unsafe { &mut *item.0 };
+            cache.pending_write = false;
+            for (entity, joint) in cache.entities.iter().zip(&cache.chain.joints) {
+                // The solver never produces a non-finite rotation; this is the last guard.
+                if !joint.rotation.is_finite() {
+                    continue;
+                }
+                // SAFETY: parts run in parallel only when no two chains share a joint
+                // (and a chain's own joints are distinct: `claims` counts them too), so
+                // no other thread holds this entity's `Transform`.
+                if let Ok(mut transform) = unsafe { transforms.get_unchecked(*entity) }
+                    && transform.rotation != joint.rotation
+                {
+                    transform.rotation = joint.rotation;
+                }
+            }
+        }
+    };
+    let parts = items.len().div_ceil(CHAINS_PER_PART);
+    match pool.as_deref_mut() {
+        Some(pool) if parallel => pool.workers.run(parts, &write_part),
+        _ => (0..parts).for_each(write_part),
+    }
+    claims.items.clear();
 }
 
 /// Per-joint components, `None` when no entity has one.

@@ -63,6 +63,8 @@ fn steady_state_frames_do_not_allocate() {
             .build()
     });
     let mut world = World::new();
+    // What `KinematicsPlugin` adds: the worker pool (sized like the compute pool).
+    world.init_resource::<bevy_jacobian_ik::IkWorkers>();
     let mut chains = Vec::new();
     // Enough chains for several parts of the worker pool (128 chains a part).
     for i in 0..400 {

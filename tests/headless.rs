@@ -605,11 +605,15 @@ fn fk_angles_pose_the_left_arm_as_computed_by_hand() {
 
 #[test]
 fn many_chains_solve_together() {
+    // Enough chains for several parts of the worker pool (128 a part), solved and
+    // written in parallel; then a chain sharing the first robot's arm, which turns the
+    // parallel write off (the last chain written wins).
     let mut app = App::new();
     app.add_plugins((MinimalPlugins, TransformPlugin, KinematicsPlugin));
     let world = app.world_mut();
     let mut chains = Vec::new();
-    for i in 0..64 {
+    let mut first_arm = None;
+    for i in 0..400 {
         let offset = Vec3::new((i % 8) as f32 * 2.0, 0.0, (i / 8) as f32 * 2.0);
         let robot = world.spawn(Transform::from_translation(offset)).id();
         let mut commands = world.commands();
@@ -617,16 +621,38 @@ fn many_chains_solve_together() {
         world.flush();
         let target = offset + START + Vec3::new(0.0, (i as f32 * 0.37).sin() * 0.1, 0.0);
         chains.push(world.spawn(skeleton.right_arm_chain(target)).id());
+        first_arm.get_or_insert(skeleton.right_arm_chain(target + Vec3::new(0.0, 0.05, 0.0)));
     }
     for _ in 0..5 {
         app.update();
     }
-    for chain in chains {
+    for chain in &chains {
         assert_eq!(
-            app.world().get::<IkStatus>(chain).unwrap().state,
+            app.world().get::<IkStatus>(*chain).unwrap().state,
             IkState::Converged
         );
     }
+    let sharing = app.world_mut().spawn(first_arm.unwrap()).id();
+    for _ in 0..5 {
+        app.update();
+    }
+    for chain in &chains[1..] {
+        assert_eq!(
+            app.world().get::<IkStatus>(*chain).unwrap().state,
+            IkState::Converged
+        );
+    }
+    // The two chains on the first arm pull it two ways: each is solved from the pose
+    // the other left, and nothing breaks.
+    assert!(
+        app.world()
+            .get::<IkStatus>(sharing)
+            .unwrap()
+            .error
+            .is_finite()
+    );
+    let mut transforms = app.world_mut().query::<&Transform>();
+    assert!(transforms.iter(app.world()).all(|t| t.is_finite()));
 }
 
 #[test]

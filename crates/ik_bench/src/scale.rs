@@ -129,6 +129,8 @@ pub fn run(options: &Options) {
 
 fn measure(threads: usize, robots: usize, smoke: bool) {
     let mut world = World::new();
+    // What `KinematicsPlugin` adds: the worker pool (sized like the compute pool).
+    world.init_resource::<bevy_jacobian_ik::IkWorkers>();
     let mut targets = Vec::with_capacity(robots);
     let side = (robots as f64).sqrt().ceil() as usize;
     for i in 0..robots {
