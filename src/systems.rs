@@ -99,6 +99,16 @@ pub struct IkWorkers {
     workers: Workers,
     /// Set by the solve when a chain's joints are not the ones last checked.
     joints_changed: AtomicBool,
+    /// Whether the last write-back ran in parallel.
+    parallel_write: AtomicBool,
+}
+
+impl IkWorkers {
+    /// Whether the last write-back ran on the pool: it does unless two chains share a
+    /// joint (then they are written one after the other, the last one winning).
+    pub fn writes_in_parallel(&self) -> bool {
+        self.parallel_write.load(Ordering::Relaxed)
+    }
 }
 
 impl FromWorld for IkWorkers {
@@ -107,6 +117,7 @@ impl FromWorld for IkWorkers {
         Self {
             workers: Workers::new(threads),
             joints_changed: AtomicBool::new(true),
+            parallel_write: AtomicBool::new(false),
         }
     }
 }
@@ -199,6 +210,11 @@ pub fn solve_ik_chains(
                 &hierarchy,
                 &per_joint,
             );
+            // A chain on other joints than the ones last checked: the write-back checks
+            // again that no two chains share one.
+            if cache.entities[..] != cache.claimed[..] {
+                joints_changed.store(true, Ordering::Relaxed);
+            }
             // Only touch the status when it changes, so change detection stays useful.
             if *item.status != next {
                 *item.status = next;
@@ -270,6 +286,8 @@ fn next_status(
 pub struct JointClaims {
     joints: HashSet<Entity>,
     shared: bool,
+    /// The number of chains at the last check (a removed chain frees its joints).
+    chains: usize,
     /// This frame's chains with rotations to write.
     items: Vec<WriteItem>,
 }
@@ -295,8 +313,10 @@ pub fn write_ik_poses(
     // Parallel only with a pool, and only when no two chains share a joint.
     let parallel = match pool.as_deref() {
         Some(pool) => {
-            if pool.joints_changed.swap(false, Ordering::Relaxed) {
+            let count = chains.iter().len();
+            if pool.joints_changed.swap(false, Ordering::Relaxed) || count != claims.chains {
                 // Allocates only when the set of joints grows.
+                claims.chains = count;
                 claims.joints.clear();
                 claims.shared = false;
                 for mut cache in &mut chains {
@@ -346,6 +366,9 @@ pub fn write_ik_poses(
     match pool.as_deref_mut() {
         Some(pool) if parallel => pool.workers.run(parts, &write_part),
         _ => (0..parts).for_each(write_part),
+    }
+    if let Some(pool) = pool.as_deref() {
+        pool.parallel_write.store(parallel, Ordering::Relaxed);
     }
     claims.items.clear();
 }

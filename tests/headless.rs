@@ -632,10 +632,20 @@ fn many_chains_solve_together() {
             IkState::Converged
         );
     }
+    let parallel = |app: &App| {
+        app.world()
+            .resource::<bevy_jacobian_ik::IkWorkers>()
+            .writes_in_parallel()
+    };
+    assert!(
+        parallel(&app),
+        "no shared joint: the write-back runs on the pool"
+    );
     let sharing = app.world_mut().spawn(first_arm.unwrap()).id();
     for _ in 0..5 {
         app.update();
     }
+    assert!(!parallel(&app), "a shared joint: one chain after the other");
     for chain in &chains[1..] {
         assert_eq!(
             app.world().get::<IkStatus>(*chain).unwrap().state,
@@ -653,6 +663,27 @@ fn many_chains_solve_together() {
     );
     let mut transforms = app.world_mut().query::<&Transform>();
     assert!(transforms.iter(app.world()).all(|t| t.is_finite()));
+    // Without the second chain the joints are disjoint again.
+    app.world_mut().despawn(sharing);
+    for _ in 0..3 {
+        app.update();
+    }
+    assert!(parallel(&app));
+    // A chain moved onto another robot's arm is noticed too.
+    let second_arm = app
+        .world()
+        .get::<IkChain>(chains[1])
+        .unwrap()
+        .joints
+        .clone();
+    app.world_mut()
+        .get_mut::<IkChain>(chains[2])
+        .unwrap()
+        .joints = second_arm;
+    for _ in 0..3 {
+        app.update();
+    }
+    assert!(!parallel(&app));
 }
 
 #[test]
