@@ -4,8 +4,11 @@
 //! and an end effector fixed in the last joint's frame. A [`Solver`] turns the joints so
 //! the effector reaches a target, with one of the [`Method`]s of Buss (2004) and
 //! Buss & Kim (2005): Jacobian transpose (fixed or adaptive step), pseudo-inverse by SVD,
-//! damped least squares and selectively damped least squares. Units are metres and
-//! radians; [`fk`] converts the degrees typed in a forward kinematics window.
+//! damped least squares, Levenberg-Marquardt and selectively damped least squares.
+//! [`Solver::solve_goal`] takes a [`Goal`]: a position, optionally the effector's
+//! rotation (a 6-row Jacobian) and a [`Pole`] for the elbow; joints may carry
+//! [`JointLimits`]. Units are metres and radians; [`fk`] converts the degrees typed in a
+//! forward kinematics window.
 //!
 //! ```
 //! use glam::{Affine3A, Vec3};
