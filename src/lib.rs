@@ -22,9 +22,7 @@ pub use fk::{FkController, FkJoint};
 pub use jacobian_ik;
 pub use named::{IkChainByName, NAME_WAIT_FRAMES, resolve_chains_by_name};
 pub use plugin::{KinematicsPlugin, KinematicsSystems};
-pub use systems::{
-    IkSolveCache, IkWorkers, JointClaims, SolveWork, solve_ik_chains, write_ik_poses,
-};
+pub use systems::{IkSolveCache, IkWorkers, SolveWork, WriteWork, solve_ik_chains, write_ik_poses};
 
 /// The common imports.
 pub mod prelude {

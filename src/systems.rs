@@ -23,7 +23,7 @@ const MAX_DEPTH: usize = 4096;
 /// Per-chain scratch kept between frames so the steady-state path does not allocate:
 /// the gathered chain, the solver's buffers, the resolved joint entities, and the pose
 /// waiting to be written. Added with every [`IkChain`].
-#[derive(Component, Default, Debug, Clone)]
+#[derive(Component, Default, Debug)]
 pub struct IkSolveCache {
     pub(crate) chain: jacobian_ik::Chain,
     pub(crate) solver: Solver,
@@ -33,6 +33,21 @@ pub struct IkSolveCache {
     /// `entities` as of the last check that no two chains share a joint (inline, next to
     /// `entities`, so comparing them every frame costs no memory traffic).
     pub(crate) claimed: SmallVec<[Entity; 4]>,
+}
+
+impl Clone for IkSolveCache {
+    /// A copy that has not been through the shared-joint check (its joints are checked
+    /// again before a parallel write-back).
+    fn clone(&self) -> Self {
+        Self {
+            chain: self.chain.clone(),
+            solver: self.solver.clone(),
+            entities: self.entities.clone(),
+            pending_write: self.pending_write,
+            target: self.target,
+            claimed: SmallVec::new(),
+        }
+    }
 }
 
 impl IkSolveCache {
@@ -101,6 +116,8 @@ pub struct IkWorkers {
     joints_changed: AtomicBool,
     /// Whether the last write-back ran in parallel.
     parallel_write: AtomicBool,
+    /// The last shared-joint check, one for every write-back system using this pool.
+    claims: JointClaims,
 }
 
 impl IkWorkers {
@@ -118,6 +135,7 @@ impl FromWorld for IkWorkers {
             workers: Workers::new(threads),
             joints_changed: AtomicBool::new(true),
             parallel_write: AtomicBool::new(false),
+            claims: JointClaims::default(),
         }
     }
 }
@@ -283,12 +301,17 @@ fn next_status(
 
 /// Whether any two chains share a joint, from the last check.
 #[derive(Default)]
-pub struct JointClaims {
+struct JointClaims {
     joints: HashSet<Entity>,
     shared: bool,
     /// The number of chains at the last check (a removed chain frees its joints).
     chains: usize,
-    /// This frame's chains with rotations to write.
+}
+
+/// The write-back's per-system state: this frame's chains with rotations to write (kept,
+/// so it does not allocate once grown).
+#[derive(Default)]
+pub struct WriteWork {
     items: Vec<WriteItem>,
 }
 
@@ -306,13 +329,14 @@ unsafe impl Sync for WriteItem {}
 pub fn write_ik_poses(
     mut chains: Query<&mut IkSolveCache>,
     transforms: Query<&mut Transform>,
-    mut claims: Local<JointClaims>,
+    mut work: Local<WriteWork>,
     mut pool: Option<ResMut<IkWorkers>>,
 ) {
-    let claims = &mut *claims;
+    let work = &mut *work;
     // Parallel only with a pool, and only when no two chains share a joint.
-    let parallel = match pool.as_deref() {
+    let parallel = match pool.as_deref_mut() {
         Some(pool) => {
+            let claims = &mut pool.claims;
             let count = chains.iter().len();
             if pool.joints_changed.swap(false, Ordering::Relaxed) || count != claims.chains {
                 // Allocates only when the set of joints grows.
@@ -332,14 +356,14 @@ pub fn write_ik_poses(
         }
         None => false,
     };
-    claims.items.clear();
+    work.items.clear();
     for mut cache in &mut chains {
         if cache.pending_write {
             let cache: *mut IkSolveCache = cache.bypass_change_detection();
-            claims.items.push(WriteItem(cache));
+            work.items.push(WriteItem(cache));
         }
     }
-    let items = &claims.items;
+    let items = &work.items;
     let write_part = |part: usize| {
         let end = ((part + 1) * CHAINS_PER_PART).min(items.len());
         for item in &items[part * CHAINS_PER_PART..end] {
@@ -370,7 +394,7 @@ pub fn write_ik_poses(
     if let Some(pool) = pool.as_deref() {
         pool.parallel_write.store(parallel, Ordering::Relaxed);
     }
-    claims.items.clear();
+    work.items.clear();
 }
 
 /// Per-joint components, `None` when no entity has one.

@@ -669,6 +669,27 @@ fn many_chains_solve_together() {
         app.update();
     }
     assert!(parallel(&app));
+    // A copy of a chain (its cache cloned too) while another chain goes, so that the
+    // number of chains stays the same, is noticed.
+    let copied = {
+        let world = app.world_mut();
+        let copied = world.commands().entity(chains[3]).clone_and_spawn().id();
+        world.despawn(chains[4]);
+        world.flush();
+        copied
+    };
+    for _ in 0..3 {
+        app.update();
+    }
+    assert!(
+        !parallel(&app),
+        "the copy shares the arm of the chain it copies"
+    );
+    app.world_mut().despawn(copied);
+    for _ in 0..3 {
+        app.update();
+    }
+    assert!(parallel(&app));
     // A chain moved onto another robot's arm is noticed too.
     let second_arm = app
         .world()
