@@ -175,22 +175,25 @@ mod tests {
             )
     }
 
-    #[test]
-    fn columns_match_finite_differences_for_every_joint_model() {
-        let bases = [
+    /// Chain bases: a translation, a rotated 0.01 scale, and a non-uniform scale.
+    fn bases() -> [Affine3A; 3] {
+        [
             Affine3A::from_translation(Vec3::new(-0.19, 1.39, -0.03)),
             Affine3A::from_scale_rotation_translation(
                 Vec3::splat(0.01),
                 Quat::from_rotation_y(1.0),
                 Vec3::new(1.0, 2.0, 3.0),
             ),
-            // Non-uniform scale above the chain.
             Affine3A::from_scale_rotation_translation(
                 Vec3::new(1.0, 2.5, 0.4),
                 Quat::from_euler(glam::EulerRot::XYZ, 0.2, -0.7, 0.4),
                 Vec3::ZERO,
             ),
-        ];
+        ]
+    }
+
+    #[test]
+    fn columns_match_finite_differences_for_every_joint_model() {
         let models = [
             JointModel::Adaptive,
             JointModel::Ball,
@@ -198,7 +201,7 @@ mod tests {
                 axis: Vec3::new(0.3, 1.0, -0.2),
             },
         ];
-        for base in bases {
+        for base in bases() {
             for model in models {
                 let chain = arm(model, base);
                 let target = base.transform_point3(Vec3::new(-0.3, -0.2, 0.3));
@@ -210,24 +213,16 @@ mod tests {
     #[test]
     fn angular_columns_match_finite_differences_of_the_effector_rotation() {
         // Parents without shear (rotation and uniform scale), where the angular column
-        // is exact.
-        let bases = [
-            Affine3A::from_translation(Vec3::new(-0.19, 1.39, -0.03)),
-            Affine3A::from_scale_rotation_translation(
-                Vec3::splat(0.01),
-                Quat::from_rotation_y(1.0),
-                Vec3::new(1.0, 2.0, 3.0),
-            ),
-        ];
+        // is exact: all but the last of `bases`.
         let models = [
             JointModel::Ball,
             JointModel::Hinge {
                 axis: Vec3::new(0.3, 1.0, -0.2),
             },
         ];
-        for base in bases {
+        for base in &bases()[..2] {
             for model in models {
-                let mut chain = arm(model, base);
+                let mut chain = arm(model, *base);
                 chain.effector_rotation = Quat::from_rotation_x(0.4);
                 let mut pose = Pose::default();
                 pose.evaluate(&chain);
