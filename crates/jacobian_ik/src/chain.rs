@@ -207,24 +207,33 @@ impl Chain {
             return Err(IkError::NonFiniteEffector);
         }
         for (index, joint) in self.joints.iter().enumerate() {
-            let axis_ok = match joint.model {
-                JointModel::Hinge { axis } => axis.is_finite() && axis.length_squared() > 1e-12,
-                _ => true,
-            };
-            if !(joint.translation.is_finite()
-                && joint.rotation.is_finite()
-                && joint.rotation.length_squared() > 1e-12
-                && joint.scale.is_finite()
-                && axis_ok)
-            {
-                return Err(IkError::NonFiniteJoint { joint: index });
-            }
-            if joint.scale.abs().min_element() < 1e-12 {
-                return Err(IkError::DegenerateScale { joint: index });
-            }
-            if let Some(limits) = &joint.limits {
-                limits.validate()?;
-            }
+            joint.check(index)?;
+        }
+        Ok(())
+    }
+}
+
+impl Joint {
+    /// Finite transform, non-zero scale and hinge axis, valid limits; `index` names the
+    /// joint in the error.
+    pub(crate) fn check(&self, index: usize) -> Result<(), IkError> {
+        let axis_ok = match self.model {
+            JointModel::Hinge { axis } => axis.is_finite() && axis.length_squared() > 1e-12,
+            _ => true,
+        };
+        if !(self.translation.is_finite()
+            && self.rotation.is_finite()
+            && self.rotation.length_squared() > 1e-12
+            && self.scale.is_finite()
+            && axis_ok)
+        {
+            return Err(IkError::NonFiniteJoint { joint: index });
+        }
+        if self.scale.abs().min_element() < 1e-12 {
+            return Err(IkError::DegenerateScale { joint: index });
+        }
+        if let Some(limits) = &self.limits {
+            limits.validate()?;
         }
         Ok(())
     }

@@ -7,7 +7,8 @@
 //! damped least squares, Levenberg-Marquardt and selectively damped least squares.
 //! [`Solver::solve_goal`] takes a [`Goal`]: a position, optionally the effector's
 //! rotation (a 6-row Jacobian) and a [`Pole`] for the elbow; joints may carry
-//! [`JointLimits`]. Units are metres and radians; [`fk`] converts the degrees typed in a
+//! [`JointLimits`]. A [`Tree`] carries several effectors on shared joints (both hands
+//! on one spine), solved together by a [`TreeSolver`] with per-effector weights. Units are metres and radians; [`fk`] converts the degrees typed in a
 //! forward kinematics window.
 //!
 //! ```
@@ -37,6 +38,7 @@ mod limits;
 mod methods;
 pub mod rigs;
 mod solver;
+mod tree;
 
 /// A buffer with one entry per joint, inline for chains of up to 4 joints.
 pub(crate) type JointBuffer<T> = smallvec::SmallVec<[T; 4]>;
@@ -50,3 +52,4 @@ pub use methods::Method;
 pub use solver::{
     DEFAULT_ROTATION_WEIGHT, Goal, Pole, SolveOutcome, SolveReport, SolveSettings, Solver,
 };
+pub use tree::{Effector, Tree, TreeJoint, TreeSolver};

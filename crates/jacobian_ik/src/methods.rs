@@ -9,7 +9,8 @@
 use core::f32::consts::PI;
 
 use glam::{DVec3, Vec3A};
-use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, DimDiff, DimSub, Matrix3, OMatrix, OVector, U1, Vector3};
 
 use crate::IkError;
 use crate::jacobian::Jacobian;
@@ -189,22 +190,27 @@ impl Method {
 }
 
 impl Method {
-    /// The same methods for six rows (a position and an orientation block): `columns`
-    /// are the weighted Jacobian columns and `e` the weighted error. The 3-row
-    /// [`Method::step`] is the same arithmetic on the position block alone; a test checks
-    /// that both agree when the orientation rows are zero.
-    pub(crate) fn step_rows(
+    /// The same methods for any number of rows in blocks of three (a position and an
+    /// orientation block per effector): `columns` are the weighted Jacobian columns and
+    /// `e` the weighted error, with six rows for one oriented effector and a dynamic
+    /// number for several effectors. The 3-row [`Method::step`] is the same arithmetic
+    /// on one position block; a test checks that both agree when the other rows are zero.
+    pub(crate) fn step_rows<R>(
         &self,
-        columns: &[Vector6<f64>],
-        e: &Vector6<f64>,
+        columns: &[OVector<f64, R>],
+        e: &OVector<f64, R>,
         delta: &mut [f32],
-    ) -> bool {
+    ) -> bool
+    where
+        R: DimSub<U1>,
+        DefaultAllocator: Allocator<R> + Allocator<R, R> + Allocator<DimDiff<R, U1>>,
+    {
         if !(e.iter().all(|x| x.is_finite())
             && columns.iter().all(|c| c.iter().all(|x| x.is_finite())))
         {
             return false;
         }
-        let transpose_times = |y: &Vector6<f64>, delta: &mut [f32]| {
+        let transpose_times = |y: &OVector<f64, R>, delta: &mut [f32]| {
             for (d, c) in delta.iter_mut().zip(columns) {
                 *d = c.dot(y) as f32;
             }
@@ -214,7 +220,7 @@ impl Method {
                 transpose_times(&(e * f64::from(alpha)), delta);
             }
             Method::AdaptiveTranspose => {
-                let mut jjte = Vector6::<f64>::zeros();
+                let mut jjte = e.clone_owned() * 0.0;
                 for c in columns {
                     jjte += c * c.dot(e);
                 }
@@ -226,15 +232,16 @@ impl Method {
                 transpose_times(&(e * alpha), delta);
             }
             Method::PseudoInverse { threshold } => {
-                let g = gram_rows(columns);
+                let g = gram_rows(columns, e);
+                let trace = g.trace();
                 let Some(eigen) = g.try_symmetric_eigen(f64::EPSILON, 1000) else {
-                    let damping = f64::from(threshold).powi(2) * g.trace();
+                    let damping = f64::from(threshold).powi(2) * trace;
                     return damped_rows(columns, e, damping, delta);
                 };
                 let s_max = eigen.eigenvalues.max().max(0.0).sqrt();
                 let cutoff = f64::from(threshold) * s_max;
-                let mut y = Vector6::<f64>::zeros();
-                for i in 0..6 {
+                let mut y = e.clone_owned() * 0.0;
+                for i in 0..e.nrows() {
                     let s = eigen.eigenvalues[i].max(0.0).sqrt();
                     if s > cutoff && s > 0.0 {
                         let u = eigen.eigenvectors.column(i);
@@ -263,25 +270,34 @@ impl Method {
     }
 }
 
-/// `G = J J^T` for six rows.
-fn gram_rows(columns: &[Vector6<f64>]) -> Matrix6<f64> {
-    let mut g = Matrix6::<f64>::zeros();
+/// `G = J J^T` for the rows of `e`.
+fn gram_rows<R>(columns: &[OVector<f64, R>], e: &OVector<f64, R>) -> OMatrix<f64, R, R>
+where
+    R: DimSub<U1>,
+    DefaultAllocator: Allocator<R> + Allocator<R, R>,
+{
+    let rows = e.shape_generic().0;
+    let mut g = OMatrix::<f64, R, R>::zeros_generic(rows, rows);
     for c in columns {
-        g += c * c.transpose();
+        g.ger(1.0, c, c, 1.0);
     }
     g
 }
 
-/// `delta = J^T (J J^T + damping I)^-1 e` for six rows, by Cholesky.
-fn damped_rows(
-    columns: &[Vector6<f64>],
-    e: &Vector6<f64>,
+/// `delta = J^T (J J^T + damping I)^-1 e` for the rows of `e`, by Cholesky.
+fn damped_rows<R>(
+    columns: &[OVector<f64, R>],
+    e: &OVector<f64, R>,
     damping: f64,
     delta: &mut [f32],
-) -> bool {
-    let mut g = gram_rows(columns);
+) -> bool
+where
+    R: DimSub<U1>,
+    DefaultAllocator: Allocator<R> + Allocator<R, R>,
+{
+    let mut g = gram_rows(columns, e);
     let damping = damping.max(1e-12 * g.trace()).max(f64::MIN_POSITIVE);
-    for i in 0..6 {
+    for i in 0..e.nrows() {
         g[(i, i)] += damping;
     }
     let Some(cholesky) = g.cholesky() else {
@@ -296,30 +312,39 @@ fn damped_rows(
 
 /// Sum of the lengths of the 3-row blocks of `v` (Buss & Kim's `N_i` and `rho_j` for
 /// several goal blocks).
-fn block_norms(v: &Vector6<f64>) -> f64 {
-    (0..2).map(|b| v.fixed_rows::<3>(3 * b).norm()).sum()
+fn block_norms<R>(v: &OVector<f64, R>) -> f64
+where
+    R: DimSub<U1>,
+    DefaultAllocator: Allocator<R>,
+{
+    (0..v.nrows() / 3)
+        .map(|b| v.fixed_rows::<3>(3 * b).norm())
+        .sum()
 }
 
-/// Selectively damped least squares (Buss & Kim 2005) for two goal blocks:
+/// Selectively damped least squares (Buss & Kim 2005) for several goal blocks:
 /// `N_i = sum_b |u_i,b|`, `M_i = (1/s_i) sum_j |v_ji| rho_j`, `rho_j = sum_b |c_j,b|`.
-fn selectively_damped_rows(
-    columns: &[Vector6<f64>],
-    e: &Vector6<f64>,
+fn selectively_damped_rows<R>(
+    columns: &[OVector<f64, R>],
+    e: &OVector<f64, R>,
     gamma_max: f64,
     delta: &mut [f32],
-) {
+) where
+    R: DimSub<U1>,
+    DefaultAllocator: Allocator<R> + Allocator<R, R> + Allocator<DimDiff<R, U1>>,
+{
     delta.fill(0.0);
-    let Some(eigen) = gram_rows(columns).try_symmetric_eigen(f64::EPSILON, 1000) else {
+    let Some(eigen) = gram_rows(columns, e).try_symmetric_eigen(f64::EPSILON, 1000) else {
         return;
     };
     let s_max = eigen.eigenvalues.max().max(0.0).sqrt();
     let floor = 1e-6 * s_max;
-    for i in 0..6 {
+    for i in 0..e.nrows() {
         let s = eigen.eigenvalues[i].max(0.0).sqrt();
         if !(s > floor && s > 1e-10) {
             continue;
         }
-        let u: Vector6<f64> = eigen.eigenvectors.column(i).into();
+        let u: OVector<f64, R> = eigen.eigenvectors.column(i).into_owned();
         let alpha = u.dot(e);
         let n = block_norms(&u);
         let mut m = 0.0;
@@ -449,6 +474,7 @@ fn selectively_damped(columns: &[Vec3A], e: DVec3, gamma_max: f64, delta: &mut [
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{DVector, Vector6};
 
     fn jacobian(columns: &[[f32; 3]]) -> Jacobian {
         Jacobian {
@@ -546,7 +572,7 @@ mod tests {
     }
 
     #[test]
-    fn six_rows_agree_with_three_when_the_orientation_rows_are_zero() {
+    fn six_and_dynamic_rows_agree_with_three_when_the_other_rows_are_zero() {
         let j = jacobian(&[
             [0.3, 0.1, 0.0],
             [0.0, 0.2, 0.1],
@@ -558,6 +584,13 @@ mod tests {
             .iter()
             .map(|c| Vector6::new(c.x.into(), c.y.into(), c.z.into(), 0.0, 0.0, 0.0))
             .collect();
+        // Three effectors' rows, the first two all zero.
+        let padded = |v: Vector6<f64>| {
+            let mut rows = DVector::zeros(9);
+            rows.fixed_rows_mut::<3>(6).copy_from(&v.fixed_rows::<3>(0));
+            rows
+        };
+        let dynamic: Vec<DVector<f64>> = rows.iter().map(|c| padded(*c)).collect();
         for e in [Vec3A::new(0.05, -0.02, 0.03), Vec3A::new(2.0, 1.0, -3.0)] {
             let e_rows = Vector6::new(e.x.into(), e.y.into(), e.z.into(), 0.0, 0.0, 0.0);
             for method in [
@@ -572,10 +605,16 @@ mod tests {
                 let mut general = vec![0.0; 4];
                 assert!(method.step(&j, e, &mut fast));
                 assert!(method.step_rows(&rows, &e_rows, &mut general));
-                for (a, b) in fast.iter().zip(&general) {
+                let mut many = vec![0.0; 4];
+                assert!(method.step_rows(&dynamic, &padded(e_rows), &mut many));
+                for ((a, b), c) in fast.iter().zip(&general).zip(&many) {
                     assert!(
                         (a - b).abs() < 1e-5 * (1.0 + a.abs()),
                         "{method:?}: {fast:?} vs {general:?}"
+                    );
+                    assert!(
+                        (a - c).abs() < 1e-5 * (1.0 + a.abs()),
+                        "{method:?}: {fast:?} vs {many:?}"
                     );
                 }
             }

@@ -6,7 +6,7 @@
 
 use glam::{Affine3A, Quat, Vec3};
 
-use crate::{Chain, Joint, JointModel};
+use crate::{Chain, Joint, JointModel, Tree, TreeJoint};
 
 /// One joint of the Kyle-like skeleton: its name, its parent's name (`None` for the
 /// root, which hangs under the robot entity) and its world position in the rest pose
@@ -335,6 +335,9 @@ pub const KYLE_LEFT_ARM: [&str; 3] = [
 ];
 /// The right arm's end effector: the middle finger's last segment.
 pub const KYLE_RIGHT_EFFECTOR: &str = "Right_Middle_Finger_Joint_01c";
+/// The left arm's end effector (for the second target): the middle finger's last
+/// segment.
+pub const KYLE_LEFT_EFFECTOR: &str = "Left_Middle_Finger_Joint_01c";
 /// Length of the middle finger's last segment beyond its joint, in metres.
 pub const FINGER_TIP_LENGTH: f32 = 0.02;
 
@@ -372,6 +375,63 @@ pub fn kyle_right_arm(model: JointModel) -> Chain {
     }
     chain.effector = rest(KYLE_RIGHT_EFFECTOR) - previous + kyle_right_finger_tip_offset();
     chain
+}
+
+/// Both arms of the Kyle-like robot as one [`Tree`]: upper arm, forearm and wrist of
+/// each side, with effector 0 at the right middle fingertip and effector 1 at the left.
+/// With `spine`, both arms hang under a ball joint at `Ribs` (joint 0), which both
+/// effectors share; the shoulder bones between it and the arms do not move. Without,
+/// each arm is a root on its shoulder and the arms share no joint.
+pub fn kyle_arms_tree(model: JointModel, spine: bool) -> Tree {
+    let mut tree = Tree::default();
+    let ribs = rest("Ribs");
+    let spine_joint = spine.then(|| {
+        tree.add_root(
+            Affine3A::from_translation(rest("Root")),
+            Joint::new(ribs - rest("Root"), JointModel::Ball),
+        )
+    });
+    for (names, effector, finger) in [
+        (
+            KYLE_RIGHT_ARM,
+            KYLE_RIGHT_EFFECTOR,
+            "Right_Middle_Finger_Joint_01b",
+        ),
+        (
+            KYLE_LEFT_ARM,
+            KYLE_LEFT_EFFECTOR,
+            "Left_Middle_Finger_Joint_01b",
+        ),
+    ] {
+        let shoulder = rest(
+            kyle_joint(names[0])
+                .and_then(|j| j.parent)
+                .unwrap_or("Ribs"),
+        );
+        let mut previous = shoulder;
+        let mut parent = None;
+        for name in names {
+            let position = rest(name);
+            let joint = Joint::new(position - previous, model);
+            parent = Some(match (parent, spine_joint) {
+                (Some(parent), _) => tree.add_joint(parent, joint),
+                (None, Some(spine)) => {
+                    tree.joints.push(TreeJoint {
+                        joint,
+                        parent: Some(spine),
+                        frame: Affine3A::from_translation(shoulder - ribs),
+                    });
+                    tree.joints.len() - 1
+                }
+                (None, None) => tree.add_root(Affine3A::from_translation(shoulder), joint),
+            });
+            previous = position;
+        }
+        let tip = (rest(effector) - rest(finger)).normalize() * FINGER_TIP_LENGTH;
+        let offset = rest(effector) - previous + tip;
+        tree.add_effector(parent.unwrap_or_default(), offset);
+    }
+    tree
 }
 
 /// A 7-joint hinge arm shaped like a common 7-DOF manipulator (base yaw; shoulder
@@ -488,6 +548,23 @@ mod tests {
         assert!(points[3].distance(rest(KYLE_RIGHT_EFFECTOR)) - 0.02 < 1e-6);
         let straight_reach = chain.reach();
         assert!((0.68..0.72).contains(&straight_reach), "{straight_reach}");
+    }
+
+    #[test]
+    fn arms_tree_matches_the_right_arm_chain_and_mirrors_it() {
+        for spine in [false, true] {
+            let tree = kyle_arms_tree(JointModel::Ball, spine);
+            tree.validate().unwrap();
+            assert_eq!(tree.joints.len(), if spine { 7 } else { 6 });
+            let chain = kyle_right_arm(JointModel::Ball);
+            let right = tree.effector_position(0);
+            assert!(right.distance(chain.end_effector_position()) < 1e-6);
+            let left = tree.effector_position(1);
+            assert!(
+                left.distance(right * Vec3::new(-1.0, 1.0, 1.0)) < 1e-6,
+                "{left} {right}"
+            );
+        }
     }
 
     #[test]

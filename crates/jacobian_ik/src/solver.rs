@@ -102,9 +102,9 @@ pub struct SolveReport {
 }
 
 /// A step whose error shrinks by less than this fraction counts as no progress.
-const STALL_FRACTION: f32 = 1e-5;
+pub(crate) const STALL_FRACTION: f32 = 1e-5;
 /// How many times a step that made the error worse is halved before giving up.
-const MAX_HALVINGS: u32 = 4;
+pub(crate) const MAX_HALVINGS: u32 = 4;
 
 /// Reusable solver state. Keep one per thread (or per chain) and call [`Solver::solve`]
 /// every frame: once its buffers have grown to the chain's size it does not allocate.

@@ -1,0 +1,400 @@
+//! Several effectors on one tree: both of Kyle's hands on a shared spine joint, over
+//! seeded random pairs of targets the robot can reach together; weights when they
+//! cannot; trees that share nothing; bad input.
+
+use glam::{Affine3A, Quat, Vec3};
+use jacobian_ik::rigs::{SplitMix64, kyle_arms_tree, kyle_right_arm};
+use jacobian_ik::{
+    Goal, IkError, Joint, JointLimits, JointModel, Method, SolveOutcome, SolveSettings, Solver,
+    Tree, TreeSolver,
+};
+
+const METHODS: [(&str, Method); 6] = [
+    ("transpose", Method::COURSEWORK_TRANSPOSE),
+    ("adaptive transpose", Method::AdaptiveTranspose),
+    ("pseudo-inverse", Method::PSEUDO_INVERSE),
+    ("DLS", Method::COURSEWORK_DLS),
+    ("LM", Method::LEVENBERG_MARQUARDT),
+    ("SDLS", Method::SDLS),
+];
+
+/// A random rotation of at most `range` radians.
+fn random_turn(random: &mut SplitMix64, range: f32) -> Quat {
+    let axis = Vec3::new(
+        random.range(-1.0, 1.0),
+        random.range(-1.0, 1.0),
+        random.range(-1.0, 1.0),
+    )
+    .normalize_or(Vec3::X);
+    Quat::from_axis_angle(axis, random.range(0.0, range))
+}
+
+/// Targets both hands reach at once: the fingertips of a random pose (the spine turned by
+/// at most 0.5 rad, each arm joint by at most 1.5 rad).
+fn reachable_pair(tree: &Tree, random: &mut SplitMix64) -> [Vec3; 2] {
+    let mut posed = tree.clone();
+    for (index, joint) in posed.joints.iter_mut().enumerate() {
+        let range = if index == 0 && joint.parent.is_none() && tree.joints.len() == 7 {
+            0.5
+        } else {
+            1.5
+        };
+        joint.joint.rotation = random_turn(random, range) * joint.joint.rotation;
+    }
+    [posed.effector_position(0), posed.effector_position(1)]
+}
+
+fn settings(method: Method, iterations: u32) -> SolveSettings {
+    SolveSettings {
+        method,
+        max_iterations: iterations,
+        ..Default::default()
+    }
+}
+
+/// Solves `count` random reachable pairs from the rest pose, each as one solve of up to
+/// `iterations` iterations; returns how many reached both targets to 1 mm.
+fn both_hands_reached(model: JointModel, method: Method, count: usize, iterations: u32) -> usize {
+    let rest = kyle_arms_tree(model, true);
+    let mut random = SplitMix64::new(17);
+    let mut solver = TreeSolver::default();
+    (0..count)
+        .filter(|_| {
+            let targets = reachable_pair(&rest, &mut random);
+            let mut tree = rest.clone();
+            let goals = targets.map(Goal::position);
+            let report = solver
+                .solve(&mut tree, &goals, &settings(method, iterations))
+                .unwrap();
+            let reached = (0..2).all(|k| tree.effector_position(k).distance(targets[k]) < 1e-3);
+            assert_eq!(reached, report.outcome == SolveOutcome::Converged);
+            reached
+        })
+        .count()
+}
+
+#[test]
+fn both_hands_reach_random_pairs_with_the_spine_shared() {
+    let count = 200;
+    for (name, method) in METHODS {
+        // The coursework's fixed transpose factor needs many small steps.
+        let iterations = if name == "transpose" { 500 } else { 100 };
+        let ball = both_hands_reached(JointModel::Ball, method, count, iterations);
+        let adaptive = both_hands_reached(JointModel::Adaptive, method, count, iterations);
+        println!("{name}: ball {ball}/{count}, adaptive {adaptive}/{count}");
+        // Measured: 200/200 for the four below, 144 for the adaptive transpose and 57
+        // for the coursework's fixed transpose (the transpose's steps are the same with
+        // both joint models: the adaptive axis is the direction a ball joint's three
+        // transpose columns turn).
+        let floor = match name {
+            "LM" | "SDLS" | "DLS" | "pseudo-inverse" => 195,
+            "adaptive transpose" => 120,
+            _ => 40,
+        };
+        assert!(ball >= floor, "{name} with ball joints: {ball}/{count}");
+        assert!(
+            adaptive >= floor,
+            "{name} with adaptive joints: {adaptive}/{count}"
+        );
+    }
+}
+
+#[test]
+fn the_shared_spine_extends_what_the_hands_reach() {
+    // The right hand 8 cm beyond its arm's reach from the shoulder, straight out to the
+    // side: only a spine that leans over gets it there, while the left hand holds still.
+    let spine = kyle_arms_tree(JointModel::Ball, true);
+    let arm = kyle_right_arm(JointModel::Ball);
+    let shoulder = arm.positions().next().unwrap();
+    let target = shoulder + Vec3::new(-(arm.reach() + 0.08), 0.0, 0.0);
+    let left = spine.effector_position(1);
+    let goals = [Goal::position(target), Goal::position(left)];
+    let settings = settings(Method::LEVENBERG_MARQUARDT, 100);
+    let mut solver = TreeSolver::default();
+    let mut tree = spine.clone();
+    let report = solver.solve(&mut tree, &goals, &settings).unwrap();
+    assert_eq!(report.outcome, SolveOutcome::Converged, "{report:?}");
+    assert!(tree.joints[0].joint.rotation.angle_between(Quat::IDENTITY) > 0.1);
+
+    // Without the spine the same target is out of reach.
+    let mut arms = kyle_arms_tree(JointModel::Ball, false);
+    let report = solver.solve(&mut arms, &goals, &settings).unwrap();
+    assert_eq!(report.outcome, SolveOutcome::Stalled, "{report:?}");
+    assert!(report.error > 0.05, "{report:?}");
+}
+
+#[test]
+fn a_one_path_tree_solves_like_the_chain() {
+    // The right arm as a tree (with the left hand's weight at 0) takes the same steps as
+    // the chain solver.
+    let mut random = SplitMix64::new(5);
+    for model in [JointModel::Ball, JointModel::Adaptive] {
+        for (name, method) in METHODS {
+            let rest_tree = kyle_arms_tree(model, false);
+            let rest_chain = kyle_right_arm(model);
+            for _ in 0..10 {
+                let [target, _] = reachable_pair(&rest_tree, &mut random);
+                let mut chain = rest_chain.clone();
+                let mut tree = rest_tree.clone();
+                let settings = settings(method, 3);
+                let chain_report = Solver::default()
+                    .solve(&mut chain, target, &settings)
+                    .unwrap();
+                let mut left = Goal::position(Vec3::ZERO);
+                left.position_weight = 0.0;
+                let tree_report = TreeSolver::default()
+                    .solve(&mut tree, &[Goal::position(target), left], &settings)
+                    .unwrap();
+                assert_eq!(chain_report.iterations, tree_report.iterations, "{name}");
+                for (a, b) in chain.joints.iter().zip(&tree.joints) {
+                    assert!(
+                        a.rotation.angle_between(b.joint.rotation) < 1e-3,
+                        "{name} {model:?}: {chain:?} vs {tree:?}"
+                    );
+                }
+                assert!((chain_report.error - tree_report.error).abs() < 1e-4);
+            }
+        }
+    }
+}
+
+#[test]
+fn weights_decide_which_hand_wins_when_both_cannot() {
+    // Hands 2.5 m apart: no pose reaches both, so the solve settles on the weighted
+    // compromise, nearer the hand that weighs more.
+    let rest = kyle_arms_tree(JointModel::Ball, true);
+    let right = Vec3::new(-1.3, 1.3, 0.3);
+    let left = Vec3::new(1.2, 1.3, 0.3);
+    let errors = |right_weight: f32, left_weight: f32| {
+        let mut goals = [Goal::position(right), Goal::position(left)];
+        goals[0].position_weight = right_weight;
+        goals[1].position_weight = left_weight;
+        let mut tree = rest.clone();
+        let mut solver = TreeSolver::default();
+        for _frame in 0..20 {
+            solver
+                .solve(
+                    &mut tree,
+                    &goals,
+                    &settings(Method::LEVENBERG_MARQUARDT, 20),
+                )
+                .unwrap();
+        }
+        let errors: Vec<f32> = solver.effector_errors().map(|(d, _)| d).collect();
+        assert!((errors[0] - tree.effector_position(0).distance(right)).abs() < 1e-5);
+        (errors[0], errors[1])
+    };
+    let (right_heavy, left_light) = errors(1.0, 0.2);
+    let (right_light, left_heavy) = errors(0.2, 1.0);
+    let (even_right, even_left) = errors(1.0, 1.0);
+    println!(
+        "right 1, left 0.2: {right_heavy} {left_light}; even: {even_right} {even_left}; \
+         right 0.2, left 1: {right_light} {left_heavy}"
+    );
+    assert!(right_heavy < even_right && even_right < right_light);
+    assert!(left_heavy < even_left && even_left < left_light);
+    assert!(right_heavy < left_light && left_heavy < right_light);
+    // A zero weight leaves that hand wherever the other one takes it: the right hand
+    // gets as close as it does in a tree without the left hand.
+    let (alone, _) = errors(1.0, 0.0);
+    let mut right_only = rest.clone();
+    right_only.effectors.truncate(1);
+    let mut solver = TreeSolver::default();
+    for _frame in 0..20 {
+        solver
+            .solve(
+                &mut right_only,
+                &[Goal::position(right)],
+                &settings(Method::LEVENBERG_MARQUARDT, 20),
+            )
+            .unwrap();
+    }
+    let without_left = right_only.effector_position(0).distance(right);
+    assert!(alone <= right_heavy, "{alone} {right_heavy}");
+    assert!(
+        (alone - without_left).abs() < 1e-3,
+        "{alone} {without_left}"
+    );
+}
+
+#[test]
+fn orientation_goals_on_both_hands() {
+    let rest = kyle_arms_tree(JointModel::Ball, true);
+    let mut random = SplitMix64::new(23);
+    let mut solver = TreeSolver::default();
+    let count = 50;
+    let mut reached = 0;
+    for _ in 0..count {
+        let mut posed = rest.clone();
+        for joint in &mut posed.joints {
+            joint.joint.rotation = random_turn(&mut random, 1.0) * joint.joint.rotation;
+        }
+        let goals = [0, 1].map(|k| {
+            Goal::position(posed.effector_position(k))
+                .with_rotation(posed.effector_rotation(k), 0.2)
+        });
+        let mut tree = rest.clone();
+        let report = solver
+            .solve(
+                &mut tree,
+                &goals,
+                &settings(Method::LEVENBERG_MARQUARDT, 200),
+            )
+            .unwrap();
+        if report.outcome == SolveOutcome::Converged {
+            for k in 0..2 {
+                assert!(tree.effector_position(k).distance(goals[k].position) < 1e-3);
+                let angle = tree
+                    .effector_rotation(k)
+                    .angle_between(goals[k].rotation.unwrap());
+                assert!(angle < 2e-3, "{angle}");
+            }
+            reached += 1;
+        }
+    }
+    println!("both hands with orientation: {reached}/{count}");
+    assert!(reached >= 45, "{reached}/{count}");
+}
+
+#[test]
+fn limits_hold_in_a_tree() {
+    let mut rest = kyle_arms_tree(JointModel::Ball, true);
+    // The spine may lean 0.2 rad at most.
+    rest.joints[0].joint.limits = Some(JointLimits::cone(Vec3::Y, 0.2, -0.2, 0.2));
+    let mut random = SplitMix64::new(3);
+    let mut solver = TreeSolver::default();
+    for _ in 0..50 {
+        let targets = reachable_pair(&kyle_arms_tree(JointModel::Ball, true), &mut random);
+        let mut tree = rest.clone();
+        solver
+            .solve(
+                &mut tree,
+                &targets.map(Goal::position),
+                &settings(Method::SDLS, 50),
+            )
+            .unwrap();
+        let limits = tree.joints[0].joint.limits.unwrap();
+        assert!(limits.contains(JointModel::Ball, tree.joints[0].joint.rotation));
+    }
+}
+
+#[test]
+fn bad_input_is_rejected_and_the_tree_kept() {
+    let rest = kyle_arms_tree(JointModel::Ball, true);
+    let good = [
+        Goal::position(Vec3::new(-0.5, 1.2, 0.3)),
+        Goal::position(Vec3::new(0.5, 1.2, 0.3)),
+    ];
+    let settings = SolveSettings::default();
+    let mut solver = TreeSolver::default();
+    let check = |tree: &mut Tree, goals: &[Goal], expected: IkError, solver: &mut TreeSolver| {
+        let before = tree.clone();
+        assert_eq!(solver.solve(tree, goals, &settings), Err(expected));
+        // Debug output, since a NaN put in on purpose never equals itself.
+        assert_eq!(format!("{tree:?}"), format!("{before:?}"));
+    };
+    let mut tree = rest.clone();
+    let mut nan = good;
+    nan[1].position.y = f32::NAN;
+    check(&mut tree, &nan, IkError::NonFiniteTarget, &mut solver);
+    check(
+        &mut tree,
+        &good[..1],
+        IkError::InvalidParameter {
+            name: "goals",
+            requirement: "one per effector",
+        },
+        &mut solver,
+    );
+    let mut pole = good;
+    pole[0] = pole[0].with_pole(Vec3::ZERO, 2);
+    assert!(matches!(
+        solver.solve(&mut tree, &pole, &settings),
+        Err(IkError::InvalidParameter { name: "pole", .. })
+    ));
+    let mut negative = good;
+    negative[0].position_weight = -1.0;
+    assert!(matches!(
+        solver.solve(&mut tree, &negative, &settings),
+        Err(IkError::InvalidParameter {
+            name: "position_weight",
+            ..
+        })
+    ));
+
+    let mut cycle = rest.clone();
+    cycle.joints[1].parent = Some(4);
+    assert!(matches!(
+        solver.solve(&mut cycle, &good, &settings),
+        Err(IkError::InvalidParameter { name: "parent", .. })
+    ));
+    let mut stray = rest.clone();
+    stray.effectors[1].joint = 40;
+    assert!(matches!(
+        solver.solve(&mut stray, &good, &settings),
+        Err(IkError::InvalidParameter {
+            name: "effector joint",
+            ..
+        })
+    ));
+    let mut on_joint = rest.clone();
+    on_joint.effectors[0].offset = Vec3::ZERO;
+    check(
+        &mut on_joint,
+        &good,
+        IkError::ZeroLengthBone { joint: 3 },
+        &mut solver,
+    );
+    let mut broken = rest.clone();
+    broken.joints[2].joint.rotation = Quat::from_xyzw(f32::NAN, 0.0, 0.0, 1.0);
+    check(
+        &mut broken,
+        &good,
+        IkError::NonFiniteJoint { joint: 2 },
+        &mut solver,
+    );
+    let mut bad_base = rest.clone();
+    bad_base.joints[0].frame = Affine3A::from_translation(Vec3::INFINITY);
+    check(&mut bad_base, &good, IkError::NonFiniteBase, &mut solver);
+    assert_eq!(
+        solver.solve(&mut Tree::default(), &[], &settings),
+        Err(IkError::EmptyChain)
+    );
+    let mut no_effector = rest.clone();
+    no_effector.effectors.clear();
+    assert!(solver.solve(&mut no_effector, &[], &settings).is_err());
+
+    // After all that, the same solver still solves.
+    let mut tree = rest.clone();
+    let report = solver
+        .solve(
+            &mut tree,
+            &good,
+            &SolveSettings {
+                max_iterations: 50,
+                ..settings
+            },
+        )
+        .unwrap();
+    assert_eq!(report.outcome, SolveOutcome::Converged);
+}
+
+#[test]
+fn a_tree_with_one_joint_and_two_effectors() {
+    // One ball joint turning two points: both reached when the targets are a rotation of
+    // them.
+    let mut tree = Tree::default();
+    let joint = tree.add_root(Affine3A::IDENTITY, Joint::new(Vec3::ZERO, JointModel::Ball));
+    tree.add_effector(joint, Vec3::X);
+    tree.add_effector(joint, Vec3::Y);
+    let turn = Quat::from_euler(glam::EulerRot::XYZ, 0.4, -0.7, 1.1);
+    let goals = [
+        Goal::position(turn * Vec3::X),
+        Goal::position(turn * Vec3::Y),
+    ];
+    let report = TreeSolver::default()
+        .solve(&mut tree, &goals, &settings(Method::SDLS, 50))
+        .unwrap();
+    assert_eq!(report.outcome, SolveOutcome::Converged);
+    assert!(tree.joints[0].joint.rotation.angle_between(turn) < 2e-3);
+}
