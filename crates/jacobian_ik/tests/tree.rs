@@ -242,11 +242,11 @@ fn orientation_goals_on_both_hands() {
             )
             .unwrap();
         if report.outcome == SolveOutcome::Converged {
-            for k in 0..2 {
-                assert!(tree.effector_position(k).distance(goals[k].position) < 1e-3);
+            for (k, goal) in goals.iter().enumerate() {
+                assert!(tree.effector_position(k).distance(goal.position) < 1e-3);
                 let angle = tree
                     .effector_rotation(k)
-                    .angle_between(goals[k].rotation.unwrap());
+                    .angle_between(goal.rotation.unwrap());
                 assert!(angle < 2e-3, "{angle}");
             }
             reached += 1;
