@@ -197,6 +197,10 @@ pub struct TreeSolver {
     reach: Vec<f32>,
     /// Each effector's first row.
     row: Vec<usize>,
+    /// The root joints above the effectors, in effector order.
+    roots: Vec<usize>,
+    /// The effectors of the subtree being solved.
+    active: Vec<bool>,
     rows: usize,
     errors: Vec<EffectorError>,
     candidate: Vec<EffectorError>,
@@ -252,15 +256,80 @@ impl TreeSolver {
         if limited {
             clamp_all(tree);
         }
-        self.layout(tree, goals);
         self.evaluate(tree);
         if let Err(error) = self.check_bones(tree) {
             self.reset(tree);
             return Err(error);
         }
+        // Effectors under different roots share no joint: each root's subtree is solved
+        // on its own, so one that cannot reach its targets does not hold up the others.
+        self.roots.clear();
+        for effector in &tree.effectors {
+            let root = self.path_root(tree, effector.joint);
+            if !self.roots.contains(&root) {
+                self.roots.push(root);
+            }
+        }
+        let mut iterations = 0;
+        let mut outcome = SolveOutcome::Converged;
+        for group in 0..self.roots.len() {
+            let root = self.roots[group];
+            self.active.clear();
+            for effector in &tree.effectors {
+                let active = self.path_root(tree, effector.joint) == root;
+                self.active.push(active);
+            }
+            let (used, ended) = match self.solve_group(tree, goals, settings, limited) {
+                Ok(result) => result,
+                Err(error) => {
+                    self.reset(tree);
+                    return Err(error);
+                }
+            };
+            iterations = iterations.max(used);
+            outcome = match (outcome, ended) {
+                (SolveOutcome::Stalled, _) | (_, SolveOutcome::Stalled) => SolveOutcome::Stalled,
+                (SolveOutcome::Moving, _) | (_, SolveOutcome::Moving) => SolveOutcome::Moving,
+                _ => SolveOutcome::Converged,
+            };
+        }
+        // Every effector's error in the final pose.
+        self.active.clear();
+        self.active.resize(tree.effectors.len(), true);
+        self.measure(tree, goals, false);
+        let counted = |weight: f32, value: f32| if weight > 0.0 { value } else { 0.0 };
+        let (error, angle_error) =
+            self.errors
+                .iter()
+                .zip(goals)
+                .fold((0.0f32, 0.0f32), |(distance, angle), (e, goal)| {
+                    (
+                        distance.max(counted(goal.position_weight, e.distance)),
+                        angle.max(counted(goal.rotation_weight, e.angle)),
+                    )
+                });
+        Ok(SolveReport {
+            error,
+            angle_error,
+            iterations,
+            outcome,
+        })
+    }
+
+    /// Iterates on the active effectors (one root's subtree) and returns the iterations
+    /// used and how the iterations ended. On error the caller resets the tree.
+    fn solve_group(
+        &mut self,
+        tree: &mut Tree,
+        goals: &[Goal],
+        settings: &SolveSettings,
+        limited: bool,
+    ) -> Result<(u32, SolveOutcome), IkError> {
+        self.layout(tree, goals);
         let out_of_reach = tree.effectors.iter().enumerate().any(|(k, effector)| {
             let root = self.path_root(tree, effector.joint);
-            goals[k].position_weight > 0.0
+            self.active[k]
+                && goals[k].position_weight > 0.0
                 && Vec3A::from(goals[k].position).distance(self.world[root].translation)
                     > self.reach[k]
         });
@@ -287,7 +356,6 @@ impl TreeSolver {
             for _pass in 0..=tree.joints.len() {
                 self.build(tree, goals);
                 if !self.step(settings, goals) {
-                    self.reset(tree);
                     return Err(IkError::NumericalFailure);
                 }
                 if !limited {
@@ -357,23 +425,7 @@ impl TreeSolver {
         if self.within(goals, settings, false) {
             outcome = SolveOutcome::Converged;
         }
-        let counted = |weight: f32, value: f32| if weight > 0.0 { value } else { 0.0 };
-        let (error, angle_error) =
-            self.errors
-                .iter()
-                .zip(goals)
-                .fold((0.0f32, 0.0f32), |(distance, angle), (e, goal)| {
-                    (
-                        distance.max(counted(goal.position_weight, e.distance)),
-                        angle.max(counted(goal.rotation_weight, e.angle)),
-                    )
-                });
-        Ok(SolveReport {
-            error,
-            angle_error,
-            iterations,
-            outcome,
-        })
+        Ok((iterations, outcome))
     }
 
     /// Each effector's distance to its target (metres) and angle to its target rotation
@@ -401,6 +453,9 @@ impl TreeSolver {
         self.on_path.clear();
         self.on_path.resize(n * tree.effectors.len(), false);
         for (k, effector) in tree.effectors.iter().enumerate() {
+            if !self.active[k] {
+                continue;
+            }
             let mut joint = Some(effector.joint);
             while let Some(j) = joint {
                 self.on_path[k * n + j] = true;
@@ -409,9 +464,11 @@ impl TreeSolver {
         }
         self.row.clear();
         self.rows = 0;
-        for goal in goals {
+        for (goal, active) in goals.iter().zip(&self.active) {
             self.row.push(self.rows);
-            self.rows += if goal.rotation.is_some() { 6 } else { 3 };
+            if *active {
+                self.rows += if goal.rotation.is_some() { 6 } else { 3 };
+            }
         }
         self.column_joint.clear();
         for (j, joint) in tree.joints.iter().enumerate() {
@@ -519,9 +576,11 @@ impl TreeSolver {
                 }
                 None => (Vec3A::ZERO, 0.0),
             };
-            cost += (goal.position_weight * distance).powi(2);
-            if goal.rotation.is_some() {
-                cost += (goal.rotation_weight * angle).powi(2);
+            if self.active[k] {
+                cost += (goal.position_weight * distance).powi(2);
+                if goal.rotation.is_some() {
+                    cost += (goal.rotation_weight * angle).powi(2);
+                }
             }
             errors.push(EffectorError {
                 position,
@@ -541,12 +600,17 @@ impl TreeSolver {
         } else {
             &self.errors
         };
-        errors.iter().zip(goals).all(|(e, goal)| {
-            (goal.position_weight == 0.0 || e.distance <= settings.tolerance)
-                && (goal.rotation.is_none()
+        errors
+            .iter()
+            .zip(goals)
+            .zip(&self.active)
+            .all(|((e, goal), active)| {
+                let position = goal.position_weight == 0.0 || e.distance <= settings.tolerance;
+                let rotation = goal.rotation.is_none()
                     || goal.rotation_weight == 0.0
-                    || e.angle <= settings.angular_tolerance)
-        })
+                    || e.angle <= settings.angular_tolerance;
+                !active || (position && rotation)
+            })
     }
 
     /// The weighted Jacobian of the current pose, aimed at the errors in `aim` (the
@@ -640,6 +704,9 @@ impl TreeSolver {
         };
         let max_angle = settings.error_clamp.map(|f| f * PI);
         for (k, goal) in goals.iter().enumerate() {
+            if !self.active[k] {
+                continue;
+            }
             let e = self.aim[k];
             let max_error = settings.error_clamp.map(|f| f * self.reach[k]);
             let aim = clamp(e.position, e.distance, max_error);
@@ -779,7 +846,10 @@ mod tests {
             Goal::position(Vec3::new(-0.6, 1.1, 0.3)),
             Goal::position(Vec3::new(0.5, 1.5, 0.2)).with_rotation(Quat::from_rotation_y(1.0), 1.0),
         ];
-        let mut solver = TreeSolver::default();
+        let mut solver = TreeSolver {
+            active: vec![true; 2],
+            ..Default::default()
+        };
         solver.layout(&tree, &goals);
         solver.evaluate(&tree);
         solver.check_bones(&tree).unwrap();
@@ -822,7 +892,10 @@ mod tests {
     fn a_joint_moves_only_the_effectors_below_it() {
         let tree = two_arms();
         let goals = [Goal::position(Vec3::ONE), Goal::position(Vec3::ONE)];
-        let mut solver = TreeSolver::default();
+        let mut solver = TreeSolver {
+            active: vec![true; 2],
+            ..Default::default()
+        };
         solver.layout(&tree, &goals);
         solver.evaluate(&tree);
         solver.measure(&tree, &goals, true);

@@ -398,3 +398,33 @@ fn a_tree_with_one_joint_and_two_effectors() {
     assert_eq!(report.outcome, SolveOutcome::Converged);
     assert!(tree.joints[0].joint.rotation.angle_between(turn) < 2e-3);
 }
+
+#[test]
+fn arms_that_share_no_joint_are_solved_independently() {
+    // Without the spine the arms are two roots. The left hand's target is out of reach:
+    // its arm stalls, and the right hand still converges in the same solve, exactly as
+    // it does alone.
+    let rest = kyle_arms_tree(JointModel::Ball, false);
+    let right = Vec3::new(-0.45, 1.15, 0.35);
+    let goals = [
+        Goal::position(right),
+        Goal::position(Vec3::new(2.0, 1.3, 0.0)),
+    ];
+    let settings = settings(Method::LEVENBERG_MARQUARDT, 30);
+    let mut tree = rest.clone();
+    let mut solver = TreeSolver::default();
+    let report = solver.solve(&mut tree, &goals, &settings).unwrap();
+    assert_eq!(report.outcome, SolveOutcome::Stalled);
+    let errors: Vec<(f32, f32)> = solver.effector_errors().collect();
+    assert!(errors[0].0 < 1e-3 && errors[1].0 > 1.0, "{errors:?}");
+
+    let mut alone = rest.clone();
+    let mut ignored = Goal::position(Vec3::ZERO);
+    ignored.position_weight = 0.0;
+    solver
+        .solve(&mut alone, &[Goal::position(right), ignored], &settings)
+        .unwrap();
+    for index in 0..3 {
+        assert_eq!(tree.joints[index], alone.joints[index]);
+    }
+}
