@@ -176,6 +176,201 @@ impl IkChain {
     }
 }
 
+/// Several end effectors on joints they may share, solved together in one solve: both
+/// hands of a character on one spine, or a hand and a look-at on one neck. Put it on any
+/// entity; an [`IkStatus`] is added next to it, with the largest error of its effectors
+/// (each one's is in [`IkTreeCache::effector_errors`]).
+///
+/// Each [`IkEffector`] lists its own joints, root first, as an [`IkChain`] does; a joint
+/// listed by several effectors is shared by them, and its rotation serves all of them
+/// (a weighted least-squares compromise when they pull apart, the `weight`s saying which
+/// matters more). Effectors whose joints hang under different roots share nothing and
+/// are solved one after the other, so one that cannot reach its target does not hold up
+/// the others; for many independent chains, separate [`IkChain`]s solve in parallel.
+///
+/// ```
+/// use bevy_ecs::prelude::*;
+/// use bevy_jacobian_ik::{IkEffector, IkJoints, IkTree};
+///
+/// # let mut world = World::new();
+/// # let [wrist_r, wrist_l, hand_r, hand_l, ball_r, ball_l] =
+/// #     core::array::from_fn(|_| world.spawn_empty().id());
+/// // Both wrists and four ancestors each (forearm, upper arm, shoulder and the ribs
+/// // they share); the left hand counts half as much as the right.
+/// let tree = IkTree::new([
+///     IkEffector::new(IkJoints::TipAndAncestors { tip: wrist_r, ancestors: 4 }, hand_r, ball_r),
+///     IkEffector::new(IkJoints::TipAndAncestors { tip: wrist_l, ancestors: 4 }, hand_l, ball_l)
+///         .with_weight(0.5),
+/// ]);
+/// assert_eq!(tree.effectors.len(), 2);
+/// ```
+///
+/// [`IkTreeCache::effector_errors`]: crate::IkTreeCache::effector_errors
+#[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[reflect(Component, Default, Debug)]
+#[require(IkStatus, crate::trees::IkTreeCache)]
+pub struct IkTree {
+    /// The effectors, each with its joints and target.
+    #[entities]
+    pub effectors: Vec<IkEffector>,
+    /// The step method and its parameters.
+    pub method: IkMethod,
+    /// Degrees of freedom of every joint that has no [`IkJoint`] of its own.
+    pub joint_model: IkJointModel,
+    /// Largest number of iterations per frame, >= 1.
+    pub iterations: u32,
+    /// Distance at which an effector counts as on target, in metres, > 0.
+    pub tolerance: f32,
+    /// Largest joint rotation per iteration, in radians, > 0.
+    pub max_joint_step: f32,
+    /// Largest error aimed at per iteration, as a fraction of each effector's reach, or
+    /// `None` for the whole error.
+    pub error_clamp: Option<f32>,
+    /// With orientation goals, the angle at which an effector counts as on target, in
+    /// radians, > 0.
+    pub angular_tolerance: f32,
+    /// How much of the IK pose is laid over the joints' pose of this frame, in `[0, 1]`
+    /// (as [`IkChain::weight`]).
+    pub weight: f32,
+    /// When false the tree is left alone.
+    pub enabled: bool,
+}
+
+impl Default for IkTree {
+    fn default() -> Self {
+        let chain = IkChain::default();
+        Self {
+            effectors: Vec::new(),
+            method: chain.method,
+            joint_model: chain.joint_model,
+            iterations: chain.iterations,
+            tolerance: chain.tolerance,
+            max_joint_step: chain.max_joint_step,
+            error_clamp: chain.error_clamp,
+            angular_tolerance: chain.angular_tolerance,
+            weight: 1.0,
+            enabled: true,
+        }
+    }
+}
+
+impl IkTree {
+    /// A tree with these effectors and the default method and parameters.
+    pub fn new(effectors: impl IntoIterator<Item = IkEffector>) -> Self {
+        Self {
+            effectors: effectors.into_iter().collect(),
+            ..Self::default()
+        }
+    }
+
+    /// The same tree with another method.
+    pub fn with_method(mut self, method: impl Into<IkMethod>) -> Self {
+        self.method = method.into();
+        self
+    }
+
+    /// The same tree with another default joint model.
+    pub fn with_joint_model(mut self, model: IkJointModel) -> Self {
+        self.joint_model = model;
+        self
+    }
+
+    /// The same tree with another iteration budget per frame.
+    pub fn with_iterations(mut self, iterations: u32) -> Self {
+        self.iterations = iterations;
+        self
+    }
+
+    /// The solver settings these fields describe.
+    pub fn settings(&self) -> SolveSettings {
+        SolveSettings {
+            method: self.method.into(),
+            max_iterations: self.iterations,
+            tolerance: self.tolerance,
+            angular_tolerance: self.angular_tolerance,
+            max_joint_step: self.max_joint_step,
+            error_clamp: self.error_clamp,
+        }
+    }
+}
+
+/// One end effector of an [`IkTree`]: its joints, the entity that should reach the
+/// target, the target, and how much it counts.
+#[derive(Reflect, Clone, Debug, PartialEq)]
+#[reflect(Default)]
+pub struct IkEffector {
+    /// This effector's joints, root first; joints also listed by another effector are
+    /// shared with it.
+    pub joints: IkJoints,
+    /// The entity whose position (plus `effector_offset`) should reach the target: the
+    /// last joint or any of its descendants.
+    pub end_effector: Entity,
+    /// Offset from the end effector entity, in its local frame.
+    pub effector_offset: Vec3,
+    /// Where the effector should go.
+    pub target: IkTarget,
+    /// Weight of this effector's position error, >= 0: when the effectors cannot all
+    /// reach their targets, a heavier one gets closer. 0 takes it out of the solve.
+    pub weight: f32,
+    /// Whether the effector's rotation should match a rotation too.
+    pub orientation: IkOrientation,
+}
+
+impl Default for IkEffector {
+    fn default() -> Self {
+        Self {
+            joints: IkJoints::Listed(Vec::new()),
+            end_effector: Entity::PLACEHOLDER,
+            effector_offset: Vec3::ZERO,
+            target: IkTarget::Point(Vec3::ZERO),
+            weight: 1.0,
+            orientation: IkOrientation::Free,
+        }
+    }
+}
+
+impl IkEffector {
+    /// An effector over `joints` whose `end_effector` should reach `target`, weight 1.
+    pub fn new(
+        joints: impl Into<IkJoints>,
+        end_effector: Entity,
+        target: impl Into<IkTarget>,
+    ) -> Self {
+        Self {
+            joints: joints.into(),
+            end_effector,
+            target: target.into(),
+            ..Self::default()
+        }
+    }
+
+    /// The same effector with another position weight.
+    pub fn with_weight(mut self, weight: f32) -> Self {
+        self.weight = weight;
+        self
+    }
+
+    /// The same effector with an offset from the end effector entity (its local frame).
+    pub fn with_effector_offset(mut self, offset: Vec3) -> Self {
+        self.effector_offset = offset;
+        self
+    }
+
+    /// The same effector with an orientation goal.
+    pub fn with_orientation(mut self, orientation: IkOrientation) -> Self {
+        self.orientation = orientation;
+        self
+    }
+}
+
+impl MapEntities for IkEffector {
+    fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
+        self.joints.map_entities(mapper);
+        self.end_effector.map_entities(mapper);
+        self.target.map_entities(mapper);
+    }
+}
+
 /// Whether the end effector's rotation is part of the goal.
 #[derive(Reflect, Clone, Copy, Debug, PartialEq, Default)]
 #[reflect(Default)]

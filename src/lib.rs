@@ -9,11 +9,12 @@ pub mod kyle;
 mod named;
 mod plugin;
 mod systems;
+mod trees;
 mod workers;
 
 pub use components::{
-    IkChain, IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod, IkOrientation,
-    IkPole, IkState, IkStatus, IkTarget,
+    IkChain, IkEffector, IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod,
+    IkOrientation, IkPole, IkState, IkStatus, IkTarget, IkTree,
 };
 #[cfg(feature = "debug-draw")]
 pub use debug::{KinematicsDebugDraw, KinematicsDebugPlugin, KinematicsGizmos};
@@ -23,12 +24,13 @@ pub use jacobian_ik;
 pub use named::{IkChainByName, NAME_WAIT_FRAMES, resolve_chains_by_name};
 pub use plugin::{KinematicsPlugin, KinematicsSystems};
 pub use systems::{IkSolveCache, IkWorkers, SolveWork, WriteWork, solve_ik_chains, write_ik_poses};
+pub use trees::{IkTreeCache, solve_ik_trees};
 
 /// The common imports.
 pub mod prelude {
     pub use crate::{
-        FkController, FkJoint, IkChain, IkChainByName, IkJoint, IkJointLimits, IkJointModel,
-        IkJoints, IkMethod, IkOrientation, IkPole, IkState, IkStatus, IkTarget, KinematicsPlugin,
-        KinematicsSystems,
+        FkController, FkJoint, IkChain, IkChainByName, IkEffector, IkJoint, IkJointLimits,
+        IkJointModel, IkJoints, IkMethod, IkOrientation, IkPole, IkState, IkStatus, IkTarget,
+        IkTree, KinematicsPlugin, KinematicsSystems,
     };
 }

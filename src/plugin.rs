@@ -6,15 +6,16 @@ use bevy_ecs::prelude::*;
 use bevy_transform::TransformSystems;
 
 use crate::components::{
-    IkChain, IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod, IkOrientation,
-    IkPole, IkState, IkStatus, IkTarget,
+    IkChain, IkEffector, IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod,
+    IkOrientation, IkPole, IkState, IkStatus, IkTarget, IkTree,
 };
 use crate::fk::{FkController, FkJoint, apply_fk_controllers};
 use crate::named::{IkChainByName, resolve_chains_by_name};
 use crate::systems::{IkWorkers, solve_ik_chains, write_ik_poses};
+use crate::trees::solve_ik_trees;
 
 /// Adds forward and inverse kinematics: [`FkController`]s are applied, then
-/// [`IkChain`]s are solved and written, in `PostUpdate` after animation and before
+/// [`IkChain`]s are solved and written, then [`IkTree`]s, in `PostUpdate` after animation and before
 /// transform propagation, so the pose is rendered the same frame.
 ///
 /// ```
@@ -31,7 +32,8 @@ pub struct KinematicsPlugin;
 pub enum KinematicsSystems {
     /// Applies and captures [`FkController`] angles.
     ForwardKinematics,
-    /// Solves every [`IkChain`] (in parallel) and writes the joints' rotations.
+    /// Solves every [`IkChain`] (in parallel) and writes the joints' rotations, then
+    /// every [`IkTree`].
     InverseKinematics,
 }
 
@@ -48,6 +50,8 @@ impl Plugin for KinematicsPlugin {
             .register_type::<IkOrientation>()
             .register_type::<IkPole>()
             .register_type::<IkChainByName>()
+            .register_type::<IkTree>()
+            .register_type::<IkEffector>()
             .register_type::<IkStatus>()
             .register_type::<IkState>()
             .register_type::<IkInvalid>()
@@ -67,7 +71,12 @@ impl Plugin for KinematicsPlugin {
                 PostUpdate,
                 (
                     apply_fk_controllers.in_set(KinematicsSystems::ForwardKinematics),
-                    (resolve_chains_by_name, solve_ik_chains, write_ik_poses)
+                    (
+                        resolve_chains_by_name,
+                        solve_ik_chains,
+                        write_ik_poses,
+                        solve_ik_trees,
+                    )
                         .chain()
                         .in_set(KinematicsSystems::InverseKinematics),
                 ),

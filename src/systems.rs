@@ -398,9 +398,41 @@ pub fn write_ik_poses(
 }
 
 /// Per-joint components, `None` when no entity has one.
-struct PerJoint<'a, 'w, 's> {
-    models: Option<&'a Query<'w, 's, &'static IkJoint>>,
-    limits: Option<&'a Query<'w, 's, &'static IkJointLimits>>,
+pub(crate) struct PerJoint<'a, 'w, 's> {
+    pub(crate) models: Option<&'a Query<'w, 's, &'static IkJoint>>,
+    pub(crate) limits: Option<&'a Query<'w, 's, &'static IkJointLimits>>,
+}
+
+impl PerJoint<'_, '_, '_> {
+    /// The solver's joint for `entity` with local `transform`: its [`IkJoint`] model or
+    /// `default_model`, and its [`IkJointLimits`].
+    pub(crate) fn joint(
+        &self,
+        entity: Entity,
+        transform: &Transform,
+        default_model: crate::components::IkJointModel,
+    ) -> Joint {
+        let model = self
+            .models
+            .and_then(|models| models.get(entity).ok())
+            .map_or(default_model, |j| j.0);
+        let limits = self
+            .limits
+            .and_then(|limits| limits.get(entity).ok())
+            .map(|limits| (*limits).into());
+        Joint {
+            translation: transform.translation,
+            // A non-unit quaternion would scale the joint; Bevy users mean the rotation.
+            rotation: if transform.rotation.length_squared() > 1e-12 {
+                transform.rotation.normalize()
+            } else {
+                transform.rotation
+            },
+            scale: transform.scale,
+            model: model.into(),
+            limits,
+        }
+    }
 }
 
 /// What a solve did, for the status.
@@ -421,7 +453,9 @@ fn solve_chain(
     per_joint: &PerJoint,
 ) -> Result<ChainReport, IkInvalid> {
     let settings = chain.settings();
-    settings.validate().map_err(|e| invalid(e, cache))?;
+    settings
+        .validate()
+        .map_err(|e| invalid(e, &cache.entities))?;
     if !(0.0..=1.0).contains(&chain.weight) {
         return Err(IkInvalid::InvalidParameter {
             name: "weight",
@@ -451,26 +485,10 @@ fn solve_chain(
             None => base_parent = parent,
         }
         previous = Some(entity);
-        let model = per_joint
-            .models
-            .and_then(|models| models.get(entity).ok())
-            .map_or(chain.joint_model, |j| j.0);
-        let limits = per_joint
-            .limits
-            .and_then(|limits| limits.get(entity).ok())
-            .map(|limits| (*limits).into());
-        cache.chain.joints.push(Joint {
-            translation: transform.translation,
-            // A non-unit quaternion would scale the joint; Bevy users mean the rotation.
-            rotation: if transform.rotation.length_squared() > 1e-12 {
-                transform.rotation.normalize()
-            } else {
-                transform.rotation
-            },
-            scale: transform.scale,
-            model: model.into(),
-            limits,
-        });
+        cache
+            .chain
+            .joints
+            .push(per_joint.joint(entity, transform, chain.joint_model));
     }
 
     // The base, composed from this frame's local transforms.
@@ -480,37 +498,10 @@ fn solve_chain(
 
     // The effector in the last joint's frame: walk up from the effector entity.
     (cache.chain.effector, cache.chain.effector_rotation) =
-        effector_in_tip_frame(chain, last, hierarchy)?;
+        effector_in_tip_frame(chain.end_effector, chain.effector_offset, last, hierarchy)?;
 
-    let (target, target_rotation) = match chain.target {
-        IkTarget::Entity(target) => {
-            let world = world_affine(hierarchy, target).ok_or(IkInvalid::MissingTarget(target))?;
-            // The rotation costs a decomposition: only for orientation goals.
-            let rotation = match chain.orientation {
-                IkOrientation::MatchTarget { .. } => world_rotation(&world),
-                _ => Quat::IDENTITY,
-            };
-            (world.translation.into(), rotation)
-        }
-        IkTarget::Point(point) => (point, Quat::IDENTITY),
-    };
-    cache.target = target;
-    let mut goal = Goal::position(target);
-    match chain.orientation {
-        IkOrientation::Free => {}
-        IkOrientation::MatchTarget { weight } => {
-            goal = goal.with_rotation(target_rotation, weight);
-        }
-        IkOrientation::Fixed { rotation, weight } => {
-            // A typed rotation may not be unit length; a zero one fails validation.
-            let rotation = if rotation.length_squared() > 1e-12 {
-                rotation.normalize()
-            } else {
-                rotation
-            };
-            goal = goal.with_rotation(rotation, weight);
-        }
-    }
+    let mut goal = target_goal(chain.target, chain.orientation, hierarchy)?;
+    cache.target = goal.position;
     if let Some(pole) = chain.pole {
         let world =
             world_affine(hierarchy, pole.entity).ok_or(IkInvalid::MissingPole(pole.entity))?;
@@ -520,7 +511,7 @@ fn solve_chain(
     let report: SolveReport = cache
         .solver
         .solve_goal(&mut cache.chain, &goal, &settings)
-        .map_err(|e| invalid(e, cache))?;
+        .map_err(|e| invalid(e, &cache.entities))?;
     let mut result = ChainReport {
         error: report.error,
         angle_error: report.angle_error,
@@ -576,8 +567,42 @@ fn world_rotation(world: &Affine3A) -> Quat {
     rotation.normalize()
 }
 
+/// The goal for `target` and `orientation`, from this frame's local transforms.
+pub(crate) fn target_goal(
+    target: IkTarget,
+    orientation: IkOrientation,
+    hierarchy: &Hierarchy,
+) -> Result<Goal, IkInvalid> {
+    let (target, target_rotation) = match target {
+        IkTarget::Entity(target) => {
+            let world = world_affine(hierarchy, target).ok_or(IkInvalid::MissingTarget(target))?;
+            // The rotation costs a decomposition: only for orientation goals.
+            let rotation = match orientation {
+                IkOrientation::MatchTarget { .. } => world_rotation(&world),
+                _ => Quat::IDENTITY,
+            };
+            (world.translation.into(), rotation)
+        }
+        IkTarget::Point(point) => (point, Quat::IDENTITY),
+    };
+    let goal = Goal::position(target);
+    Ok(match orientation {
+        IkOrientation::Free => goal,
+        IkOrientation::MatchTarget { weight } => goal.with_rotation(target_rotation, weight),
+        IkOrientation::Fixed { rotation, weight } => {
+            // A typed rotation may not be unit length; a zero one fails validation.
+            let rotation = if rotation.length_squared() > 1e-12 {
+                rotation.normalize()
+            } else {
+                rotation
+            };
+            goal.with_rotation(rotation, weight)
+        }
+    })
+}
+
 /// Fills `entities` with the chain's joints, root first.
-fn resolve_joints(
+pub(crate) fn resolve_joints(
     joints: &IkJoints,
     entities: &mut Vec<Entity>,
     hierarchy: &Hierarchy,
@@ -604,46 +629,42 @@ fn resolve_joints(
     Ok(())
 }
 
-/// The effector's position and rotation in the tip joint's frame.
-fn effector_in_tip_frame(
-    chain: &IkChain,
+/// The position and rotation of `offset` in `end_effector`'s frame, in the tip joint's
+/// frame.
+pub(crate) fn effector_in_tip_frame(
+    end_effector: Entity,
+    offset: Vec3,
     tip: Entity,
     hierarchy: &Hierarchy,
 ) -> Result<(Vec3, Quat), IkInvalid> {
-    let mut point = chain.effector_offset;
+    let mut point = offset;
     let mut rotation = Quat::IDENTITY;
-    let mut current = chain.end_effector;
+    let mut current = end_effector;
     for _ in 0..MAX_DEPTH {
         if current == tip {
             return Ok((point, rotation));
         }
         let (transform, parent) = hierarchy
             .get(current)
-            .map_err(|_| IkInvalid::MissingEffector(chain.end_effector))?;
+            .map_err(|_| IkInvalid::MissingEffector(end_effector))?;
         point = transform.transform_point(point);
         rotation = transform.rotation * rotation;
         current = parent
-            .ok_or(IkInvalid::EffectorNotBelowChain(chain.end_effector))?
+            .ok_or(IkInvalid::EffectorNotBelowChain(end_effector))?
             .parent();
     }
-    Err(IkInvalid::EffectorNotBelowChain(chain.end_effector))
+    Err(IkInvalid::EffectorNotBelowChain(end_effector))
 }
 
-/// Names the entity behind a solver error.
-fn invalid(error: IkError, cache: &IkSolveCache) -> IkInvalid {
-    let entity = |index: usize| {
-        cache
-            .entities
-            .get(index)
-            .copied()
-            .unwrap_or(Entity::PLACEHOLDER)
-    };
+/// Names the entity behind a solver error (`entities` in the solver's joint order).
+pub(crate) fn invalid(error: IkError, entities: &[Entity]) -> IkInvalid {
+    let entity = |index: usize| entities.get(index).copied().unwrap_or(Entity::PLACEHOLDER);
     match error {
         IkError::EmptyChain => IkInvalid::NoJoints,
         IkError::NonFiniteTarget => IkInvalid::NonFiniteTarget,
         IkError::NonFiniteBase => IkInvalid::BadTransform(entity(0)),
         IkError::NonFiniteEffector => {
-            IkInvalid::BadTransform(entity(cache.entities.len().saturating_sub(1)))
+            IkInvalid::BadTransform(entity(entities.len().saturating_sub(1)))
         }
         IkError::NonFiniteJoint { joint } | IkError::DegenerateScale { joint } => {
             IkInvalid::BadTransform(entity(joint))

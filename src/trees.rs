@@ -1,0 +1,276 @@
+//! The tree system: gathers each [`IkTree`]'s joints of this frame, solves all of its
+//! effectors at once, and writes the rotations.
+
+use bevy_ecs::prelude::*;
+use bevy_log::warn;
+use bevy_math::{Affine3A, Vec3};
+use bevy_transform::components::Transform;
+use jacobian_ik::{Effector, Goal, SolveOutcome, Tree, TreeJoint, TreeSolver};
+
+use crate::components::{IkInvalid, IkJoint, IkJointLimits, IkState, IkStatus, IkTree};
+use crate::systems::{
+    Hierarchy, PerJoint, effector_in_tip_frame, invalid, resolve_joints, target_goal, world_affine,
+};
+
+/// Deeper hierarchies than this are treated as broken (a guard, not a real limit).
+const MAX_DEPTH: usize = 4096;
+
+/// Per-tree scratch kept between frames: the gathered tree, its goals, the solver's
+/// buffers and the joint entities. Added with every [`IkTree`].
+#[derive(Component, Clone, Default, Debug)]
+pub struct IkTreeCache {
+    tree: Tree,
+    goals: Vec<Goal>,
+    solver: TreeSolver,
+    /// The joint entities in the solver's order (parents first).
+    entities: Vec<Entity>,
+    /// Each effector's tip joint.
+    tips: Vec<Entity>,
+    /// Scratch: one effector's joints; the joints by depth.
+    listed: Vec<Entity>,
+    by_depth: Vec<(usize, Entity)>,
+}
+
+impl IkTreeCache {
+    /// The joint entities of the last solve, every parent before its children.
+    pub fn joints(&self) -> &[Entity] {
+        &self.entities
+    }
+
+    /// Each effector's distance to its target (metres) and angle to its target rotation
+    /// (radians, 0 without an orientation goal) after the last solve, in the order of
+    /// [`IkTree::effectors`].
+    pub fn effector_errors(&self) -> impl Iterator<Item = (f32, f32)> + '_ {
+        self.solver.effector_errors()
+    }
+
+    /// Each effector's world-space target in the last solve.
+    pub fn targets(&self) -> impl Iterator<Item = Vec3> + '_ {
+        self.goals.iter().map(|goal| goal.position)
+    }
+}
+
+/// Solves every enabled [`IkTree`] and writes its joints' rotations, one tree after the
+/// other (after the chains: a joint both move ends where the tree puts it).
+pub fn solve_ik_trees(
+    mut trees: Query<(Entity, &IkTree, &mut IkStatus, &mut IkTreeCache)>,
+    mut transforms: Query<(&'static mut Transform, Option<&'static ChildOf>)>,
+    joint_models: Query<&'static IkJoint>,
+    joint_limits: Query<&'static IkJointLimits>,
+) {
+    let per_joint = PerJoint {
+        models: (!joint_models.is_empty()).then_some(&joint_models),
+        limits: (!joint_limits.is_empty()).then_some(&joint_limits),
+    };
+    for (entity, tree, mut status, mut cache) in &mut trees {
+        let cache = cache.bypass_change_detection();
+        let next = if tree.enabled {
+            let solved = solve_tree(tree, cache, &transforms.as_readonly(), &per_joint);
+            match solved {
+                Ok(next) => {
+                    for (entity, joint) in cache.entities.iter().zip(&cache.tree.joints) {
+                        let rotation = joint.joint.rotation;
+                        // The solver never produces a non-finite rotation; the last guard.
+                        if rotation.is_finite()
+                            && let Ok((mut transform, _)) = transforms.get_mut(*entity)
+                            && transform.rotation != rotation
+                        {
+                            transform.rotation = rotation;
+                        }
+                    }
+                    next
+                }
+                Err(reason) => {
+                    if status.state != IkState::Invalid(reason) {
+                        warn!("IK tree {entity}: {reason}");
+                    }
+                    IkStatus {
+                        iterations: 0,
+                        state: IkState::Invalid(reason),
+                        ..*status
+                    }
+                }
+            }
+        } else {
+            IkStatus {
+                state: IkState::Disabled,
+                iterations: 0,
+                ..*status
+            }
+        };
+        if *status != next {
+            *status = next;
+        }
+    }
+}
+
+/// Gathers the tree's pose of this frame, solves it, and blends the result; the status
+/// it ends in.
+fn solve_tree(
+    tree: &IkTree,
+    cache: &mut IkTreeCache,
+    hierarchy: &Hierarchy,
+    per_joint: &PerJoint,
+) -> Result<IkStatus, IkInvalid> {
+    let settings = tree.settings();
+    settings.validate().map_err(|e| invalid(e, &[]))?;
+    if !(0.0..=1.0).contains(&tree.weight) {
+        return Err(IkInvalid::InvalidParameter {
+            name: "weight",
+            requirement: "between 0 and 1",
+        });
+    }
+    if tree.effectors.is_empty() {
+        return Err(IkInvalid::InvalidParameter {
+            name: "effectors",
+            requirement: "at least one",
+        });
+    }
+    gather(tree, cache, hierarchy, per_joint)?;
+    let report = cache
+        .solver
+        .solve(&mut cache.tree, &cache.goals, &settings)
+        .map_err(|e| invalid(e, &cache.entities))?;
+    let mut outcome = report.outcome;
+    let (mut error, mut angle_error) = (report.error, report.angle_error);
+    if tree.weight < 1.0 {
+        for (joint, gathered) in cache
+            .tree
+            .joints
+            .iter_mut()
+            .zip(cache.solver.initial_rotations())
+        {
+            joint.joint.rotation = gathered
+                .slerp(joint.joint.rotation, tree.weight)
+                .normalize();
+        }
+        // The errors of the blended pose, of the effectors that count.
+        (error, angle_error) = (0.0, 0.0);
+        for (k, goal) in cache.goals.iter().enumerate() {
+            if goal.position_weight > 0.0 {
+                error = error.max(cache.tree.effector_position(k).distance(goal.position));
+            }
+            if let Some(rotation) = goal.rotation
+                && goal.rotation_weight > 0.0
+            {
+                let angle = cache.tree.effector_rotation(k).angle_between(rotation);
+                angle_error = angle_error.max(angle);
+            }
+        }
+        let within = error <= settings.tolerance && angle_error <= settings.angular_tolerance;
+        if outcome == SolveOutcome::Converged && !within {
+            outcome = SolveOutcome::Moving;
+        }
+    }
+    Ok(IkStatus {
+        error,
+        angle_error,
+        iterations: report.iterations,
+        state: match outcome {
+            SolveOutcome::Converged => IkState::Converged,
+            SolveOutcome::Moving => IkState::Moving,
+            SolveOutcome::Stalled => IkState::Unreachable,
+        },
+    })
+}
+
+/// Builds the solver's tree and goals from the effectors' joint lists: the union of
+/// their joints, parents first; a joint whose parent is not in the tree is a root on
+/// its parent's world transform.
+fn gather(
+    tree: &IkTree,
+    cache: &mut IkTreeCache,
+    hierarchy: &Hierarchy,
+    per_joint: &PerJoint,
+) -> Result<(), IkInvalid> {
+    cache.entities.clear();
+    cache.tips.clear();
+    for effector in &tree.effectors {
+        if !(effector.weight.is_finite() && effector.weight >= 0.0) {
+            return Err(IkInvalid::InvalidParameter {
+                name: "effector weight",
+                requirement: "finite and at least 0",
+            });
+        }
+        resolve_joints(&effector.joints, &mut cache.listed, hierarchy)?;
+        let mut previous = None;
+        for &entity in &cache.listed {
+            let (_, parent) = hierarchy
+                .get(entity)
+                .map_err(|_| IkInvalid::MissingJoint(entity))?;
+            if previous.is_some() && parent.map(ChildOf::parent) != previous {
+                return Err(IkInvalid::NotAnAncestorLine(entity));
+            }
+            previous = Some(entity);
+            if !cache.entities.contains(&entity) {
+                cache.entities.push(entity);
+            }
+        }
+        cache.tips.extend(previous);
+    }
+
+    // Parents before children: a parent is nearer the root than its children.
+    cache.by_depth.clear();
+    for &entity in &cache.entities {
+        let mut depth = 0;
+        let mut current = entity;
+        while let Ok((_, Some(parent))) = hierarchy.get(current) {
+            current = parent.parent();
+            depth += 1;
+            if depth > MAX_DEPTH {
+                return Err(IkInvalid::BadTransform(entity));
+            }
+        }
+        cache.by_depth.push((depth, entity));
+    }
+    cache.by_depth.sort_by_key(|(depth, _)| *depth);
+    cache.entities.clear();
+    cache
+        .entities
+        .extend(cache.by_depth.iter().map(|(_, entity)| *entity));
+
+    cache.tree.joints.clear();
+    for &entity in &cache.entities {
+        let (transform, parent) = hierarchy
+            .get(entity)
+            .map_err(|_| IkInvalid::MissingJoint(entity))?;
+        let parent = parent.map(ChildOf::parent);
+        let parent_index = parent.and_then(|p| cache.entities.iter().position(|e| *e == p));
+        let frame = match parent_index {
+            Some(_) => Affine3A::IDENTITY,
+            None => parent
+                .and_then(|parent| world_affine(hierarchy, parent))
+                .unwrap_or(Affine3A::IDENTITY),
+        };
+        cache.tree.joints.push(TreeJoint {
+            joint: per_joint.joint(entity, transform, tree.joint_model),
+            parent: parent_index,
+            frame,
+        });
+    }
+
+    cache.tree.effectors.clear();
+    cache.goals.clear();
+    for (effector, tip) in tree.effectors.iter().zip(&cache.tips) {
+        let (offset, rotation) = effector_in_tip_frame(
+            effector.end_effector,
+            effector.effector_offset,
+            *tip,
+            hierarchy,
+        )?;
+        let joint = cache
+            .entities
+            .iter()
+            .position(|e| e == tip)
+            .unwrap_or_default();
+        cache.tree.effectors.push(Effector {
+            joint,
+            offset,
+            rotation,
+        });
+        let mut goal = target_goal(effector.target, effector.orientation, hierarchy)?;
+        goal.position_weight = effector.weight;
+        cache.goals.push(goal);
+    }
+    Ok(())
+}

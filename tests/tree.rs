@@ -1,0 +1,403 @@
+//! Headless app tests of `IkTree`: both of Kyle's hands on targets, sharing the ribs,
+//! with weights, separate roots, limits and bad input.
+
+use bevy::prelude::*;
+use bevy::transform::TransformPlugin;
+use bevy_jacobian_ik::kyle::{KyleSkeleton, spawn_kyle_skeleton};
+use bevy_jacobian_ik::prelude::*;
+use bevy_jacobian_ik::{IkInvalid, IkTreeCache, jacobian_ik::rigs};
+
+const RIGHT: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
+const LEFT: Vec3 = Vec3::new(0.4, 1.2, 0.3);
+
+struct Scene {
+    app: App,
+    skeleton: KyleSkeleton,
+    tree: Entity,
+    targets: [Entity; 2],
+}
+
+/// Targets that move: their paths are functions of the frame number.
+#[derive(Component)]
+struct Path(fn(u32) -> Vec3);
+
+#[derive(Resource, Default)]
+struct Frame(u32);
+
+fn move_targets(mut frame: ResMut<Frame>, mut targets: Query<(&Path, &mut Transform)>) {
+    frame.0 += 1;
+    for (path, mut transform) in &mut targets {
+        transform.translation = (path.0)(frame.0);
+    }
+}
+
+/// An effector on the named wrist with `ancestors` ancestors (4 reaches the ribs), its
+/// middle fingertip reaching for `target`.
+fn hand(skeleton: &KyleSkeleton, right: bool, ancestors: u32, target: Entity) -> IkEffector {
+    let (wrist, effector) = if right {
+        (rigs::KYLE_RIGHT_ARM[2], rigs::KYLE_RIGHT_EFFECTOR)
+    } else {
+        (rigs::KYLE_LEFT_ARM[2], rigs::KYLE_LEFT_EFFECTOR)
+    };
+    let offset = rigs::kyle_right_finger_tip_offset();
+    let offset = if right {
+        offset
+    } else {
+        offset * Vec3::new(-1.0, 1.0, 1.0)
+    };
+    IkEffector::new(
+        IkJoints::TipAndAncestors {
+            tip: skeleton.joint(wrist).unwrap(),
+            ancestors,
+        },
+        skeleton.joint(effector).unwrap(),
+        target,
+    )
+    .with_effector_offset(offset)
+}
+
+fn scene(ancestors: u32, targets: [Vec3; 2]) -> Scene {
+    let mut app = App::new();
+    app.add_plugins((MinimalPlugins, TransformPlugin, KinematicsPlugin))
+        .init_resource::<Frame>()
+        .add_systems(Update, move_targets);
+    let world = app.world_mut();
+    let robot = world.spawn(Transform::default()).id();
+    let targets = targets.map(|t| world.spawn(Transform::from_translation(t)).id());
+    let mut commands = world.commands();
+    let skeleton = spawn_kyle_skeleton(&mut commands, robot);
+    world.flush();
+    let tree = IkTree::new([
+        hand(&skeleton, true, ancestors, targets[0]),
+        hand(&skeleton, false, ancestors, targets[1]),
+    ])
+    .with_iterations(30);
+    let tree = world.spawn(tree).id();
+    Scene {
+        app,
+        skeleton,
+        tree,
+        targets,
+    }
+}
+
+impl Scene {
+    fn joint(&self, name: &str) -> Entity {
+        self.skeleton.joint(name).unwrap()
+    }
+
+    fn status(&self) -> IkStatus {
+        *self.app.world().get::<IkStatus>(self.tree).unwrap()
+    }
+
+    fn tree_mut(&mut self) -> Mut<'_, IkTree> {
+        self.app.world_mut().get_mut::<IkTree>(self.tree).unwrap()
+    }
+
+    fn cache(&self) -> &IkTreeCache {
+        self.app.world().get::<IkTreeCache>(self.tree).unwrap()
+    }
+
+    fn errors(&self) -> Vec<f32> {
+        self.cache().effector_errors().map(|(d, _)| d).collect()
+    }
+
+    /// The rendered (propagated) fingertips, right then left.
+    fn fingertips(&self) -> [Vec3; 2] {
+        let offset = rigs::kyle_right_finger_tip_offset();
+        [
+            (rigs::KYLE_RIGHT_EFFECTOR, offset),
+            (rigs::KYLE_LEFT_EFFECTOR, offset * Vec3::new(-1.0, 1.0, 1.0)),
+        ]
+        .map(|(name, offset)| {
+            let global = self
+                .app
+                .world()
+                .get::<GlobalTransform>(self.joint(name))
+                .unwrap();
+            global.transform_point(offset)
+        })
+    }
+
+    fn target(&self, index: usize) -> Vec3 {
+        let target = self.targets[index];
+        self.app
+            .world()
+            .get::<Transform>(target)
+            .unwrap()
+            .translation
+    }
+
+    /// Every skeleton joint's local rotation.
+    fn rotations(&self) -> Vec<Quat> {
+        self.skeleton
+            .joints()
+            .map(|(_, joint)| self.app.world().get::<Transform>(joint).unwrap().rotation)
+            .collect()
+    }
+
+    /// Every remaining skeleton joint's local and propagated transforms are finite.
+    fn all_transforms_finite(&self) -> bool {
+        self.skeleton.joints().all(|(_, joint)| {
+            let world = self.app.world();
+            world.get::<Transform>(joint).is_none_or(|t| t.is_finite())
+                && world
+                    .get::<GlobalTransform>(joint)
+                    .is_none_or(|g| g.affine().is_finite())
+        })
+    }
+}
+
+#[test]
+fn both_hands_reach_their_targets_with_the_ribs_shared() {
+    let mut scene = scene(4, [RIGHT, LEFT]);
+    for _ in 0..5 {
+        scene.app.update();
+    }
+    assert_eq!(scene.status().state, IkState::Converged);
+    let tips = scene.fingertips();
+    assert!(tips[0].distance(RIGHT) < 1e-3, "{tips:?}");
+    assert!(tips[1].distance(LEFT) < 1e-3, "{tips:?}");
+    assert!(scene.errors().iter().all(|e| *e < 1e-3));
+    // Ribs, both shoulders, both arms: nine joints, the shared ribs first, once.
+    let ribs = scene.joint("Ribs");
+    let joints = scene.cache().joints();
+    assert_eq!(joints.len(), 9);
+    assert_eq!(joints[0], ribs);
+    assert_eq!(joints.iter().filter(|j| **j == ribs).count(), 1);
+
+    // Moving targets are followed in the frame they move.
+    fn right_path(frame: u32) -> Vec3 {
+        RIGHT + Vec3::new(0.05, 0.08, 0.0) * (frame as f32 / 20.0).sin()
+    }
+    fn left_path(frame: u32) -> Vec3 {
+        LEFT + Vec3::new(0.0, -0.06, 0.06) * (frame as f32 / 15.0).sin()
+    }
+    let [right, left] = scene.targets;
+    scene
+        .app
+        .world_mut()
+        .entity_mut(right)
+        .insert(Path(right_path));
+    scene
+        .app
+        .world_mut()
+        .entity_mut(left)
+        .insert(Path(left_path));
+    for _ in 0..60 {
+        scene.app.update();
+        let tips = scene.fingertips();
+        for (k, tip) in tips.iter().enumerate() {
+            assert!(tip.distance(scene.target(k)) < 1e-3, "hand {k}: {tips:?}");
+        }
+    }
+}
+
+#[test]
+fn the_ribs_lean_to_reach_further_than_the_arm() {
+    // 8 cm beyond the right arm's reach, out to the side: the ribs lean over while the
+    // left hand holds its place.
+    let arm = rigs::kyle_right_arm(bevy_jacobian_ik::jacobian_ik::JointModel::Ball);
+    let shoulder = arm.positions().next().unwrap();
+    let far = shoulder + Vec3::new(-(arm.reach() + 0.08), 0.0, 0.0);
+    let left_rest = {
+        let tree = rigs::kyle_arms_tree(bevy_jacobian_ik::jacobian_ik::JointModel::Ball, true);
+        tree.effector_position(1)
+    };
+    let mut scene = scene(4, [far, left_rest]);
+    scene.tree_mut().joint_model = IkJointModel::Ball;
+    for _ in 0..10 {
+        scene.app.update();
+    }
+    assert_eq!(
+        scene.status().state,
+        IkState::Converged,
+        "{:?}",
+        scene.status()
+    );
+    let ribs = scene.joint("Ribs");
+    let rotation = scene.app.world().get::<Transform>(ribs).unwrap().rotation;
+    assert!(rotation.angle_between(Quat::IDENTITY) > 0.1);
+
+    // With the arms alone (two ancestors each) the right hand stops short, and the left
+    // hand still gets where it should: separate roots are solved separately.
+    let mut scene = self::scene(2, [far, LEFT]);
+    scene.tree_mut().joint_model = IkJointModel::Ball;
+    for _ in 0..10 {
+        scene.app.update();
+    }
+    assert_eq!(scene.status().state, IkState::Unreachable);
+    let errors = scene.errors();
+    assert!(errors[0] > 0.05 && errors[1] < 1e-3, "{errors:?}");
+    assert_eq!(scene.cache().joints().len(), 6);
+}
+
+#[test]
+fn the_heavier_hand_gets_closer_when_both_cannot() {
+    let apart = [Vec3::new(-1.3, 1.3, 0.3), Vec3::new(1.2, 1.3, 0.3)];
+    let errors = |right: f32, left: f32| {
+        let mut scene = scene(4, apart);
+        scene.tree_mut().effectors[0].weight = right;
+        scene.tree_mut().effectors[1].weight = left;
+        for _ in 0..20 {
+            scene.app.update();
+        }
+        assert_eq!(scene.status().state, IkState::Unreachable);
+        scene.errors()
+    };
+    let right_heavy = errors(1.0, 0.2);
+    let left_heavy = errors(0.2, 1.0);
+    assert!(
+        right_heavy[0] < left_heavy[0],
+        "{right_heavy:?} {left_heavy:?}"
+    );
+    assert!(
+        left_heavy[1] < right_heavy[1],
+        "{right_heavy:?} {left_heavy:?}"
+    );
+}
+
+#[test]
+fn limits_on_a_shared_joint_hold() {
+    let targets = [Vec3::new(-0.9, 1.2, 0.2), Vec3::new(0.9, 1.0, 0.2)];
+    // Unlimited, the ribs turn further than the limit below allows.
+    let mut scene = scene(4, targets);
+    let ribs = scene.joint("Ribs");
+    for _ in 0..20 {
+        scene.app.update();
+    }
+    let free = scene.app.world().get::<Transform>(ribs).unwrap().rotation;
+    assert!(free.angle_between(Quat::IDENTITY) > 0.2, "{free}");
+
+    let mut scene = self::scene(4, targets);
+    let limits = IkJointLimits::cone(Vec3::Y, 0.1, -0.1, 0.1);
+    scene.app.world_mut().entity_mut(ribs).insert(limits);
+    let limits = bevy_jacobian_ik::jacobian_ik::JointLimits::from(limits);
+    let model = bevy_jacobian_ik::jacobian_ik::JointModel::Adaptive;
+    for _ in 0..20 {
+        scene.app.update();
+        let rotation = scene.app.world().get::<Transform>(ribs).unwrap().rotation;
+        assert!(limits.contains(model, rotation), "{rotation}");
+    }
+}
+
+fn assert_rejected(edit: impl FnOnce(&mut Scene), reason: impl FnOnce(&Scene) -> IkInvalid) {
+    let mut scene = scene(4, [RIGHT, LEFT]);
+    scene.app.update();
+    assert_eq!(scene.status().state, IkState::Converged);
+    let before = scene.rotations();
+    edit(&mut scene);
+    for _ in 0..2 {
+        scene.app.update();
+    }
+    assert_eq!(scene.status().state, IkState::Invalid(reason(&scene)));
+    assert!(scene.all_transforms_finite());
+    assert_eq!(scene.rotations(), before);
+}
+
+#[test]
+fn bad_trees_are_rejected_and_leave_the_joints_alone() {
+    assert_rejected(
+        |scene| {
+            let target = scene.targets[1];
+            scene
+                .app
+                .world_mut()
+                .get_mut::<Transform>(target)
+                .unwrap()
+                .translation
+                .x = f32::NAN;
+        },
+        |_| IkInvalid::NonFiniteTarget,
+    );
+    assert_rejected(
+        |scene| {
+            let target = scene.targets[0];
+            scene.app.world_mut().despawn(target);
+        },
+        |scene| IkInvalid::MissingTarget(scene.targets[0]),
+    );
+    assert_rejected(
+        |scene| scene.tree_mut().effectors[1].weight = -1.0,
+        |_| IkInvalid::InvalidParameter {
+            name: "effector weight",
+            requirement: "finite and at least 0",
+        },
+    );
+    assert_rejected(
+        |scene| scene.tree_mut().effectors.clear(),
+        |_| IkInvalid::InvalidParameter {
+            name: "effectors",
+            requirement: "at least one",
+        },
+    );
+    assert_rejected(
+        |scene| scene.tree_mut().iterations = 0,
+        |_| IkInvalid::InvalidParameter {
+            name: "iterations",
+            requirement: "at least 1",
+        },
+    );
+    // The upper arm and the wrist, skipping the forearm.
+    assert_rejected(
+        |scene| {
+            let joints = [rigs::KYLE_LEFT_ARM[0], rigs::KYLE_LEFT_ARM[2]].map(|n| scene.joint(n));
+            scene.tree_mut().effectors[1].joints = IkJoints::from(joints);
+        },
+        |scene| IkInvalid::NotAnAncestorLine(scene.joint(rigs::KYLE_LEFT_ARM[2])),
+    );
+    // The left hand's effector set to the right hand.
+    assert_rejected(
+        |scene| {
+            let right = scene.joint(rigs::KYLE_RIGHT_EFFECTOR);
+            scene.tree_mut().effectors[1].end_effector = right;
+        },
+        |scene| IkInvalid::EffectorNotBelowChain(scene.joint(rigs::KYLE_RIGHT_EFFECTOR)),
+    );
+    // A shared joint despawned (with everything below it).
+    let mut scene = scene(4, [RIGHT, LEFT]);
+    let shoulder = scene.joint("Left_Shoulder_Joint_01");
+    scene.app.update();
+    scene.app.world_mut().entity_mut(shoulder).despawn();
+    for _ in 0..3 {
+        scene.app.update();
+        assert!(matches!(
+            scene.status().state,
+            IkState::Invalid(IkInvalid::MissingJoint(_))
+        ));
+    }
+    assert!(scene.all_transforms_finite());
+    let tree = scene.tree;
+    scene.app.world_mut().despawn(tree);
+    scene.app.update();
+}
+
+#[test]
+fn a_tree_can_be_disabled_and_blended() {
+    let mut scene = scene(4, [RIGHT, LEFT]);
+    scene.tree_mut().enabled = false;
+    scene.app.update();
+    assert_eq!(scene.status().state, IkState::Disabled);
+    let wrist = scene.joint(rigs::KYLE_RIGHT_ARM[2]);
+    assert_eq!(
+        scene.app.world().get::<Transform>(wrist).unwrap().rotation,
+        Quat::IDENTITY
+    );
+    // Half weight: each frame goes half way from the pose it finds to the IK pose, so
+    // the hands close in on their targets over the frames without reaching them in one.
+    scene.tree_mut().enabled = true;
+    scene.tree_mut().weight = 0.5;
+    scene.app.update();
+    let first = scene.status().error;
+    assert!(first > 1e-3, "{first}");
+    for _ in 0..30 {
+        scene.app.update();
+    }
+    assert!(scene.status().error < 0.1 * first);
+    scene.tree_mut().weight = 1.5;
+    scene.app.update();
+    assert!(matches!(
+        scene.status().state,
+        IkState::Invalid(IkInvalid::InvalidParameter { name: "weight", .. })
+    ));
+}
