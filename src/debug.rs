@@ -10,12 +10,13 @@ use bevy_reflect::prelude::*;
 use bevy_transform::TransformSystems;
 use bevy_transform::components::GlobalTransform;
 
-use crate::components::{IkChain, IkState, IkStatus};
+use crate::components::{IkChain, IkState, IkStatus, IkTree};
 use crate::systems::IkSolveCache;
+use crate::trees::IkTreeCache;
 
 /// Draws every [`IkChain`]: its bones, each joint's rotation axis of the last iteration,
-/// and the error vector from effector to target. Toggle parts with
-/// [`KinematicsDebugDraw`].
+/// and the error vector from effector to target; and every [`IkTree`]'s bones and error
+/// vectors. Toggle parts with [`KinematicsDebugDraw`].
 #[derive(Default, Debug, Clone, Copy)]
 pub struct KinematicsDebugPlugin;
 
@@ -65,7 +66,10 @@ impl Plugin for KinematicsDebugPlugin {
         )
         .init_resource::<KinematicsDebugDraw>()
         .register_type::<KinematicsDebugDraw>()
-        .add_systems(PostUpdate, draw_chains.after(TransformSystems::Propagate));
+        .add_systems(
+            PostUpdate,
+            (draw_chains, draw_trees).after(TransformSystems::Propagate),
+        );
     }
 }
 
@@ -114,12 +118,56 @@ fn draw_chains(
             }
         }
         if settings.error {
-            let color: Color = match status.state {
-                IkState::Converged => css::LIME.into(),
-                IkState::Unreachable => css::ORANGE_RED.into(),
-                _ => css::YELLOW.into(),
+            gizmos.line(effector, cache.target(), error_color(status.state));
+        }
+    }
+}
+
+/// The colour of an error vector in `state`.
+fn error_color(state: IkState) -> Color {
+    match state {
+        IkState::Converged => css::LIME.into(),
+        IkState::Unreachable => css::ORANGE_RED.into(),
+        _ => css::YELLOW.into(),
+    }
+}
+
+fn draw_trees(
+    settings: Res<KinematicsDebugDraw>,
+    trees: Query<(&IkTree, &IkStatus, &IkTreeCache)>,
+    globals: Query<&GlobalTransform>,
+    mut gizmos: Gizmos<KinematicsGizmos>,
+) {
+    for (tree, status, cache) in &trees {
+        if matches!(
+            status.state,
+            IkState::Invalid(_) | IkState::Disabled | IkState::Pending
+        ) {
+            continue;
+        }
+        let position = |entity: Entity| globals.get(entity).ok().map(|g| g.translation());
+        if settings.chain {
+            for (parent, child) in cache.bones() {
+                if let (Some(p), Some(q)) = (position(parent), position(child)) {
+                    gizmos.line(p, q, css::GOLD);
+                    gizmos.sphere(q, 0.015, css::GOLD);
+                }
+            }
+        }
+        let targets = cache.targets();
+        for ((effector, tip), target) in tree.effectors.iter().zip(cache.tips()).zip(targets) {
+            let Ok(global) = globals.get(effector.end_effector) else {
+                continue;
             };
-            gizmos.line(effector, cache.target(), color);
+            let point = global.transform_point(effector.effector_offset);
+            if settings.chain
+                && let Some(tip) = position(*tip)
+            {
+                gizmos.line(tip, point, css::GOLD);
+            }
+            if settings.error {
+                gizmos.line(point, target, error_color(status.state));
+            }
         }
     }
 }

@@ -44,6 +44,21 @@ impl IkTreeCache {
         self.solver.effector_errors()
     }
 
+    /// The tree's bones of the last solve: each joint with the tree joint it hangs
+    /// under, as `(parent, child)`.
+    pub fn bones(&self) -> impl Iterator<Item = (Entity, Entity)> + '_ {
+        self.tree
+            .joints
+            .iter()
+            .zip(&self.entities)
+            .filter_map(|(joint, entity)| Some((self.entities[joint.parent?], *entity)))
+    }
+
+    /// Each effector's last joint, in the order of [`IkTree::effectors`].
+    pub fn tips(&self) -> &[Entity] {
+        &self.tips
+    }
+
     /// Each effector's world-space target in the last solve.
     pub fn targets(&self) -> impl Iterator<Item = Vec3> + '_ {
         self.goals.iter().map(|goal| goal.position)

@@ -1,7 +1,9 @@
 //! Runs the demo scene in a real window for a few hundred frames (under Xvfb with Mesa's
-//! software Vulkan when there is no display): the sphere moves along a scripted path and
-//! the right arm must end on it, typed FK angles must be reached, and the screenshot must
-//! be written and not blank. Needs `xvfb` and `mesa-vulkan-drivers` (`.ci/run` installs
+//! software Vulkan when there is no display), twice: as the coursework's scene (the
+//! sphere moves along a scripted path and the right arm must end on it, typed FK angles
+//! must be reached) and with both hands (both spheres move, both hands must end on
+//! them, the shared ribs must turn within their limits). Each run's screenshot must be
+//! written and not blank. Needs `xvfb` and `mesa-vulkan-drivers` (`.ci/run` installs
 //! them).
 
 #[path = "../examples/scene1/main.rs"]
@@ -13,35 +15,59 @@ use std::process::{Command, ExitCode};
 
 use bevy::app::AppExit;
 
+/// Set in the child processes: which scripted session to run.
+const MODE: &str = "SCENE1_SMOKE_MODE";
+const MODES: [&str; 2] = ["coursework", "both-hands"];
+
 fn main() -> ExitCode {
     // Test harness flags (`--nocapture`, filters) are accepted and ignored.
+    if let Ok(mode) = std::env::var(MODE) {
+        return run(&mode);
+    }
+    // One process per session: a window's event loop can be created once per process.
     let has_display =
         std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
-    if !has_display {
-        let exe = std::env::current_exe().expect("the test binary's path");
-        let status = Command::new("xvfb-run")
-            .args(["-a", "-s", "-screen 0 1280x720x24"])
-            .arg(exe)
-            .status();
-        return match status {
-            Ok(status) if status.success() => ExitCode::SUCCESS,
+    let exe = std::env::current_exe().expect("the test binary's path");
+    let mut failed = 0;
+    for mode in MODES {
+        let mut command = if has_display {
+            Command::new(&exe)
+        } else {
+            let mut command = Command::new("xvfb-run");
+            command
+                .args(["-a", "-s", "-screen 0 1280x720x24"])
+                .arg(&exe);
+            command
+        };
+        match command.env(MODE, mode).status() {
+            Ok(status) if status.success() => {}
             Ok(status) => {
-                eprintln!("demo smoke test failed under xvfb-run: {status}");
-                ExitCode::FAILURE
+                eprintln!("demo smoke test {mode} failed: {status}");
+                failed += 1;
             }
             Err(error) => {
                 eprintln!(
-                    "demo smoke test: no display and no xvfb-run ({error}); install xvfb and mesa-vulkan-drivers"
+                    "demo smoke test {mode}: could not start ({error}); without a display, install xvfb and mesa-vulkan-drivers"
                 );
-                ExitCode::FAILURE
+                failed += 1;
             }
-        };
+        }
     }
+    println!("demo: {} passed, {failed} failed", MODES.len() - failed);
+    if failed == 0 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
+}
 
-    let screenshot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("scene1-smoke.png");
+/// Runs one scripted session in this process and checks its screenshot.
+fn run(mode: &str) -> ExitCode {
+    let screenshot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("scene1-{mode}.png"));
     let _ = std::fs::remove_file(&screenshot);
     let exit = scene1::build_app(scene1::DemoOptions {
         smoke_test: Some(screenshot.clone()),
+        both_hands: mode == "both-hands",
         ..Default::default()
     })
     .run();
@@ -65,7 +91,7 @@ fn main() -> ExitCode {
             colors.sort_unstable();
             colors.dedup();
             println!(
-                "demo: screenshot {}x{}, mean {mean:.1}, spread {spread:.1}, {} colours",
+                "demo {mode}: screenshot {}x{}, mean {mean:.1}, spread {spread:.1}, {} colours",
                 rgb.width(),
                 rgb.height(),
                 colors.len()
@@ -83,10 +109,10 @@ fn main() -> ExitCode {
         eprintln!("demo: {failure}");
     }
     if failures.is_empty() {
-        println!("demo: 1 passed, 0 failed");
+        println!("demo {mode}: passed");
         ExitCode::SUCCESS
     } else {
-        println!("demo: 0 passed, 1 failed");
+        println!("demo {mode}: failed");
         ExitCode::FAILURE
     }
 }

@@ -10,10 +10,15 @@
 //!
 //! `--smoke-test PATH` runs a scripted session (the sphere moves along a path, FK angles
 //! are typed and Rotate is pressed), checks the result, saves a screenshot to PATH and
-//! exits; `tests/demo.rs` runs it in CI.
+//! exits; `tests/demo.rs` runs it in CI. `--both-hands` starts with the left hand
+//! reaching for the blue sphere too (in the smoke test both spheres move).
+//!
+//! The Kinematics window's "Both hands" switch gives the left hand its own target: both
+//! arms are then solved together by one `IkTree`, sharing the ribs when they lean.
 
 mod camera;
 mod goals;
+mod hands;
 mod robot;
 mod ui;
 
@@ -25,6 +30,7 @@ use bevy::window::WindowResolution;
 use bevy_egui::{EguiPlugin, EguiPrimaryContextPass};
 use bevy_inspector_egui::DefaultInspectorConfigPlugin;
 use bevy_jacobian_ik::fk::rotation_from_angles;
+use bevy_jacobian_ik::jacobian_ik::JointLimits;
 use bevy_jacobian_ik::jacobian_ik::rigs::{KYLE_LEFT_ARM, KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR};
 use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{KinematicsDebugDraw, KinematicsDebugPlugin};
@@ -59,6 +65,8 @@ pub struct DemoOptions {
     pub draw_all: bool,
     /// Start with joint limits, the orientation goal and the pole on (`--goals`).
     pub goals: bool,
+    /// Start with the left hand reaching for its own target (`--both-hands`).
+    pub both_hands: bool,
 }
 
 impl DemoOptions {
@@ -87,6 +95,7 @@ impl DemoOptions {
             method,
             draw_all: args.iter().any(|a| a == "--draw-all"),
             goals: args.iter().any(|a| a == "--goals"),
+            both_hands: args.iter().any(|a| a == "--both-hands"),
         }
     }
 }
@@ -126,13 +135,21 @@ pub fn build_app(options: DemoOptions) -> App {
         axis_length: 0.12,
     })
     .insert_resource(StartMethod(options.method))
-    .insert_resource(StartGoals(options.goals))
+    .insert_resource(StartGoals {
+        goals: options.goals,
+        both_hands: options.both_hands,
+    })
     .init_resource::<UiState>()
     .init_resource::<ErrorHistory>()
     .add_systems(Startup, (setup, start_goals).chain())
     .add_systems(
         Update,
-        (camera::orbit_camera, draw_floor_grid, goals::draw_goals),
+        (
+            camera::orbit_camera,
+            draw_floor_grid,
+            goals::draw_goals,
+            hands::sync_tree_settings,
+        ),
     )
     .add_systems(
         EguiPrimaryContextPass,
@@ -144,6 +161,7 @@ pub fn build_app(options: DemoOptions) -> App {
         app.insert_resource(Script {
             screenshot: path,
             frame: 0,
+            both_hands: options.both_hands,
         })
         .add_systems(Update, run_script);
     }
@@ -160,20 +178,29 @@ fn main() {
 struct StartMethod(Option<IkMethod>);
 
 #[derive(Resource)]
-struct StartGoals(bool);
+struct StartGoals {
+    goals: bool,
+    both_hands: bool,
+}
 
 fn start_goals(
     start: Res<StartGoals>,
     mut switches: goals::GoalSwitches,
+    mut hands: hands::HandSwitches,
     mut chains: Query<&mut IkChain, With<IkArm>>,
 ) {
-    if !start.0 {
+    let Ok(mut chain) = chains.single_mut() else {
         return;
-    }
-    switches.set_limits(true);
-    if let Ok(mut chain) = chains.single_mut() {
+    };
+    if start.goals {
+        switches.set_limits(true);
         switches.set_orientation(&mut chain, true);
-        switches.set_pole(&mut chain, true);
+        if !start.both_hands {
+            switches.set_pole(&mut chain, true);
+        }
+    }
+    if start.both_hands {
+        hands.set_active(&mut chain, true);
     }
 }
 
@@ -253,6 +280,29 @@ fn setup(
         pole,
     });
 
+    let left_target = commands
+        .spawn((
+            Name::new("Left target"),
+            hands::LeftTarget,
+            Mesh3d(meshes.add(Sphere::new(0.05).mesh().uv(32, 18))),
+            MeshMaterial3d(materials.add(StandardMaterial {
+                base_color: Color::srgb(0.45, 0.7, 1.0),
+                emissive: LinearRgba::rgb(0.08, 0.14, 0.25),
+                ..default()
+            })),
+            Transform::from_translation(hands::LEFT_TARGET_START),
+            Visibility::Hidden,
+        ))
+        .id();
+    // The both-hands tree lives on the ribs, the joint the two hands can share; the
+    // ribs lean at most 20 degrees and twist as much either way.
+    let ribs = skeleton.joint("Ribs").expect("the ribs");
+    commands.entity(ribs).insert((
+        hands::BothHands,
+        hands::both_hands_tree(&skeleton, target, left_target),
+        hands::ribs_limits(),
+    ));
+
     let right_arm = skeleton.joint(KYLE_RIGHT_ARM[0]).expect("right arm");
     let mut chain = skeleton.right_arm_chain(target);
     if let Some(method) = start.0 {
@@ -279,8 +329,8 @@ fn draw_floor_grid(mut gizmos: Gizmos) {
 
 /// Left click: the sphere gets the translation gizmo; a robot part is shown in the
 /// inspector; empty space deselects.
-/// The spheres the gizmo drags: the target and the pole.
-type Draggable = Or<(With<Target>, With<goals::Pole>)>;
+/// The spheres the gizmo drags: the targets and the pole.
+type Draggable = Or<(With<Target>, With<hands::LeftTarget>, With<goals::Pole>)>;
 
 fn select_on_click(
     mut click: On<Pointer<Click>>,
@@ -297,7 +347,7 @@ fn select_on_click(
     click.propagate(false);
     let entity = click.entity;
     if targets.contains(entity) {
-        // One dragged sphere at a time: the target or the pole.
+        // One dragged sphere at a time: a target or the pole.
         for other in &selected {
             if other != entity {
                 commands.entity(other).remove::<GizmoTarget>();
@@ -320,6 +370,7 @@ fn select_on_click(
 struct Script {
     screenshot: PathBuf,
     frame: u32,
+    both_hands: bool,
 }
 
 /// FK angles typed in the script: shoulder, elbow, wrist (degrees).
@@ -330,6 +381,18 @@ const TYPED_ANGLES: [Vec3; 3] = [
 ];
 const MOVE_FRAMES: u32 = 240;
 const SCREENSHOT_FRAME: u32 = 320;
+
+/// The blue sphere's scripted path: out to the robot's left and up, so that the ribs
+/// lean.
+fn left_script_path(frame: u32) -> Vec3 {
+    let t = frame as f32 / 60.0;
+    hands::LEFT_TARGET_START
+        + Vec3::new(
+            0.06 * (1.0 - (0.9 * t).cos()),
+            0.16 * (0.7 * t).sin(),
+            0.10 * (1.2 * t).sin(),
+        )
+}
 
 fn script_path(frame: u32) -> Vec3 {
     let t = frame as f32 / 60.0;
@@ -347,8 +410,10 @@ fn run_script(
     mut commands: Commands,
     mut state: ResMut<UiState>,
     mut targets: Query<(Entity, &mut Transform), With<Target>>,
+    mut left_targets: Query<&mut Transform, (With<hands::LeftTarget>, Without<Target>)>,
     mut fk: Query<&mut FkController, With<FkArm>>,
     ik: Query<Entity, With<IkArm>>,
+    tree: Query<Entity, With<hands::BothHands>>,
 ) {
     script.frame += 1;
     let frame = script.frame;
@@ -359,13 +424,24 @@ fn run_script(
         // What a user does first: select the sphere, open CAV -> Kinematics.
         commands.entity(target).insert(GizmoTarget::default());
         ui::open_kinematics(&mut state, &mut fk);
-        state.inspector_open = true;
-        state.inspected = ik.single().ok();
+        // With both hands the inspector would hide the blue sphere.
+        state.inspector_open = !script.both_hands;
+        state.inspected = if script.both_hands {
+            tree.single().ok()
+        } else {
+            ik.single().ok()
+        };
     }
     if frame <= MOVE_FRAMES {
         transform.translation = script_path(frame);
+        if script.both_hands
+            && let Ok(mut left) = left_targets.single_mut()
+        {
+            left.translation = left_script_path(frame);
+        }
     }
-    if frame == 120 {
+    // With both hands the left arm is IK's: no FK angles are typed.
+    if frame == 120 && !script.both_hands {
         // Type the angles into the window's fields and press Rotate.
         let mut controller = fk.single_mut().expect("the FK arm");
         for (joint, angles) in controller.joints.iter_mut().zip(TYPED_ANGLES) {
@@ -383,13 +459,17 @@ fn run_script(
 }
 
 /// Checks the scripted session's outcome once the screenshot is saved, then exits.
+#[allow(clippy::too_many_arguments)]
 fn check_and_exit(
     _: On<ScreenshotCaptured>,
+    script: Res<Script>,
     chains: Query<(&IkChain, &IkStatus), With<IkArm>>,
+    trees: Query<(&IkTree, &IkStatus), With<hands::BothHands>>,
     names: Query<(Entity, &Name)>,
     globals: Query<&GlobalTransform>,
     transforms: Query<&Transform>,
     targets: Query<&GlobalTransform, With<Target>>,
+    left_targets: Query<&GlobalTransform, With<hands::LeftTarget>>,
     mut exit: MessageWriter<AppExit>,
 ) {
     let mut failures = Vec::new();
@@ -399,42 +479,79 @@ fn check_and_exit(
             .find(|(_, n)| n.as_str() == name)
             .map(|(e, _)| e)
     };
-    let (chain, status) = chains.single().expect("the IK arm");
-    let effector = joint(KYLE_RIGHT_EFFECTOR).and_then(|e| globals.get(e).ok());
     let target = targets.single().expect("the target").translation();
-    match effector {
-        Some(global) => {
-            let tip = global.transform_point(chain.effector_offset);
-            let error = tip.distance(target);
-            println!(
-                "smoke test: fingertip {error:.6} m from the target ({:?})",
-                status.state
-            );
-            if error > chain.tolerance || status.state != IkState::Converged {
-                failures.push(format!(
-                    "fingertip {error} m from the target, state {:?}",
-                    status.state
-                ));
-            }
-            if target.distance(script_path(MOVE_FRAMES)) > 1e-5 {
-                failures.push("the target did not follow the scripted path".into());
-            }
-        }
-        None => failures.push("no fingertip".into()),
+    if target.distance(script_path(MOVE_FRAMES)) > 1e-5 {
+        failures.push("the target did not follow the scripted path".into());
     }
-    for (name, angles) in KYLE_LEFT_ARM.iter().zip(TYPED_ANGLES) {
-        let rotation = joint(name)
-            .and_then(|e| transforms.get(e).ok())
-            .map(|t| t.rotation);
-        let wanted = rotation_from_angles(angles);
-        let ok = rotation.is_some_and(|r| {
-            [Vec3::X, Vec3::Y, Vec3::Z]
-                .iter()
-                .all(|v| (r * *v).distance(wanted * *v) < 1e-4)
-        });
-        println!("smoke test: {name} at the typed angles {angles}: {ok}");
-        if !ok {
-            failures.push(format!("{name} is not at {angles}"));
+    // Each hand's fingertip against its target, with the solver that moves it.
+    let mut check_hand = |hand: &str, tip: Option<Vec3>, target: Vec3, tolerance, state| {
+        let Some(tip) = tip else {
+            failures.push(format!("no {hand} fingertip"));
+            return;
+        };
+        let error = tip.distance(target);
+        println!("smoke test: {hand} fingertip {error:.6} m from its target ({state:?})");
+        if error > tolerance || state != IkState::Converged {
+            failures.push(format!(
+                "{hand} fingertip {error} m from its target, state {state:?}"
+            ));
+        }
+    };
+    if script.both_hands {
+        let (tree, status) = trees.single().expect("the both-hands tree");
+        let left_target = left_targets
+            .single()
+            .expect("the left target")
+            .translation();
+        for (effector, (hand, target)) in tree
+            .effectors
+            .iter()
+            .zip([("right", target), ("left", left_target)])
+        {
+            let tip = globals
+                .get(effector.end_effector)
+                .ok()
+                .map(|g| g.transform_point(effector.effector_offset));
+            check_hand(hand, tip, target, tree.tolerance, status.state);
+        }
+        if left_target.distance(left_script_path(MOVE_FRAMES)) > 1e-5 {
+            failures.push("the left target did not follow the scripted path".into());
+        }
+        // The ribs are shared by both hands: they turn with them, within their limits.
+        let ribs = joint("Ribs").and_then(|e| transforms.get(e).ok());
+        let rotation = ribs.map_or(Quat::IDENTITY, |t| t.rotation);
+        let lean = rotation.angle_between(Quat::IDENTITY);
+        let limits = JointLimits::from(hands::ribs_limits());
+        let within = limits.contains(tree.joint_model.into(), rotation);
+        println!(
+            "smoke test: the ribs turned {:.2} degrees, within their limits: {within}",
+            lean.to_degrees()
+        );
+        if lean < 0.01 || !within {
+            failures.push(format!(
+                "the ribs turned {lean} rad, within limits: {within}"
+            ));
+        }
+    } else {
+        let (chain, status) = chains.single().expect("the IK arm");
+        let tip = joint(KYLE_RIGHT_EFFECTOR)
+            .and_then(|e| globals.get(e).ok())
+            .map(|g| g.transform_point(chain.effector_offset));
+        check_hand("right", tip, target, chain.tolerance, status.state);
+        for (name, angles) in KYLE_LEFT_ARM.iter().zip(TYPED_ANGLES) {
+            let rotation = joint(name)
+                .and_then(|e| transforms.get(e).ok())
+                .map(|t| t.rotation);
+            let wanted = rotation_from_angles(angles);
+            let ok = rotation.is_some_and(|r| {
+                [Vec3::X, Vec3::Y, Vec3::Z]
+                    .iter()
+                    .all(|v| (r * *v).distance(wanted * *v) < 1e-4)
+            });
+            println!("smoke test: {name} at the typed angles {angles}: {ok}");
+            if !ok {
+                failures.push(format!("{name} is not at {angles}"));
+            }
         }
     }
     if failures.is_empty() {

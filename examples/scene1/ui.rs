@@ -7,10 +7,11 @@ use bevy::prelude::*;
 use bevy_egui::{EguiContext, EguiContexts, PrimaryEguiContext, egui};
 use bevy_inspector_egui::bevy_inspector;
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::{IkInvalid, KinematicsDebugDraw};
+use bevy_jacobian_ik::{IkInvalid, IkTreeCache, KinematicsDebugDraw};
 use egui_plot::{Line, Plot, PlotPoints};
 
 use super::goals::GoalSwitches;
+use super::hands::{BothHands, HandSwitches};
 use super::{FkArm, IkArm, Target};
 
 /// What the windows show, and the parameters of the methods not selected right now (so
@@ -53,9 +54,17 @@ const HISTORY_SECONDS: f64 = 6.0;
 pub fn record_error(
     time: Res<Time>,
     chains: Query<&IkStatus, With<IkArm>>,
+    trees: Query<&IkStatus, With<BothHands>>,
+    hands: HandSwitches,
     mut history: ResMut<ErrorHistory>,
 ) {
-    let Ok(status) = chains.single() else {
+    // The solver moving the right hand: the tree with both hands on, else the chain.
+    let status = if hands.active() {
+        trees.single()
+    } else {
+        chains.single()
+    };
+    let Ok(status) = status else {
         return;
     };
     if matches!(status.state, IkState::Pending | IkState::Invalid(_)) {
@@ -174,10 +183,12 @@ pub fn open_kinematics(state: &mut UiState, fk: &mut Query<&mut FkController, Wi
 pub fn kinematics_window(
     mut contexts: EguiContexts,
     mut switches: GoalSwitches,
+    mut hands: HandSwitches,
     mut state: ResMut<UiState>,
     mut debug: ResMut<KinematicsDebugDraw>,
     history: Res<ErrorHistory>,
     mut ik: Query<(Entity, &mut IkChain, &IkStatus), With<IkArm>>,
+    trees: Query<(Entity, &IkStatus, &IkTreeCache), With<BothHands>>,
     mut fk: Query<(Entity, &mut FkController), With<FkArm>>,
     target: Query<Entity, With<Target>>,
 ) -> Result {
@@ -239,8 +250,15 @@ pub fn kinematics_window(
                 ui.separator();
             }
 
-            let Ok((entity, mut chain, status)) = ik.single_mut() else {
+            let Ok((entity, mut chain, chain_status)) = ik.single_mut() else {
                 return;
+            };
+            let both_hands = hands.active();
+            let tree = trees.single().ok();
+            // The status of whatever moves the right hand.
+            let status = match tree {
+                Some((_, status, _)) if both_hands => status,
+                _ => chain_status,
             };
             ui.heading("Options IK");
             let mut method = chain.method;
@@ -337,11 +355,19 @@ pub fn kinematics_window(
             if method != chain.method {
                 chain.method = method;
             }
-            let mut enabled = chain.enabled;
+            let mut enabled = if both_hands {
+                hands.enabled()
+            } else {
+                chain.enabled
+            };
+            let was_enabled = enabled;
             ui.horizontal(|ui| {
                 ui.checkbox(&mut enabled, "IK enabled");
                 if ui.small_button("Inspect").clicked() {
-                    state.inspected = Some(entity);
+                    state.inspected = match tree {
+                        Some((tree, _, _)) if both_hands => Some(tree),
+                        _ => Some(entity),
+                    };
                     state.inspector_open = true;
                 }
                 if let Ok(target) = target.single()
@@ -351,8 +377,12 @@ pub fn kinematics_window(
                     state.inspector_open = true;
                 }
             });
-            if enabled != chain.enabled {
-                chain.enabled = enabled;
+            if enabled != was_enabled {
+                if both_hands {
+                    hands.set_enabled(enabled);
+                } else {
+                    chain.enabled = enabled;
+                }
             }
 
             ui.separator();
@@ -392,20 +422,70 @@ pub fn kinematics_window(
             });
             let mut pole = chain.pole.is_some();
             if ui
-                .checkbox(&mut pole, "elbow pole (orange sphere)")
+                .add_enabled(
+                    !both_hands,
+                    egui::Checkbox::new(&mut pole, "elbow pole (orange sphere)"),
+                )
                 .on_hover_text("click the orange sphere to drag it")
+                .on_disabled_hover_text("poles are for single chains: off with both hands")
                 .changed()
             {
                 switches.set_pole(&mut chain, pole);
             }
 
             ui.separator();
+            ui.heading("Both hands");
+            let mut on = both_hands;
+            if ui
+                .checkbox(&mut on, "left hand reaches for the blue sphere")
+                .on_hover_text("both arms in one IkTree, with the method above")
+                .changed()
+            {
+                if on && chain.pole.is_some() {
+                    switches.set_pole(&mut chain, false);
+                }
+                hands.set_active(&mut chain, on);
+            }
+            if both_hands {
+                let mut lean = hands.lean();
+                if ui
+                    .checkbox(&mut lean, "lean with the ribs (a joint both hands share)")
+                    .on_hover_text("the ribs lean at most 20° and twist at most 20°")
+                    .changed()
+                {
+                    hands.set_lean(lean);
+                }
+                let mut weights = hands.weights();
+                ui.horizontal(|ui| {
+                    for (label, weight) in ["right weight", "left weight"].iter().zip(&mut weights)
+                    {
+                        ui.label(*label);
+                        ui.add(egui::DragValue::new(weight).speed(0.01).range(0.0..=1.0))
+                            .on_hover_text("when both cannot reach, the heavier hand gets closer");
+                    }
+                });
+                hands.set_weights(weights);
+            }
+
+            ui.separator();
             ui.heading("Status");
             let (text, color) = describe(status);
-            ui.horizontal(|ui| {
-                ui.label("distance to target:");
-                ui.monospace(format!("{:8.3} mm", status.error * 1000.0));
-            });
+            match tree {
+                Some((_, _, cache)) if both_hands => {
+                    for ((distance, _), hand) in cache.effector_errors().zip(["right", "left"]) {
+                        ui.horizontal(|ui| {
+                            ui.label(format!("{hand} hand to its target:"));
+                            ui.monospace(format!("{:8.3} mm", distance * 1000.0));
+                        });
+                    }
+                }
+                _ => {
+                    ui.horizontal(|ui| {
+                        ui.label("distance to target:");
+                        ui.monospace(format!("{:8.3} mm", status.error * 1000.0));
+                    });
+                }
+            }
             if chain.orientation != IkOrientation::Free {
                 ui.horizontal(|ui| {
                     ui.label("angle to target:");

@@ -1,0 +1,184 @@
+//! The second target: the left hand reaches for a blue sphere too, and both hands are
+//! solved together by one `IkTree`, which shares the ribs between them when "lean with
+//! the ribs" is on. The tree takes the right arm's method and parameters from the
+//! Kinematics window, so the window's settings apply to both hands.
+
+use bevy::ecs::system::SystemParam;
+use bevy::prelude::*;
+use bevy_jacobian_ik::jacobian_ik::rigs::{
+    KYLE_LEFT_ARM, KYLE_LEFT_EFFECTOR, KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR,
+    kyle_right_finger_tip_offset,
+};
+use bevy_jacobian_ik::kyle::KyleSkeleton;
+use bevy_jacobian_ik::prelude::*;
+
+use super::IkArm;
+use super::goals::Pole;
+
+/// The blue sphere the left hand reaches for.
+#[derive(Component)]
+pub struct LeftTarget;
+
+/// The entity carrying the both-hands `IkTree` (the ribs joint).
+#[derive(Component)]
+pub struct BothHands;
+
+/// Where the blue sphere starts: in front of the robot, within the left arm's reach.
+pub const LEFT_TARGET_START: Vec3 = Vec3::new(0.40, 1.16, 0.30);
+
+/// Ancestors of each wrist in the tree: forearm and upper arm, plus the shoulder and the
+/// ribs when the ribs lean.
+const ARM_ANCESTORS: u32 = 2;
+const RIBS_ANCESTORS: u32 = 4;
+
+/// The ribs lean at most 20 degrees from upright and twist at most 20 either way.
+pub fn ribs_limits() -> IkJointLimits {
+    let limit = 20f32.to_radians();
+    IkJointLimits::cone(Vec3::Y, limit, -limit, limit)
+}
+
+/// The tree over both arms, disabled until switched on: the right hand reaches for
+/// `right_target`, the left for `left_target`.
+pub fn both_hands_tree(
+    skeleton: &KyleSkeleton,
+    right_target: Entity,
+    left_target: Entity,
+) -> IkTree {
+    let joint = |name: &str| skeleton.joint(name).expect("a Kyle joint");
+    let offset = kyle_right_finger_tip_offset();
+    let hand = |wrist: &str, effector: &str, offset: Vec3, target: Entity| {
+        IkEffector::new(
+            IkJoints::TipAndAncestors {
+                tip: joint(wrist),
+                ancestors: RIBS_ANCESTORS,
+            },
+            joint(effector),
+            target,
+        )
+        .with_effector_offset(offset)
+    };
+    IkTree {
+        enabled: false,
+        ..IkTree::new([
+            hand(KYLE_RIGHT_ARM[2], KYLE_RIGHT_EFFECTOR, offset, right_target),
+            // The left finger mirrors the right one.
+            hand(
+                KYLE_LEFT_ARM[2],
+                KYLE_LEFT_EFFECTOR,
+                offset * Vec3::new(-1.0, 1.0, 1.0),
+                left_target,
+            ),
+        ])
+    }
+}
+
+/// The both-hands switches, as the window (and `--both-hands`) use them.
+#[derive(SystemParam)]
+pub struct HandSwitches<'w, 's> {
+    trees: Query<'w, 's, &'static mut IkTree, With<BothHands>>,
+    left_targets: Query<'w, 's, &'static mut Visibility, (With<LeftTarget>, Without<Pole>)>,
+}
+
+impl HandSwitches<'_, '_> {
+    /// Whether both hands are solved by the tree (rather than the right arm's chain).
+    pub fn active(&self) -> bool {
+        self.left_targets
+            .single()
+            .is_ok_and(|visibility| *visibility != Visibility::Hidden)
+    }
+
+    /// Both hands on (the tree solves, the chain rests; "IK enabled" moves over) or off.
+    pub fn set_active(&mut self, chain: &mut IkChain, on: bool) {
+        let Ok(mut tree) = self.trees.single_mut() else {
+            return;
+        };
+        if on {
+            tree.enabled = chain.enabled;
+            chain.enabled = false;
+        } else {
+            chain.enabled = tree.enabled;
+            tree.enabled = false;
+        }
+        for mut visibility in &mut self.left_targets {
+            *visibility = if on {
+                Visibility::Inherited
+            } else {
+                Visibility::Hidden
+            };
+        }
+    }
+
+    /// Whether the ribs lean with the arms (a joint both hands share).
+    pub fn lean(&self) -> bool {
+        self.trees.single().is_ok_and(|tree| {
+            matches!(
+                tree.effectors[0].joints,
+                IkJoints::TipAndAncestors { ancestors, .. } if ancestors == RIBS_ANCESTORS
+            )
+        })
+    }
+
+    pub fn set_lean(&mut self, on: bool) {
+        let Ok(mut tree) = self.trees.single_mut() else {
+            return;
+        };
+        for effector in &mut tree.effectors {
+            if let IkJoints::TipAndAncestors { ancestors, .. } = &mut effector.joints {
+                *ancestors = if on { RIBS_ANCESTORS } else { ARM_ANCESTORS };
+            }
+        }
+    }
+
+    /// The tree's "IK enabled" while both hands are on.
+    pub fn enabled(&self) -> bool {
+        self.trees.single().is_ok_and(|tree| tree.enabled)
+    }
+
+    pub fn set_enabled(&mut self, on: bool) {
+        if let Ok(mut tree) = self.trees.single_mut()
+            && tree.enabled != on
+        {
+            tree.enabled = on;
+        }
+    }
+
+    /// The hands' weights, right then left.
+    pub fn weights(&self) -> [f32; 2] {
+        self.trees
+            .single()
+            .map_or([1.0; 2], |tree| [0, 1].map(|k| tree.effectors[k].weight))
+    }
+
+    pub fn set_weights(&mut self, weights: [f32; 2]) {
+        if let Ok(mut tree) = self.trees.single_mut() {
+            for (effector, weight) in tree.effectors.iter_mut().zip(weights) {
+                if effector.weight != weight {
+                    effector.weight = weight;
+                }
+            }
+        }
+    }
+}
+
+/// Copies the right arm chain's method and parameters (as the Kinematics window sets
+/// them) to the tree, and its orientation goal to the right hand.
+pub fn sync_tree_settings(
+    chains: Query<&IkChain, With<IkArm>>,
+    mut trees: Query<&mut IkTree, With<BothHands>>,
+) {
+    let (Ok(chain), Ok(mut tree)) = (chains.single(), trees.single_mut()) else {
+        return;
+    };
+    let mut wanted = tree.clone();
+    wanted.method = chain.method;
+    wanted.joint_model = chain.joint_model;
+    wanted.iterations = chain.iterations;
+    wanted.tolerance = chain.tolerance;
+    wanted.max_joint_step = chain.max_joint_step;
+    wanted.error_clamp = chain.error_clamp;
+    wanted.angular_tolerance = chain.angular_tolerance;
+    wanted.effectors[0].orientation = chain.orientation;
+    if *tree != wanted {
+        *tree = wanted;
+    }
+}
