@@ -3,7 +3,7 @@
 //! ```text
 //! cargo run --release -p ik_bench -- all          # everything, a few minutes
 //! cargo run --release -p ik_bench -- all --smoke  # a few targets and frames (CI)
-//! cargo run --release -p ik_bench -- kernel | convergence | peers | scale [--threads N]
+//! cargo run --release -p ik_bench -- kernel | convergence | tree | peers | scale [--threads N]
 //! ```
 //!
 //! Timing: every figure is the median of many samples after a warm-up, with the 10th
@@ -15,6 +15,7 @@ mod peers;
 mod rapier;
 mod scale;
 mod svg;
+mod tree;
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -26,7 +27,7 @@ use jacobian_ik::{Chain, Joint, JointModel, Method, SolveOutcome, SolveSettings,
 use harness::{Summary, fit_exponent, summarize};
 
 /// Every method, with the parameters the README recommends.
-const METHODS: [(&str, Method); 6] = [
+pub(crate) const METHODS: [(&str, Method); 6] = [
     ("transpose (alpha 16 deg)", Method::COURSEWORK_TRANSPOSE),
     ("adaptive transpose", Method::AdaptiveTranspose),
     ("pseudo-inverse 0.01", Method::PSEUDO_INVERSE),
@@ -35,7 +36,7 @@ const METHODS: [(&str, Method); 6] = [
     ("SDLS", Method::SDLS),
 ];
 
-struct Options {
+pub(crate) struct Options {
     smoke: bool,
     threads: Option<usize>,
     svg: Option<std::path::PathBuf>,
@@ -60,16 +61,18 @@ fn main() {
     match mode {
         "kernel" => kernel(&options),
         "convergence" => convergence(&options),
+        "tree" => tree::run(&options),
         "scale" => scale::run(&options),
         "peers" => peers::run(&options),
         "all" => {
             kernel(&options);
             convergence(&options);
+            tree::run(&options);
             peers::run(&options);
             scale::run(&options);
         }
         other => {
-            eprintln!("unknown mode {other}: kernel, convergence, peers, scale or all");
+            eprintln!("unknown mode {other}: kernel, convergence, tree, peers, scale or all");
             std::process::exit(2);
         }
     }

@@ -518,6 +518,43 @@ pub fn reachable_targets(chain: &Chain, count: usize, seed: u64) -> Vec<Vec3> {
         .collect()
 }
 
+/// `count` sets of targets that `tree`'s effectors reach together, one per effector:
+/// their positions in a random pose with every root joint turned by a random rotation of
+/// at most `root_turn` radians and every other joint by at most `turn` (a spine that
+/// leans a little, arms that swing freely). The tree itself is not changed.
+pub fn reachable_tree_targets(
+    tree: &Tree,
+    count: usize,
+    seed: u64,
+    root_turn: f32,
+    turn: f32,
+) -> Vec<Vec<Vec3>> {
+    let mut random = SplitMix64::new(seed);
+    let mut posed = tree.clone();
+    (0..count)
+        .map(|_| {
+            for (joint, rest) in posed.joints.iter_mut().zip(&tree.joints) {
+                let range = if rest.parent.is_none() {
+                    root_turn
+                } else {
+                    turn
+                };
+                let axis = Vec3::new(
+                    random.range(-1.0, 1.0),
+                    random.range(-1.0, 1.0),
+                    random.range(-1.0, 1.0),
+                )
+                .normalize_or(Vec3::X);
+                let turn = Quat::from_axis_angle(axis, random.range(0.0, range));
+                joint.joint.rotation = turn * rest.joint.rotation;
+            }
+            (0..tree.effectors.len())
+                .map(|k| posed.effector_position(k))
+                .collect()
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -3,7 +3,7 @@
 //! cannot; trees that share nothing; bad input.
 
 use glam::{Affine3A, Quat, Vec3};
-use jacobian_ik::rigs::{SplitMix64, kyle_arms_tree, kyle_right_arm};
+use jacobian_ik::rigs::{SplitMix64, kyle_arms_tree, kyle_right_arm, reachable_tree_targets};
 use jacobian_ik::{
     Goal, IkError, Joint, JointLimits, JointModel, Method, SolveOutcome, SolveSettings, Solver,
     Tree, TreeSolver,
@@ -29,19 +29,14 @@ fn random_turn(random: &mut SplitMix64, range: f32) -> Quat {
     Quat::from_axis_angle(axis, random.range(0.0, range))
 }
 
-/// Targets both hands reach at once: the fingertips of a random pose (the spine turned by
-/// at most 0.5 rad, each arm joint by at most 1.5 rad).
-fn reachable_pair(tree: &Tree, random: &mut SplitMix64) -> [Vec3; 2] {
-    let mut posed = tree.clone();
-    for (index, joint) in posed.joints.iter_mut().enumerate() {
-        let range = if index == 0 && joint.parent.is_none() && tree.joints.len() == 7 {
-            0.5
-        } else {
-            1.5
-        };
-        joint.joint.rotation = random_turn(random, range) * joint.joint.rotation;
-    }
-    [posed.effector_position(0), posed.effector_position(1)]
+/// Target pairs both hands reach at once: the fingertips of random poses (a root joint
+/// turned by at most 0.5 rad when it is the spine, every arm joint by at most 1.5 rad).
+fn reachable_pairs(tree: &Tree, count: usize, seed: u64) -> Vec<[Vec3; 2]> {
+    let root_turn = if tree.joints.len() == 7 { 0.5 } else { 1.5 };
+    reachable_tree_targets(tree, count, seed, root_turn, 1.5)
+        .into_iter()
+        .map(|targets| [targets[0], targets[1]])
+        .collect()
 }
 
 fn settings(method: Method, iterations: u32) -> SolveSettings {
@@ -56,11 +51,10 @@ fn settings(method: Method, iterations: u32) -> SolveSettings {
 /// `iterations` iterations; returns how many reached both targets to 1 mm.
 fn both_hands_reached(model: JointModel, method: Method, count: usize, iterations: u32) -> usize {
     let rest = kyle_arms_tree(model, true);
-    let mut random = SplitMix64::new(17);
     let mut solver = TreeSolver::default();
-    (0..count)
-        .filter(|_| {
-            let targets = reachable_pair(&rest, &mut random);
+    reachable_pairs(&rest, count, 17)
+        .into_iter()
+        .filter(|targets| {
             let mut tree = rest.clone();
             let goals = targets.map(Goal::position);
             let report = solver
@@ -127,13 +121,11 @@ fn the_shared_spine_extends_what_the_hands_reach() {
 fn a_one_path_tree_solves_like_the_chain() {
     // The right arm as a tree (with the left hand's weight at 0) takes the same steps as
     // the chain solver.
-    let mut random = SplitMix64::new(5);
     for model in [JointModel::Ball, JointModel::Adaptive] {
         for (name, method) in METHODS {
             let rest_tree = kyle_arms_tree(model, false);
             let rest_chain = kyle_right_arm(model);
-            for _ in 0..10 {
-                let [target, _] = reachable_pair(&rest_tree, &mut random);
+            for [target, _] in reachable_pairs(&rest_tree, 10, 5) {
                 let mut chain = rest_chain.clone();
                 let mut tree = rest_tree.clone();
                 let settings = settings(method, 3);
@@ -261,10 +253,8 @@ fn limits_hold_in_a_tree() {
     let mut rest = kyle_arms_tree(JointModel::Ball, true);
     // The spine may lean 0.2 rad at most.
     rest.joints[0].joint.limits = Some(JointLimits::cone(Vec3::Y, 0.2, -0.2, 0.2));
-    let mut random = SplitMix64::new(3);
     let mut solver = TreeSolver::default();
-    for _ in 0..50 {
-        let targets = reachable_pair(&kyle_arms_tree(JointModel::Ball, true), &mut random);
+    for targets in reachable_pairs(&kyle_arms_tree(JointModel::Ball, true), 50, 3) {
         let mut tree = rest.clone();
         solver
             .solve(
