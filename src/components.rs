@@ -184,7 +184,9 @@ impl IkChain {
 /// Each [`IkEffector`] lists its own joints, root first, as an [`IkChain`] does; a joint
 /// listed by several effectors is shared by them, and its rotation serves all of them
 /// (a weighted least-squares compromise when they pull apart, the `weight`s saying which
-/// matters more). Effectors whose joints hang under different roots share nothing and
+/// matters more). The lists may start at different depths: an arm listed without its
+/// shoulder still hangs under the ribs another effector lists (the unlisted bones in
+/// between do not move), and an effector moves with every listed joint above it. Effectors whose joints hang under different roots share nothing and
 /// are solved one after the other, so one that cannot reach its target does not hold up
 /// the others; for many independent chains, separate [`IkChain`]s solve in parallel.
 ///
@@ -309,8 +311,9 @@ pub struct IkEffector {
     pub effector_offset: Vec3,
     /// Where the effector should go.
     pub target: IkTarget,
-    /// Weight of this effector's position error, >= 0: when the effectors cannot all
-    /// reach their targets, a heavier one gets closer. 0 takes it out of the solve.
+    /// Weight of this effector's errors (position, and rotation on top of the
+    /// orientation's own weight), >= 0: when the effectors cannot all reach their
+    /// targets, a heavier one gets closer. 0 takes it out of the solve.
     pub weight: f32,
     /// Whether the effector's rotation should match a rotation too.
     pub orientation: IkOrientation,

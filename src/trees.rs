@@ -3,13 +3,13 @@
 
 use bevy_ecs::prelude::*;
 use bevy_log::warn;
-use bevy_math::{Affine3A, Vec3};
+use bevy_math::{Affine3A, Quat, Vec3};
 use bevy_transform::components::Transform;
 use jacobian_ik::{Effector, Goal, SolveOutcome, Tree, TreeJoint, TreeSolver};
 
 use crate::components::{IkInvalid, IkJoint, IkJointLimits, IkState, IkStatus, IkTree};
 use crate::systems::{
-    Hierarchy, PerJoint, effector_in_tip_frame, invalid, resolve_joints, target_goal, world_affine,
+    Hierarchy, PerJoint, effector_in_tip_frame, invalid, resolve_joints, target_goal,
 };
 
 /// Deeper hierarchies than this are treated as broken (a guard, not a real limit).
@@ -200,6 +200,9 @@ fn gather(
 ) -> Result<(), IkInvalid> {
     cache.entities.clear();
     cache.tips.clear();
+    cache.tree.joints.clear();
+    cache.tree.effectors.clear();
+    cache.goals.clear();
     for effector in &tree.effectors {
         if !(effector.weight.is_finite() && effector.weight >= 0.0) {
             return Err(IkInvalid::InvalidParameter {
@@ -244,48 +247,107 @@ fn gather(
         .entities
         .extend(cache.by_depth.iter().map(|(_, entity)| *entity));
 
-    cache.tree.joints.clear();
     for &entity in &cache.entities {
         let (transform, parent) = hierarchy
             .get(entity)
             .map_err(|_| IkInvalid::MissingJoint(entity))?;
-        let parent = parent.map(ChildOf::parent);
-        let parent_index = parent.and_then(|p| cache.entities.iter().position(|e| *e == p));
-        let frame = match parent_index {
-            Some(_) => Affine3A::IDENTITY,
-            None => parent
-                .and_then(|parent| world_affine(hierarchy, parent))
-                .unwrap_or(Affine3A::IDENTITY),
-        };
+        let (parent, frame) = frame_below_tree(
+            parent.map(ChildOf::parent),
+            &cache.entities,
+            hierarchy,
+            entity,
+        )?;
         cache.tree.joints.push(TreeJoint {
             joint: per_joint.joint(entity, transform, tree.joint_model),
-            parent: parent_index,
+            parent,
             frame,
         });
     }
 
-    cache.tree.effectors.clear();
-    cache.goals.clear();
     for (effector, tip) in tree.effectors.iter().zip(&cache.tips) {
-        let (offset, rotation) = effector_in_tip_frame(
+        // The effector must hang below its own joints...
+        effector_in_tip_frame(
             effector.end_effector,
             effector.effector_offset,
             *tip,
             hierarchy,
         )?;
-        let joint = cache
-            .entities
-            .iter()
-            .position(|e| e == tip)
-            .unwrap_or_default();
+        // ...and is fixed to the deepest tree joint above it, which may be another
+        // effector's (a hand below an arm some other effector moves).
+        let (joint, offset, rotation) = effector_on_tree(
+            effector.end_effector,
+            effector.effector_offset,
+            &cache.entities,
+            hierarchy,
+        )?;
         cache.tree.effectors.push(Effector {
             joint,
             offset,
             rotation,
         });
         let mut goal = target_goal(effector.target, effector.orientation, hierarchy)?;
+        // The effector's weight scales all of its errors; at 0 it is out of the solve.
         goal.position_weight = effector.weight;
+        goal.rotation_weight *= effector.weight;
+        if effector.weight == 0.0 {
+            goal.rotation = None;
+        }
         cache.goals.push(goal);
     }
     Ok(())
+}
+
+/// The tree joint above `parent` (inclusive), if any, and the transform from its frame
+/// to `parent`'s: the bones in between that no effector lists do not move. Without a
+/// tree joint above, `None` and `parent`'s world transform.
+fn frame_below_tree(
+    parent: Option<Entity>,
+    entities: &[Entity],
+    hierarchy: &Hierarchy,
+    joint: Entity,
+) -> Result<(Option<usize>, Affine3A), IkInvalid> {
+    let mut frame = Affine3A::IDENTITY;
+    let mut current = parent;
+    for _ in 0..MAX_DEPTH {
+        let Some(entity) = current else {
+            return Ok((None, frame));
+        };
+        if let Some(index) = entities.iter().position(|e| *e == entity) {
+            return Ok((Some(index), frame));
+        }
+        let Ok((transform, next)) = hierarchy.get(entity) else {
+            // An ancestor without a Transform: Bevy's propagation stops there too.
+            return Ok((None, frame));
+        };
+        frame = transform.compute_affine() * frame;
+        current = next.map(ChildOf::parent);
+    }
+    Err(IkInvalid::BadTransform(joint))
+}
+
+/// The deepest tree joint at or above `end_effector`, and `offset` (in the effector's
+/// frame) as a position and rotation in that joint's frame.
+fn effector_on_tree(
+    end_effector: Entity,
+    offset: Vec3,
+    entities: &[Entity],
+    hierarchy: &Hierarchy,
+) -> Result<(usize, Vec3, Quat), IkInvalid> {
+    let mut point = offset;
+    let mut rotation = Quat::IDENTITY;
+    let mut current = end_effector;
+    for _ in 0..MAX_DEPTH {
+        if let Some(index) = entities.iter().position(|e| *e == current) {
+            return Ok((index, point, rotation));
+        }
+        let (transform, parent) = hierarchy
+            .get(current)
+            .map_err(|_| IkInvalid::MissingEffector(end_effector))?;
+        point = transform.transform_point(point);
+        rotation = transform.rotation * rotation;
+        current = parent
+            .ok_or(IkInvalid::EffectorNotBelowChain(end_effector))?
+            .parent();
+    }
+    Err(IkInvalid::EffectorNotBelowChain(end_effector))
 }

@@ -279,6 +279,91 @@ fn limits_on_a_shared_joint_hold() {
         let rotation = scene.app.world().get::<Transform>(ribs).unwrap().rotation;
         assert!(limits.contains(model, rotation), "{rotation}");
     }
+    // Targets the hands reach with the ribs inside their limits are still reached.
+    let [right, left] = scene.targets;
+    scene
+        .app
+        .world_mut()
+        .get_mut::<Transform>(right)
+        .unwrap()
+        .translation = RIGHT;
+    scene
+        .app
+        .world_mut()
+        .get_mut::<Transform>(left)
+        .unwrap()
+        .translation = LEFT;
+    for _ in 0..10 {
+        scene.app.update();
+    }
+    assert_eq!(scene.status().state, IkState::Converged);
+    let tips = scene.fingertips();
+    assert!(tips[0].distance(RIGHT) < 1e-3 && tips[1].distance(LEFT) < 1e-3);
+}
+
+#[test]
+fn effectors_whose_joints_start_at_different_depths_share_the_joints_above() {
+    // The right hand lists the ribs; the left lists only its arm, whose parent (the
+    // shoulder) hangs under the ribs. When the ribs lean for the right hand, the left
+    // arm moves with them, and the left hand must still end on its target.
+    let arm = rigs::kyle_right_arm(bevy_jacobian_ik::jacobian_ik::JointModel::Ball);
+    let shoulder = arm.positions().next().unwrap();
+    let far = shoulder + Vec3::new(-(arm.reach() + 0.08), 0.0, 0.0);
+    let mut scene = scene(4, [far, LEFT]);
+    if let IkJoints::TipAndAncestors { ancestors, .. } = &mut scene.tree_mut().effectors[1].joints {
+        *ancestors = 2;
+    }
+    // Whenever the status says converged, the rendered hands (through the real
+    // hierarchy) are on their targets: a left arm solved on a stale shoulder would be
+    // carried off by the lean written in the same frame.
+    let mut converged_frames = 0;
+    for _ in 0..10 {
+        scene.app.update();
+        if scene.status().state == IkState::Converged {
+            converged_frames += 1;
+            let tips = scene.fingertips();
+            assert!(tips[0].distance(far) < 1e-3, "{tips:?}");
+            assert!(tips[1].distance(LEFT) < 1e-3, "{tips:?}");
+        }
+    }
+    assert!(converged_frames > 0);
+    assert_eq!(scene.status().state, IkState::Converged);
+    let ribs = scene.joint("Ribs");
+    let rotation = scene.app.world().get::<Transform>(ribs).unwrap().rotation;
+    assert!(rotation.angle_between(Quat::IDENTITY) > 0.1);
+    // Ribs, right shoulder and arm, left arm: the left shoulder is not a joint.
+    assert_eq!(scene.cache().joints().len(), 8);
+}
+
+#[test]
+fn an_effector_below_another_effectors_joints_moves_with_them() {
+    // The first effector lists only the ribs, but its fingertip hangs below the right
+    // arm, which the second effector (weight 0) lists: the fingertip moves with the arm's
+    // joints too, and reaches a target the ribs alone could not bring it to.
+    let mut scene = scene(4, [RIGHT, LEFT]);
+    let ribs = scene.joint("Ribs");
+    let wrist = scene.joint(rigs::KYLE_RIGHT_ARM[2]);
+    {
+        let mut tree = scene.tree_mut();
+        let mut arm = tree.effectors[0].clone();
+        arm.joints = IkJoints::TipAndAncestors {
+            tip: wrist,
+            ancestors: 2,
+        };
+        tree.effectors[0].joints = IkJoints::from([ribs]);
+        tree.effectors[1] = arm;
+    }
+    scene.tree_mut().effectors[1].weight = 0.0;
+    for _ in 0..10 {
+        scene.app.update();
+    }
+    assert_eq!(
+        scene.status().state,
+        IkState::Converged,
+        "{:?}",
+        scene.status()
+    );
+    assert!(scene.fingertips()[0].distance(RIGHT) < 1e-3);
 }
 
 fn assert_rejected(edit: impl FnOnce(&mut Scene), reason: impl FnOnce(&Scene) -> IkInvalid) {

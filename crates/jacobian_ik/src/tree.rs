@@ -149,6 +149,10 @@ impl Tree {
             if !joint.frame.is_finite() {
                 return Err(IkError::NonFiniteBase);
             }
+            // A collapsed parent frame (a zero-scaled parent) leaves nothing to move.
+            if joint.frame.matrix3.determinant().abs() < 1e-24 {
+                return Err(IkError::DegenerateScale { joint: index });
+            }
             joint.joint.check(index)?;
         }
         for effector in &self.effectors {
@@ -225,7 +229,8 @@ impl TreeSolver {
     /// exactly as it was.
     ///
     /// The report gives the largest position and angle errors of the effectors that
-    /// count; [`TreeSolver::effector_errors`] gives each one.
+    /// count, and the iterations of all subtrees together;
+    /// [`TreeSolver::effector_errors`] gives each effector's errors.
     pub fn solve(
         &mut self,
         tree: &mut Tree,
@@ -286,7 +291,7 @@ impl TreeSolver {
                     return Err(error);
                 }
             };
-            iterations = iterations.max(used);
+            iterations += used;
             outcome = match (outcome, ended) {
                 (SolveOutcome::Stalled, _) | (_, SolveOutcome::Stalled) => SolveOutcome::Stalled,
                 (SolveOutcome::Moving, _) | (_, SolveOutcome::Moving) => SolveOutcome::Moving,
@@ -354,6 +359,7 @@ impl TreeSolver {
             // locked, and the step is aimed again from the clamped pose.
             self.aim.clone_from(&self.errors);
             for _pass in 0..=tree.joints.len() {
+                self.clamp_aim(settings);
                 self.build(tree, goals);
                 if !self.step(settings, goals) {
                     return Err(IkError::NumericalFailure);
@@ -697,26 +703,40 @@ impl TreeSolver {
 
     /// The step for the current Jacobian and `aim` errors into `delta`, scaled so that no
     /// joint turns more than `max_joint_step`.
-    fn step(&mut self, settings: &SolveSettings, goals: &[Goal]) -> bool {
-        let clamp = |v: Vec3A, length: f32, limit: Option<f32>| match limit {
-            Some(limit) if length > limit => v * (limit / length),
-            _ => v,
+    /// Clamps each error aimed at (Buss & Kim's `D_max`: a fraction of the effector's
+    /// reach, and of pi for rotations), for the adaptive axes and the step alike.
+    fn clamp_aim(&mut self, settings: &SolveSettings) {
+        let Some(fraction) = settings.error_clamp else {
+            return;
         };
-        let max_angle = settings.error_clamp.map(|f| f * PI);
+        for (e, reach) in self.aim.iter_mut().zip(&self.reach) {
+            let limit = fraction * reach;
+            if e.distance > limit {
+                e.position *= limit / e.distance;
+                e.distance = limit;
+            }
+            let limit = fraction * PI;
+            if e.angle > limit {
+                e.rotation *= limit / e.angle;
+                e.angle = limit;
+            }
+        }
+    }
+
+    fn step(&mut self, settings: &SolveSettings, goals: &[Goal]) -> bool {
         for (k, goal) in goals.iter().enumerate() {
             if !self.active[k] {
                 continue;
             }
             let e = self.aim[k];
-            let max_error = settings.error_clamp.map(|f| f * self.reach[k]);
-            let aim = clamp(e.position, e.distance, max_error);
+            let aim = e.position;
             let row = self.row[k];
             let wp = f64::from(goal.position_weight);
             for i in 0..3 {
                 self.error[row + i] = wp * f64::from(aim[i]);
             }
             if goal.rotation.is_some() {
-                let turn = clamp(e.rotation, e.angle, max_angle);
+                let turn = e.rotation;
                 let wr = f64::from(goal.rotation_weight);
                 for i in 0..3 {
                     self.error[row + 3 + i] = wr * f64::from(turn[i]);

@@ -254,18 +254,22 @@ fn limits_hold_in_a_tree() {
     // The spine may lean 0.2 rad at most.
     rest.joints[0].joint.limits = Some(JointLimits::cone(Vec3::Y, 0.2, -0.2, 0.2));
     let mut solver = TreeSolver::default();
-    for targets in reachable_pairs(&kyle_arms_tree(JointModel::Ball, true), 50, 3) {
+    // Pairs reached with the spine turned by at most 0.15 rad, inside its limits.
+    let free = kyle_arms_tree(JointModel::Ball, true);
+    let pairs = reachable_tree_targets(&free, 50, 3, 0.15, 1.5);
+    let mut reached = 0;
+    for targets in pairs {
         let mut tree = rest.clone();
-        solver
-            .solve(
-                &mut tree,
-                &targets.map(Goal::position),
-                &settings(Method::SDLS, 50),
-            )
+        let goals = [Goal::position(targets[0]), Goal::position(targets[1])];
+        let report = solver
+            .solve(&mut tree, &goals, &settings(Method::SDLS, 100))
             .unwrap();
         let limits = tree.joints[0].joint.limits.unwrap();
         assert!(limits.contains(JointModel::Ball, tree.joints[0].joint.rotation));
+        reached += usize::from(report.outcome == SolveOutcome::Converged);
     }
+    println!("inside the spine's limits: {reached}/50");
+    assert!(reached >= 45, "{reached}/50");
 }
 
 #[test]
@@ -346,6 +350,14 @@ fn bad_input_is_rejected_and_the_tree_kept() {
     let mut bad_base = rest.clone();
     bad_base.joints[0].frame = Affine3A::from_translation(Vec3::INFINITY);
     check(&mut bad_base, &good, IkError::NonFiniteBase, &mut solver);
+    let mut collapsed = rest.clone();
+    collapsed.joints[4].frame = Affine3A::from_scale(Vec3::new(1.0, 0.0, 1.0));
+    check(
+        &mut collapsed,
+        &good,
+        IkError::DegenerateScale { joint: 4 },
+        &mut solver,
+    );
     assert_eq!(
         solver.solve(&mut Tree::default(), &[], &settings),
         Err(IkError::EmptyChain)
