@@ -673,7 +673,8 @@ impl From<IkJointModel> for JointModel {
 #[reflect(Component, Default, Debug)]
 pub struct IkJoint(pub IkJointModel);
 
-/// How the chain's last solve went. Added with every [`IkChain`].
+/// How the chain's last solve went. Added with every [`IkChain`] and [`IkTree`] (for a
+/// tree: its effectors' largest errors, and the iterations of all its subtrees).
 #[derive(Component, Reflect, Clone, Copy, Debug, PartialEq, Default)]
 #[reflect(Component, Default, Debug)]
 pub struct IkStatus {

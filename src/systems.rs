@@ -637,12 +637,27 @@ pub(crate) fn effector_in_tip_frame(
     tip: Entity,
     hierarchy: &Hierarchy,
 ) -> Result<(Vec3, Quat), IkInvalid> {
+    effector_in_joint_frame(end_effector, offset, hierarchy, |e| {
+        (e == tip).then_some(())
+    })
+    .map(|((), point, rotation)| (point, rotation))
+}
+
+/// The first entity at or above `end_effector` that `joint` accepts (returning what it
+/// says about it), and `offset` in `end_effector`'s frame as a position and rotation in
+/// that entity's frame.
+pub(crate) fn effector_in_joint_frame<T>(
+    end_effector: Entity,
+    offset: Vec3,
+    hierarchy: &Hierarchy,
+    joint: impl Fn(Entity) -> Option<T>,
+) -> Result<(T, Vec3, Quat), IkInvalid> {
     let mut point = offset;
     let mut rotation = Quat::IDENTITY;
     let mut current = end_effector;
     for _ in 0..MAX_DEPTH {
-        if current == tip {
-            return Ok((point, rotation));
+        if let Some(found) = joint(current) {
+            return Ok((found, point, rotation));
         }
         let (transform, parent) = hierarchy
             .get(current)

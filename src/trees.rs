@@ -3,13 +3,14 @@
 
 use bevy_ecs::prelude::*;
 use bevy_log::warn;
-use bevy_math::{Affine3A, Quat, Vec3};
+use bevy_math::{Affine3A, Vec3};
 use bevy_transform::components::Transform;
 use jacobian_ik::{Effector, Goal, SolveOutcome, Tree, TreeJoint, TreeSolver};
 
 use crate::components::{IkInvalid, IkJoint, IkJointLimits, IkState, IkStatus, IkTree};
 use crate::systems::{
-    Hierarchy, PerJoint, effector_in_tip_frame, invalid, resolve_joints, target_goal,
+    Hierarchy, PerJoint, effector_in_joint_frame, effector_in_tip_frame, invalid, resolve_joints,
+    target_goal,
 };
 
 /// Deeper hierarchies than this are treated as broken (a guard, not a real limit).
@@ -274,11 +275,12 @@ fn gather(
         )?;
         // ...and is fixed to the deepest tree joint above it, which may be another
         // effector's (a hand below an arm some other effector moves).
-        let (joint, offset, rotation) = effector_on_tree(
+        let entities = &cache.entities;
+        let (joint, offset, rotation) = effector_in_joint_frame(
             effector.end_effector,
             effector.effector_offset,
-            &cache.entities,
             hierarchy,
+            |entity| entities.iter().position(|e| *e == entity),
         )?;
         cache.tree.effectors.push(Effector {
             joint,
@@ -323,31 +325,4 @@ fn frame_below_tree(
         current = next.map(ChildOf::parent);
     }
     Err(IkInvalid::BadTransform(joint))
-}
-
-/// The deepest tree joint at or above `end_effector`, and `offset` (in the effector's
-/// frame) as a position and rotation in that joint's frame.
-fn effector_on_tree(
-    end_effector: Entity,
-    offset: Vec3,
-    entities: &[Entity],
-    hierarchy: &Hierarchy,
-) -> Result<(usize, Vec3, Quat), IkInvalid> {
-    let mut point = offset;
-    let mut rotation = Quat::IDENTITY;
-    let mut current = end_effector;
-    for _ in 0..MAX_DEPTH {
-        if let Some(index) = entities.iter().position(|e| *e == current) {
-            return Ok((index, point, rotation));
-        }
-        let (transform, parent) = hierarchy
-            .get(current)
-            .map_err(|_| IkInvalid::MissingEffector(end_effector))?;
-        point = transform.transform_point(point);
-        rotation = transform.rotation * rotation;
-        current = parent
-            .ok_or(IkInvalid::EffectorNotBelowChain(end_effector))?
-            .parent();
-    }
-    Err(IkInvalid::EffectorNotBelowChain(end_effector))
 }

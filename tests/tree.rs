@@ -439,6 +439,24 @@ fn bad_trees_are_rejected_and_leave_the_joints_alone() {
         },
         |scene| IkInvalid::EffectorNotBelowChain(scene.joint(rigs::KYLE_RIGHT_EFFECTOR)),
     );
+    // A zero-scaled bone between the ribs and the left arm, which lists only its arm.
+    assert_rejected(
+        |scene| {
+            if let IkJoints::TipAndAncestors { ancestors, .. } =
+                &mut scene.tree_mut().effectors[1].joints
+            {
+                *ancestors = 2;
+            }
+            let shoulder = scene.joint("Left_Shoulder_Joint_01");
+            scene
+                .app
+                .world_mut()
+                .get_mut::<Transform>(shoulder)
+                .unwrap()
+                .scale = Vec3::ZERO;
+        },
+        |scene| IkInvalid::BadTransform(scene.joint(rigs::KYLE_LEFT_ARM[0])),
+    );
     // A shared joint despawned (with everything below it).
     let mut scene = scene(4, [RIGHT, LEFT]);
     let shoulder = scene.joint("Left_Shoulder_Joint_01");

@@ -201,21 +201,35 @@ fn convergence(options: &Options) {
                     iterations.push(f64::from(report.iterations));
                 }
             }
-            let iterations = summarize(&mut iterations);
-            let times = summarize(&mut times);
             println!(
-                "| {arm} | {name} | {cap} | {:.1}% | {:.1} | {:.0} | {:.2} µs | {:.2} µs |",
-                100.0 * successes as f64 / count as f64,
-                iterations.mean,
-                iterations.p95,
-                times.mean * 1e6,
-                times.p95 * 1e6
+                "| {arm} | {name} | {cap} | {} |",
+                convergence_cells(successes, count, &mut iterations, &mut times)
             );
         }
     }
     println!(
         "\nIterations over the successful solves; times over all solves (failures run to the cap).\n"
     );
+}
+
+/// The success, iteration and time cells of a convergence table row: iterations over the
+/// successful solves, times (seconds) over all.
+pub(crate) fn convergence_cells(
+    successes: usize,
+    count: usize,
+    iterations: &mut [f64],
+    times: &mut [f64],
+) -> String {
+    let iterations = summarize(iterations);
+    let times = summarize(times);
+    format!(
+        "{:.1}% | {:.1} | {:.0} | {:.2} µs | {:.2} µs",
+        100.0 * successes as f64 / count as f64,
+        iterations.mean,
+        iterations.p95,
+        times.mean * 1e6,
+        times.p95 * 1e6
+    )
 }
 
 impl Summary {

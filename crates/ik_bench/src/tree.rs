@@ -5,8 +5,7 @@ use std::time::Instant;
 use jacobian_ik::rigs::{kyle_arms_tree, reachable_tree_targets};
 use jacobian_ik::{Goal, JointModel, Method, SolveOutcome, SolveSettings, TreeSolver};
 
-use crate::harness::summarize;
-use crate::{METHODS, Options};
+use crate::{METHODS, Options, convergence_cells};
 
 /// Success rate, iterations and time per solve of both hands over seeded target pairs
 /// both hands reach together (the ribs turned by at most 0.5 rad, the arm joints by at
@@ -51,15 +50,9 @@ pub fn run(options: &Options) {
                     iterations.push(f64::from(report.iterations));
                 }
             }
-            let iterations = summarize(&mut iterations);
-            let times = summarize(&mut times);
             println!(
-                "| Kyle arms + ribs ({label}) | {name} | {cap} | {:.1}% | {:.1} | {:.0} | {:.1} µs | {:.1} µs |",
-                100.0 * successes as f64 / count as f64,
-                iterations.mean,
-                iterations.p95,
-                times.mean * 1e6,
-                times.p95 * 1e6
+                "| Kyle arms + ribs ({label}) | {name} | {cap} | {} |",
+                convergence_cells(successes, count, &mut iterations, &mut times)
             );
         }
     }
