@@ -24,7 +24,7 @@ pub use jacobian_ik;
 pub use named::{IkChainByName, NAME_WAIT_FRAMES, resolve_chains_by_name};
 pub use plugin::{KinematicsPlugin, KinematicsSystems};
 pub use systems::{IkSolveCache, IkWorkers, SolveWork, WriteWork, solve_ik_chains, write_ik_poses};
-pub use trees::{IkTreeCache, solve_ik_trees};
+pub use trees::{IkTreeCache, solve_ik_trees, write_ik_trees};
 
 /// The common imports.
 pub mod prelude {

@@ -12,7 +12,7 @@ use crate::components::{
 use crate::fk::{FkController, FkJoint, apply_fk_controllers};
 use crate::named::{IkChainByName, resolve_chains_by_name};
 use crate::systems::{IkWorkers, solve_ik_chains, write_ik_poses};
-use crate::trees::solve_ik_trees;
+use crate::trees::{solve_ik_trees, write_ik_trees};
 
 /// Adds forward and inverse kinematics: [`FkController`]s are applied, then
 /// [`IkChain`]s are solved and written, then [`IkTree`]s, in `PostUpdate` after animation and before
@@ -33,7 +33,7 @@ pub enum KinematicsSystems {
     /// Applies and captures [`FkController`] angles.
     ForwardKinematics,
     /// Solves every [`IkChain`] (in parallel) and writes the joints' rotations, then
-    /// every [`IkTree`].
+    /// every [`IkTree`] (in parallel) and writes theirs.
     InverseKinematics,
 }
 
@@ -76,6 +76,7 @@ impl Plugin for KinematicsPlugin {
                         solve_ik_chains,
                         write_ik_poses,
                         solve_ik_trees,
+                        write_ik_trees,
                     )
                         .chain()
                         .in_set(KinematicsSystems::InverseKinematics),

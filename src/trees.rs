@@ -1,9 +1,10 @@
-//! The tree system: gathers each [`IkTree`]'s joints of this frame, solves all of its
-//! effectors at once, and writes the rotations.
+//! The tree systems: gather each [`IkTree`]'s joints of this frame and solve all of its
+//! effectors at once (trees in parallel), then write the rotations.
 
 use bevy_ecs::prelude::*;
 use bevy_log::warn;
 use bevy_math::{Affine3A, Vec3};
+use bevy_tasks::ComputeTaskPool;
 use bevy_transform::components::Transform;
 use jacobian_ik::{Effector, Goal, SolveOutcome, Tree, TreeJoint, TreeSolver};
 
@@ -30,6 +31,8 @@ pub struct IkTreeCache {
     /// Scratch: one effector's joints; the joints by depth.
     listed: Vec<Entity>,
     by_depth: Vec<(usize, Entity)>,
+    /// Whether this frame's solve has rotations to write.
+    pending_write: bool,
 }
 
 impl IkTreeCache {
@@ -66,11 +69,13 @@ impl IkTreeCache {
     }
 }
 
-/// Solves every enabled [`IkTree`] and writes its joints' rotations, one tree after the
-/// other (after the chains: a joint both move ends where the tree puts it).
+/// Solves every enabled [`IkTree`] into its [`IkTreeCache`], in parallel on Bevy's
+/// compute pool when there is one (trees are independent: one that shares joints with
+/// another, or hangs below another's joints, is not coordinated with it; put such
+/// effectors in one tree).
 pub fn solve_ik_trees(
     mut trees: Query<(Entity, &IkTree, &mut IkStatus, &mut IkTreeCache)>,
-    mut transforms: Query<(&'static mut Transform, Option<&'static ChildOf>)>,
+    hierarchy: Hierarchy,
     joint_models: Query<&'static IkJoint>,
     joint_limits: Query<&'static IkJointLimits>,
 ) {
@@ -78,22 +83,19 @@ pub fn solve_ik_trees(
         models: (!joint_models.is_empty()).then_some(&joint_models),
         limits: (!joint_limits.is_empty()).then_some(&joint_limits),
     };
-    for (entity, tree, mut status, mut cache) in &mut trees {
+    let solve = |(entity, tree, mut status, mut cache): (
+        Entity,
+        &IkTree,
+        Mut<IkStatus>,
+        Mut<IkTreeCache>,
+    )| {
+        // Scratch space: writing it is not a change anyone needs to see.
         let cache = cache.bypass_change_detection();
+        cache.pending_write = false;
         let next = if tree.enabled {
-            let solved = solve_tree(tree, cache, &transforms.as_readonly(), &per_joint);
-            match solved {
+            match solve_tree(tree, cache, &hierarchy, &per_joint) {
                 Ok(next) => {
-                    for (entity, joint) in cache.entities.iter().zip(&cache.tree.joints) {
-                        let rotation = joint.joint.rotation;
-                        // The solver never produces a non-finite rotation; the last guard.
-                        if rotation.is_finite()
-                            && let Ok((mut transform, _)) = transforms.get_mut(*entity)
-                            && transform.rotation != rotation
-                        {
-                            transform.rotation = rotation;
-                        }
-                    }
+                    cache.pending_write = true;
                     next
                 }
                 Err(reason) => {
@@ -116,6 +118,33 @@ pub fn solve_ik_trees(
         };
         if *status != next {
             *status = next;
+        }
+    };
+    // `par_iter` needs the compute pool (a headless app may have none).
+    if ComputeTaskPool::try_get().is_some() && trees.iter().len() > 1 {
+        trees.par_iter_mut().for_each(solve);
+    } else {
+        trees.iter_mut().for_each(solve);
+    }
+}
+
+/// Writes the rotations the trees were solved to this frame, one tree after the other.
+pub fn write_ik_trees(mut trees: Query<&mut IkTreeCache>, mut transforms: Query<&mut Transform>) {
+    for mut cache in &mut trees {
+        let cache = cache.bypass_change_detection();
+        if !cache.pending_write {
+            continue;
+        }
+        cache.pending_write = false;
+        for (entity, joint) in cache.entities.iter().zip(&cache.tree.joints) {
+            let rotation = joint.joint.rotation;
+            // The solver never produces a non-finite rotation; this is the last guard.
+            if rotation.is_finite()
+                && let Ok(mut transform) = transforms.get_mut(*entity)
+                && transform.rotation != rotation
+            {
+                transform.rotation = rotation;
+            }
         }
     }
 }

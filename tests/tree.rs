@@ -504,3 +504,59 @@ fn a_tree_can_be_disabled_and_blended() {
         IkState::Invalid(IkInvalid::InvalidParameter { name: "weight", .. })
     ));
 }
+
+#[test]
+fn many_robots_each_with_a_tree_solve_in_one_frame() {
+    // Twelve robots side by side, each with both hands on targets; the trees are solved
+    // in parallel, each into its own joints.
+    let mut app = App::new();
+    app.add_plugins((MinimalPlugins, TransformPlugin, KinematicsPlugin));
+    let world = app.world_mut();
+    let mut robots = Vec::new();
+    for index in 0..12 {
+        let offset = Vec3::new(2.0 * index as f32, 0.0, 0.0);
+        let robot = world.spawn(Transform::from_translation(offset)).id();
+        let wobble = Vec3::new(0.0, 0.01 * index as f32, 0.0);
+        let targets = [RIGHT, LEFT].map(|t| {
+            world
+                .spawn(Transform::from_translation(t + offset + wobble))
+                .id()
+        });
+        let mut commands = world.commands();
+        let skeleton = spawn_kyle_skeleton(&mut commands, robot);
+        world.flush();
+        let tree = IkTree::new([
+            hand(&skeleton, true, 4, targets[0]),
+            hand(&skeleton, false, 4, targets[1]),
+        ])
+        .with_iterations(30);
+        let tree = world.spawn(tree).id();
+        robots.push((skeleton, tree, targets));
+    }
+    for _ in 0..3 {
+        app.update();
+    }
+    let offset = rigs::kyle_right_finger_tip_offset();
+    for (skeleton, tree, targets) in &robots {
+        let world = app.world();
+        assert_eq!(
+            world.get::<IkStatus>(*tree).unwrap().state,
+            IkState::Converged
+        );
+        for (name, offset, target) in [
+            (rigs::KYLE_RIGHT_EFFECTOR, offset, targets[0]),
+            (
+                rigs::KYLE_LEFT_EFFECTOR,
+                offset * Vec3::new(-1.0, 1.0, 1.0),
+                targets[1],
+            ),
+        ] {
+            let tip = world
+                .get::<GlobalTransform>(skeleton.joint(name).unwrap())
+                .unwrap()
+                .transform_point(offset);
+            let target = world.get::<Transform>(target).unwrap().translation;
+            assert!(tip.distance(target) < 1e-3, "{tip} {target}");
+        }
+    }
+}

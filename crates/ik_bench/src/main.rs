@@ -3,7 +3,7 @@
 //! ```text
 //! cargo run --release -p ik_bench -- all          # everything, a few minutes
 //! cargo run --release -p ik_bench -- all --smoke  # a few targets and frames (CI)
-//! cargo run --release -p ik_bench -- kernel | convergence | tree | peers | scale [--threads N]
+//! cargo run --release -p ik_bench -- kernel | convergence | tree | peers | scale | scale-trees [--threads N]
 //! ```
 //!
 //! Timing: every figure is the median of many samples after a warm-up, with the 10th
@@ -62,17 +62,21 @@ fn main() {
         "kernel" => kernel(&options),
         "convergence" => convergence(&options),
         "tree" => tree::run(&options),
-        "scale" => scale::run(&options),
+        "scale" => scale::run(&options, scale::Kind::Chains),
+        "scale-trees" => scale::run(&options, scale::Kind::Trees),
         "peers" => peers::run(&options),
         "all" => {
             kernel(&options);
             convergence(&options);
             tree::run(&options);
             peers::run(&options);
-            scale::run(&options);
+            scale::run(&options, scale::Kind::Chains);
+            scale::run(&options, scale::Kind::Trees);
         }
         other => {
-            eprintln!("unknown mode {other}: kernel, convergence, tree, peers, scale or all");
+            eprintln!(
+                "unknown mode {other}: kernel, convergence, tree, peers, scale, scale-trees or all"
+            );
             std::process::exit(2);
         }
     }

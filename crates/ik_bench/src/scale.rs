@@ -9,8 +9,15 @@ use std::time::Instant;
 
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ExecutorKind;
-use bevy_jacobian_ik::kyle::spawn_kyle_skeleton;
-use bevy_jacobian_ik::{IkState, IkStatus, solve_ik_chains, write_ik_poses};
+use bevy_jacobian_ik::jacobian_ik::rigs::{
+    KYLE_LEFT_ARM, KYLE_LEFT_EFFECTOR, KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR,
+    kyle_right_finger_tip_offset,
+};
+use bevy_jacobian_ik::kyle::{KyleSkeleton, spawn_kyle_skeleton};
+use bevy_jacobian_ik::{
+    IkEffector, IkJoints, IkState, IkStatus, IkTree, solve_ik_chains, solve_ik_trees,
+    write_ik_poses, write_ik_trees,
+};
 use bevy_tasks::{ComputeTaskPool, TaskPoolBuilder};
 use bevy_transform::components::Transform;
 use glam::Vec3;
@@ -40,22 +47,87 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 const START: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
+const LEFT_START: Vec3 = Vec3::new(0.4, 1.2, 0.3);
 
-pub fn run(options: &Options) {
+/// Both hands of a robot on the shared ribs, reaching for `right` and `left`.
+fn both_hands(skeleton: &KyleSkeleton, right: Entity, left: Entity) -> IkTree {
+    let joint = |name: &str| skeleton.joint(name).expect("a Kyle joint");
+    let offset = kyle_right_finger_tip_offset();
+    let hand = |wrist: &str, effector: &str, offset: Vec3, target: Entity| {
+        IkEffector::new(
+            IkJoints::TipAndAncestors {
+                tip: joint(wrist),
+                ancestors: 4,
+            },
+            joint(effector),
+            target,
+        )
+        .with_effector_offset(offset)
+    };
+    IkTree::new([
+        hand(KYLE_RIGHT_ARM[2], KYLE_RIGHT_EFFECTOR, offset, right),
+        hand(
+            KYLE_LEFT_ARM[2],
+            KYLE_LEFT_EFFECTOR,
+            offset * Vec3::new(-1.0, 1.0, 1.0),
+            left,
+        ),
+    ])
+}
+
+/// What each robot solves: its right arm as an `IkChain`, or both hands on the shared
+/// ribs as an `IkTree`.
+#[derive(Clone, Copy, PartialEq)]
+pub enum Kind {
+    Chains,
+    Trees,
+}
+
+impl Kind {
+    fn mode(self) -> &'static str {
+        match self {
+            Kind::Chains => "scale",
+            Kind::Trees => "scale-trees",
+        }
+    }
+}
+
+pub fn run(options: &Options, kind: Kind) {
     let Some(threads) = options.threads else {
         // A compute pool is set once per process: measure each thread count in a child.
-        println!("## Scale in Bevy: N robots, each right arm chasing its own moving target\n");
-        println!(
-            "Time of the plugin's IK systems per frame (`solve_ik_chains` + `write_ik_poses`), median (10th-90th percentile) over the measured frames, after a warm-up. Targets move about 1.5 mm a frame; tolerance 1 mm; default method (Levenberg-Marquardt).\n"
-        );
-        println!(
-            "| threads | chains | IK time per frame | chains solved per second | iterations per chain per frame | heap allocations per frame |"
-        );
+        match kind {
+            Kind::Chains => {
+                println!(
+                    "## Scale in Bevy: N robots, each right arm chasing its own moving target\n"
+                );
+                println!(
+                    "Time of the plugin's IK systems per frame (`solve_ik_chains` + `write_ik_poses`), median (10th-90th percentile) over the measured frames, after a warm-up. Targets move about 1.5 mm a frame; tolerance 1 mm; default method (Levenberg-Marquardt).\n"
+                );
+                println!(
+                    "| threads | chains | IK time per frame | chains solved per second | iterations per chain per frame | heap allocations per frame |"
+                );
+            }
+            Kind::Trees => {
+                println!(
+                    "## Scale in Bevy: N robots, both hands of each on the shared ribs chasing their own moving targets (`-- scale-trees`)\n"
+                );
+                println!(
+                    "Time of `solve_ik_trees` + `write_ik_trees` per frame, as above: one `IkTree` a robot (seven joints, two effectors).\n"
+                );
+                println!(
+                    "| threads | trees | IK time per frame | trees solved per second | iterations per tree per frame | heap allocations per frame |"
+                );
+            }
+        }
         println!("|---|---|---|---|---|---|");
         let exe = std::env::current_exe().expect("own path");
         let mut series = Vec::new();
         for threads in [1usize, 2] {
-            let mut args = vec!["scale".to_string(), "--threads".into(), threads.to_string()];
+            let mut args = vec![
+                kind.mode().to_string(),
+                "--threads".into(),
+                threads.to_string(),
+            ];
             if options.smoke {
                 args.push("--smoke".into());
             }
@@ -99,11 +171,17 @@ pub fn run(options: &Options) {
             ));
         }
         println!();
+        let unit = match kind {
+            Kind::Chains => "chains",
+            Kind::Trees => "trees",
+        };
         for (name, _, exponent) in &series {
-            println!("Growth with chains, {name}: time ~ chains^{exponent:.2}.");
+            println!("Growth with {unit}, {name}: time ~ {unit}^{exponent:.2}.");
         }
         println!();
-        if let Some(dir) = &options.svg {
+        if let Some(dir) = &options.svg
+            && kind == Kind::Chains
+        {
             let plot: Vec<(&str, Vec<(f64, f64)>)> =
                 series.iter().map(|(n, p, _)| (*n, p.clone())).collect();
             crate::svg::write(
@@ -117,17 +195,17 @@ pub fn run(options: &Options) {
         return;
     };
     ComputeTaskPool::get_or_init(|| TaskPoolBuilder::new().num_threads(threads).build());
-    let sizes: &[usize] = if options.smoke {
-        &[1, 100]
-    } else {
-        &[1, 100, 1_000, 10_000]
+    let sizes: &[usize] = match (options.smoke, kind) {
+        (true, _) => &[1, 100],
+        (false, Kind::Chains) => &[1, 100, 1_000, 10_000],
+        (false, Kind::Trees) => &[1, 100, 1_000],
     };
     for &n in sizes {
-        measure(threads, n, options.smoke);
+        measure(threads, n, options.smoke, kind);
     }
 }
 
-fn measure(threads: usize, robots: usize, smoke: bool) {
+fn measure(threads: usize, robots: usize, smoke: bool, kind: Kind) {
     let mut world = World::new();
     // What `KinematicsPlugin` adds: the worker pool (sized like the compute pool).
     world.init_resource::<bevy_jacobian_ik::IkWorkers>();
@@ -142,12 +220,26 @@ fn measure(threads: usize, robots: usize, smoke: bool) {
         let target = world
             .spawn(Transform::from_translation(origin + START))
             .id();
-        world.spawn(skeleton.right_arm_chain(target));
-        targets.push((target, origin, i as f32 * 0.7));
+        targets.push((target, origin + START, i as f32 * 0.7));
+        match kind {
+            Kind::Chains => {
+                world.spawn(skeleton.right_arm_chain(target));
+            }
+            Kind::Trees => {
+                let left = world
+                    .spawn(Transform::from_translation(origin + LEFT_START))
+                    .id();
+                targets.push((left, origin + LEFT_START, i as f32 * 0.7 + 1.0));
+                world.spawn(both_hands(&skeleton, target, left));
+            }
+        }
     }
     let mut schedule = Schedule::default();
     schedule.set_executor_kind(ExecutorKind::SingleThreaded);
-    schedule.add_systems((solve_ik_chains, write_ik_poses).chain());
+    match kind {
+        Kind::Chains => schedule.add_systems((solve_ik_chains, write_ik_poses).chain()),
+        Kind::Trees => schedule.add_systems((solve_ik_trees, write_ik_trees).chain()),
+    };
 
     let (warm_up, frames) = if smoke { (5, 10) } else { (30, 120) };
     let mut times = Vec::with_capacity(frames);
@@ -156,10 +248,10 @@ fn measure(threads: usize, robots: usize, smoke: bool) {
     let mut statuses = world.query::<&IkStatus>();
     for frame in 0..(warm_up + frames) {
         let t = frame as f32 / 60.0;
-        for (target, origin, phase) in &targets {
+        for (target, start, phase) in &targets {
             let wobble = Vec3::new((3.0 * t + phase).cos(), (3.0 * t + phase).sin(), 0.0) * 0.05;
             if let Some(mut transform) = world.get_mut::<Transform>(*target) {
-                transform.translation = *origin + START + wobble;
+                transform.translation = *start + wobble;
             }
         }
         let before = ALLOCATIONS.load(Ordering::Relaxed);
@@ -180,7 +272,7 @@ fn measure(threads: usize, robots: usize, smoke: bool) {
         .iter(&world)
         .filter(|s| s.state == IkState::Converged)
         .count();
-    assert_eq!(converged, robots, "every chain on target");
+    assert_eq!(converged, robots, "every chain or tree on target");
     let summary = summarize(&mut times);
     println!(
         "| {threads} | {robots} | {:.3} ms ({:.3}-{:.3}) | {:.0} | {:.2} | {:.1} |",
