@@ -186,9 +186,10 @@ impl IkChain {
 /// (a weighted least-squares compromise when they pull apart, the `weight`s saying which
 /// matters more). The lists may start at different depths: an arm listed without its
 /// shoulder still hangs under the ribs another effector lists (the unlisted bones in
-/// between do not move), and an effector moves with every listed joint above it. Effectors whose joints hang under different roots share nothing and
-/// are solved one after the other, so one that cannot reach its target does not hold up
-/// the others; for many independent chains, separate [`IkChain`]s solve in parallel.
+/// between do not move), and an effector moves with every listed joint above it.
+/// Effectors whose joints hang under different roots share nothing and are solved one
+/// after the other, so one that cannot reach its target does not hold up the others;
+/// separate trees and [`IkChain`]s solve in parallel.
 ///
 /// ```
 /// use bevy_ecs::prelude::*;

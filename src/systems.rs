@@ -637,26 +637,26 @@ pub(crate) fn effector_in_tip_frame(
     tip: Entity,
     hierarchy: &Hierarchy,
 ) -> Result<(Vec3, Quat), IkInvalid> {
-    effector_in_joint_frame(end_effector, offset, hierarchy, |e| {
+    effector_in_joint_frame(end_effector, offset, hierarchy, |e, _| {
         (e == tip).then_some(())
     })
     .map(|((), point, rotation)| (point, rotation))
 }
 
-/// The first entity at or above `end_effector` that `joint` accepts (returning what it
-/// says about it), and `offset` in `end_effector`'s frame as a position and rotation in
-/// that entity's frame.
+/// The first entity at or above `end_effector` that `joint` accepts (given the entity
+/// and the effector's position in its frame; returning what it says about it), and
+/// `offset` in `end_effector`'s frame as a position and rotation in that entity's frame.
 pub(crate) fn effector_in_joint_frame<T>(
     end_effector: Entity,
     offset: Vec3,
     hierarchy: &Hierarchy,
-    joint: impl Fn(Entity) -> Option<T>,
+    joint: impl Fn(Entity, Vec3) -> Option<T>,
 ) -> Result<(T, Vec3, Quat), IkInvalid> {
     let mut point = offset;
     let mut rotation = Quat::IDENTITY;
     let mut current = end_effector;
     for _ in 0..MAX_DEPTH {
-        if let Some(found) = joint(current) {
+        if let Some(found) = joint(current, point) {
             return Ok((found, point, rotation));
         }
         let (transform, parent) = hierarchy

@@ -16,6 +16,8 @@ use crate::systems::{
 
 /// Deeper hierarchies than this are treated as broken (a guard, not a real limit).
 const MAX_DEPTH: usize = 4096;
+/// An effector this close to a joint (in the joint's local units) sits on it.
+const ON_JOINT: f32 = 1e-6;
 
 /// Per-tree scratch kept between frames: the gathered tree, its goals, the solver's
 /// buffers and the joint entities. Added with every [`IkTree`].
@@ -220,8 +222,9 @@ fn solve_tree(
 }
 
 /// Builds the solver's tree and goals from the effectors' joint lists: the union of
-/// their joints, parents first; a joint whose parent is not in the tree is a root on
-/// its parent's world transform.
+/// their joints, parents first. A joint whose parent is not listed hangs under the
+/// nearest listed ancestor, the bones in between composed into its frame; without one
+/// it is a root on its parent's world transform.
 fn gather(
     tree: &IkTree,
     cache: &mut IkTreeCache,
@@ -295,21 +298,29 @@ fn gather(
     }
 
     for (effector, tip) in tree.effectors.iter().zip(&cache.tips) {
-        // The effector must hang below its own joints...
-        effector_in_tip_frame(
+        // The effector must hang below its own joints, away from the last one (which
+        // could not move it: often the effector is that joint itself)...
+        let (on_tip, _) = effector_in_tip_frame(
             effector.end_effector,
             effector.effector_offset,
             *tip,
             hierarchy,
         )?;
-        // ...and is fixed to the deepest tree joint above it, which may be another
-        // effector's (a hand below an arm some other effector moves).
+        if on_tip.length_squared() <= ON_JOINT * ON_JOINT {
+            return Err(IkInvalid::ZeroLengthBone(*tip));
+        }
+        // ...and is fixed to the deepest tree joint that moves it, which may be another
+        // effector's (a hand below an arm some other effector moves). A joint the
+        // effector sits on does not move it: the one above does.
         let entities = &cache.entities;
         let (joint, offset, rotation) = effector_in_joint_frame(
             effector.end_effector,
             effector.effector_offset,
             hierarchy,
-            |entity| entities.iter().position(|e| *e == entity),
+            |entity, point| {
+                let listed = entities.iter().position(|e| *e == entity)?;
+                (point.length_squared() > ON_JOINT * ON_JOINT).then_some(listed)
+            },
         )?;
         cache.tree.effectors.push(Effector {
             joint,

@@ -366,6 +366,146 @@ fn an_effector_below_another_effectors_joints_moves_with_them() {
     assert!(scene.fingertips()[0].distance(RIGHT) < 1e-3);
 }
 
+#[test]
+fn two_unlisted_bones_between_listed_joints_compose_in_order() {
+    // The left hand lists only its forearm and wrist: the shoulder and upper arm between
+    // them and the ribs stay still, composed in order into the forearm's frame (they are
+    // turned, so the order matters).
+    let arm = rigs::kyle_right_arm(bevy_jacobian_ik::jacobian_ik::JointModel::Ball);
+    let right_shoulder = arm.positions().next().unwrap();
+    let far = right_shoulder + Vec3::new(-(arm.reach() + 0.05), 0.0, 0.0);
+    let mut scene = scene(4, [far, LEFT]);
+    let left_shoulder = scene.joint("Left_Shoulder_Joint_01");
+    let left_upper = scene.joint(rigs::KYLE_LEFT_ARM[0]);
+    let shoulder_turn = Quat::from_rotation_z(0.4);
+    let upper_turn = Quat::from_rotation_x(-0.5) * Quat::from_rotation_z(-0.6);
+    {
+        let world = scene.app.world_mut();
+        world.get_mut::<Transform>(left_shoulder).unwrap().rotation = shoulder_turn;
+        world.get_mut::<Transform>(left_upper).unwrap().rotation = upper_turn;
+    }
+    // The left target a little away from where the turned arm puts the hand.
+    scene.tree_mut().enabled = false;
+    scene.app.update();
+    let left = scene.fingertips()[1] + Vec3::new(0.03, 0.04, 0.05);
+    let left_target = scene.targets[1];
+    scene
+        .app
+        .world_mut()
+        .get_mut::<Transform>(left_target)
+        .unwrap()
+        .translation = left;
+    {
+        let mut tree = scene.tree_mut();
+        tree.enabled = true;
+        tree.joint_model = IkJointModel::Ball;
+        if let IkJoints::TipAndAncestors { ancestors, .. } = &mut tree.effectors[1].joints {
+            *ancestors = 1;
+        }
+    }
+    let mut converged_frames = 0;
+    for _ in 0..15 {
+        scene.app.update();
+        if scene.status().state == IkState::Converged {
+            converged_frames += 1;
+            let tips = scene.fingertips();
+            assert!(tips[0].distance(far) < 1e-3, "{tips:?}");
+            assert!(tips[1].distance(left) < 1e-3, "{tips:?}");
+        }
+    }
+    assert!(converged_frames > 0, "{:?}", scene.status());
+    // The unlisted bones did not move; the ribs did.
+    let world = scene.app.world();
+    assert_eq!(
+        world.get::<Transform>(left_upper).unwrap().rotation,
+        upper_turn
+    );
+    assert_eq!(
+        world.get::<Transform>(left_shoulder).unwrap().rotation,
+        shoulder_turn
+    );
+    let ribs = world
+        .get::<Transform>(scene.joint("Ribs"))
+        .unwrap()
+        .rotation;
+    assert!(ribs.angle_between(Quat::IDENTITY) > 0.05);
+    assert_eq!(scene.cache().joints().len(), 7);
+}
+
+#[test]
+fn a_hand_and_its_finger_as_two_effectors() {
+    // The wrist's position is one effector (on the forearm's list), the fingertip another
+    // (on a list that goes on to the wrist): the wrist joint, which the first effector
+    // sits on, does not count as moving it; the forearm does.
+    let mut posed = rigs::kyle_right_arm(bevy_jacobian_ik::jacobian_ik::JointModel::Ball);
+    for (index, joint) in posed.joints.iter_mut().enumerate() {
+        joint.rotation = Quat::from_euler(EulerRot::XYZ, 0.3, -0.2 * index as f32, 0.5);
+    }
+    let wrist_target = posed.positions().nth(2).unwrap();
+    let finger_target = posed.end_effector_position();
+    let mut scene = scene(2, [finger_target, wrist_target]);
+    let wrist = scene.joint(rigs::KYLE_RIGHT_ARM[2]);
+    let forearm = scene.joint(rigs::KYLE_RIGHT_ARM[1]);
+    let target = scene.targets[1];
+    let mut tree = scene.tree_mut();
+    tree.joint_model = IkJointModel::Ball;
+    tree.effectors[1] = IkEffector::new(
+        IkJoints::TipAndAncestors {
+            tip: forearm,
+            ancestors: 1,
+        },
+        wrist,
+        target,
+    );
+    for _ in 0..10 {
+        scene.app.update();
+    }
+    assert_eq!(
+        scene.status().state,
+        IkState::Converged,
+        "{:?}",
+        scene.status()
+    );
+    let world = scene.app.world();
+    let at = world.get::<GlobalTransform>(wrist).unwrap().translation();
+    assert!(at.distance(wrist_target) < 1e-3);
+    assert!(scene.fingertips()[0].distance(finger_target) < 1e-3);
+}
+
+#[test]
+fn a_weightless_effector_with_an_orientation_goal_is_out_of_the_solve() {
+    let mut scene = scene(4, [RIGHT, LEFT]);
+    let left = scene.targets[1];
+    // A rotation the left hand is nowhere near.
+    scene
+        .app
+        .world_mut()
+        .get_mut::<Transform>(left)
+        .unwrap()
+        .rotation = Quat::from_rotation_x(3.0);
+    scene.tree_mut().effectors[1].weight = 0.0;
+    scene.tree_mut().effectors[1].orientation = IkOrientation::MATCH_TARGET;
+    for _ in 0..5 {
+        scene.app.update();
+    }
+    assert_eq!(
+        scene.status().state,
+        IkState::Converged,
+        "{:?}",
+        scene.status()
+    );
+    assert!(scene.fingertips()[0].distance(RIGHT) < 1e-3);
+    // Nothing pulls the left arm's own joints: they stay as they were.
+    for name in rigs::KYLE_LEFT_ARM {
+        let joint = scene.joint(name);
+        let rotation = scene.app.world().get::<Transform>(joint).unwrap().rotation;
+        assert!(
+            rotation.angle_between(Quat::IDENTITY) < 1e-6,
+            "{name}: {rotation}"
+        );
+    }
+}
+
 fn assert_rejected(edit: impl FnOnce(&mut Scene), reason: impl FnOnce(&Scene) -> IkInvalid) {
     let mut scene = scene(4, [RIGHT, LEFT]);
     scene.app.update();

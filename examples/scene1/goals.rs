@@ -1,9 +1,11 @@
 //! The goals beyond the coursework, switched on from the Kinematics window: joint limits
-//! on the right arm, matching the sphere's rotation, and a pole for the elbow.
+//! on the arms, matching the sphere's rotation, and a pole for the elbow.
 
 use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;
-use bevy_jacobian_ik::jacobian_ik::rigs::{KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR, kyle_joint};
+use bevy_jacobian_ik::jacobian_ik::rigs::{
+    KYLE_LEFT_ARM, KYLE_LEFT_EFFECTOR, KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR, kyle_joint,
+};
 use bevy_jacobian_ik::prelude::*;
 use transform_gizmo_bevy::{GizmoMode, GizmoOptions};
 
@@ -20,27 +22,24 @@ pub const POLE_START: Vec3 = Vec3::new(-0.55, 0.95, -0.45);
 #[derive(Resource)]
 pub struct GoalEntities {
     pub arm: [Entity; 3],
+    /// The left arm, limited too (it reaches by IK when both hands are on).
+    pub left_arm: [Entity; 3],
     pub pole: Entity,
 }
 
-/// Human-like limits for the right arm, each about the bone to the next joint: the
-/// shoulder swings 100 degrees and twists 60 either way, the elbow 130 and 20, the
-/// wrist 70 and 30.
-pub fn arm_limits() -> [IkJointLimits; 3] {
+/// Human-like limits for an arm (`joints` and the `effector` joint), each about the bone
+/// to the next joint: the shoulder swings 100 degrees and twists 60 either way, the elbow
+/// 130 and 20, the wrist 70 and 30.
+pub fn arm_limits(joints: [&str; 3], effector: &str) -> [IkJointLimits; 3] {
     let bone = |from: &str, to: &str| {
         let position = |name: &str| kyle_joint(name).expect("a Kyle joint").rest_position;
         position(to) - position(from)
     };
-    let [shoulder, elbow, wrist] = KYLE_RIGHT_ARM;
+    let [shoulder, elbow, wrist] = joints;
     [
         IkJointLimits::cone(bone(shoulder, elbow), 100f32.to_radians(), -1.05, 1.05),
         IkJointLimits::cone(bone(elbow, wrist), 130f32.to_radians(), -0.35, 0.35),
-        IkJointLimits::cone(
-            bone(wrist, KYLE_RIGHT_EFFECTOR),
-            70f32.to_radians(),
-            -0.52,
-            0.52,
-        ),
+        IkJointLimits::cone(bone(wrist, effector), 70f32.to_radians(), -0.52, 0.52),
     ]
 }
 
@@ -63,7 +62,17 @@ impl GoalSwitches<'_, '_> {
     }
 
     pub fn set_limits(&mut self, on: bool) {
-        for (joint, limits) in self.entities.arm.iter().zip(arm_limits()) {
+        let right = self
+            .entities
+            .arm
+            .iter()
+            .zip(arm_limits(KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR));
+        let left = self
+            .entities
+            .left_arm
+            .iter()
+            .zip(arm_limits(KYLE_LEFT_ARM, KYLE_LEFT_EFFECTOR));
+        for (joint, limits) in right.chain(left) {
             if on {
                 self.commands.entity(*joint).insert(limits);
             } else {

@@ -277,6 +277,7 @@ fn setup(
         .id();
     commands.insert_resource(goals::GoalEntities {
         arm: KYLE_RIGHT_ARM.map(|name| skeleton.joint(name).expect("right arm")),
+        left_arm: KYLE_LEFT_ARM.map(|name| skeleton.joint(name).expect("left arm")),
         pole,
     });
 

@@ -390,7 +390,9 @@ pub fn kinematics_window(
             let mut limits = switches.limits();
             if ui
                 .checkbox(&mut limits, "joint limits")
-                .on_hover_text("shoulder 100°, elbow 130°, wrist 70° cones, with twist ranges")
+                .on_hover_text(
+                    "both arms: shoulder 100°, elbow 130°, wrist 70° cones, with twist ranges",
+                )
                 .changed()
             {
                 switches.set_limits(limits);

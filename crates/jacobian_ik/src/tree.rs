@@ -701,8 +701,6 @@ impl TreeSolver {
         }
     }
 
-    /// The step for the current Jacobian and `aim` errors into `delta`, scaled so that no
-    /// joint turns more than `max_joint_step`.
     /// Clamps each error aimed at (Buss & Kim's `D_max`: a fraction of the effector's
     /// reach, and of pi for rotations), for the adaptive axes and the step alike.
     fn clamp_aim(&mut self, settings: &SolveSettings) {
@@ -723,6 +721,8 @@ impl TreeSolver {
         }
     }
 
+    /// The step for the current Jacobian and (clamped) `aim` errors into `delta`, scaled
+    /// so that no joint turns more than `max_joint_step`.
     fn step(&mut self, settings: &SolveSettings, goals: &[Goal]) -> bool {
         for (k, goal) in goals.iter().enumerate() {
             if !self.active[k] {
