@@ -359,8 +359,7 @@ impl TreeSolver {
             // locked, and the step is aimed again from the clamped pose.
             self.aim.clone_from(&self.errors);
             for _pass in 0..=tree.joints.len() {
-                self.clamp_aim(settings);
-                self.build(tree, goals);
+                self.build(tree, goals, settings);
                 if !self.step(settings, goals) {
                     return Err(IkError::NumericalFailure);
                 }
@@ -619,9 +618,10 @@ impl TreeSolver {
             })
     }
 
-    /// The weighted Jacobian of the current pose, aimed at the errors in `aim` (the
-    /// adaptive joints' planes follow them).
-    fn build(&mut self, tree: &Tree, goals: &[Goal]) {
+    /// Clamps the errors in `aim` and builds the weighted Jacobian of the current pose
+    /// (the adaptive joints' planes follow the clamped errors, as the step does).
+    fn build(&mut self, tree: &Tree, goals: &[Goal], settings: &SolveSettings) {
+        self.clamp_aim(settings);
         let n = tree.joints.len();
         let mut c = 0;
         while c < self.column_joint.len() {
@@ -874,7 +874,7 @@ mod tests {
         solver.evaluate(&tree);
         solver.check_bones(&tree).unwrap();
         solver.measure(&tree, &goals, true);
-        solver.build(&tree, &goals);
+        solver.build(&tree, &goals, &SolveSettings::default());
         assert_eq!(solver.rows, 9);
         // Ball, hinge, ball, adaptive, ball, hinge.
         assert_eq!(solver.columns.len(), 3 + 1 + 3 + 1 + 3 + 1);
@@ -909,6 +909,46 @@ mod tests {
     }
 
     #[test]
+    fn the_adaptive_axis_serves_the_clamped_errors() {
+        // One adaptive joint with two effectors: one far off its target (its error is
+        // clamped to half the reach), one near. The axis maximises the clamped step's
+        // gain, sum_k r_k x e_k, not the unclamped one.
+        let mut tree = Tree::default();
+        let joint = tree.add_root(
+            Affine3A::IDENTITY,
+            Joint::new(Vec3::ZERO, JointModel::Adaptive),
+        );
+        tree.add_effector(joint, Vec3::X);
+        tree.add_effector(joint, Vec3::Y);
+        let goals = [
+            Goal::position(Vec3::new(1.0, 0.0, 10.0)),
+            Goal::position(Vec3::new(0.1, 1.0, 0.0)),
+        ];
+        let settings = SolveSettings::default();
+        let mut solver = TreeSolver {
+            active: vec![true; 2],
+            ..Default::default()
+        };
+        solver.layout(&tree, &goals);
+        solver.evaluate(&tree);
+        solver.check_bones(&tree).unwrap();
+        solver.measure(&tree, &goals, true);
+        let unclamped: Vec<Vec3A> = solver.aim.iter().map(|e| e.position).collect();
+        solver.build(&tree, &goals, &settings);
+        assert!((solver.aim[0].distance - 0.5).abs() < 1e-6);
+        let axis =
+            |errors: &[Vec3A]| (Vec3A::X.cross(errors[0]) + Vec3A::Y.cross(errors[1])).normalize();
+        let clamped: Vec<Vec3A> = solver.aim.iter().map(|e| e.position).collect();
+        let built = solver.column_axis[0];
+        assert!(
+            built.distance(axis(&clamped)) < 1e-5,
+            "{built} vs {}",
+            axis(&clamped)
+        );
+        assert!(built.distance(axis(&unclamped)) > 1e-2);
+    }
+
+    #[test]
     fn a_joint_moves_only_the_effectors_below_it() {
         let tree = two_arms();
         let goals = [Goal::position(Vec3::ONE), Goal::position(Vec3::ONE)];
@@ -919,7 +959,7 @@ mod tests {
         solver.layout(&tree, &goals);
         solver.evaluate(&tree);
         solver.measure(&tree, &goals, true);
-        solver.build(&tree, &goals);
+        solver.build(&tree, &goals, &SolveSettings::default());
         for (c, column) in solver.columns.iter().enumerate() {
             let joint = solver.column_joint[c];
             let right = column.rows(0, 3).norm();

@@ -429,4 +429,20 @@ fn arms_that_share_no_joint_are_solved_independently() {
     for index in 0..3 {
         assert_eq!(tree.joints[index], alone.joints[index]);
     }
+    // The report counts the iterations of both arms.
+    let right_alone = solver
+        .solve(
+            &mut rest.clone(),
+            &[Goal::position(right), ignored],
+            &settings,
+        )
+        .unwrap();
+    let left_alone = solver
+        .solve(&mut rest.clone(), &[ignored, goals[1]], &settings)
+        .unwrap();
+    assert!(right_alone.iterations > 1 && left_alone.iterations > 1);
+    assert_eq!(
+        report.iterations,
+        right_alone.iterations + left_alone.iterations
+    );
 }
