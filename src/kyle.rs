@@ -5,10 +5,23 @@ use bevy_ecs::prelude::*;
 use bevy_math::Vec3;
 use bevy_transform::components::Transform;
 use jacobian_ik::rigs::{
-    KYLE_LEFT_ARM, KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR, KYLE_SKELETON, kyle_right_finger_tip_offset,
+    KYLE_LEFT_ARM, KYLE_LEFT_EFFECTOR, KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR, KYLE_SKELETON,
+    kyle_right_finger_tip_offset,
 };
 
-use crate::{FkController, IkChain, IkJoints, IkTarget};
+use crate::{FkController, IkChain, IkEffector, IkJoints, IkTarget, IkTree};
+
+/// A side of the robot (its own right and left).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Side {
+    /// The robot's right (-X).
+    Right,
+    /// The robot's left (+X).
+    Left,
+}
+
+/// Ancestors of a wrist up to and including the ribs: forearm, upper arm, shoulder, ribs.
+pub const WRIST_TO_RIBS: u32 = 4;
 
 /// The spawned skeleton: every joint entity by name.
 #[derive(Clone, Debug)]
@@ -49,6 +62,40 @@ impl KyleSkeleton {
             target,
         )
         .with_effector_offset(kyle_right_finger_tip_offset())
+    }
+
+    /// One hand as an [`IkTree`] effector: the `side`'s wrist and its `ancestors` nearest
+    /// ancestors ([`WRIST_TO_RIBS`] reaches the ribs), the middle fingertip reaching for
+    /// `target`.
+    pub fn hand_effector(
+        &self,
+        side: Side,
+        ancestors: u32,
+        target: impl Into<IkTarget>,
+    ) -> IkEffector {
+        let (arm, effector, mirror) = match side {
+            Side::Right => (KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR, Vec3::ONE),
+            Side::Left => (KYLE_LEFT_ARM, KYLE_LEFT_EFFECTOR, Vec3::new(-1.0, 1.0, 1.0)),
+        };
+        IkEffector::new(
+            IkJoints::TipAndAncestors {
+                tip: self.expect(arm[2]),
+                ancestors,
+            },
+            self.expect(effector),
+            target,
+        )
+        // The left finger mirrors the right one.
+        .with_effector_offset(kyle_right_finger_tip_offset() * mirror)
+    }
+
+    /// Both hands solved together on the ribs they share, the right fingertip reaching
+    /// for `right` and the left for `left`.
+    pub fn both_hands_tree(&self, right: impl Into<IkTarget>, left: impl Into<IkTarget>) -> IkTree {
+        IkTree::new([
+            self.hand_effector(Side::Right, WRIST_TO_RIBS, right),
+            self.hand_effector(Side::Left, WRIST_TO_RIBS, left),
+        ])
     }
 
     /// Scene1's FK controller: shoulder, elbow and wrist of the left arm.

@@ -3,7 +3,7 @@
 
 use bevy::prelude::*;
 use bevy::transform::TransformPlugin;
-use bevy_jacobian_ik::kyle::{KyleSkeleton, spawn_kyle_skeleton};
+use bevy_jacobian_ik::kyle::{KyleSkeleton, Side, spawn_kyle_skeleton};
 use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{IkInvalid, IkTreeCache, jacobian_ik::rigs};
 
@@ -31,29 +31,9 @@ fn move_targets(mut frame: ResMut<Frame>, mut targets: Query<(&Path, &mut Transf
     }
 }
 
-/// An effector on the named wrist with `ancestors` ancestors (4 reaches the ribs), its
-/// middle fingertip reaching for `target`.
 fn hand(skeleton: &KyleSkeleton, right: bool, ancestors: u32, target: Entity) -> IkEffector {
-    let (wrist, effector) = if right {
-        (rigs::KYLE_RIGHT_ARM[2], rigs::KYLE_RIGHT_EFFECTOR)
-    } else {
-        (rigs::KYLE_LEFT_ARM[2], rigs::KYLE_LEFT_EFFECTOR)
-    };
-    let offset = rigs::kyle_right_finger_tip_offset();
-    let offset = if right {
-        offset
-    } else {
-        offset * Vec3::new(-1.0, 1.0, 1.0)
-    };
-    IkEffector::new(
-        IkJoints::TipAndAncestors {
-            tip: skeleton.joint(wrist).unwrap(),
-            ancestors,
-        },
-        skeleton.joint(effector).unwrap(),
-        target,
-    )
-    .with_effector_offset(offset)
+    let side = if right { Side::Right } else { Side::Left };
+    skeleton.hand_effector(side, ancestors, target)
 }
 
 fn scene(ancestors: u32, targets: [Vec3; 2]) -> Scene {

@@ -5,11 +5,7 @@
 
 use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;
-use bevy_jacobian_ik::jacobian_ik::rigs::{
-    KYLE_LEFT_ARM, KYLE_LEFT_EFFECTOR, KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR,
-    kyle_right_finger_tip_offset,
-};
-use bevy_jacobian_ik::kyle::KyleSkeleton;
+use bevy_jacobian_ik::kyle::{KyleSkeleton, WRIST_TO_RIBS};
 use bevy_jacobian_ik::prelude::*;
 
 use super::IkArm;
@@ -29,7 +25,6 @@ pub const LEFT_TARGET_START: Vec3 = Vec3::new(0.40, 1.16, 0.30);
 /// Ancestors of each wrist in the tree: forearm and upper arm, plus the shoulder and the
 /// ribs when the ribs lean.
 const ARM_ANCESTORS: u32 = 2;
-const RIBS_ANCESTORS: u32 = 4;
 
 /// The ribs lean at most 20 degrees from upright and twist at most 20 either way.
 pub fn ribs_limits() -> IkJointLimits {
@@ -44,31 +39,9 @@ pub fn both_hands_tree(
     right_target: Entity,
     left_target: Entity,
 ) -> IkTree {
-    let joint = |name: &str| skeleton.joint(name).expect("a Kyle joint");
-    let offset = kyle_right_finger_tip_offset();
-    let hand = |wrist: &str, effector: &str, offset: Vec3, target: Entity| {
-        IkEffector::new(
-            IkJoints::TipAndAncestors {
-                tip: joint(wrist),
-                ancestors: RIBS_ANCESTORS,
-            },
-            joint(effector),
-            target,
-        )
-        .with_effector_offset(offset)
-    };
     IkTree {
         enabled: false,
-        ..IkTree::new([
-            hand(KYLE_RIGHT_ARM[2], KYLE_RIGHT_EFFECTOR, offset, right_target),
-            // The left finger mirrors the right one.
-            hand(
-                KYLE_LEFT_ARM[2],
-                KYLE_LEFT_EFFECTOR,
-                offset * Vec3::new(-1.0, 1.0, 1.0),
-                left_target,
-            ),
-        ])
+        ..skeleton.both_hands_tree(right_target, left_target)
     }
 }
 
@@ -113,7 +86,7 @@ impl HandSwitches<'_, '_> {
         self.trees.single().is_ok_and(|tree| {
             matches!(
                 tree.effectors[0].joints,
-                IkJoints::TipAndAncestors { ancestors, .. } if ancestors == RIBS_ANCESTORS
+                IkJoints::TipAndAncestors { ancestors, .. } if ancestors == WRIST_TO_RIBS
             )
         })
     }
@@ -124,7 +97,7 @@ impl HandSwitches<'_, '_> {
         };
         for effector in &mut tree.effectors {
             if let IkJoints::TipAndAncestors { ancestors, .. } = &mut effector.joints {
-                *ancestors = if on { RIBS_ANCESTORS } else { ARM_ANCESTORS };
+                *ancestors = if on { WRIST_TO_RIBS } else { ARM_ANCESTORS };
             }
         }
     }

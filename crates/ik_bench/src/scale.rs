@@ -9,14 +9,9 @@ use std::time::Instant;
 
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ExecutorKind;
-use bevy_jacobian_ik::jacobian_ik::rigs::{
-    KYLE_LEFT_ARM, KYLE_LEFT_EFFECTOR, KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR,
-    kyle_right_finger_tip_offset,
-};
-use bevy_jacobian_ik::kyle::{KyleSkeleton, spawn_kyle_skeleton};
+use bevy_jacobian_ik::kyle::spawn_kyle_skeleton;
 use bevy_jacobian_ik::{
-    IkEffector, IkJoints, IkState, IkStatus, IkTree, solve_ik_chains, solve_ik_trees,
-    write_ik_poses, write_ik_trees,
+    IkState, IkStatus, solve_ik_chains, solve_ik_trees, write_ik_poses, write_ik_trees,
 };
 use bevy_tasks::{ComputeTaskPool, TaskPoolBuilder};
 use bevy_transform::components::Transform;
@@ -48,32 +43,6 @@ static GLOBAL: Counting = Counting;
 
 const START: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
 const LEFT_START: Vec3 = Vec3::new(0.4, 1.2, 0.3);
-
-/// Both hands of a robot on the shared ribs, reaching for `right` and `left`.
-fn both_hands(skeleton: &KyleSkeleton, right: Entity, left: Entity) -> IkTree {
-    let joint = |name: &str| skeleton.joint(name).expect("a Kyle joint");
-    let offset = kyle_right_finger_tip_offset();
-    let hand = |wrist: &str, effector: &str, offset: Vec3, target: Entity| {
-        IkEffector::new(
-            IkJoints::TipAndAncestors {
-                tip: joint(wrist),
-                ancestors: 4,
-            },
-            joint(effector),
-            target,
-        )
-        .with_effector_offset(offset)
-    };
-    IkTree::new([
-        hand(KYLE_RIGHT_ARM[2], KYLE_RIGHT_EFFECTOR, offset, right),
-        hand(
-            KYLE_LEFT_ARM[2],
-            KYLE_LEFT_EFFECTOR,
-            offset * Vec3::new(-1.0, 1.0, 1.0),
-            left,
-        ),
-    ])
-}
 
 /// What each robot solves: its right arm as an `IkChain`, or both hands on the shared
 /// ribs as an `IkTree`.
@@ -230,7 +199,7 @@ fn measure(threads: usize, robots: usize, smoke: bool, kind: Kind) {
                     .spawn(Transform::from_translation(origin + LEFT_START))
                     .id();
                 targets.push((left, origin + LEFT_START, i as f32 * 0.7 + 1.0));
-                world.spawn(both_hands(&skeleton, target, left));
+                world.spawn(skeleton.both_hands_tree(target, left));
             }
         }
     }
