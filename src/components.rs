@@ -395,6 +395,16 @@ pub enum IkOrientation {
         /// Metres of position error one radian of orientation error is worth, >= 0.
         weight: f32,
     },
+    /// Aim instead of reach: `axis` (in the end effector's frame, from the effector
+    /// point) should point at the target, wherever the effector is (a head looking at
+    /// something). Solved as reaching the point on that axis at the target's distance,
+    /// so the error is in metres at the target (an aim error of one radian counts as
+    /// that distance). Needs joints that can turn the axis: ball or hinge joints (an
+    /// adaptive joint's plane follows the reaching point, which works too).
+    LookAt {
+        /// The axis that points at the target, in the end effector's frame.
+        axis: Vec3,
+    },
 }
 
 impl IkOrientation {

@@ -15,8 +15,8 @@ use crate::systems::IkSolveCache;
 use crate::trees::IkTreeCache;
 
 /// Draws every [`IkChain`]: its bones, each joint's rotation axis of the last iteration,
-/// and the error vector from effector to target; and every [`IkTree`]'s bones and error
-/// vectors. Toggle parts with [`KinematicsDebugDraw`].
+/// and the error vector from effector to target (for a look-at, the line of sight); and
+/// every [`IkTree`]'s bones and error vectors. Toggle parts with [`KinematicsDebugDraw`].
 #[derive(Default, Debug, Clone, Copy)]
 pub struct KinematicsDebugPlugin;
 

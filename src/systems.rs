@@ -496,12 +496,19 @@ fn solve_chain(
         .and_then(|parent| world_affine(hierarchy, parent))
         .unwrap_or(Affine3A::IDENTITY);
 
-    // The effector in the last joint's frame: walk up from the effector entity.
-    (cache.chain.effector, cache.chain.effector_rotation) =
-        effector_in_tip_frame(chain.end_effector, chain.effector_offset, last, hierarchy)?;
-
     let mut goal = target_goal(chain.target, chain.orientation, hierarchy)?;
     cache.target = goal.position;
+
+    // The effector in the last joint's frame: walk up from the effector entity.
+    let offset = effector_point(
+        chain.end_effector,
+        chain.effector_offset,
+        chain.orientation,
+        goal.position,
+        hierarchy,
+    )?;
+    (cache.chain.effector, cache.chain.effector_rotation) =
+        effector_in_tip_frame(chain.end_effector, offset, last, hierarchy)?;
     if let Some(pole) = chain.pole {
         let world =
             world_affine(hierarchy, pole.entity).ok_or(IkInvalid::MissingPole(pole.entity))?;
@@ -587,7 +594,8 @@ pub(crate) fn target_goal(
     };
     let goal = Goal::position(target);
     Ok(match orientation {
-        IkOrientation::Free => goal,
+        // A look-at reaches a point on its axis (see `effector_point`).
+        IkOrientation::Free | IkOrientation::LookAt { .. } => goal,
         IkOrientation::MatchTarget { weight } => goal.with_rotation(target_rotation, weight),
         IkOrientation::Fixed { rotation, weight } => {
             // A typed rotation may not be unit length; a zero one fails validation.
@@ -599,6 +607,35 @@ pub(crate) fn target_goal(
             goal.with_rotation(rotation, weight)
         }
     })
+}
+
+/// The point in `end_effector`'s frame that should reach the target: `offset`, or for a
+/// look-at the point on the axis from `offset` at the target's distance (so that
+/// reaching it points the axis at the target).
+pub(crate) fn effector_point(
+    end_effector: Entity,
+    offset: Vec3,
+    orientation: IkOrientation,
+    target: Vec3,
+    hierarchy: &Hierarchy,
+) -> Result<Vec3, IkInvalid> {
+    let IkOrientation::LookAt { axis } = orientation else {
+        return Ok(offset);
+    };
+    let world =
+        world_affine(hierarchy, end_effector).ok_or(IkInvalid::MissingEffector(end_effector))?;
+    // The axis's world length per local unit (the effector's frame may be scaled).
+    let stretch = (world.matrix3 * axis).length();
+    if !(axis.is_finite() && stretch.is_finite() && stretch > 1e-12) {
+        return Err(IkInvalid::InvalidParameter {
+            name: "look-at axis",
+            requirement: "finite and not zero",
+        });
+    }
+    let eye = world.transform_point3(offset);
+    // A target on the eye gives no direction; aim a millimetre out, which stalls still.
+    let distance = eye.distance(target).max(1e-3);
+    Ok(offset + axis * (distance / stretch))
 }
 
 /// Fills `entities` with the chain's joints, root first.

@@ -10,8 +10,8 @@ use jacobian_ik::{Effector, Goal, SolveOutcome, Tree, TreeJoint, TreeSolver};
 
 use crate::components::{IkInvalid, IkJoint, IkJointLimits, IkState, IkStatus, IkTree};
 use crate::systems::{
-    Hierarchy, PerJoint, effector_in_joint_frame, effector_in_tip_frame, invalid, resolve_joints,
-    target_goal,
+    Hierarchy, PerJoint, effector_in_joint_frame, effector_in_tip_frame, effector_point, invalid,
+    resolve_joints, target_goal,
 };
 
 /// Deeper hierarchies than this are treated as broken (a guard, not a real limit).
@@ -298,14 +298,17 @@ fn gather(
     }
 
     for (effector, tip) in tree.effectors.iter().zip(&cache.tips) {
-        // The effector must hang below its own joints, away from the last one (which
-        // could not move it: often the effector is that joint itself)...
-        let (on_tip, _) = effector_in_tip_frame(
+        let mut goal = target_goal(effector.target, effector.orientation, hierarchy)?;
+        let point = effector_point(
             effector.end_effector,
             effector.effector_offset,
-            *tip,
+            effector.orientation,
+            goal.position,
             hierarchy,
         )?;
+        // The effector must hang below its own joints, away from the last one (which
+        // could not move it: often the effector is that joint itself)...
+        let (on_tip, _) = effector_in_tip_frame(effector.end_effector, point, *tip, hierarchy)?;
         if on_tip.length_squared() <= ON_JOINT * ON_JOINT {
             return Err(IkInvalid::ZeroLengthBone(*tip));
         }
@@ -313,21 +316,16 @@ fn gather(
         // effector's (a hand below an arm some other effector moves). A joint the
         // effector sits on does not move it: the one above does.
         let entities = &cache.entities;
-        let (joint, offset, rotation) = effector_in_joint_frame(
-            effector.end_effector,
-            effector.effector_offset,
-            hierarchy,
-            |entity, point| {
+        let (joint, offset, rotation) =
+            effector_in_joint_frame(effector.end_effector, point, hierarchy, |entity, point| {
                 let listed = entities.iter().position(|e| *e == entity)?;
                 (point.length_squared() > ON_JOINT * ON_JOINT).then_some(listed)
-            },
-        )?;
+            })?;
         cache.tree.effectors.push(Effector {
             joint,
             offset,
             rotation,
         });
-        let mut goal = target_goal(effector.target, effector.orientation, hierarchy)?;
         // The effector's weight scales all of its errors; at 0 it is out of the solve.
         goal.position_weight = effector.weight;
         goal.rotation_weight *= effector.weight;

@@ -1,8 +1,9 @@
 //! Runs the demo scene in a real window for a few hundred frames (under Xvfb with Mesa's
 //! software Vulkan when there is no display), twice: as the coursework's scene (the
 //! sphere moves along a scripted path and the right arm must end on it, typed FK angles
-//! must be reached) and with both hands (both spheres move, both hands must end on
-//! them, the shared ribs must turn within their limits). Each run's screenshot must be
+//! must be reached) and with both hands and the head's look-at (both spheres move, both
+//! hands must end on them, the shared ribs must turn within their limits, the head must
+//! face the white sphere). Each run's screenshot must be
 //! written and not blank. Needs `xvfb` and `mesa-vulkan-drivers` (`.ci/run` installs
 //! them).
 
@@ -68,6 +69,7 @@ fn run(mode: &str) -> ExitCode {
     let exit = scene1::build_app(scene1::DemoOptions {
         smoke_test: Some(screenshot.clone()),
         both_hands: mode == "both-hands",
+        look: mode == "both-hands",
         ..Default::default()
     })
     .run();

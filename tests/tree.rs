@@ -530,6 +530,15 @@ fn bad_trees_are_rejected_and_leave_the_joints_alone() {
         },
     );
     assert_rejected(
+        |scene| {
+            scene.tree_mut().effectors[0].orientation = IkOrientation::LookAt { axis: Vec3::ZERO }
+        },
+        |_| IkInvalid::InvalidParameter {
+            name: "look-at axis",
+            requirement: "finite and not zero",
+        },
+    );
+    assert_rejected(
         |scene| scene.tree_mut().effectors.clear(),
         |_| IkInvalid::InvalidParameter {
             name: "effectors",
@@ -679,4 +688,107 @@ fn many_robots_each_with_a_tree_solve_in_one_frame() {
             assert!(tip.distance(target) < 1e-3, "{tip} {target}");
         }
     }
+}
+
+/// The angle between the head's +Z axis (its face) and the direction to `target`.
+fn head_aim_error(scene: &Scene, target: Vec3) -> f32 {
+    let head = scene.joint("Head");
+    let global = scene.app.world().get::<GlobalTransform>(head).unwrap();
+    let facing = global.affine().matrix3 * bevy::math::Vec3A::Z;
+    Vec3::from(facing).angle_between(target - global.translation())
+}
+
+#[test]
+fn the_head_looks_at_a_moving_target_as_a_chain_and_in_the_tree() {
+    fn path(frame: u32) -> Vec3 {
+        let t = frame as f32 / 30.0;
+        Vec3::new(0.4 * t.sin(), 1.5 + 0.2 * (0.7 * t).cos(), 0.9)
+    }
+    // As a chain of the neck and the head, beside the tree of both hands.
+    let mut scene = scene(4, [RIGHT, LEFT]);
+    let head = scene.joint("Head");
+    let look = scene
+        .app
+        .world_mut()
+        .spawn(Transform::from_translation(path(0)))
+        .id();
+    let chain = IkChain::new(
+        IkJoints::TipAndAncestors {
+            tip: head,
+            ancestors: 1,
+        },
+        head,
+        look,
+    )
+    .with_joint_model(IkJointModel::Ball)
+    .with_orientation(IkOrientation::LookAt { axis: Vec3::Z });
+    let chain = scene.app.world_mut().spawn(chain).id();
+    scene.app.world_mut().entity_mut(look).insert(Path(path));
+    for frame in 0..40 {
+        scene.app.update();
+        let status = *scene.app.world().get::<IkStatus>(chain).unwrap();
+        let target = scene
+            .app
+            .world()
+            .get::<Transform>(look)
+            .unwrap()
+            .translation;
+        if frame > 2 {
+            assert_eq!(status.state, IkState::Converged, "{status:?}");
+            // 1 mm at about a metre.
+            assert!(head_aim_error(&scene, target) < 2e-3, "frame {frame}");
+        }
+    }
+
+    // As a third effector of the tree: the neck hangs under the ribs the hands lean.
+    let arm = rigs::kyle_right_arm(bevy_jacobian_ik::jacobian_ik::JointModel::Ball);
+    let shoulder = arm.positions().next().unwrap();
+    let far = shoulder + Vec3::new(-(arm.reach() + 0.05), 0.0, 0.0);
+    let mut scene = self::scene(4, [far, LEFT]);
+    let head = scene.joint("Head");
+    let look = scene
+        .app
+        .world_mut()
+        .spawn(Transform::from_translation(path(0)))
+        .id();
+    scene.app.world_mut().entity_mut(look).insert(Path(path));
+    {
+        let mut tree = scene.tree_mut();
+        tree.joint_model = IkJointModel::Ball;
+        tree.effectors.push(
+            IkEffector::new(
+                IkJoints::TipAndAncestors {
+                    tip: head,
+                    ancestors: 1,
+                },
+                head,
+                look,
+            )
+            .with_orientation(IkOrientation::LookAt { axis: Vec3::Z }),
+        );
+    }
+    let mut converged = 0;
+    for _ in 0..40 {
+        scene.app.update();
+        if scene.status().state == IkState::Converged {
+            converged += 1;
+            let target = scene
+                .app
+                .world()
+                .get::<Transform>(look)
+                .unwrap()
+                .translation;
+            assert!(head_aim_error(&scene, target) < 2e-3);
+            let tips = scene.fingertips();
+            assert!(tips[0].distance(far) < 1e-3 && tips[1].distance(LEFT) < 1e-3);
+        }
+    }
+    assert!(converged > 30, "{converged}");
+    let ribs = scene
+        .app
+        .world()
+        .get::<Transform>(scene.joint("Ribs"))
+        .unwrap()
+        .rotation;
+    assert!(ribs.angle_between(Quat::IDENTITY) > 0.05);
 }

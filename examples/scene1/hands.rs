@@ -133,15 +133,58 @@ impl HandSwitches<'_, '_> {
     }
 }
 
+/// The head's look-at chain (neck and head, the face's +Z towards the white sphere).
+#[derive(Component)]
+pub struct HeadLook;
+
+/// Whether the head looks at the white sphere (the Kinematics window's switch).
+#[derive(Resource, Default)]
+pub struct LookAtSphere(pub bool);
+
+/// The head's look-at: a chain of the neck and the head, turning the face (+Z) towards
+/// `target`. Disabled until switched on.
+pub fn head_look_chain(skeleton: &KyleSkeleton, target: Entity) -> IkChain {
+    let head = skeleton.joint("Head").expect("the head");
+    IkChain {
+        enabled: false,
+        ..IkChain::new(
+            IkJoints::TipAndAncestors {
+                tip: head,
+                ancestors: 1,
+            },
+            head,
+            target,
+        )
+        .with_joint_model(IkJointModel::Ball)
+        .with_orientation(IkOrientation::LookAt { axis: Vec3::Z })
+    }
+}
+
 /// Copies the right arm chain's method and parameters (as the Kinematics window sets
-/// them) to the tree, and its orientation goal to the right hand.
+/// them) to the tree, and its orientation goal to the right hand. With the head's
+/// look-at on, it is the chain's job while the right arm's chain solves, and the tree's
+/// third effector while both hands are on (the neck hangs under the ribs the hands
+/// lean, so it is solved with them).
 pub fn sync_tree_settings(
-    chains: Query<&IkChain, With<IkArm>>,
+    chains: Query<&IkChain, (With<IkArm>, Without<HeadLook>)>,
+    mut heads: Query<&mut IkChain, With<HeadLook>>,
     mut trees: Query<&mut IkTree, With<BothHands>>,
+    left_targets: Query<&Visibility, With<LeftTarget>>,
+    look: Res<LookAtSphere>,
 ) {
-    let (Ok(chain), Ok(mut tree)) = (chains.single(), trees.single_mut()) else {
+    let (Ok(chain), Ok(mut tree), Ok(mut head)) =
+        (chains.single(), trees.single_mut(), heads.single_mut())
+    else {
         return;
     };
+    let both_hands = left_targets
+        .single()
+        .is_ok_and(|visibility| *visibility != Visibility::Hidden);
+    let in_tree = look.0 && both_hands && tree.enabled;
+    let head_enabled = look.0 && !both_hands && chain.enabled;
+    if head.enabled != head_enabled {
+        head.enabled = head_enabled;
+    }
     let mut wanted = tree.clone();
     wanted.method = chain.method;
     wanted.joint_model = chain.joint_model;
@@ -151,6 +194,15 @@ pub fn sync_tree_settings(
     wanted.error_clamp = chain.error_clamp;
     wanted.angular_tolerance = chain.angular_tolerance;
     wanted.effectors[0].orientation = chain.orientation;
+    wanted.effectors.truncate(2);
+    if in_tree {
+        wanted.effectors.push(IkEffector::new(
+            head.joints.clone(),
+            head.end_effector,
+            head.target,
+        ));
+        wanted.effectors[2].orientation = head.orientation;
+    }
     if *tree != wanted {
         *tree = wanted;
     }

@@ -11,7 +11,8 @@
 //! `--smoke-test PATH` runs a scripted session (the sphere moves along a path, FK angles
 //! are typed and Rotate is pressed), checks the result, saves a screenshot to PATH and
 //! exits; `tests/demo.rs` runs it in CI. `--both-hands` starts with the left hand
-//! reaching for the blue sphere too (in the smoke test both spheres move).
+//! reaching for the blue sphere too (in the smoke test both spheres move), `--look` with
+//! the head looking at the white sphere.
 //!
 //! The Kinematics window's "Both hands" switch gives the left hand its own target: both
 //! arms are then solved together by one `IkTree`, sharing the ribs when they lean.
@@ -67,6 +68,8 @@ pub struct DemoOptions {
     pub goals: bool,
     /// Start with the left hand reaching for its own target (`--both-hands`).
     pub both_hands: bool,
+    /// Start with the head looking at the white sphere (`--look`).
+    pub look: bool,
 }
 
 impl DemoOptions {
@@ -96,6 +99,7 @@ impl DemoOptions {
             draw_all: args.iter().any(|a| a == "--draw-all"),
             goals: args.iter().any(|a| a == "--goals"),
             both_hands: args.iter().any(|a| a == "--both-hands"),
+            look: args.iter().any(|a| a == "--look"),
         }
     }
 }
@@ -140,6 +144,7 @@ pub fn build_app(options: DemoOptions) -> App {
         both_hands: options.both_hands,
     })
     .init_resource::<UiState>()
+    .insert_resource(hands::LookAtSphere(options.look))
     .init_resource::<ErrorHistory>()
     .add_systems(Startup, (setup, start_goals).chain())
     .add_systems(
@@ -162,6 +167,7 @@ pub fn build_app(options: DemoOptions) -> App {
             screenshot: path,
             frame: 0,
             both_hands: options.both_hands,
+            look: options.look,
         })
         .add_systems(Update, run_script);
     }
@@ -310,6 +316,11 @@ fn setup(
         chain.method = method;
     }
     commands.entity(right_arm).insert((IkArm, chain));
+    // The head's look-at lives on the neck.
+    let neck = skeleton.joint("Neck").expect("the neck");
+    commands
+        .entity(neck)
+        .insert((hands::HeadLook, hands::head_look_chain(&skeleton, target)));
     let left_arm = skeleton.joint(KYLE_LEFT_ARM[0]).expect("left arm");
     commands
         .entity(left_arm)
@@ -372,6 +383,7 @@ struct Script {
     screenshot: PathBuf,
     frame: u32,
     both_hands: bool,
+    look: bool,
 }
 
 /// FK angles typed in the script: shoulder, elbow, wrist (degrees).
@@ -553,6 +565,21 @@ fn check_and_exit(
             if !ok {
                 failures.push(format!("{name} is not at {angles}"));
             }
+        }
+    }
+    if script.look {
+        // The head's face (+Z) towards the white sphere.
+        let head = joint("Head").and_then(|e| globals.get(e).ok());
+        let aim = head.map_or(f32::INFINITY, |g| {
+            let facing = Vec3::from(g.affine().matrix3 * Vec3A::Z);
+            facing.angle_between(target - g.translation())
+        });
+        println!(
+            "smoke test: the head looks {:.3} degrees off the sphere",
+            aim.to_degrees()
+        );
+        if aim > 2e-3 {
+            failures.push(format!("the head looks {aim} rad off the sphere"));
         }
     }
     if failures.is_empty() {

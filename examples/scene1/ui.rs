@@ -11,7 +11,7 @@ use bevy_jacobian_ik::{IkInvalid, IkTreeCache, KinematicsDebugDraw};
 use egui_plot::{Line, Plot, PlotPoints};
 
 use super::goals::GoalSwitches;
-use super::hands::{BothHands, HandSwitches};
+use super::hands::{BothHands, HandSwitches, HeadLook, LookAtSphere};
 use super::{FkArm, IkArm, Target};
 
 /// What the windows show, and the parameters of the methods not selected right now (so
@@ -189,6 +189,8 @@ pub fn kinematics_window(
     history: Res<ErrorHistory>,
     mut ik: Query<(Entity, &mut IkChain, &IkStatus), With<IkArm>>,
     trees: Query<(Entity, &IkStatus, &IkTreeCache), With<BothHands>>,
+    heads: Query<&IkStatus, With<HeadLook>>,
+    mut look: ResMut<LookAtSphere>,
     mut fk: Query<(Entity, &mut FkController), With<FkArm>>,
     target: Query<Entity, With<Target>>,
 ) -> Result {
@@ -435,6 +437,9 @@ pub fn kinematics_window(
                 switches.set_pole(&mut chain, pole);
             }
 
+            ui.checkbox(&mut look.0, "the head looks at the white sphere")
+                .on_hover_text("IkOrientation::LookAt on the neck and head (the tree's third effector with both hands)");
+
             ui.separator();
             ui.heading("Both hands");
             let mut on = both_hands;
@@ -493,6 +498,19 @@ pub fn kinematics_window(
                     ui.label("angle to target:");
                     ui.monospace(format!("{:8.3}°", status.angle_error.to_degrees()));
                 });
+            }
+            if look.0 {
+                // With both hands the head is the tree's third effector.
+                let aim = match tree {
+                    Some((_, _, cache)) if both_hands => cache.effector_errors().nth(2).map(|e| e.0),
+                    _ => heads.single().ok().map(|status| status.error),
+                };
+                if let Some(aim) = aim {
+                    ui.horizontal(|ui| {
+                        ui.label("head's aim, at the sphere:");
+                        ui.monospace(format!("{:8.3} mm", aim * 1000.0));
+                    });
+                }
             }
             ui.horizontal(|ui| {
                 ui.label("iterations this frame:");
