@@ -6,16 +6,18 @@ use bevy_color::palettes::css;
 use bevy_ecs::prelude::*;
 use bevy_gizmos::config::{GizmoConfig, GizmoConfigGroup, GizmoLineConfig};
 use bevy_gizmos::prelude::{AppGizmoBuilder, Gizmos};
+use bevy_math::{Vec3, Vec3A};
 use bevy_reflect::prelude::*;
 use bevy_transform::TransformSystems;
 use bevy_transform::components::GlobalTransform;
 
-use crate::components::{IkChain, IkState, IkStatus, IkTree};
+use crate::components::{IkChain, IkOrientation, IkState, IkStatus, IkTree};
 use crate::systems::IkSolveCache;
 use crate::trees::IkTreeCache;
 
 /// Draws every [`IkChain`]: its bones, each joint's rotation axis of the last iteration,
-/// and the error vector from effector to target (for a look-at, the line of sight); and
+/// and the error vector from effector to target (for a look-at, the line of sight, and
+/// the error from where it looks to the target); and
 /// every [`IkTree`]'s bones and error vectors. Toggle parts with [`KinematicsDebugDraw`].
 #[derive(Default, Debug, Clone, Copy)]
 pub struct KinematicsDebugPlugin;
@@ -89,7 +91,12 @@ fn draw_chains(
         let Ok(effector) = globals.get(chain.end_effector) else {
             continue;
         };
-        let effector = effector.transform_point(chain.effector_offset);
+        let effector = sight_point(
+            effector,
+            chain.effector_offset,
+            chain.orientation,
+            cache.target(),
+        );
         if settings.chain {
             let mut previous = None;
             for joint in cache.joints() {
@@ -120,6 +127,25 @@ fn draw_chains(
         if settings.error {
             gizmos.line(effector, cache.target(), error_color(status.state));
         }
+    }
+}
+
+/// Where the effector is drawn: the point at `offset`, or for a look-at the point on
+/// the actual line of sight at the target's distance (so the chain's last line is the
+/// line of sight, and the error vector runs from where it looks to the target).
+fn sight_point(
+    global: &GlobalTransform,
+    offset: Vec3,
+    orientation: IkOrientation,
+    target: Vec3,
+) -> Vec3 {
+    let eye = global.transform_point(offset);
+    match orientation {
+        IkOrientation::LookAt { axis } => {
+            let sight = (global.affine().matrix3 * Vec3A::from(axis)).normalize_or_zero();
+            eye + Vec3::from(sight) * eye.distance(target)
+        }
+        _ => eye,
     }
 }
 
@@ -159,7 +185,12 @@ fn draw_trees(
             let Ok(global) = globals.get(effector.end_effector) else {
                 continue;
             };
-            let point = global.transform_point(effector.effector_offset);
+            let point = sight_point(
+                global,
+                effector.effector_offset,
+                effector.orientation,
+                target,
+            );
             if settings.chain
                 && let Some(tip) = position(*tip)
             {

@@ -509,6 +509,12 @@ fn solve_chain(
     )?;
     (cache.chain.effector, cache.chain.effector_rotation) =
         effector_in_tip_frame(chain.end_effector, offset, last, hierarchy)?;
+    if let IkOrientation::LookAt { .. } = chain.orientation {
+        // The eye, in the tip's frame: the line from it through the effector point aims.
+        let (eye, _) =
+            effector_in_tip_frame(chain.end_effector, chain.effector_offset, last, hierarchy)?;
+        goal.aim_from = Some(eye);
+    }
     if let Some(pole) = chain.pole {
         let world =
             world_affine(hierarchy, pole.entity).ok_or(IkInvalid::MissingPole(pole.entity))?;
@@ -555,7 +561,10 @@ fn blend(
         joint.rotation = gathered.slerp(joint.rotation, weight).normalize();
     }
     result.moved = weight > 0.0 && result.moved;
-    result.error = cache.chain.end_effector_position().distance(goal.position);
+    result.error = goal.position_error(
+        cache.chain.end_effector_position(),
+        &cache.chain.tip_matrix(),
+    );
     if let Some(rotation) = goal.rotation {
         result.angle_error = cache.chain.end_effector_rotation().angle_between(rotation);
     }
@@ -594,7 +603,7 @@ pub(crate) fn target_goal(
     };
     let goal = Goal::position(target);
     Ok(match orientation {
-        // A look-at reaches a point on its axis (see `effector_point`).
+        // A look-at aims a point on its axis (see `effector_point`).
         IkOrientation::Free | IkOrientation::LookAt { .. } => goal,
         IkOrientation::MatchTarget { weight } => goal.with_rotation(target_rotation, weight),
         IkOrientation::Fixed { rotation, weight } => {
@@ -610,8 +619,8 @@ pub(crate) fn target_goal(
 }
 
 /// The point in `end_effector`'s frame that should reach the target: `offset`, or for a
-/// look-at the point on the axis from `offset` at the target's distance (so that
-/// reaching it points the axis at the target).
+/// look-at the point on the axis from `offset` (the eye) at the target's distance: the
+/// line from the eye through it is the line of sight that the aim goal turns.
 pub(crate) fn effector_point(
     end_effector: Entity,
     offset: Vec3,

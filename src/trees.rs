@@ -8,7 +8,9 @@ use bevy_tasks::ComputeTaskPool;
 use bevy_transform::components::Transform;
 use jacobian_ik::{Effector, Goal, SolveOutcome, Tree, TreeJoint, TreeSolver};
 
-use crate::components::{IkInvalid, IkJoint, IkJointLimits, IkState, IkStatus, IkTree};
+use crate::components::{
+    IkInvalid, IkJoint, IkJointLimits, IkOrientation, IkState, IkStatus, IkTree,
+};
 use crate::systems::{
     Hierarchy, PerJoint, effector_in_joint_frame, effector_in_tip_frame, effector_point, invalid,
     resolve_joints, target_goal,
@@ -193,9 +195,13 @@ fn solve_tree(
         }
         // The errors of the blended pose, of the effectors that count.
         (error, angle_error) = (0.0, 0.0);
+        let world = cache.tree.world_transforms();
         for (k, goal) in cache.goals.iter().enumerate() {
             if goal.position_weight > 0.0 {
-                error = error.max(cache.tree.effector_position(k).distance(goal.position));
+                let effector = cache.tree.effectors[k];
+                let tip = world[effector.joint];
+                let at = tip.transform_point3(effector.offset);
+                error = error.max(goal.position_error(at, &tip));
             }
             if let Some(rotation) = goal.rotation
                 && goal.rotation_weight > 0.0
@@ -326,6 +332,17 @@ fn gather(
             offset,
             rotation,
         });
+        if let IkOrientation::LookAt { .. } = effector.orientation {
+            // The eye, in the same joint's frame as the effector point.
+            let attached = cache.entities[joint];
+            let (_, eye, _) = effector_in_joint_frame(
+                effector.end_effector,
+                effector.effector_offset,
+                hierarchy,
+                |entity, _| (entity == attached).then_some(()),
+            )?;
+            goal.aim_from = Some(eye);
+        }
         // The effector's weight scales all of its errors; at 0 it is out of the solve.
         goal.position_weight = effector.weight;
         goal.rotation_weight *= effector.weight;

@@ -95,7 +95,8 @@ impl HandSwitches<'_, '_> {
         let Ok(mut tree) = self.trees.single_mut() else {
             return;
         };
-        for effector in &mut tree.effectors {
+        // The hands only (a third effector is the head's look-at).
+        for effector in tree.effectors.iter_mut().take(2) {
             if let IkJoints::TipAndAncestors { ancestors, .. } = &mut effector.joints {
                 *ancestors = if on { WRIST_TO_RIBS } else { ARM_ANCESTORS };
             }
@@ -140,6 +141,12 @@ pub struct HeadLook;
 /// Whether the head looks at the white sphere (the Kinematics window's switch).
 #[derive(Resource, Default)]
 pub struct LookAtSphere(pub bool);
+
+/// Limits for the neck and the head, so the look-at turns the head as a person would:
+/// each swings at most 35 degrees and twists at most 40 either way about the spine.
+pub fn neck_limits() -> IkJointLimits {
+    IkJointLimits::cone(Vec3::Y, 35f32.to_radians(), -0.7, 0.7)
+}
 
 /// The head's look-at: a chain of the neck and the head, turning the face (+Z) towards
 /// `target`. Disabled until switched on.
@@ -196,12 +203,11 @@ pub fn sync_tree_settings(
     wanted.effectors[0].orientation = chain.orientation;
     wanted.effectors.truncate(2);
     if in_tree {
-        wanted.effectors.push(IkEffector::new(
-            head.joints.clone(),
-            head.end_effector,
-            head.target,
-        ));
-        wanted.effectors[2].orientation = head.orientation;
+        wanted.effectors.push(
+            IkEffector::new(head.joints.clone(), head.end_effector, head.target)
+                .with_effector_offset(head.effector_offset)
+                .with_orientation(head.orientation),
+        );
     }
     if *tree != wanted {
         *tree = wanted;

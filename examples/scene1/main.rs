@@ -316,11 +316,18 @@ fn setup(
         chain.method = method;
     }
     commands.entity(right_arm).insert((IkArm, chain));
-    // The head's look-at lives on the neck.
+    // The head's look-at lives on the neck; the neck and the head are ball joints (in the
+    // both-hands tree too) with human-like limits.
     let neck = skeleton.joint("Neck").expect("the neck");
+    let head = skeleton.joint("Head").expect("the head");
     commands
         .entity(neck)
         .insert((hands::HeadLook, hands::head_look_chain(&skeleton, target)));
+    for joint in [neck, head] {
+        commands
+            .entity(joint)
+            .insert((IkJoint(IkJointModel::Ball), hands::neck_limits()));
+    }
     let left_arm = skeleton.joint(KYLE_LEFT_ARM[0]).expect("left arm");
     commands
         .entity(left_arm)

@@ -2,7 +2,7 @@
 
 use core::f32::consts::FRAC_PI_4;
 
-use glam::{Quat, Vec3, Vec3A};
+use glam::{Affine3A, Quat, Vec3, Vec3A};
 
 use nalgebra::Vector6;
 
@@ -155,6 +155,13 @@ pub struct Goal {
     pub rotation_weight: f32,
     /// The joint that should bend towards a point (an elbow towards a pole).
     pub pole: Option<Pole>,
+    /// Aim instead of reach: an eye, in the tip joint's frame, such that the line from
+    /// it through the effector should pass through `position` (a head looking at
+    /// something: put the effector on the line of sight). Only the sideways error
+    /// counts, so the eye may move freely; the error is the target's distance from the
+    /// point on the line at the target's distance (metres at the target), and the angle
+    /// of the line from the target is reported as the angle error.
+    pub aim_from: Option<Vec3>,
 }
 
 /// A pole (hint) target: at the start of each solve the chain turns about the line from
@@ -177,6 +184,7 @@ impl Goal {
             position_weight: 1.0,
             rotation_weight: DEFAULT_ROTATION_WEIGHT,
             pole: None,
+            aim_from: None,
         }
     }
 
@@ -186,6 +194,15 @@ impl Goal {
         self.rotation = Some(rotation);
         self.rotation_weight = weight;
         self
+    }
+
+    /// An aim goal: the line from `eye` (in the tip joint's frame) through the effector
+    /// should pass through `target`.
+    pub fn aim(target: Vec3, eye: Vec3) -> Self {
+        Self {
+            aim_from: Some(eye),
+            ..Self::position(target)
+        }
     }
 
     /// The goal with a pole for joint `joint`.
@@ -222,6 +239,17 @@ impl Goal {
                 requirement: "with rotation_weight, not both 0",
             });
         }
+        if let Some(eye) = self.aim_from {
+            if !eye.is_finite() {
+                return Err(IkError::NonFiniteEffector);
+            }
+            if self.rotation.is_some() {
+                return Err(IkError::InvalidParameter {
+                    name: "aim_from",
+                    requirement: "not with a rotation goal",
+                });
+            }
+        }
         if let Some(pole) = self.pole {
             if !pole.position.is_finite() {
                 return Err(IkError::NonFiniteTarget);
@@ -246,6 +274,53 @@ const POLE_FADE: f32 = 0.25;
 /// side in about 20 frames instead of flipping in one.
 const POLE_MAX_TURN: f32 = 0.15;
 
+/// An aim goal's error for an eye and an effector point on its line of sight (world):
+/// the sideways error (the target's offset from the line, perpendicular to it, scaled to
+/// the effector's distance from the eye, where the Jacobian moves the line), the
+/// chord from the target to the point on the line at the target's distance (which grows
+/// with the angle all the way to pi, so looking away is never "close"), the line's angle
+/// from the target, and the line's direction. Beyond 90 degrees the sideways error is
+/// the whole distance, across the line (any way across for a target right behind), so
+/// the step turns decisively.
+pub(crate) fn aim_error(eye: Vec3A, effector: Vec3A, target: Vec3A) -> (Vec3A, f32, f32, Vec3A) {
+    let sight = (effector - eye).normalize_or_zero();
+    let to_target = target - eye;
+    let along = sight.dot(to_target);
+    let distance = to_target.length();
+    let lever = (effector - eye).length();
+    let scale = if distance > 0.0 {
+        lever / distance
+    } else {
+        0.0
+    };
+    let mut sideways = (to_target - sight * along) * scale;
+    let chord = (to_target - sight * distance).length();
+    // atan2, not acos: exact at small angles in f32.
+    let angle = sight.cross(to_target).length().atan2(along);
+    if along < 0.0 && sight != Vec3A::ZERO {
+        let across = sideways
+            .try_normalize()
+            .unwrap_or_else(|| sight.any_orthonormal_vector());
+        sideways = across * lever;
+    }
+    (sideways, chord, angle, sight)
+}
+
+impl Goal {
+    /// The position error of an effector at `effector` on a tip joint at `tip` (world):
+    /// its distance to the target, or for an aim goal the chord from the target to the
+    /// line of sight at the target's distance.
+    pub fn position_error(&self, effector: Vec3, tip: &Affine3A) -> f32 {
+        match self.aim_from {
+            Some(eye) => {
+                let eye = tip.transform_point3a(eye.into());
+                aim_error(eye, effector.into(), self.position.into()).1
+            }
+            None => effector.distance(self.position),
+        }
+    }
+}
+
 /// The error of a pose against a goal.
 #[derive(Clone, Copy, Debug)]
 struct Residual {
@@ -259,10 +334,26 @@ struct Residual {
     /// The weighted error the acceptance rule decreases (the distance for position
     /// goals).
     cost: f32,
+    /// For an aim goal, the line of sight's direction (the position rows are projected
+    /// across it); zero otherwise.
+    sight: Vec3A,
 }
 
 impl Residual {
     fn measure(pose: &Pose, chain: &Chain, goal: &Goal) -> Self {
+        if let Some(eye) = goal.aim_from {
+            let eye = pose.tip_world.transform_point3a(eye.into());
+            let (position, distance, angle, sight) =
+                aim_error(eye, pose.effector, goal.position.into());
+            return Self {
+                position,
+                rotation: Vec3A::ZERO,
+                distance,
+                angle,
+                cost: distance,
+                sight,
+            };
+        }
         let position = Vec3A::from(goal.position) - pose.effector;
         let distance = position.length();
         let (rotation, angle) = match goal.rotation {
@@ -288,6 +379,7 @@ impl Residual {
             distance,
             angle,
             cost,
+            sight: Vec3A::ZERO,
         }
     }
 
@@ -388,7 +480,8 @@ impl Solver {
         }
         let target = Vec3A::from(goal.position);
         // Beyond the reach of the straightened chain: progress can only be a creep.
-        let out_of_reach = target.distance(self.pose.joint_world[0]) > reach;
+        let out_of_reach =
+            goal.aim_from.is_none() && target.distance(self.pose.joint_world[0]) > reach;
         let oriented = goal.rotation.is_some();
 
         let mut residual = Residual::measure(&self.pose, chain, goal);
@@ -424,6 +517,13 @@ impl Solver {
                         if *locked {
                             self.jacobian.lock(joint);
                         }
+                    }
+                }
+                // An aim goal moves the effector across its line of sight only.
+                let sight = aim_from.sight;
+                if sight != Vec3A::ZERO {
+                    for column in &mut self.jacobian.column {
+                        *column -= sight * sight.dot(*column);
                     }
                 }
                 if !self.step(settings, goal, &aim_from, max_error, max_angle) {
@@ -521,7 +621,8 @@ impl Solver {
             Some(limit) if length > limit => v * (limit / length),
             _ => v,
         };
-        let aim = clamp(residual.position, residual.distance, max_error);
+        // The step's own error (for an aim goal the sideways error, not the distance).
+        let aim = clamp(residual.position, residual.position.length(), max_error);
         self.delta.clear();
         self.delta.resize(self.jacobian.len(), 0.0);
         let finite = if goal.rotation.is_some() {

@@ -14,7 +14,7 @@ use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
 use nalgebra::DVector;
 
 use crate::chain::world_rotation;
-use crate::solver::{MAX_HALVINGS, STALL_FRACTION};
+use crate::solver::{MAX_HALVINGS, STALL_FRACTION, aim_error};
 use crate::{Goal, IkError, Joint, JointModel, SolveOutcome, SolveReport, SolveSettings};
 
 /// One joint of a [`Tree`].
@@ -182,6 +182,8 @@ struct EffectorError {
     rotation: Vec3A,
     distance: f32,
     angle: f32,
+    /// For an aim goal, the line of sight's direction; zero otherwise.
+    sight: Vec3A,
 }
 
 /// Reusable state of tree solves. Keep one per tree: its buffers are reused between
@@ -334,6 +336,7 @@ impl TreeSolver {
         let out_of_reach = tree.effectors.iter().enumerate().any(|(k, effector)| {
             let root = self.path_root(tree, effector.joint);
             self.active[k]
+                && goals[k].aim_from.is_none()
                 && goals[k].position_weight > 0.0
                 && Vec3A::from(goals[k].position).distance(self.world[root].translation)
                     > self.reach[k]
@@ -567,6 +570,22 @@ impl TreeSolver {
         errors.clear();
         let mut cost = 0.0f32;
         for (k, (effector, goal)) in tree.effectors.iter().zip(goals).enumerate() {
+            if let Some(eye) = goal.aim_from {
+                let eye = self.world[effector.joint].transform_point3a(eye.into());
+                let (position, distance, angle, sight) =
+                    aim_error(eye, self.effector_world[k], goal.position.into());
+                if self.active[k] {
+                    cost += (goal.position_weight * distance).powi(2);
+                }
+                errors.push(EffectorError {
+                    position,
+                    rotation: Vec3A::ZERO,
+                    distance,
+                    angle,
+                    sight,
+                });
+                continue;
+            }
             let position = Vec3A::from(goal.position) - self.effector_world[k];
             let distance = position.length();
             let (rotation, angle) = match goal.rotation {
@@ -592,6 +611,7 @@ impl TreeSolver {
                 rotation,
                 distance,
                 angle,
+                sight: Vec3A::ZERO,
             });
         }
         cost.sqrt()
@@ -681,7 +701,10 @@ impl TreeSolver {
                         if !self.on_path[k * n + j] {
                             continue;
                         }
-                        let moved = linear * axis.cross(to_effector(k));
+                        let mut moved = linear * axis.cross(to_effector(k));
+                        // An aim goal moves its effector across the line of sight only.
+                        let sight = self.aim[k].sight;
+                        moved -= sight * sight.dot(moved);
                         let row = self.row[k];
                         let wp = f64::from(goal.position_weight);
                         for i in 0..3 {
@@ -709,9 +732,10 @@ impl TreeSolver {
         };
         for (e, reach) in self.aim.iter_mut().zip(&self.reach) {
             let limit = fraction * reach;
-            if e.distance > limit {
-                e.position *= limit / e.distance;
-                e.distance = limit;
+            // The step's own error (for an aim goal the sideways error, not the chord).
+            let length = e.position.length();
+            if length > limit {
+                e.position *= limit / length;
             }
             let limit = fraction * PI;
             if e.angle > limit {
@@ -935,7 +959,7 @@ mod tests {
         solver.measure(&tree, &goals, true);
         let unclamped: Vec<Vec3A> = solver.aim.iter().map(|e| e.position).collect();
         solver.build(&tree, &goals, &settings);
-        assert!((solver.aim[0].distance - 0.5).abs() < 1e-6);
+        assert!((solver.aim[0].position.length() - 0.5).abs() < 1e-6);
         let axis =
             |errors: &[Vec3A]| (Vec3A::X.cross(errors[0]) + Vec3A::Y.cross(errors[1])).normalize();
         let clamped: Vec<Vec3A> = solver.aim.iter().map(|e| e.position).collect();

@@ -4,7 +4,7 @@
 use glam::{Quat, Vec3};
 use jacobian_ik::rigs::{SplitMix64, kyle_right_arm, seven_joint_arm};
 use jacobian_ik::{
-    Chain, Goal, JointLimits, JointModel, Method, SolveOutcome, SolveSettings, Solver,
+    Chain, Goal, Joint, JointLimits, JointModel, Method, SolveOutcome, SolveSettings, Solver,
 };
 
 /// The 7-joint arm with every hinge limited to `range` radians either side of its home
@@ -320,4 +320,102 @@ fn a_zero_weight_takes_its_error_out_of_the_goal() {
         .unwrap();
     assert_eq!(report.outcome, SolveOutcome::Converged, "{report:?}");
     assert!(report.error <= 1e-3);
+}
+
+/// A neck and a head (ball joints) at 1.5 m, the eye at the head joint and the effector
+/// on the line of sight 0.5 m ahead (+Z).
+fn neck_and_head() -> Chain {
+    Chain::new(
+        glam::Affine3A::from_translation(Vec3::new(0.0, 1.5, 0.0)),
+        Vec3::Z * 0.5,
+    )
+    .with_joint(Joint::new(Vec3::ZERO, JointModel::Ball))
+    .with_joint(Joint::new(Vec3::Y * 0.1, JointModel::Ball))
+}
+
+#[test]
+fn aim_goals_point_the_line_of_sight_at_targets_near_and_far() {
+    let rest = neck_and_head();
+    let mut random = SplitMix64::new(41);
+    let settings = SolveSettings {
+        max_iterations: 50,
+        ..Default::default()
+    };
+    let count = 200;
+    let mut reached = 0;
+    for _ in 0..count {
+        // In front of the head, 0.2 to 20 m away.
+        let direction = Vec3::new(
+            random.range(-1.0, 1.0),
+            random.range(-0.7, 0.7),
+            random.range(0.3, 1.0),
+        )
+        .normalize();
+        let distance = 0.2 * 100f32.powf(random.next_f32());
+        let eye = rest.tip_matrix().translation;
+        let target = Vec3::from(eye) + direction * distance;
+        let mut chain = rest.clone();
+        let report = Solver::default()
+            .solve_goal(&mut chain, &Goal::aim(target, Vec3::ZERO), &settings)
+            .unwrap();
+        if report.outcome == SolveOutcome::Converged {
+            reached += 1;
+            let tip = chain.tip_matrix();
+            let sight = Vec3::from(tip.matrix3 * glam::Vec3A::Z);
+            let to_target = target - Vec3::from(tip.translation);
+            let angle = sight.cross(to_target).length().atan2(sight.dot(to_target));
+            // 1 mm at the target's distance from the eye (which the neck moves).
+            let distance = to_target.length();
+            assert!(
+                angle <= 1.01e-3 / distance + 1e-5,
+                "{angle} at {distance} m"
+            );
+            assert!((report.angle_error - angle).abs() < 1e-4);
+        }
+    }
+    println!("aim goals: {reached}/{count}");
+    assert!(reached >= 195, "{reached}/{count}");
+}
+
+#[test]
+fn an_aim_goal_ignores_the_distance_to_the_target() {
+    // A target straight ahead, at any distance, is already looked at: no iteration, no
+    // motion (a "reach the point on the line" goal would pull the head along the line).
+    let rest = neck_and_head();
+    for distance in [0.2, 0.5, 3.0, 40.0] {
+        let target = Vec3::new(0.0, 1.6, distance);
+        let mut chain = rest.clone();
+        let report = Solver::default()
+            .solve_goal(
+                &mut chain,
+                &Goal::aim(target, Vec3::ZERO),
+                &SolveSettings::default(),
+            )
+            .unwrap();
+        assert_eq!(report.outcome, SolveOutcome::Converged);
+        assert_eq!(report.iterations, 0);
+        assert_eq!(chain, rest);
+    }
+    // Behind the head is as far as it gets, not "on the line".
+    let mut chain = rest.clone();
+    let behind = Goal::aim(Vec3::new(0.0, 1.6, -2.0), Vec3::ZERO);
+    Solver::default()
+        .solve_goal(
+            &mut chain,
+            &behind,
+            &SolveSettings {
+                max_iterations: 100,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+    let sight = Vec3::from(chain.tip_matrix().matrix3 * glam::Vec3A::Z);
+    assert!(sight.z < -0.99, "{sight}");
+    // An aim goal with a rotation goal too is rejected.
+    let both = Goal::aim(Vec3::ONE, Vec3::ZERO).with_rotation(Quat::IDENTITY, 0.2);
+    assert!(
+        Solver::default()
+            .solve_goal(&mut chain, &both, &SolveSettings::default())
+            .is_err()
+    );
 }
