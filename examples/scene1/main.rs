@@ -434,6 +434,7 @@ fn run_script(
     mut fk: Query<&mut FkController, With<FkArm>>,
     ik: Query<Entity, With<IkArm>>,
     tree: Query<Entity, With<hands::BothHands>>,
+    mut debug: ResMut<KinematicsDebugDraw>,
 ) {
     script.frame += 1;
     let frame = script.frame;
@@ -444,8 +445,10 @@ fn run_script(
         // What a user does first: select the sphere, open CAV -> Kinematics.
         commands.entity(target).insert(GizmoTarget::default());
         ui::open_kinematics(&mut state, &mut fk);
-        // With both hands the inspector would hide the blue sphere.
+        // With both hands the inspector would hide the blue sphere; the tree's bones
+        // (and the head's line of sight) are drawn instead.
         state.inspector_open = !script.both_hands;
+        debug.chain |= script.both_hands;
         state.inspected = if script.both_hands {
             tree.single().ok()
         } else {
