@@ -186,6 +186,17 @@ struct EffectorError {
     sight: Vec3A,
 }
 
+/// Which error buffer a measurement fills.
+#[derive(Clone, Copy)]
+enum Slot {
+    /// The accepted pose's errors.
+    Errors,
+    /// The errors the step aims at.
+    Aim,
+    /// A trial step's errors.
+    Candidate,
+}
+
 /// Reusable state of tree solves. Keep one per tree: its buffers are reused between
 /// frames.
 #[derive(Clone, Debug, Default)]
@@ -303,7 +314,7 @@ impl TreeSolver {
         // Every effector's error in the final pose.
         self.active.clear();
         self.active.resize(tree.effectors.len(), true);
-        self.measure(tree, goals, false);
+        self.measure(tree, goals, Slot::Errors);
         let counted = |weight: f32, value: f32| if weight > 0.0 { value } else { 0.0 };
         let (error, angle_error) =
             self.errors
@@ -342,7 +353,7 @@ impl TreeSolver {
                     > self.reach[k]
         });
 
-        let mut cost = self.measure(tree, goals, false);
+        let mut cost = self.measure(tree, goals, Slot::Errors);
         let mut iterations = 0;
         let mut outcome = SolveOutcome::Moving;
         while !self.within(goals, settings, false) {
@@ -392,7 +403,7 @@ impl TreeSolver {
                     joint.joint.rotation = *rotation;
                 }
                 self.evaluate(tree);
-                self.measure(tree, goals, true);
+                self.measure(tree, goals, Slot::Aim);
             }
 
             // Accept the step only if the weighted error shrinks; otherwise halve it.
@@ -404,7 +415,7 @@ impl TreeSolver {
                     clamp_all(tree);
                 }
                 self.evaluate(tree);
-                let candidate = self.measure_into_candidate(tree, goals);
+                let candidate = self.measure(tree, goals, Slot::Candidate);
                 if candidate < cost {
                     accepted = Some(candidate);
                     break;
@@ -550,19 +561,22 @@ impl TreeSolver {
         Ok(())
     }
 
-    /// Measures every effector's error into `errors` (or `aim` when `aim` is set) and
-    /// returns the weighted cost.
-    fn measure(&mut self, tree: &Tree, goals: &[Goal], aim: bool) -> f32 {
-        let mut errors = core::mem::take(if aim { &mut self.aim } else { &mut self.errors });
+    /// Measures every effector's error into the buffer `into` and returns the weighted
+    /// cost.
+    fn measure(&mut self, tree: &Tree, goals: &[Goal], into: Slot) -> f32 {
+        let slot = match into {
+            Slot::Errors => &mut self.errors,
+            Slot::Aim => &mut self.aim,
+            Slot::Candidate => &mut self.candidate,
+        };
+        // Taken out for the measurement, which reads the rest of the solver.
+        let mut errors = core::mem::take(slot);
         let cost = self.measure_with(tree, goals, &mut errors);
-        *(if aim { &mut self.aim } else { &mut self.errors }) = errors;
-        cost
-    }
-
-    fn measure_into_candidate(&mut self, tree: &Tree, goals: &[Goal]) -> f32 {
-        let mut errors = core::mem::take(&mut self.candidate);
-        let cost = self.measure_with(tree, goals, &mut errors);
-        self.candidate = errors;
+        match into {
+            Slot::Errors => self.errors = errors,
+            Slot::Aim => self.aim = errors,
+            Slot::Candidate => self.candidate = errors,
+        }
         cost
     }
 
@@ -882,6 +896,20 @@ mod tests {
         tree
     }
 
+    /// A solver with every effector active, its Jacobian built for `tree`'s pose.
+    fn built(tree: &Tree, goals: &[Goal], settings: &SolveSettings) -> TreeSolver {
+        let mut solver = TreeSolver {
+            active: vec![true; goals.len()],
+            ..Default::default()
+        };
+        solver.layout(tree, goals);
+        solver.evaluate(tree);
+        solver.check_bones(tree).unwrap();
+        solver.measure(tree, goals, Slot::Aim);
+        solver.build(tree, goals, settings);
+        solver
+    }
+
     #[test]
     fn columns_match_finite_differences_for_every_effector() {
         let tree = two_arms();
@@ -890,15 +918,7 @@ mod tests {
             Goal::position(Vec3::new(-0.6, 1.1, 0.3)),
             Goal::position(Vec3::new(0.5, 1.5, 0.2)).with_rotation(Quat::from_rotation_y(1.0), 1.0),
         ];
-        let mut solver = TreeSolver {
-            active: vec![true; 2],
-            ..Default::default()
-        };
-        solver.layout(&tree, &goals);
-        solver.evaluate(&tree);
-        solver.check_bones(&tree).unwrap();
-        solver.measure(&tree, &goals, true);
-        solver.build(&tree, &goals, &SolveSettings::default());
+        let solver = built(&tree, &goals, &SolveSettings::default());
         assert_eq!(solver.rows, 9);
         // Ball, hinge, ball, adaptive, ball, hinge.
         assert_eq!(solver.columns.len(), 3 + 1 + 3 + 1 + 3 + 1);
@@ -949,16 +969,10 @@ mod tests {
             Goal::position(Vec3::new(0.1, 1.0, 0.0)),
         ];
         let settings = SolveSettings::default();
-        let mut solver = TreeSolver {
-            active: vec![true; 2],
-            ..Default::default()
-        };
-        solver.layout(&tree, &goals);
-        solver.evaluate(&tree);
-        solver.check_bones(&tree).unwrap();
-        solver.measure(&tree, &goals, true);
-        let unclamped: Vec<Vec3A> = solver.aim.iter().map(|e| e.position).collect();
-        solver.build(&tree, &goals, &settings);
+        let unclamped: Vec<Vec3A> = (0..2)
+            .map(|k| Vec3A::from(goals[k].position - tree.effector_position(k)))
+            .collect();
+        let solver = built(&tree, &goals, &settings);
         assert!((solver.aim[0].position.length() - 0.5).abs() < 1e-6);
         let axis =
             |errors: &[Vec3A]| (Vec3A::X.cross(errors[0]) + Vec3A::Y.cross(errors[1])).normalize();
@@ -976,14 +990,7 @@ mod tests {
     fn a_joint_moves_only_the_effectors_below_it() {
         let tree = two_arms();
         let goals = [Goal::position(Vec3::ONE), Goal::position(Vec3::ONE)];
-        let mut solver = TreeSolver {
-            active: vec![true; 2],
-            ..Default::default()
-        };
-        solver.layout(&tree, &goals);
-        solver.evaluate(&tree);
-        solver.measure(&tree, &goals, true);
-        solver.build(&tree, &goals, &SolveSettings::default());
+        let solver = built(&tree, &goals, &SolveSettings::default());
         for (c, column) in solver.columns.iter().enumerate() {
             let joint = solver.column_joint[c];
             let right = column.rows(0, 3).norm();
