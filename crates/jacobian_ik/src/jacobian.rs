@@ -1,181 +1,367 @@
-//! Jacobian columns: how fast the end effector moves when each joint rotates.
+//! Forward kinematics for the solver, and the Jacobian: how fast each end effector moves
+//! (and turns) when each joint rotates.
 //!
 //! Every column is computed in the joint's parent frame and mapped to world with the
 //! parent's linear part, so parents with non-uniform scale are handled exactly:
-//! rotating joint `i` by `theta` about a parent-frame axis `b` moves the effector by
+//! rotating joint `i` by `theta` about a parent-frame axis `b` moves an effector by
 //! `L_parent (b x r) theta` to first order, where `r` is the joint-to-effector vector in
-//! the parent frame. With a similarity parent this is the textbook `a x (s - p)`
-//! (Buss 2004, section 2).
+//! the parent frame, built from relative vectors (not world differences, which lose
+//! precision far from the origin). With a similarity parent this is the textbook
+//! `a x (s - p)` (Buss 2004, section 2).
 
-use glam::{Mat3A, Vec3A};
+use glam::{Affine3A, Mat3A, Vec3A};
 
-use crate::DofBuffer;
-use crate::chain::{Chain, JointModel, Pose};
-
-/// The Jacobian of the end effector position: one column per degree of freedom.
-#[derive(Clone, Debug, Default)]
-pub(crate) struct Jacobian {
-    /// Index of the joint each column belongs to (non-decreasing).
-    pub joint: DofBuffer<usize>,
-    /// Unit rotation axis of each column, in the joint's parent frame.
-    pub axis: DofBuffer<Vec3A>,
-    /// World-space column `d s / d theta` (metres per radian).
-    pub column: DofBuffer<Vec3A>,
-    /// World-space angular column `d omega / d theta` (the world rotation axis), built
-    /// only for orientation goals (empty otherwise).
-    pub angular: Vec<Vec3A>,
-}
+use crate::goal::{EffectorError, Goal};
+use crate::skeleton::{JointModel, Skeleton};
 
 /// Cross products below this (relative to the lengths involved) count as zero.
 const DEGENERATE: f32 = 1e-6;
 
-impl Jacobian {
-    /// Builds the columns for `chain` in `pose`, for a world-space error `error`
-    /// (`target - effector`, used by the adaptive axis model only).
-    pub fn build(&mut self, chain: &Chain, pose: &Pose, error: Vec3A) {
-        self.build_with(chain, pose, error, false);
-    }
+/// World transforms of a skeleton's pose.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Pose {
+    /// World transform of each joint's parent frame.
+    pub parent_world: Vec<Affine3A>,
+    /// World transform of each joint.
+    pub world: Vec<Affine3A>,
+    /// World position of each effector.
+    pub effector: Vec<Vec3A>,
+}
 
-    /// As [`Jacobian::build`], with the angular rows too when `angular` is set. The
-    /// angular column of a rotation about parent-frame axis `b` is the world axis
-    /// `normalize(L_parent b)`: exact for parents without shear (rotation and uniform
-    /// scale), the nearest rotation otherwise.
-    pub fn build_with(&mut self, chain: &Chain, pose: &Pose, error: Vec3A, angular: bool) {
-        self.clear();
-        for (index, joint) in chain.joints.iter().enumerate() {
-            let linear = pose.parent_world[index].matrix3;
-            let r = pose.to_effector[index];
-            match joint.model {
-                JointModel::Adaptive => {
-                    // With an orientation goal the adaptive plane still follows the
-                    // position error; rotation is taken up by the other joints.
-                    self.push(index, linear, r, adaptive_axis(linear, r, error));
-                }
-                JointModel::Ball => {
-                    for axis in [Vec3A::X, Vec3A::Y, Vec3A::Z] {
-                        self.push(index, linear, r, axis);
-                    }
-                }
-                JointModel::Hinge { axis } => {
-                    let axis = (Mat3A::from_quat(joint.rotation) * Vec3A::from(axis)).normalize();
-                    self.push(index, linear, r, axis);
-                }
-            }
+impl Pose {
+    /// Forward kinematics of `skeleton` into the buffers (no allocation once they have
+    /// grown to its size). `framed[j]` says whether joint `j`'s frame is not the
+    /// identity (a product saved per joint and evaluation otherwise).
+    pub fn evaluate(&mut self, skeleton: &Skeleton, framed: &[bool]) {
+        self.parent_world.clear();
+        self.world.clear();
+        for (j, joint) in skeleton.joints.iter().enumerate() {
+            let parent = match joint.parent {
+                Some(parent) if framed[j] => self.world[parent] * joint.frame,
+                Some(parent) => self.world[parent],
+                None => joint.frame,
+            };
+            self.parent_world.push(parent);
+            self.world.push(parent * joint.local_matrix());
         }
-        if angular {
-            for (axis, &joint) in self.axis.iter().zip(&self.joint) {
-                let world = pose.parent_world[joint].matrix3 * *axis;
-                self.angular.push(world.normalize_or_zero());
-            }
+        self.effector.clear();
+        for effector in &skeleton.effectors {
+            let world = &self.world[effector.joint];
+            self.effector
+                .push(world.transform_point3a(effector.offset.into()));
         }
-    }
-
-    /// Removes a joint's degrees of freedom from this Jacobian (zero columns: every
-    /// method then leaves that joint still).
-    pub fn lock(&mut self, joint: usize) {
-        for k in 0..self.column.len() {
-            if self.joint[k] == joint {
-                self.column[k] = Vec3A::ZERO;
-                if let Some(angular) = self.angular.get_mut(k) {
-                    *angular = Vec3A::ZERO;
-                }
-            }
-        }
-    }
-
-    #[inline]
-    fn push(&mut self, joint: usize, linear: Mat3A, r: Vec3A, axis: Vec3A) {
-        self.joint.push(joint);
-        self.axis.push(axis);
-        self.column.push(linear * axis.cross(r));
-    }
-
-    /// Number of columns.
-    #[inline]
-    pub fn len(&self) -> usize {
-        self.column.len()
-    }
-
-    /// Forgets every column.
-    pub fn clear(&mut self) {
-        self.joint.clear();
-        self.axis.clear();
-        self.column.clear();
-        self.angular.clear();
     }
 }
 
-/// The coursework's adaptive axis, generalised to any parent frame: the unit axis `b`
-/// that maximises `e . L (b x r)`, which is `normalize(r x L^T e)`. For a rotation
-/// parent this is the world axis `(s - p) x (t - p)`, perpendicular to the plane through
-/// joint, effector and target.
-///
-/// When joint, effector and target are collinear (or the target is reached) the plane is
-/// undefined; a fixed perpendicular of `r` is used so the column stays well defined.
-#[inline]
-fn adaptive_axis(linear: Mat3A, r: Vec3A, error: Vec3A) -> Vec3A {
-    let pulled = linear.transpose() * error;
-    let axis = r.cross(pulled);
-    let scale = r.length() * pulled.length();
-    let length = axis.length();
-    if length > DEGENERATE * scale && length > 0.0 {
-        axis / length
-    } else if let Some(direction) = r.try_normalize() {
-        direction.any_orthonormal_vector()
-    } else {
-        Vec3A::X
+/// Which joints move which effector, the rows of the effectors being solved, and the
+/// columns.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Layout {
+    /// Joints in the skeleton.
+    pub joints: usize,
+    /// `on_path[k * joints + j]`: joint `j` moves effector `k`.
+    pub on_path: Vec<bool>,
+    /// The effectors being solved (one root's subtree).
+    pub active: Vec<bool>,
+    /// Each effector's first row (meaningful for active effectors).
+    pub row: Vec<usize>,
+    /// Rows in all: 3 per active effector, 6 with an orientation goal.
+    pub rows: usize,
+    /// The joint of each column (non-decreasing).
+    pub column_joint: Vec<usize>,
+}
+
+impl Layout {
+    /// The paths of every effector (over the whole skeleton, not only active ones).
+    pub fn paths(&mut self, skeleton: &Skeleton) {
+        let n = skeleton.joints.len();
+        self.joints = n;
+        self.on_path.clear();
+        self.on_path.resize(n * skeleton.effectors.len(), false);
+        for k in 0..skeleton.effectors.len() {
+            for j in skeleton.path(k) {
+                self.on_path[k * n + j] = true;
+            }
+        }
+    }
+
+    /// Whether joint `j` moves effector `k`.
+    #[inline]
+    pub fn moves(&self, k: usize, j: usize) -> bool {
+        self.on_path[k * self.joints + j]
+    }
+
+    /// The rows and columns for the effectors in `active`.
+    pub fn select(&mut self, skeleton: &Skeleton, goals: &[Goal]) {
+        self.row.clear();
+        self.rows = 0;
+        for (goal, active) in goals.iter().zip(&self.active) {
+            self.row.push(self.rows);
+            if *active {
+                self.rows += if goal.rotation.is_some() { 6 } else { 3 };
+            }
+        }
+        self.column_joint.clear();
+        for (j, joint) in skeleton.joints.iter().enumerate() {
+            let moves_any = (0..skeleton.effectors.len()).any(|k| self.active[k] && self.moves(k, j));
+            if moves_any {
+                self.column_joint
+                    .extend(core::iter::repeat_n(j, joint.model.dofs()));
+            }
+        }
+    }
+}
+
+/// The weighted Jacobian of the active effectors: one column per degree of freedom,
+/// column-major.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Jacobian {
+    /// Unit rotation axis of each column, in its joint's parent frame.
+    pub axis: Vec<Vec3A>,
+    /// `rows` values per column: each active effector's position rows (weighted), then
+    /// its orientation rows (weighted) when it has an orientation goal.
+    pub values: Vec<f64>,
+    /// Scratch: the vector from joint `j` to effector `k` in `j`'s parent frame, at
+    /// `k * joints + j` (for joints on the effector's path).
+    to_effector: Vec<Vec3A>,
+}
+
+impl Jacobian {
+    /// Builds the columns of `layout` for `skeleton` in `pose`, aimed at the errors `aim`
+    /// (the adaptive axes follow them); `locked` joints get zero columns.
+    pub fn build(
+        &mut self,
+        skeleton: &Skeleton,
+        pose: &Pose,
+        layout: &Layout,
+        goals: &[Goal],
+        aim: &[EffectorError],
+        locked: Option<&[bool]>,
+    ) {
+        let n = skeleton.joints.len();
+        // Backward pass: each effector in the frame of every joint above it.
+        self.to_effector.clear();
+        self.to_effector.resize(n * skeleton.effectors.len(), Vec3A::ZERO);
+        for (k, effector) in skeleton.effectors.iter().enumerate() {
+            if !layout.active[k] {
+                continue;
+            }
+            let mut local = Vec3A::from(effector.offset);
+            let mut joint = Some(effector.joint);
+            while let Some(j) = joint {
+                let bone = &skeleton.joints[j];
+                let r = Mat3A::from_quat(bone.rotation) * (local * Vec3A::from(bone.scale));
+                self.to_effector[k * n + j] = r;
+                local = Vec3A::from(bone.translation) + r;
+                if bone.parent.is_some() && bone.frame != Affine3A::IDENTITY {
+                    local = bone.frame.transform_point3a(local);
+                }
+                joint = bone.parent;
+            }
+        }
+
+        let rows = layout.rows;
+        let columns = layout.column_joint.len();
+        self.axis.clear();
+        self.values.clear();
+        self.values.resize(rows * columns, 0.0);
+        let mut c = 0;
+        while c < columns {
+            let j = layout.column_joint[c];
+            let joint = &skeleton.joints[j];
+            let linear = pose.parent_world[j].matrix3;
+            let mut axes = [Vec3A::ZERO; 3];
+            let dofs = match joint.model {
+                JointModel::Adaptive => {
+                    axes[0] = self.adaptive_axis(layout, goals, aim, linear, j);
+                    1
+                }
+                JointModel::Ball => {
+                    axes = [Vec3A::X, Vec3A::Y, Vec3A::Z];
+                    3
+                }
+                JointModel::Hinge { axis } => {
+                    axes[0] = (Mat3A::from_quat(joint.rotation) * Vec3A::from(axis)).normalize();
+                    1
+                }
+            };
+            let free = !locked.is_some_and(|locked| locked[j]);
+            for axis in &axes[..dofs] {
+                self.axis.push(*axis);
+                if free {
+                    let column = &mut self.values[c * rows..(c + 1) * rows];
+                    let angular = (linear * *axis).normalize_or_zero();
+                    for (k, goal) in goals.iter().enumerate() {
+                        if !(layout.active[k] && layout.moves(k, j)) {
+                            continue;
+                        }
+                        let mut moved = linear * axis.cross(self.to_effector[k * n + j]);
+                        // An aim goal moves its effector across the line of sight only.
+                        let sight = aim[k].sight;
+                        moved -= sight * sight.dot(moved);
+                        let row = layout.row[k];
+                        let wp = f64::from(goal.position_weight);
+                        for i in 0..3 {
+                            column[row + i] = wp * f64::from(moved[i]);
+                        }
+                        if goal.rotation.is_some() {
+                            let wr = f64::from(goal.rotation_weight);
+                            for i in 0..3 {
+                                column[row + 3 + i] = wr * f64::from(angular[i]);
+                            }
+                        }
+                    }
+                }
+                c += 1;
+            }
+        }
+    }
+
+    /// The coursework's adaptive axis, generalised to any parent frame and to several
+    /// effectors: the unit axis `b` (in the parent frame) that maximises
+    /// `sum_k w_k^2 e_k . L (b x r_k)`, which is `normalize(sum_k r_k x L^T e_k w_k^2)`.
+    /// For one effector and a rotation parent this is the world axis
+    /// `(s - p) x (t - p)`, perpendicular to the plane through joint, effector and
+    /// target.
+    ///
+    /// When joint, effector and target are collinear (or the target is reached) the plane
+    /// is undefined; a fixed perpendicular of `r` is used so the column stays defined.
+    fn adaptive_axis(
+        &self,
+        layout: &Layout,
+        goals: &[Goal],
+        aim: &[EffectorError],
+        linear: Mat3A,
+        j: usize,
+    ) -> Vec3A {
+        let n = layout.joints;
+        let mut sum = Vec3A::ZERO;
+        let mut scale = 0.0;
+        let mut first = None;
+        for (k, goal) in goals.iter().enumerate() {
+            if !(layout.active[k] && layout.moves(k, j)) {
+                continue;
+            }
+            let r = self.to_effector[k * n + j];
+            let pulled = linear.transpose() * aim[k].position * goal.position_weight.powi(2);
+            sum += r.cross(pulled);
+            scale += r.length() * pulled.length();
+            first.get_or_insert(r);
+        }
+        let length = sum.length();
+        if length > DEGENERATE * scale && length > 0.0 {
+            sum / length
+        } else if let Some(direction) = first.and_then(Vec3A::try_normalize) {
+            direction.any_orthonormal_vector()
+        } else {
+            Vec3A::X
+        }
+    }
+
+    /// The world-space position column of column `c` for the effector whose rows start
+    /// at `row`, unweighted by `weight`.
+    pub fn position_column(&self, rows: usize, c: usize, row: usize, weight: f32) -> Vec3A {
+        let column = &self.values[c * rows + row..c * rows + row + 3];
+        let unweight = if weight > 0.0 { 1.0 / f64::from(weight) } else { 0.0 };
+        Vec3A::new(
+            (column[0] * unweight) as f32,
+            (column[1] * unweight) as f32,
+            (column[2] * unweight) as f32,
+        )
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::chain::Joint;
-    use glam::{Affine3A, Quat, Vec3};
+    use crate::skeleton::{Chain, Joint};
+    use glam::{Quat, Vec3};
 
-    /// Applies a rotation of `h` about column `k`'s axis and returns the effector.
-    fn rotated_effector(chain: &Chain, jacobian: &Jacobian, k: usize, h: f32) -> Vec3 {
-        let mut moved = chain.clone();
-        let joint = &mut moved.joints[jacobian.joint[k]];
-        joint.rotation = Quat::from_axis_angle(jacobian.axis[k].into(), h) * joint.rotation;
-        moved.end_effector_position()
+    /// A solver-side view of `skeleton` towards `goals`: the pose, every effector
+    /// active, and the Jacobian built.
+    fn built(skeleton: &Skeleton, goals: &[Goal]) -> (Pose, Layout, Jacobian) {
+        let framed: Vec<bool> = skeleton
+            .joints
+            .iter()
+            .map(|j| j.parent.is_some() && j.frame != Affine3A::IDENTITY)
+            .collect();
+        let mut pose = Pose::default();
+        pose.evaluate(skeleton, &framed);
+        let mut layout = Layout::default();
+        layout.paths(skeleton);
+        layout.active = vec![true; goals.len()];
+        layout.select(skeleton, goals);
+        let aim: Vec<EffectorError> = skeleton
+            .effectors
+            .iter()
+            .enumerate()
+            .map(|(k, e)| {
+                EffectorError::measure(&goals[k], &pose.world[e.joint], pose.effector[k], e.rotation)
+            })
+            .collect();
+        let mut jacobian = Jacobian::default();
+        jacobian.build(skeleton, &pose, &layout, goals, &aim, None);
+        (pose, layout, jacobian)
     }
 
-    fn check_against_finite_differences(chain: &Chain, target: Vec3) {
-        let mut pose = Pose::default();
-        pose.evaluate(chain);
-        let mut jacobian = Jacobian::default();
-        jacobian.build(chain, &pose, Vec3A::from(target) - pose.effector);
-        assert_eq!(jacobian.len(), chain.dofs());
+    /// Every column against central differences of every effector's position (and, for
+    /// effectors with an orientation goal, of its rotation, to `angular_tolerance`).
+    fn check_against_finite_differences(skeleton: &Skeleton, goals: &[Goal], angular: f32) {
+        let (_, layout, jacobian) = built(skeleton, goals);
+        assert_eq!(layout.column_joint.len(), skeleton.dofs());
         let h = 1e-3;
-        for k in 0..jacobian.len() {
-            // Central difference: error O(h^2).
-            let plus = rotated_effector(chain, &jacobian, k, h);
-            let minus = rotated_effector(chain, &jacobian, k, -h);
-            let numeric = (plus - minus) / (2.0 * h);
-            let analytic = Vec3::from(jacobian.column[k]);
-            let scale = analytic.length().max(1.0);
-            assert!(
-                (numeric - analytic).length() < 2e-3 * scale,
-                "column {k}: analytic {analytic:?}, numeric {numeric:?}"
-            );
+        for (c, &j) in layout.column_joint.iter().enumerate() {
+            let turned = |h: f32| {
+                let mut moved = skeleton.clone();
+                let joint = &mut moved.joints[j];
+                joint.rotation = Quat::from_axis_angle(jacobian.axis[c].into(), h) * joint.rotation;
+                moved
+            };
+            let (plus, minus) = (turned(h), turned(-h));
+            let column = &jacobian.values[c * layout.rows..(c + 1) * layout.rows];
+            for (k, goal) in goals.iter().enumerate() {
+                let row = layout.row[k];
+                let numeric = (plus.effector_position(k) - minus.effector_position(k)) / (2.0 * h);
+                let actual = Vec3::new(column[row] as f32, column[row + 1] as f32, column[row + 2] as f32);
+                let scale = numeric.length().max(1.0);
+                assert!(
+                    actual.distance(numeric) < 2e-3 * scale,
+                    "column {c} (joint {j}), effector {k}: {actual} vs {numeric}"
+                );
+                if goal.rotation.is_some() {
+                    let turn = plus.effector_rotation(k) * minus.effector_rotation(k).inverse();
+                    let numeric = turn.to_scaled_axis() / (2.0 * h);
+                    let actual = Vec3::new(
+                        column[row + 3] as f32,
+                        column[row + 4] as f32,
+                        column[row + 5] as f32,
+                    ) / goal.rotation_weight;
+                    assert!(
+                        actual.distance(numeric) < angular,
+                        "angular column {c} (joint {j}), effector {k}: {actual} vs {numeric}"
+                    );
+                }
+            }
         }
     }
 
-    fn arm(model: JointModel, base: Affine3A) -> Chain {
+    fn arm(model: JointModel, base: Affine3A) -> Skeleton {
         Chain::new(base, Vec3::new(-0.09, -0.10, 0.01))
             .with_joint(Joint::new(Vec3::ZERO, model).with_rotation(Quat::from_rotation_z(0.3)))
             .with_joint(
                 Joint::new(Vec3::new(-0.17, -0.17, -0.06), model)
-                    .with_rotation(Quat::from_rotation_x(-0.5)),
+                    .with_rotation(Quat::from_rotation_x(-0.5))
+                    .with_scale(Vec3::new(1.5, 0.5, 2.0)),
             )
             .with_joint(
                 Joint::new(Vec3::new(-0.17, -0.25, 0.04), model)
                     .with_rotation(Quat::from_rotation_y(0.8)),
             )
+            .with_effector_rotation(Quat::from_rotation_x(0.4))
+            .build()
     }
 
-    /// Chain bases: a translation, a rotated 0.01 scale, and a non-uniform scale.
+    /// Bases: a translation, a rotated 0.01 scale, and a non-uniform scale.
     fn bases() -> [Affine3A; 3] {
         [
             Affine3A::from_translation(Vec3::new(-0.19, 1.39, -0.03)),
@@ -192,126 +378,165 @@ mod tests {
         ]
     }
 
+    const MODELS: [JointModel; 3] = [
+        JointModel::Adaptive,
+        JointModel::Ball,
+        JointModel::Hinge {
+            axis: Vec3::new(0.3, 1.0, -0.2),
+        },
+    ];
+
     #[test]
-    fn columns_match_finite_differences_for_every_joint_model() {
-        let models = [
-            JointModel::Adaptive,
-            JointModel::Ball,
-            JointModel::Hinge {
-                axis: Vec3::new(0.3, 1.0, -0.2),
-            },
-        ];
+    fn chain_columns_match_finite_differences_for_every_joint_model() {
         for base in bases() {
-            for model in models {
+            for model in MODELS {
                 let chain = arm(model, base);
                 let target = base.transform_point3(Vec3::new(-0.3, -0.2, 0.3));
-                check_against_finite_differences(&chain, target);
+                check_against_finite_differences(&chain, &[Goal::position(target)], 0.0);
             }
         }
     }
 
     #[test]
     fn angular_columns_match_finite_differences_of_the_effector_rotation() {
-        // Parents without shear (rotation and uniform scale), where the angular column
-        // is exact: all but the last of `bases`.
-        let models = [
-            JointModel::Ball,
-            JointModel::Hinge {
-                axis: Vec3::new(0.3, 1.0, -0.2),
-            },
-        ];
+        // Bases without shear (rotation and uniform scale), where the angular column is
+        // exact (the scaled joint is made uniform here for the same reason).
         for base in &bases()[..2] {
-            for model in models {
-                let mut chain = arm(model, *base);
-                chain.effector_rotation = Quat::from_rotation_x(0.4);
-                let mut pose = Pose::default();
-                pose.evaluate(&chain);
-                let mut jacobian = Jacobian::default();
-                jacobian.build_with(&chain, &pose, Vec3A::X, true);
-                assert_eq!(jacobian.angular.len(), jacobian.len());
-                let h = 1e-3;
-                for k in 0..jacobian.len() {
-                    let turned = |h: f32| {
-                        let mut moved = chain.clone();
-                        let joint = &mut moved.joints[jacobian.joint[k]];
-                        joint.rotation =
-                            Quat::from_axis_angle(jacobian.axis[k].into(), h) * joint.rotation;
-                        moved.end_effector_rotation()
-                    };
-                    let numeric = (turned(h) * turned(-h).inverse()).to_scaled_axis() / (2.0 * h);
-                    let analytic = Vec3::from(jacobian.angular[k]);
-                    assert!(
-                        (numeric - analytic).length() < 2e-3,
-                        "column {k}: analytic {analytic:?}, numeric {numeric:?}"
-                    );
-                }
+            for model in &MODELS[1..] {
+                let mut chain = arm(*model, *base);
+                chain.joints[1].scale = Vec3::splat(1.3);
+                let goal = Goal::position(Vec3::ONE).with_rotation(Quat::IDENTITY, 0.5);
+                check_against_finite_differences(&chain, &[goal], 2e-3);
+            }
+        }
+    }
+
+    /// A spine with two three-joint arms of mixed joint models, a scaled and rotated
+    /// frame between the spine and the left arm, and non-uniform scale in the right arm.
+    fn two_arms() -> Skeleton {
+        let mut tree = Skeleton::default();
+        let base =
+            Affine3A::from_rotation_translation(Quat::from_rotation_y(0.3), Vec3::new(0.1, 1.0, -0.2));
+        let spine = tree.add_root(
+            base,
+            Joint::new(Vec3::ZERO, JointModel::Ball).with_rotation(Quat::from_rotation_x(0.2)),
+        );
+        let chest = tree.add_joint(spine, Joint::new(Vec3::Y * 0.3, JointModel::Hinge { axis: Vec3::Z }));
+        let right = tree.add_joint(
+            chest,
+            Joint::new(Vec3::new(-0.2, 0.1, 0.0), JointModel::Ball)
+                .with_scale(Vec3::new(1.0, 1.3, 0.8))
+                .with_rotation(Quat::from_rotation_z(-0.4)),
+        );
+        let right_elbow =
+            tree.add_joint(right, Joint::new(Vec3::new(-0.25, 0.0, 0.0), JointModel::Adaptive));
+        tree.add_effector(right_elbow, Vec3::new(-0.3, 0.0, 0.05));
+        let left = tree.add_joint_in(
+            chest,
+            Affine3A::from_scale_rotation_translation(
+                Vec3::splat(1.2),
+                Quat::from_rotation_x(0.3),
+                Vec3::new(0.2, 0.1, 0.0),
+            ),
+            Joint::new(Vec3::ZERO, JointModel::Ball).with_rotation(Quat::from_rotation_z(0.5)),
+        );
+        let left_elbow = tree.add_joint(
+            left,
+            Joint::new(Vec3::new(0.25, 0.0, 0.0), JointModel::Hinge { axis: Vec3::Y })
+                .with_rotation(Quat::from_rotation_y(0.6)),
+        );
+        tree.add_effector(left_elbow, Vec3::new(0.3, 0.0, 0.0));
+        tree.effectors[1].rotation = Quat::from_rotation_x(0.7);
+        tree
+    }
+
+    #[test]
+    fn tree_columns_match_finite_differences_for_every_effector() {
+        let tree = two_arms();
+        tree.validate().unwrap();
+        let goals = [
+            Goal::position(Vec3::new(-0.6, 1.1, 0.3)),
+            Goal::position(Vec3::new(0.5, 1.5, 0.2)).with_rotation(Quat::from_rotation_y(1.0), 1.0),
+        ];
+        let (_, layout, _) = built(&tree, &goals);
+        assert_eq!(layout.rows, 9);
+        // Ball, hinge, ball, adaptive, ball, hinge.
+        assert_eq!(layout.column_joint.len(), 3 + 1 + 3 + 1 + 3 + 1);
+        check_against_finite_differences(&tree, &goals, 5e-3);
+    }
+
+    #[test]
+    fn a_joint_moves_only_the_effectors_below_it() {
+        let tree = two_arms();
+        let goals = [Goal::position(Vec3::ONE), Goal::position(Vec3::ONE)];
+        let (_, layout, jacobian) = built(&tree, &goals);
+        for (c, &joint) in layout.column_joint.iter().enumerate() {
+            let column = &jacobian.values[c * 6..(c + 1) * 6];
+            let norm = |rows: &[f64]| rows.iter().map(|v| v * v).sum::<f64>();
+            let (right, left) = (norm(&column[..3]), norm(&column[3..]));
+            match joint {
+                0 | 1 => assert!(right > 0.0 && left > 0.0, "shared joint {joint}"),
+                2 | 3 => assert!(right > 0.0 && left == 0.0, "right joint {joint}"),
+                _ => assert!(right == 0.0 && left > 0.0, "left joint {joint}"),
             }
         }
     }
 
     #[test]
-    fn columns_match_with_scaled_joints() {
-        let mut chain = arm(JointModel::Ball, Affine3A::IDENTITY);
-        chain.joints[1].scale = Vec3::new(1.5, 0.5, 2.0);
-        check_against_finite_differences(&chain, Vec3::new(0.2, -0.4, 0.1));
-    }
-
-    #[test]
-    fn adaptive_axis_is_the_coursework_axis_for_rigid_parents() {
+    fn the_adaptive_axis_is_the_coursework_axis_for_rigid_parents() {
         let chain = arm(JointModel::Adaptive, Affine3A::from_rotation_y(0.4));
+        let mut chain = chain;
+        chain.joints[1].scale = Vec3::ONE;
         let target = Vec3A::new(-0.3, -0.2, 0.3);
-        let mut pose = Pose::default();
-        pose.evaluate(&chain);
-        let mut jacobian = Jacobian::default();
-        jacobian.build(&chain, &pose, target - pose.effector);
-        for k in 0..jacobian.len() {
-            let world_axis = pose.parent_world[k].matrix3 * jacobian.axis[k];
-            let p = pose.joint_world[k];
-            let s = pose.effector;
+        let (pose, layout, jacobian) = built(&chain, &[Goal::position(target.into())]);
+        for (c, &j) in layout.column_joint.iter().enumerate() {
+            let world_axis = pose.parent_world[j].matrix3 * jacobian.axis[c];
+            let p = pose.world[j].translation;
+            let s = pose.effector[0];
             let coursework = (target - p).cross(target - s).normalize();
-            assert!(
-                world_axis.distance(coursework) < 1e-5,
-                "{world_axis:?} vs {coursework:?}"
-            );
+            assert!(world_axis.distance(coursework) < 1e-5, "{world_axis:?} vs {coursework:?}");
         }
     }
 
     #[test]
-    fn collinear_fallback_axis_is_a_unit_perpendicular() {
-        // A diagonal bone in a centimetre-scaled rig, the target on its line.
-        let chain = Chain::new(
-            Affine3A::from_scale(Vec3::splat(0.01)),
-            Vec3::new(30.0, 30.0, 0.0),
-        )
-        .with_joint(Joint::new(Vec3::ZERO, JointModel::Adaptive));
-        let mut pose = Pose::default();
-        pose.evaluate(&chain);
-        let mut jacobian = Jacobian::default();
-        jacobian.build(&chain, &pose, pose.effector * 0.5);
-        let axis = jacobian.axis[0];
-        assert!((axis.length() - 1.0).abs() < 1e-5, "{axis:?}");
-        assert!(axis.dot(pose.to_effector[0]).abs() < 1e-4);
+    fn the_adaptive_axis_serves_the_errors_aimed_at() {
+        // One adaptive joint with two effectors: the axis maximises the gain of both
+        // errors, sum_k r_k x e_k.
+        let mut tree = Skeleton::default();
+        let joint = tree.add_root(Affine3A::IDENTITY, Joint::new(Vec3::ZERO, JointModel::Adaptive));
+        tree.add_effector(joint, Vec3::X);
+        tree.add_effector(joint, Vec3::Y);
+        let goals = [
+            Goal::position(Vec3::new(1.0, 0.0, 0.5)),
+            Goal::position(Vec3::new(0.1, 1.0, 0.0)),
+        ];
+        let (_, _, jacobian) = built(&tree, &goals);
+        let errors = [Vec3A::new(0.0, 0.0, 0.5), Vec3A::new(0.1, 0.0, 0.0)];
+        let expected = (Vec3A::X.cross(errors[0]) + Vec3A::Y.cross(errors[1])).normalize();
+        assert!(jacobian.axis[0].distance(expected) < 1e-5, "{} vs {expected}", jacobian.axis[0]);
     }
 
     #[test]
-    fn collinear_target_gives_a_finite_axis() {
-        // A straight chain along +X with the target on the same line.
-        let chain = Chain::new(Affine3A::IDENTITY, Vec3::X)
+    fn collinear_targets_give_finite_unit_axes() {
+        // A straight chain along +X with the target on its line, and a diagonal bone in a
+        // centimetre-scaled rig.
+        let straight = Chain::new(Affine3A::IDENTITY, Vec3::X)
             .with_joint(Joint::new(Vec3::ZERO, JointModel::Adaptive))
-            .with_joint(Joint::new(Vec3::X, JointModel::Adaptive));
-        let mut pose = Pose::default();
-        pose.evaluate(&chain);
-        let mut jacobian = Jacobian::default();
-        for target in [
-            Vec3A::new(3.0, 0.0, 0.0),
-            Vec3A::new(2.0, 0.0, 0.0),
-            Vec3A::X,
+            .with_joint(Joint::new(Vec3::X, JointModel::Adaptive))
+            .build();
+        let centimetres = Chain::new(Affine3A::from_scale(Vec3::splat(0.01)), Vec3::new(30.0, 30.0, 0.0))
+            .with_joint(Joint::new(Vec3::ZERO, JointModel::Adaptive))
+            .build();
+        for (chain, targets) in [
+            (&straight, vec![Vec3::new(3.0, 0.0, 0.0), Vec3::new(2.0, 0.0, 0.0), Vec3::X]),
+            (&centimetres, vec![Vec3::new(0.15, 0.15, 0.0)]),
         ] {
-            jacobian.build(&chain, &pose, target - pose.effector);
-            for k in 0..jacobian.len() {
-                assert!(jacobian.axis[k].is_finite());
-                assert!((jacobian.axis[k].length() - 1.0).abs() < 1e-5);
-                assert!(jacobian.column[k].is_finite());
+            for target in targets {
+                let (_, _, jacobian) = built(chain, &[Goal::position(target)]);
+                for (axis, column) in jacobian.axis.iter().zip(jacobian.values.chunks(3)) {
+                    assert!(axis.is_finite() && (axis.length() - 1.0).abs() < 1e-5, "{axis}");
+                    assert!(column.iter().all(|v| v.is_finite()));
+                }
             }
         }
     }

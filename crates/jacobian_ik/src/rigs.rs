@@ -6,7 +6,7 @@
 
 use glam::{Affine3A, Quat, Vec3};
 
-use crate::{Chain, Joint, JointModel, Tree, TreeJoint};
+use crate::{Chain, Joint, JointModel, Skeleton};
 
 /// One joint of the Kyle-like skeleton: its name, its parent's name (`None` for the
 /// root, which hangs under the robot entity) and its world position in the rest pose
@@ -364,26 +364,27 @@ pub fn kyle_right_finger_tip_offset() -> Vec3 {
 
 /// Scene1's IK chain in the rest pose: upper arm, forearm and wrist of the right arm,
 /// with the effector at the middle fingertip, all joints of the given model.
-pub fn kyle_right_arm(model: JointModel) -> Chain {
+pub fn kyle_right_arm(model: JointModel) -> Skeleton {
     let shoulder = rest("Right_Shoulder_Joint_01");
+    let wrist = rest(KYLE_RIGHT_ARM[2]);
+    let effector = rest(KYLE_RIGHT_EFFECTOR) - wrist + kyle_right_finger_tip_offset();
+    let mut chain = Chain::new(Affine3A::from_translation(shoulder), effector);
     let mut previous = shoulder;
-    let mut chain = Chain::new(Affine3A::from_translation(shoulder), Vec3::ZERO);
     for name in KYLE_RIGHT_ARM {
         let position = rest(name);
-        chain.joints.push(Joint::new(position - previous, model));
+        chain = chain.with_joint(Joint::new(position - previous, model));
         previous = position;
     }
-    chain.effector = rest(KYLE_RIGHT_EFFECTOR) - previous + kyle_right_finger_tip_offset();
-    chain
+    chain.build()
 }
 
-/// Both arms of the Kyle-like robot as one [`Tree`]: upper arm, forearm and wrist of
+/// Both arms of the Kyle-like robot as one [`Skeleton`]: upper arm, forearm and wrist of
 /// each side, with effector 0 at the right middle fingertip and effector 1 at the left.
 /// With `spine`, both arms hang under a ball joint at `Ribs` (joint 0), which both
 /// effectors share; the shoulder bones between it and the arms do not move. Without,
 /// each arm is a root on its shoulder and the arms share no joint.
-pub fn kyle_arms_tree(model: JointModel, spine: bool) -> Tree {
-    let mut tree = Tree::default();
+pub fn kyle_arms_tree(model: JointModel, spine: bool) -> Skeleton {
+    let mut tree = Skeleton::default();
     let ribs = rest("Ribs");
     let spine_joint = spine.then(|| {
         tree.add_root(
@@ -416,12 +417,7 @@ pub fn kyle_arms_tree(model: JointModel, spine: bool) -> Tree {
             parent = Some(match (parent, spine_joint) {
                 (Some(parent), _) => tree.add_joint(parent, joint),
                 (None, Some(spine)) => {
-                    tree.joints.push(TreeJoint {
-                        joint,
-                        parent: Some(spine),
-                        frame: Affine3A::from_translation(shoulder - ribs),
-                    });
-                    tree.joints.len() - 1
+                    tree.add_joint_in(spine, Affine3A::from_translation(shoulder - ribs), joint)
                 }
                 (None, None) => tree.add_root(Affine3A::from_translation(shoulder), joint),
             });
@@ -438,7 +434,7 @@ pub fn kyle_arms_tree(model: JointModel, spine: bool) -> Tree {
 /// pitch; upper-arm roll; elbow; forearm roll; wrist pitch; flange roll), links of 0.34,
 /// 0.40, 0.40 and 0.126 m, standing on the origin. Its home pose bends the shoulder,
 /// elbow and wrist (a straight arm is singular), as robots' ready poses do.
-pub fn seven_joint_arm() -> Chain {
+pub fn seven_joint_arm() -> Skeleton {
     let hinge = |axis: Vec3| JointModel::Hinge { axis };
     let bent = |angle: f32| Quat::from_rotation_z(angle);
     Chain::new(Affine3A::IDENTITY, Vec3::new(0.0, 0.126, 0.0))
@@ -449,6 +445,7 @@ pub fn seven_joint_arm() -> Chain {
         .with_joint(Joint::new(Vec3::ZERO, hinge(Vec3::Y)))
         .with_joint(Joint::new(Vec3::new(0.0, 0.40, 0.0), hinge(Vec3::Z)).with_rotation(bent(0.8)))
         .with_joint(Joint::new(Vec3::ZERO, hinge(Vec3::Y)))
+        .build()
 }
 
 /// A small deterministic random generator (SplitMix64), so tests, benchmarks and peers
@@ -496,10 +493,10 @@ impl SplitMix64 {
     }
 }
 
-/// `count` targets the chain can reach, each the effector position of a random pose:
+/// `count` targets effector 0 of `chain` can reach, each its position in a random pose:
 /// uniformly random rotations for adaptive and ball joints, a uniform angle in
 /// (-pi, pi) about the axis for hinges. The chain itself is not changed.
-pub fn reachable_targets(chain: &Chain, count: usize, seed: u64) -> Vec<Vec3> {
+pub fn reachable_targets(chain: &Skeleton, count: usize, seed: u64) -> Vec<Vec3> {
     let mut random = SplitMix64::new(seed);
     let mut posed = chain.clone();
     (0..count)
@@ -513,7 +510,7 @@ pub fn reachable_targets(chain: &Chain, count: usize, seed: u64) -> Vec<Vec3> {
                     }
                 };
             }
-            posed.end_effector_position()
+            posed.effector_position(0)
         })
         .collect()
 }
@@ -523,7 +520,7 @@ pub fn reachable_targets(chain: &Chain, count: usize, seed: u64) -> Vec<Vec3> {
 /// at most `root_turn` radians and every other joint by at most `turn` (a spine that
 /// leans a little, arms that swing freely). The tree itself is not changed.
 pub fn reachable_tree_targets(
-    tree: &Tree,
+    tree: &Skeleton,
     count: usize,
     seed: u64,
     root_turn: f32,
@@ -546,7 +543,7 @@ pub fn reachable_tree_targets(
                 )
                 .normalize_or(Vec3::X);
                 let turn = Quat::from_axis_angle(axis, random.range(0.0, range));
-                joint.joint.rotation = turn * rest.joint.rotation;
+                joint.rotation = turn * rest.rotation;
             }
             (0..tree.effectors.len())
                 .map(|k| posed.effector_position(k))
@@ -579,11 +576,11 @@ mod tests {
     #[test]
     fn right_arm_has_the_documented_proportions() {
         let chain = kyle_right_arm(JointModel::Adaptive);
-        let points: Vec<Vec3> = chain.positions().collect();
+        let points = chain.joint_positions();
         assert!((points[1].distance(points[0]) - 0.24).abs() < 0.01);
         assert!((points[2].distance(points[1]) - 0.31).abs() < 0.01);
-        assert!(points[3].distance(rest(KYLE_RIGHT_EFFECTOR)) - 0.02 < 1e-6);
-        let straight_reach = chain.reach();
+        assert!(chain.effector_position(0).distance(rest(KYLE_RIGHT_EFFECTOR)) - 0.02 < 1e-6);
+        let straight_reach = chain.reach(0);
         assert!((0.68..0.72).contains(&straight_reach), "{straight_reach}");
     }
 
@@ -595,7 +592,7 @@ mod tests {
             assert_eq!(tree.joints.len(), if spine { 7 } else { 6 });
             let chain = kyle_right_arm(JointModel::Ball);
             let right = tree.effector_position(0);
-            assert!(right.distance(chain.end_effector_position()) < 1e-6);
+            assert!(right.distance(chain.effector_position(0)) < 1e-6);
             let left = tree.effector_position(1);
             assert!(
                 left.distance(right * Vec3::new(-1.0, 1.0, 1.0)) < 1e-6,
@@ -610,10 +607,10 @@ mod tests {
         let a = reachable_targets(&chain, 50, 7);
         let b = reachable_targets(&chain, 50, 7);
         assert_eq!(a, b);
-        let shoulder = chain.positions().next().unwrap();
+        let shoulder = chain.joint_positions()[0];
         assert!(
             a.iter()
-                .all(|t| t.distance(shoulder) <= chain.reach() + 1e-5)
+                .all(|t| t.distance(shoulder) <= chain.reach(0) + 1e-5)
         );
     }
 }

@@ -1,0 +1,252 @@
+//! Goals: what an end effector should reach, and how far a pose is from it.
+
+use glam::{Affine3A, Quat, Vec3, Vec3A};
+
+use crate::IkError;
+
+/// What the end effector should reach: a position, optionally an orientation of the
+/// effector frame, and optionally a pole the chain's elbow turns towards.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Goal {
+    /// Target position, world space, metres.
+    pub position: Vec3,
+    /// Target world rotation of the effector frame, or `None` for position only.
+    pub rotation: Option<Quat>,
+    /// Weight of the position rows (>= 0). Only the ratio to `rotation_weight` matters
+    /// for one effector.
+    pub position_weight: f32,
+    /// Weight of the orientation rows in metres per radian (>= 0): how many metres of
+    /// position error one radian of orientation error is worth.
+    pub rotation_weight: f32,
+    /// The joint that should bend towards a point (an elbow towards a pole).
+    pub pole: Option<Pole>,
+    /// Aim instead of reach: an eye, in the tip joint's frame, such that the line from
+    /// it through the effector should pass through `position` (a head looking at
+    /// something: put the effector on the line of sight). Only the sideways error
+    /// counts, so the eye may move freely; the error is the target's distance from the
+    /// point on the line at the target's distance (metres at the target), and the angle
+    /// of the line from the target is reported as the angle error.
+    pub aim_from: Option<Vec3>,
+}
+
+/// A pole (hint) target: at the start of each solve the limb above `joint` turns about
+/// the line from its first joint to its effector, so that `joint` lies on the pole's
+/// side; the iterations then restore whatever else the goal asks for.
+///
+/// The limb's first joint is the highest joint above `joint` that moves this effector
+/// only: the first joint of a chain, the shoulder of an arm on a shared spine.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pole {
+    /// Pole position, world space.
+    pub position: Vec3,
+    /// Index in the skeleton of the joint that points at the pole (the elbow): on the
+    /// effector's path, below a joint that moves this effector only.
+    pub joint: usize,
+}
+
+impl Goal {
+    /// A position goal.
+    pub fn position(position: Vec3) -> Self {
+        Self {
+            position,
+            rotation: None,
+            position_weight: 1.0,
+            rotation_weight: DEFAULT_ROTATION_WEIGHT,
+            pole: None,
+            aim_from: None,
+        }
+    }
+
+    /// The goal with a target rotation for the effector frame, weighted by `weight`
+    /// metres per radian.
+    pub fn with_rotation(mut self, rotation: Quat, weight: f32) -> Self {
+        self.rotation = Some(rotation);
+        self.rotation_weight = weight;
+        self
+    }
+
+    /// An aim goal: the line from `eye` (in the tip joint's frame) through the effector
+    /// should pass through `target`.
+    pub fn aim(target: Vec3, eye: Vec3) -> Self {
+        Self {
+            aim_from: Some(eye),
+            ..Self::position(target)
+        }
+    }
+
+    /// The goal with a pole for joint `joint` (an index in the skeleton).
+    pub fn with_pole(mut self, position: Vec3, joint: usize) -> Self {
+        self.pole = Some(Pole { position, joint });
+        self
+    }
+
+    /// Checks the goal's own values (the solver checks its pole against the skeleton).
+    pub fn validate(&self) -> Result<(), IkError> {
+        if !self.position.is_finite() {
+            return Err(IkError::NonFiniteTarget);
+        }
+        if let Some(rotation) = self.rotation
+            && !(rotation.is_finite() && rotation.length_squared() > 1e-12)
+        {
+            return Err(IkError::NonFiniteTarget);
+        }
+        let weight = |name, value: f32| {
+            if value.is_finite() && value >= 0.0 {
+                Ok(())
+            } else {
+                Err(IkError::InvalidParameter {
+                    name,
+                    requirement: "finite and at least 0",
+                })
+            }
+        };
+        weight("position_weight", self.position_weight)?;
+        weight("rotation_weight", self.rotation_weight)?;
+        if self.rotation.is_some() && self.position_weight + self.rotation_weight <= 0.0 {
+            return Err(IkError::InvalidParameter {
+                name: "position_weight",
+                requirement: "with rotation_weight, not both 0",
+            });
+        }
+        if let Some(eye) = self.aim_from {
+            if !eye.is_finite() {
+                return Err(IkError::NonFiniteEffector);
+            }
+            if self.rotation.is_some() {
+                return Err(IkError::InvalidParameter {
+                    name: "aim_from",
+                    requirement: "not with a rotation goal",
+                });
+            }
+        }
+        if let Some(pole) = self.pole
+            && !pole.position.is_finite()
+        {
+            return Err(IkError::NonFiniteTarget);
+        }
+        Ok(())
+    }
+}
+
+/// Metres of position error one radian of orientation error is worth by default.
+pub const DEFAULT_ROTATION_WEIGHT: f32 = 0.2;
+
+/// An aim goal's error for an eye and an effector point on its line of sight (world):
+/// the sideways error (the target's offset from the line, perpendicular to it, scaled to
+/// the effector's distance from the eye, where the Jacobian moves the line), the
+/// chord from the target to the point on the line at the target's distance (which grows
+/// with the angle all the way to pi, so looking away is never "close"), the line's angle
+/// from the target, and the line's direction. Beyond 90 degrees the sideways error is
+/// the whole distance, across the line (any way across for a target right behind), so
+/// the step turns decisively.
+pub(crate) fn aim_error(eye: Vec3A, effector: Vec3A, target: Vec3A) -> (Vec3A, f32, f32, Vec3A) {
+    let sight = (effector - eye).normalize_or_zero();
+    let to_target = target - eye;
+    let along = sight.dot(to_target);
+    let distance = to_target.length();
+    let lever = (effector - eye).length();
+    let scale = if distance > 0.0 {
+        lever / distance
+    } else {
+        0.0
+    };
+    let mut sideways = (to_target - sight * along) * scale;
+    let chord = (to_target - sight * distance).length();
+    // atan2, not acos: exact at small angles in f32.
+    let angle = sight.cross(to_target).length().atan2(along);
+    if along < 0.0 && sight != Vec3A::ZERO {
+        let across = sideways
+            .try_normalize()
+            .unwrap_or_else(|| sight.any_orthonormal_vector());
+        sideways = across * lever;
+    }
+    (sideways, chord, angle, sight)
+}
+
+impl Goal {
+    /// The position error of an effector at `effector` on a tip joint at `tip` (world):
+    /// its distance to the target, or for an aim goal the chord from the target to the
+    /// line of sight at the target's distance.
+    pub fn position_error(&self, effector: Vec3, tip: &Affine3A) -> f32 {
+        match self.aim_from {
+            Some(eye) => {
+                let eye = tip.transform_point3a(eye.into());
+                aim_error(eye, effector.into(), self.position.into()).1
+            }
+            None => effector.distance(self.position),
+        }
+    }
+}
+
+
+/// One effector's error against its goal.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct EffectorError {
+    /// `target - effector`, world (for an aim goal the sideways error).
+    pub position: Vec3A,
+    /// Rotation vector from the effector frame to the target rotation, world (zero
+    /// without an orientation goal).
+    pub rotation: Vec3A,
+    /// The reported distance (for an aim goal the chord at the target).
+    pub distance: f32,
+    pub angle: f32,
+    /// For an aim goal, the line of sight's direction (the position rows are projected
+    /// across it); zero otherwise.
+    pub sight: Vec3A,
+}
+
+impl EffectorError {
+    /// The error of an effector at `effector` on joint frame `joint` (world), whose
+    /// frame is turned by `rotation` in the joint's frame.
+    pub fn measure(goal: &Goal, joint: &Affine3A, effector: Vec3A, rotation: Quat) -> Self {
+        if let Some(eye) = goal.aim_from {
+            let eye = joint.transform_point3a(eye.into());
+            let (position, distance, angle, sight) =
+                aim_error(eye, effector, goal.position.into());
+            return Self {
+                position,
+                rotation: Vec3A::ZERO,
+                distance,
+                angle,
+                sight,
+            };
+        }
+        let position = Vec3A::from(goal.position) - effector;
+        let (rotation, angle) = match goal.rotation {
+            Some(target) => {
+                let current = crate::skeleton::world_rotation(joint) * rotation;
+                let mut difference = (target * current.inverse()).normalize();
+                if difference.w < 0.0 {
+                    difference = -difference;
+                }
+                let rotation = Vec3A::from(difference.to_scaled_axis());
+                (rotation, rotation.length())
+            }
+            None => (Vec3A::ZERO, 0.0),
+        };
+        Self {
+            position,
+            rotation,
+            distance: position.length(),
+            angle,
+            sight: Vec3A::ZERO,
+        }
+    }
+
+    /// The squared weighted error the acceptance rule decreases.
+    pub fn cost(&self, goal: &Goal) -> f32 {
+        let position = (goal.position_weight * self.distance).powi(2);
+        match goal.rotation {
+            Some(_) => position + (goal.rotation_weight * self.angle).powi(2),
+            None => position,
+        }
+    }
+
+    /// Whether the goal is met. A zero weight takes its error out of the goal.
+    pub fn within(&self, goal: &Goal, tolerance: f32, angular_tolerance: f32) -> bool {
+        let position = goal.position_weight == 0.0 || self.distance <= tolerance;
+        let rotation =
+            goal.rotation.is_none() || goal.rotation_weight == 0.0 || self.angle <= angular_tolerance;
+        position && rotation
+    }
+}
