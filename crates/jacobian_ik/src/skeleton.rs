@@ -106,11 +106,17 @@ impl Joint {
             JointModel::Hinge { axis } => axis.is_finite() && axis.length_squared() > 1e-12,
             _ => true,
         };
+        if !self.frame.is_finite() {
+            // A root's frame is what the skeleton stands on.
+            return Err(match self.parent {
+                None => IkError::NonFiniteBase,
+                Some(_) => IkError::NonFiniteJoint { joint: index },
+            });
+        }
         if !(self.translation.is_finite()
             && self.rotation.is_finite()
             && self.rotation.length_squared() > 1e-12
             && self.scale.is_finite()
-            && self.frame.is_finite()
             && axis_ok)
         {
             return Err(IkError::NonFiniteJoint { joint: index });

@@ -219,13 +219,7 @@ impl Solver {
         if limited {
             clamp_all(skeleton);
         }
-        self.framed.clear();
-        self.framed.extend(
-            skeleton
-                .joints
-                .iter()
-                .map(|j| j.parent.is_some() && j.frame != Affine3A::IDENTITY),
-        );
+        self.note_frames(skeleton);
         self.layout.paths(skeleton);
         self.pose.evaluate(skeleton, &self.framed);
         if let Err(error) = self.check_bones(skeleton) {
@@ -282,17 +276,7 @@ impl Solver {
         self.layout.active.clear();
         self.layout.active.resize(skeleton.effectors.len(), true);
         measure(skeleton, goals, &self.pose, &self.layout.active, &mut self.errors);
-        let counted = |weight: f32, value: f32| if weight > 0.0 { value } else { 0.0 };
-        let (error, angle_error) =
-            self.errors
-                .iter()
-                .zip(goals)
-                .fold((0.0f32, 0.0f32), |(distance, angle), (e, goal)| {
-                    (
-                        distance.max(counted(goal.position_weight, e.distance)),
-                        angle.max(counted(goal.rotation_weight, e.angle)),
-                    )
-                });
+        let (error, angle_error) = self.largest_errors(goals);
         Ok(SolveReport {
             error,
             angle_error,
@@ -640,6 +624,39 @@ impl Solver {
         true
     }
 
+    /// Measures `skeleton`'s current pose against `goals` (after a blend, say) without
+    /// moving it: the largest position and angle errors of the effectors that count, as
+    /// a solve reports them. [`Solver::effector_errors`] then gives each one's.
+    pub fn measure(&mut self, skeleton: &Skeleton, goals: &[Goal]) -> Result<(f32, f32), IkError> {
+        skeleton.validate()?;
+        if goals.len() != skeleton.effectors.len() {
+            return Err(IkError::InvalidParameter {
+                name: "goals",
+                requirement: "one per effector",
+            });
+        }
+        self.note_frames(skeleton);
+        self.pose.evaluate(skeleton, &self.framed);
+        self.layout.active.clear();
+        self.layout.active.resize(skeleton.effectors.len(), true);
+        measure(skeleton, goals, &self.pose, &self.layout.active, &mut self.errors);
+        Ok(self.largest_errors(goals))
+    }
+
+    /// The largest position and angle errors in `errors` of the effectors that count.
+    fn largest_errors(&self, goals: &[Goal]) -> (f32, f32) {
+        let counted = |weight: f32, value: f32| if weight > 0.0 { value } else { 0.0 };
+        self.errors
+            .iter()
+            .zip(goals)
+            .fold((0.0f32, 0.0f32), |(distance, angle), (e, goal)| {
+                (
+                    distance.max(counted(goal.position_weight, e.distance)),
+                    angle.max(counted(goal.rotation_weight, e.angle)),
+                )
+            })
+    }
+
     /// Each effector's distance to its target (metres) and angle to its target rotation
     /// (radians, 0 without one) after the last solve.
     pub fn effector_errors(&self) -> impl Iterator<Item = (f32, f32)> + '_ {
@@ -650,6 +667,17 @@ impl Solver {
     /// the pose an IK result can be blended over.
     pub fn initial_rotations(&self) -> &[Quat] {
         &self.initial
+    }
+
+    /// Notes which joints have a frame other than the identity below their parent.
+    fn note_frames(&mut self, skeleton: &Skeleton) {
+        self.framed.clear();
+        self.framed.extend(
+            skeleton
+                .joints
+                .iter()
+                .map(|j| j.parent.is_some() && j.frame != Affine3A::IDENTITY),
+        );
     }
 
     /// Puts the skeleton back as it was when the solve began.
@@ -674,13 +702,7 @@ impl Solver {
                 requirement: "one per effector",
             });
         }
-        self.framed.clear();
-        self.framed.extend(
-            skeleton
-                .joints
-                .iter()
-                .map(|j| j.parent.is_some() && j.frame != Affine3A::IDENTITY),
-        );
+        self.note_frames(skeleton);
         self.layout.paths(skeleton);
         self.layout.active.clear();
         self.layout.active.resize(skeleton.effectors.len(), true);

@@ -4,7 +4,7 @@
 
 use glam::Vec3;
 use jacobian_ik::rigs::{kyle_right_arm, reachable_targets, seven_joint_arm};
-use jacobian_ik::{Chain, JointModel, Method, SolveOutcome, SolveSettings, Solver};
+use jacobian_ik::{Goal, JointModel, Method, Skeleton, SolveOutcome, SolveSettings, Solver};
 
 const TARGETS: usize = 1_000;
 const SEED: u64 = 2026;
@@ -16,7 +16,7 @@ struct Stats {
     max_iterations: u32,
 }
 
-fn run(rest: &Chain, method: Method, max_iterations: u32) -> Stats {
+fn run(rest: &Skeleton, method: Method, max_iterations: u32) -> Stats {
     let targets = reachable_targets(rest, TARGETS, SEED);
     let settings = SolveSettings {
         method,
@@ -29,8 +29,10 @@ fn run(rest: &Chain, method: Method, max_iterations: u32) -> Stats {
     let mut iterations = Vec::new();
     for target in &targets {
         let mut chain = rest.clone();
-        let report = solver.solve(&mut chain, *target, &settings).unwrap();
-        let reached = chain.end_effector_position().distance(*target);
+        let report = solver
+            .solve(&mut chain, &[Goal::position(*target)], &settings)
+            .unwrap();
+        let reached = chain.effector_position(0).distance(*target);
         // The report tells the truth about the pose it left.
         assert!((reached - report.error).abs() < 1e-5);
         assert_eq!(report.outcome == SolveOutcome::Converged, reached <= 1e-3);
@@ -52,7 +54,7 @@ fn run(rest: &Chain, method: Method, max_iterations: u32) -> Stats {
     }
 }
 
-fn check(label: &str, rest: &Chain, method: Method, cap: u32, min_success: f64) {
+fn check(label: &str, rest: &Skeleton, method: Method, cap: u32, min_success: f64) {
     let stats = run(rest, method, cap);
     println!(
         "{label:<40} success {:>6.1}%  mean {:>5.1} it  p95 {:>3} it  max {:>3} it  (cap {cap})",
@@ -72,7 +74,7 @@ fn check(label: &str, rest: &Chain, method: Method, cap: u32, min_success: f64) 
 /// (label, method, iteration cap, minimum success rate)
 type Case = (&'static str, Method, u32, f64);
 
-fn check_all(rig: &str, rest: &Chain, cases: &[Case]) {
+fn check_all(rig: &str, rest: &Skeleton, cases: &[Case]) {
     for &(label, method, cap, min_success) in cases {
         check(&format!("{rig}, {label}"), rest, method, cap, min_success);
     }
@@ -149,7 +151,7 @@ fn every_method_converges_on_the_seven_joint_arm() {
 #[test]
 fn unreachable_targets_stretch_the_arm_and_hold_still() {
     let rest = kyle_right_arm(JointModel::Adaptive);
-    let shoulder = rest.positions().next().unwrap();
+    let shoulder = rest.joint_positions()[0];
     let far = shoulder + Vec3::new(-2.0, 0.5, 1.0);
     for method in [
         Method::COURSEWORK_DLS,
@@ -167,14 +169,16 @@ fn unreachable_targets_stretch_the_arm_and_hold_still() {
         let mut last_error = f32::INFINITY;
         let mut poses = Vec::new();
         for _frame in 0..300 {
-            let report = solver.solve(&mut chain, far, &settings).unwrap();
+            let report = solver
+                .solve(&mut chain, &[Goal::position(far)], &settings)
+                .unwrap();
             // Monotone: the error never grows from one frame to the next.
             assert!(report.error <= last_error + 1e-6, "{method:?}");
             last_error = report.error;
-            poses.push(chain.end_effector_position());
+            poses.push(chain.effector_position(0));
         }
         // Stretched: the effector is close to the best reachable distance...
-        let best = far.distance(shoulder) - rest.reach();
+        let best = far.distance(shoulder) - rest.reach(0);
         assert!(
             last_error < best + 0.02,
             "{method:?}: {last_error} vs {best}"
@@ -186,7 +190,9 @@ fn unreachable_targets_stretch_the_arm_and_hold_still() {
             .map(|p| p.distance(settled[0]))
             .fold(0.0, f32::max);
         assert!(drift < 1e-3, "{method:?} drifts {drift} m");
-        let report = solver.solve(&mut chain, far, &settings).unwrap();
+        let report = solver
+            .solve(&mut chain, &[Goal::position(far)], &settings)
+            .unwrap();
         assert_eq!(report.outcome, SolveOutcome::Stalled, "{method:?}");
     }
 }

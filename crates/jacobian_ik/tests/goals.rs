@@ -1,15 +1,16 @@
 //! Beyond position goals: joint limits, orientation goals and pole targets, on the
 //! 7-joint arm and the Kyle arm, over seeded random reachable goals.
 
-use glam::{Quat, Vec3};
+use glam::{Affine3A, Quat, Vec3};
 use jacobian_ik::rigs::{SplitMix64, kyle_right_arm, seven_joint_arm};
 use jacobian_ik::{
-    Chain, Goal, Joint, JointLimits, JointModel, Method, SolveOutcome, SolveSettings, Solver,
+    Chain, Goal, Joint, JointLimits, JointModel, Method, Skeleton, SolveOutcome, SolveSettings,
+    Solver,
 };
 
 /// The 7-joint arm with every hinge limited to `range` radians either side of its home
 /// rotation.
-fn limited_seven_joint_arm(range: f32) -> Chain {
+fn limited_seven_joint_arm(range: f32) -> Skeleton {
     let mut arm = seven_joint_arm();
     for joint in &mut arm.joints {
         joint.limits = Some(JointLimits::hinge(-range, range).with_rest(joint.rotation));
@@ -20,7 +21,7 @@ fn limited_seven_joint_arm(range: f32) -> Chain {
 /// A pose of `chain` with every hinge turned by a random angle in `[-range, range]`
 /// from its rest rotation (ball and adaptive joints by a random rotation of at most
 /// `range`).
-fn random_pose(chain: &Chain, range: f32, random: &mut SplitMix64) -> Chain {
+fn random_pose(chain: &Skeleton, range: f32, random: &mut SplitMix64) -> Skeleton {
     let mut posed = chain.clone();
     for joint in &mut posed.joints {
         let turn = match joint.model {
@@ -42,7 +43,7 @@ fn random_pose(chain: &Chain, range: f32, random: &mut SplitMix64) -> Chain {
     posed
 }
 
-fn within_limits(chain: &Chain) -> bool {
+fn within_limits(chain: &Skeleton) -> bool {
     chain.joints.iter().all(|joint| {
         joint
             .limits
@@ -54,10 +55,10 @@ fn within_limits(chain: &Chain) -> bool {
 /// limits allow), asserting the limits hold after every solve; returns how many were
 /// reached.
 fn reached_within_limits(
-    rest: &Chain,
+    rest: &Skeleton,
     count: usize,
     seed: u64,
-    mut posed: impl FnMut(&mut SplitMix64) -> Chain,
+    mut posed: impl FnMut(&mut SplitMix64) -> Skeleton,
 ) -> usize {
     let mut random = SplitMix64::new(seed);
     let settings = SolveSettings {
@@ -67,9 +68,11 @@ fn reached_within_limits(
     let mut solver = Solver::default();
     let mut reached = 0;
     for _ in 0..count {
-        let target = posed(&mut random).end_effector_position();
+        let target = posed(&mut random).effector_position(0);
         let mut arm = rest.clone();
-        let report = solver.solve(&mut arm, target, &settings).unwrap();
+        let report = solver
+            .solve(&mut arm, &[Goal::position(target)], &settings)
+            .unwrap();
         assert!(within_limits(&arm), "limits exceeded for {target:?}");
         reached += usize::from(report.outcome == SolveOutcome::Converged);
     }
@@ -104,7 +107,9 @@ fn limits_hold_after_every_iteration() {
         );
         let mut arm = rest.clone();
         for _ in 0..30 {
-            solver.solve(&mut arm, target, &settings).unwrap();
+            solver
+                .solve(&mut arm, &[Goal::position(target)], &settings)
+                .unwrap();
             assert!(within_limits(&arm));
         }
     }
@@ -118,7 +123,7 @@ fn ball_joint_cones_hold_and_targets_inside_them_are_reached() {
         let bone = rest
             .joints
             .get(index + 1)
-            .map_or(rest.effector, |next| next.translation);
+            .map_or(rest.effectors[0].offset, |next| next.translation);
         rest.joints[index].limits = Some(JointLimits::cone(bone, 1.0, -0.5, 0.5));
     }
     let count = 500;
@@ -168,14 +173,14 @@ fn orientation_goals_are_met_with_the_position_on_the_seven_joint_arm() {
         let mut iterations = 0;
         for _ in 0..count {
             let posed = random_pose(&rest, core::f32::consts::PI, &mut random);
-            let goal = Goal::position(posed.end_effector_position())
-                .with_rotation(posed.end_effector_rotation(), 0.2);
+            let goal = Goal::position(posed.effector_position(0))
+                .with_rotation(posed.effector_rotation(0), 0.2);
             let mut arm = rest.clone();
-            let report = solver.solve_goal(&mut arm, &goal, &settings).unwrap();
+            let report = solver.solve(&mut arm, &[goal], &settings).unwrap();
             let (distance, angle) = (
-                arm.end_effector_position().distance(goal.position),
-                arm.end_effector_rotation()
-                    .angle_between(posed.end_effector_rotation()),
+                arm.effector_position(0).distance(goal.position),
+                arm.effector_rotation(0)
+                    .angle_between(posed.effector_rotation(0)),
             );
             if report.outcome == SolveOutcome::Converged {
                 assert!(distance <= settings.tolerance * 1.01, "{distance}");
@@ -198,7 +203,7 @@ fn orientation_goals_are_met_with_the_position_on_the_seven_joint_arm() {
 #[test]
 fn the_elbow_bends_towards_the_pole_and_never_flips() {
     let rest = kyle_right_arm(JointModel::Ball);
-    let shoulder = rest.positions().next().unwrap();
+    let shoulder = rest.joint_positions()[0];
     let settings = SolveSettings {
         max_iterations: 50,
         ..SolveSettings::default()
@@ -217,9 +222,9 @@ fn the_elbow_bends_towards_the_pole_and_never_flips() {
         let target = through + across * (step as f32 * 0.01);
         let goal = Goal::position(target).with_pole(pole, elbow);
         // One solve per frame, as the plugin does.
-        solver.solve_goal(&mut arm, &goal, &settings).unwrap();
-        assert!(arm.end_effector_position().distance(target) < 2e-3);
-        let elbow_position = arm.positions().nth(elbow).unwrap();
+        solver.solve(&mut arm, &[goal], &settings).unwrap();
+        assert!(arm.effector_position(0).distance(target) < 2e-3);
+        let elbow_position = arm.joint_positions()[elbow];
         if let Some(previous) = previous_elbow {
             let jump = elbow_position.distance(previous);
             // A swing of at most 0.15 rad at about 0.2 m from the axis, plus the 1 cm
@@ -231,7 +236,7 @@ fn the_elbow_bends_towards_the_pole_and_never_flips() {
     }
     println!("largest elbow move in one frame: {largest_jump} m");
     // After the crossing the elbow has swung over to the pole's new side.
-    let axis = (arm.end_effector_position() - shoulder).normalize();
+    let axis = (arm.effector_position(0) - shoulder).normalize();
     let reject = |v: Vec3| v - axis * axis.dot(v);
     let side = reject(previous_elbow.unwrap() - shoulder).normalize();
     assert!(side.dot(reject(pole - shoulder).normalize()) > 0.9);
@@ -245,10 +250,10 @@ fn the_elbow_bends_towards_the_pole_and_never_flips() {
         let mut arm = rest.clone();
         // From rest the elbow may be up to half a turn away: 0.15 rad per frame.
         for _ in 0..30 {
-            solver.solve_goal(&mut arm, &goal, &settings).unwrap();
+            solver.solve(&mut arm, &[goal], &settings).unwrap();
         }
-        let points: Vec<Vec3> = arm.positions().collect();
-        let axis = (points[points.len() - 1] - shoulder).normalize();
+        let points = arm.joint_positions();
+        let axis = (arm.effector_position(0) - shoulder).normalize();
         let reject = |v: Vec3| v - axis * axis.dot(v);
         let bend = reject(points[elbow] - shoulder).normalize();
         let towards = reject(pole - shoulder).normalize();
@@ -256,7 +261,7 @@ fn the_elbow_bends_towards_the_pole_and_never_flips() {
             bend.dot(towards) > 0.99,
             "elbow {bend:?} vs pole {towards:?} for {target:?}"
         );
-        assert!(arm.end_effector_position().distance(target) < 2e-3);
+        assert!(arm.effector_position(0).distance(target) < 2e-3);
     }
 }
 
@@ -264,7 +269,7 @@ fn the_elbow_bends_towards_the_pole_and_never_flips() {
 fn a_pole_does_not_keep_an_orientation_goal_from_being_met() {
     // The swivel changes the effector's rotation; the iterations after it restore it.
     let rest = kyle_right_arm(JointModel::Ball);
-    let shoulder = rest.positions().next().unwrap();
+    let shoulder = rest.joint_positions()[0];
     let mut random = SplitMix64::new(31);
     let settings = SolveSettings {
         max_iterations: 50,
@@ -274,26 +279,26 @@ fn a_pole_does_not_keep_an_orientation_goal_from_being_met() {
     let mut on_pole_side = 0;
     for _ in 0..50 {
         let posed = random_pose(&rest, 1.0, &mut random);
-        let goal = Goal::position(posed.end_effector_position())
-            .with_rotation(posed.end_effector_rotation(), 0.2)
+        let goal = Goal::position(posed.effector_position(0))
+            .with_rotation(posed.effector_rotation(0), 0.2)
             .with_pole(shoulder + Vec3::new(-0.1, -0.4, -0.4), 1);
         let mut arm = rest.clone();
-        let mut report = solver.solve_goal(&mut arm, &goal, &settings).unwrap();
+        let mut report = solver.solve(&mut arm, &[goal], &settings).unwrap();
         for _ in 0..30 {
-            report = solver.solve_goal(&mut arm, &goal, &settings).unwrap();
+            report = solver.solve(&mut arm, &[goal], &settings).unwrap();
         }
         assert_eq!(report.outcome, SolveOutcome::Converged, "{report:?}");
-        assert!(arm.end_effector_position().distance(goal.position) <= 1e-3);
+        assert!(arm.effector_position(0).distance(goal.position) <= 1e-3);
         assert!(
-            arm.end_effector_rotation()
-                .angle_between(posed.end_effector_rotation())
+            arm.effector_rotation(0)
+                .angle_between(posed.effector_rotation(0))
                 < 2e-3
         );
         // With a rotation to match too, the iterations after the swivel may turn the
         // elbow back (the pole is not a null-space task): count how often it stays on
         // the pole's side.
-        let points: Vec<Vec3> = arm.positions().collect();
-        let axis = (points[points.len() - 1] - shoulder).normalize();
+        let points = arm.joint_positions();
+        let axis = (arm.effector_position(0) - shoulder).normalize();
         let reject = |v: Vec3| v - axis * axis.dot(v);
         let pole = goal.pole.unwrap().position;
         on_pole_side +=
@@ -308,15 +313,15 @@ fn a_zero_weight_takes_its_error_out_of_the_goal() {
     let rest = seven_joint_arm();
     let posed = random_pose(&rest, 1.0, &mut SplitMix64::new(41));
     // Rotation weight 0: the position alone decides, and the solve converges.
-    let goal = Goal::position(posed.end_effector_position())
-        .with_rotation(Quat::from_rotation_x(2.0), 0.0);
+    let goal =
+        Goal::position(posed.effector_position(0)).with_rotation(Quat::from_rotation_x(2.0), 0.0);
     let mut arm = rest.clone();
     let settings = SolveSettings {
         max_iterations: 100,
         ..SolveSettings::default()
     };
     let report = Solver::default()
-        .solve_goal(&mut arm, &goal, &settings)
+        .solve(&mut arm, &[goal], &settings)
         .unwrap();
     assert_eq!(report.outcome, SolveOutcome::Converged, "{report:?}");
     assert!(report.error <= 1e-3);
@@ -324,13 +329,19 @@ fn a_zero_weight_takes_its_error_out_of_the_goal() {
 
 /// A neck and a head (ball joints) at 1.5 m, the eye at the head joint and the effector
 /// on the line of sight 0.5 m ahead (+Z).
-fn neck_and_head() -> Chain {
+fn neck_and_head() -> Skeleton {
     Chain::new(
-        glam::Affine3A::from_translation(Vec3::new(0.0, 1.5, 0.0)),
+        Affine3A::from_translation(Vec3::new(0.0, 1.5, 0.0)),
         Vec3::Z * 0.5,
     )
     .with_joint(Joint::new(Vec3::ZERO, JointModel::Ball))
     .with_joint(Joint::new(Vec3::Y * 0.1, JointModel::Ball))
+    .build()
+}
+
+/// World transform of the tip joint (the joint effector 0 is fixed to).
+fn tip_matrix(skeleton: &Skeleton) -> Affine3A {
+    skeleton.world_transforms()[skeleton.effectors[0].joint]
 }
 
 #[test]
@@ -352,15 +363,15 @@ fn aim_goals_point_the_line_of_sight_at_targets_near_and_far() {
         )
         .normalize();
         let distance = 0.2 * 100f32.powf(random.next_f32());
-        let eye = rest.tip_matrix().translation;
+        let eye = tip_matrix(&rest).translation;
         let target = Vec3::from(eye) + direction * distance;
         let mut chain = rest.clone();
         let report = Solver::default()
-            .solve_goal(&mut chain, &Goal::aim(target, Vec3::ZERO), &settings)
+            .solve(&mut chain, &[Goal::aim(target, Vec3::ZERO)], &settings)
             .unwrap();
         if report.outcome == SolveOutcome::Converged {
             reached += 1;
-            let tip = chain.tip_matrix();
+            let tip = tip_matrix(&chain);
             let sight = Vec3::from(tip.matrix3 * glam::Vec3A::Z);
             let to_target = target - Vec3::from(tip.translation);
             let angle = sight.cross(to_target).length().atan2(sight.dot(to_target));
@@ -386,9 +397,9 @@ fn an_aim_goal_ignores_the_distance_to_the_target() {
         let target = Vec3::new(0.0, 1.6, distance);
         let mut chain = rest.clone();
         let report = Solver::default()
-            .solve_goal(
+            .solve(
                 &mut chain,
-                &Goal::aim(target, Vec3::ZERO),
+                &[Goal::aim(target, Vec3::ZERO)],
                 &SolveSettings::default(),
             )
             .unwrap();
@@ -400,22 +411,22 @@ fn an_aim_goal_ignores_the_distance_to_the_target() {
     let mut chain = rest.clone();
     let behind = Goal::aim(Vec3::new(0.0, 1.6, -2.0), Vec3::ZERO);
     Solver::default()
-        .solve_goal(
+        .solve(
             &mut chain,
-            &behind,
+            &[behind],
             &SolveSettings {
                 max_iterations: 100,
                 ..Default::default()
             },
         )
         .unwrap();
-    let sight = Vec3::from(chain.tip_matrix().matrix3 * glam::Vec3A::Z);
+    let sight = Vec3::from(tip_matrix(&chain).matrix3 * glam::Vec3A::Z);
     assert!(sight.z < -0.99, "{sight}");
     // An aim goal with a rotation goal too is rejected.
     let both = Goal::aim(Vec3::ONE, Vec3::ZERO).with_rotation(Quat::IDENTITY, 0.2);
     assert!(
         Solver::default()
-            .solve_goal(&mut chain, &both, &SolveSettings::default())
+            .solve(&mut chain, &[both], &SolveSettings::default())
             .is_err()
     );
 }

@@ -3,7 +3,7 @@
 //! than it started.
 
 use glam::{Affine3A, Quat, Vec3};
-use jacobian_ik::{Chain, Joint, JointModel, Method, SolveSettings, Solver};
+use jacobian_ik::{Chain, Goal, Joint, JointModel, Method, Skeleton, SolveSettings, Solver};
 use proptest::prelude::*;
 
 fn vec3(range: f32) -> impl Strategy<Value = Vec3> {
@@ -44,7 +44,7 @@ fn joint() -> impl Strategy<Value = Joint> {
         })
 }
 
-fn chain() -> impl Strategy<Value = Chain> {
+fn chain() -> impl Strategy<Value = Skeleton> {
     (
         prop::collection::vec(joint(), 1..8),
         vec3(0.3),
@@ -52,11 +52,17 @@ fn chain() -> impl Strategy<Value = Chain> {
         rotation(),
         0.1f32..3.0,
     )
-        .prop_map(|(joints, effector, origin, rotation, scale)| Chain {
-            base: Affine3A::from_scale_rotation_translation(Vec3::splat(scale), rotation, origin),
-            joints,
-            effector: effector + Vec3::X * 0.05,
-            effector_rotation: Quat::IDENTITY,
+        .prop_map(|(joints, effector, origin, rotation, scale)| {
+            let base =
+                Affine3A::from_scale_rotation_translation(Vec3::splat(scale), rotation, origin);
+            joints
+                .into_iter()
+                .fold(
+                    Chain::new(base, effector + Vec3::X * 0.05),
+                    Chain::with_joint,
+                )
+                .with_effector_rotation(Quat::IDENTITY)
+                .build()
         })
 }
 
@@ -71,8 +77,10 @@ fn method() -> impl Strategy<Value = Method> {
     ]
 }
 
-fn bone_lengths(chain: &Chain) -> Vec<f32> {
-    let points: Vec<Vec3> = chain.positions().collect();
+fn bone_lengths(chain: &Skeleton) -> Vec<f32> {
+    // The joints, then the effector.
+    let mut points = chain.joint_positions();
+    points.push(chain.effector_position(0));
     points.windows(2).map(|w| w[0].distance(w[1])).collect()
 }
 
@@ -83,9 +91,9 @@ proptest! {
     fn solving_is_safe(chain in chain(), target in vec3(4.0), method in method(), iterations in 1u32..40) {
         let settings = SolveSettings { method, max_iterations: iterations, ..SolveSettings::default() };
         let before = bone_lengths(&chain);
-        let start_error = chain.end_effector_position().distance(target);
+        let start_error = chain.effector_position(0).distance(target);
         let mut solved = chain.clone();
-        match Solver::default().solve(&mut solved, target, &settings) {
+        match Solver::default().solve(&mut solved, &[Goal::position(target)], &settings) {
             Ok(report) => {
                 for joint in &solved.joints {
                     prop_assert!(joint.rotation.is_finite());
@@ -117,7 +125,7 @@ proptest! {
     #[test]
     fn bad_targets_are_rejected_and_leave_the_chain(chain in chain(), bad in prop_oneof![Just(f32::NAN), Just(f32::INFINITY), Just(f32::NEG_INFINITY)]) {
         let mut solved = chain.clone();
-        let result = Solver::default().solve(&mut solved, Vec3::new(0.0, bad, 0.0), &SolveSettings::default());
+        let result = Solver::default().solve(&mut solved, &[Goal::position(Vec3::new(0.0, bad, 0.0))], &SolveSettings::default());
         prop_assert_eq!(result, Err(jacobian_ik::IkError::NonFiniteTarget));
         prop_assert_eq!(solved, chain);
     }

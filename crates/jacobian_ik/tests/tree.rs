@@ -1,12 +1,12 @@
 //! Several effectors on one tree: both of Kyle's hands on a shared spine joint, over
 //! seeded random pairs of targets the robot can reach together; weights when they
-//! cannot; trees that share nothing; bad input.
+//! cannot; trees that share nothing; a pole on one arm; bad input.
 
 use glam::{Affine3A, Quat, Vec3};
 use jacobian_ik::rigs::{SplitMix64, kyle_arms_tree, kyle_right_arm, reachable_tree_targets};
 use jacobian_ik::{
-    Goal, IkError, Joint, JointLimits, JointModel, Method, SolveOutcome, SolveSettings, Solver,
-    Tree, TreeSolver,
+    Goal, IkError, Joint, JointLimits, JointModel, Method, Skeleton, SolveOutcome, SolveSettings,
+    Solver,
 };
 
 const METHODS: [(&str, Method); 6] = [
@@ -31,7 +31,7 @@ fn random_turn(random: &mut SplitMix64, range: f32) -> Quat {
 
 /// Target pairs both hands reach at once: the fingertips of random poses (a root joint
 /// turned by at most 0.5 rad when it is the spine, every arm joint by at most 1.5 rad).
-fn reachable_pairs(tree: &Tree, count: usize, seed: u64) -> Vec<[Vec3; 2]> {
+fn reachable_pairs(tree: &Skeleton, count: usize, seed: u64) -> Vec<[Vec3; 2]> {
     let root_turn = if tree.joints.len() == 7 { 0.5 } else { 1.5 };
     reachable_tree_targets(tree, count, seed, root_turn, 1.5)
         .into_iter()
@@ -51,7 +51,7 @@ fn settings(method: Method, iterations: u32) -> SolveSettings {
 /// `iterations` iterations; returns how many reached both targets to 1 mm.
 fn both_hands_reached(model: JointModel, method: Method, count: usize, iterations: u32) -> usize {
     let rest = kyle_arms_tree(model, true);
-    let mut solver = TreeSolver::default();
+    let mut solver = Solver::default();
     reachable_pairs(&rest, count, 17)
         .into_iter()
         .filter(|targets| {
@@ -99,16 +99,16 @@ fn the_shared_spine_extends_what_the_hands_reach() {
     // side: only a spine that leans over gets it there, while the left hand holds still.
     let spine = kyle_arms_tree(JointModel::Ball, true);
     let arm = kyle_right_arm(JointModel::Ball);
-    let shoulder = arm.positions().next().unwrap();
-    let target = shoulder + Vec3::new(-(arm.reach() + 0.08), 0.0, 0.0);
+    let shoulder = arm.joint_positions()[0];
+    let target = shoulder + Vec3::new(-(arm.reach(0) + 0.08), 0.0, 0.0);
     let left = spine.effector_position(1);
     let goals = [Goal::position(target), Goal::position(left)];
     let settings = settings(Method::LEVENBERG_MARQUARDT, 100);
-    let mut solver = TreeSolver::default();
+    let mut solver = Solver::default();
     let mut tree = spine.clone();
     let report = solver.solve(&mut tree, &goals, &settings).unwrap();
     assert_eq!(report.outcome, SolveOutcome::Converged, "{report:?}");
-    assert!(tree.joints[0].joint.rotation.angle_between(Quat::IDENTITY) > 0.1);
+    assert!(tree.joints[0].rotation.angle_between(Quat::IDENTITY) > 0.1);
 
     // Without the spine the same target is out of reach.
     let mut arms = kyle_arms_tree(JointModel::Ball, false);
@@ -118,9 +118,10 @@ fn the_shared_spine_extends_what_the_hands_reach() {
 }
 
 #[test]
-fn a_one_path_tree_solves_like_the_chain() {
-    // The right arm as a tree (with the left hand's weight at 0) takes the same steps as
-    // the chain solver.
+fn an_arm_beside_an_ignored_arm_solves_like_the_chain_alone() {
+    // There is one solver now, so this compares skeletons rather than solvers: the right
+    // arm of the two-root tree (the left hand's weight at 0, its arm a second root) takes
+    // the same steps as the right arm built as a one-effector chain.
     for model in [JointModel::Ball, JointModel::Adaptive] {
         for (name, method) in METHODS {
             let rest_tree = kyle_arms_tree(model, false);
@@ -130,17 +131,17 @@ fn a_one_path_tree_solves_like_the_chain() {
                 let mut tree = rest_tree.clone();
                 let settings = settings(method, 3);
                 let chain_report = Solver::default()
-                    .solve(&mut chain, target, &settings)
+                    .solve(&mut chain, &[Goal::position(target)], &settings)
                     .unwrap();
                 let mut left = Goal::position(Vec3::ZERO);
                 left.position_weight = 0.0;
-                let tree_report = TreeSolver::default()
+                let tree_report = Solver::default()
                     .solve(&mut tree, &[Goal::position(target), left], &settings)
                     .unwrap();
                 assert_eq!(chain_report.iterations, tree_report.iterations, "{name}");
                 for (a, b) in chain.joints.iter().zip(&tree.joints) {
                     assert!(
-                        a.rotation.angle_between(b.joint.rotation) < 1e-3,
+                        a.rotation.angle_between(b.rotation) < 1e-3,
                         "{name} {model:?}: {chain:?} vs {tree:?}"
                     );
                 }
@@ -162,7 +163,7 @@ fn weights_decide_which_hand_wins_when_both_cannot() {
         goals[0].position_weight = right_weight;
         goals[1].position_weight = left_weight;
         let mut tree = rest.clone();
-        let mut solver = TreeSolver::default();
+        let mut solver = Solver::default();
         for _frame in 0..20 {
             solver
                 .solve(
@@ -191,7 +192,7 @@ fn weights_decide_which_hand_wins_when_both_cannot() {
     let (alone, _) = errors(1.0, 0.0);
     let mut right_only = rest.clone();
     right_only.effectors.truncate(1);
-    let mut solver = TreeSolver::default();
+    let mut solver = Solver::default();
     for _frame in 0..20 {
         solver
             .solve(
@@ -213,13 +214,13 @@ fn weights_decide_which_hand_wins_when_both_cannot() {
 fn orientation_goals_on_both_hands() {
     let rest = kyle_arms_tree(JointModel::Ball, true);
     let mut random = SplitMix64::new(23);
-    let mut solver = TreeSolver::default();
+    let mut solver = Solver::default();
     let count = 50;
     let mut reached = 0;
     for _ in 0..count {
         let mut posed = rest.clone();
         for joint in &mut posed.joints {
-            joint.joint.rotation = random_turn(&mut random, 1.0) * joint.joint.rotation;
+            joint.rotation = random_turn(&mut random, 1.0) * joint.rotation;
         }
         let goals = [0, 1].map(|k| {
             Goal::position(posed.effector_position(k))
@@ -252,8 +253,8 @@ fn orientation_goals_on_both_hands() {
 fn limits_hold_in_a_tree() {
     let mut rest = kyle_arms_tree(JointModel::Ball, true);
     // The spine may lean 0.2 rad at most.
-    rest.joints[0].joint.limits = Some(JointLimits::cone(Vec3::Y, 0.2, -0.2, 0.2));
-    let mut solver = TreeSolver::default();
+    rest.joints[0].limits = Some(JointLimits::cone(Vec3::Y, 0.2, -0.2, 0.2));
+    let mut solver = Solver::default();
     // Pairs reached with the spine turned by at most 0.15 rad, inside its limits.
     let free = kyle_arms_tree(JointModel::Ball, true);
     let pairs = reachable_tree_targets(&free, 50, 3, 0.15, 1.5);
@@ -264,8 +265,8 @@ fn limits_hold_in_a_tree() {
         let report = solver
             .solve(&mut tree, &goals, &settings(Method::SDLS, 100))
             .unwrap();
-        let limits = tree.joints[0].joint.limits.unwrap();
-        assert!(limits.contains(JointModel::Ball, tree.joints[0].joint.rotation));
+        let limits = tree.joints[0].limits.unwrap();
+        assert!(limits.contains(JointModel::Ball, tree.joints[0].rotation));
         reached += usize::from(report.outcome == SolveOutcome::Converged);
     }
     println!("inside the spine's limits: {reached}/50");
@@ -280,8 +281,8 @@ fn bad_input_is_rejected_and_the_tree_kept() {
         Goal::position(Vec3::new(0.5, 1.2, 0.3)),
     ];
     let settings = SolveSettings::default();
-    let mut solver = TreeSolver::default();
-    let check = |tree: &mut Tree, goals: &[Goal], expected: IkError, solver: &mut TreeSolver| {
+    let mut solver = Solver::default();
+    let check = |tree: &mut Skeleton, goals: &[Goal], expected: IkError, solver: &mut Solver| {
         let before = tree.clone();
         assert_eq!(solver.solve(tree, goals, &settings), Err(expected));
         // Debug output, since a NaN put in on purpose never equals itself.
@@ -300,12 +301,26 @@ fn bad_input_is_rejected_and_the_tree_kept() {
         },
         &mut solver,
     );
-    let mut pole = good;
-    pole[0] = pole[0].with_pole(Vec3::ZERO, 2);
-    assert!(matches!(
-        solver.solve(&mut tree, &pole, &settings),
-        Err(IkError::InvalidParameter { name: "pole", .. })
-    ));
+    // Poles work on trees (see `a_pole_on_one_arm_of_the_tree_turns_its_elbow`), but the pole
+    // joint must be on its effector's path below a joint that moves that effector only:
+    // not the shared spine (0), not the right shoulder that hangs from it (1), not the
+    // left elbow (5) for the right hand.
+    for joint in [0, 1, 5] {
+        let mut pole = good;
+        pole[0] = pole[0].with_pole(Vec3::ZERO, joint);
+        let before = tree.clone();
+        assert!(
+            matches!(
+                solver.solve(&mut tree, &pole, &settings),
+                Err(IkError::InvalidParameter {
+                    name: "pole joint",
+                    ..
+                })
+            ),
+            "pole on joint {joint}"
+        );
+        assert_eq!(tree, before);
+    }
     let mut negative = good;
     negative[0].position_weight = -1.0;
     assert!(matches!(
@@ -340,7 +355,7 @@ fn bad_input_is_rejected_and_the_tree_kept() {
         &mut solver,
     );
     let mut broken = rest.clone();
-    broken.joints[2].joint.rotation = Quat::from_xyzw(f32::NAN, 0.0, 0.0, 1.0);
+    broken.joints[2].rotation = Quat::from_xyzw(f32::NAN, 0.0, 0.0, 1.0);
     check(
         &mut broken,
         &good,
@@ -359,7 +374,7 @@ fn bad_input_is_rejected_and_the_tree_kept() {
         &mut solver,
     );
     assert_eq!(
-        solver.solve(&mut Tree::default(), &[], &settings),
+        solver.solve(&mut Skeleton::default(), &[], &settings),
         Err(IkError::EmptyChain)
     );
     let mut no_effector = rest.clone();
@@ -385,7 +400,7 @@ fn bad_input_is_rejected_and_the_tree_kept() {
 fn a_tree_with_one_joint_and_two_effectors() {
     // One ball joint turning two points: both reached when the targets are a rotation of
     // them.
-    let mut tree = Tree::default();
+    let mut tree = Skeleton::default();
     let joint = tree.add_root(Affine3A::IDENTITY, Joint::new(Vec3::ZERO, JointModel::Ball));
     tree.add_effector(joint, Vec3::X);
     tree.add_effector(joint, Vec3::Y);
@@ -394,11 +409,11 @@ fn a_tree_with_one_joint_and_two_effectors() {
         Goal::position(turn * Vec3::X),
         Goal::position(turn * Vec3::Y),
     ];
-    let report = TreeSolver::default()
+    let report = Solver::default()
         .solve(&mut tree, &goals, &settings(Method::SDLS, 50))
         .unwrap();
     assert_eq!(report.outcome, SolveOutcome::Converged);
-    assert!(tree.joints[0].joint.rotation.angle_between(turn) < 2e-3);
+    assert!(tree.joints[0].rotation.angle_between(turn) < 2e-3);
 }
 
 #[test]
@@ -414,7 +429,7 @@ fn arms_that_share_no_joint_are_solved_independently() {
     ];
     let settings = settings(Method::LEVENBERG_MARQUARDT, 30);
     let mut tree = rest.clone();
-    let mut solver = TreeSolver::default();
+    let mut solver = Solver::default();
     let report = solver.solve(&mut tree, &goals, &settings).unwrap();
     assert_eq!(report.outcome, SolveOutcome::Stalled);
     let errors: Vec<(f32, f32)> = solver.effector_errors().collect();
@@ -444,5 +459,66 @@ fn arms_that_share_no_joint_are_solved_independently() {
     assert_eq!(
         report.iterations,
         right_alone.iterations + left_alone.iterations
+    );
+}
+
+#[test]
+fn a_pole_on_one_arm_of_the_tree_turns_its_elbow() {
+    // Both hands on the shared spine, a pole for the right elbow (joint 2; its limb is
+    // the right arm from the shoulder, joint 1, the highest joint that moves the right
+    // hand only). Each pole is put on the side of the shoulder-hand line opposite to
+    // where the elbow ends without one, so a pole that did nothing would fail.
+    let rest = kyle_arms_tree(JointModel::Ball, true);
+    let (shoulder, elbow) = (1, 2);
+    let settings = settings(Method::LEVENBERG_MARQUARDT, 100);
+    let mut solver = Solver::default();
+    // The elbow's and the pole's offsets from the shoulder-hand line.
+    let offsets = |tree: &Skeleton, pole: Vec3| {
+        let points = tree.joint_positions();
+        let axis = (tree.effector_position(0) - points[shoulder]).normalize();
+        let reject = |v: Vec3| v - axis * axis.dot(v);
+        (
+            reject(points[elbow] - points[shoulder]),
+            reject(pole - points[shoulder]),
+        )
+    };
+    let count = 20;
+    let mut smallest_cosine = f32::INFINITY;
+    for targets in reachable_pairs(&rest, count, 29) {
+        let goals = targets.map(Goal::position);
+        // Without a pole.
+        let mut free = rest.clone();
+        solver.solve(&mut free, &goals, &settings).unwrap();
+        let (bend, _) = offsets(&free, Vec3::ZERO);
+        let points = free.joint_positions();
+        let middle = (points[shoulder] + free.effector_position(0)) * 0.5;
+        let away = (-bend)
+            .try_normalize()
+            .unwrap_or_else(|| bend.any_orthonormal_vector());
+        let pole = middle + away * 0.3;
+
+        let mut goals = goals;
+        goals[0] = goals[0].with_pole(pole, elbow);
+        let mut tree = rest.clone();
+        // One solve per frame: the swivel turns at most 0.15 rad a frame, and half a turn
+        // takes 21 frames.
+        let mut report = solver.solve(&mut tree, &goals, &settings).unwrap();
+        for _frame in 0..40 {
+            report = solver.solve(&mut tree, &goals, &settings).unwrap();
+        }
+        assert_eq!(report.outcome, SolveOutcome::Converged, "{report:?}");
+        for (k, target) in targets.iter().enumerate() {
+            let distance = tree.effector_position(k).distance(*target);
+            assert!(distance < 1e-3, "hand {k} is {distance} m from {target}");
+        }
+        let (bend, towards) = offsets(&tree, pole);
+        assert!(
+            bend.dot(towards) > 0.0,
+            "elbow {bend} vs pole {towards} for {targets:?}"
+        );
+        smallest_cosine = smallest_cosine.min(bend.normalize().dot(towards.normalize()));
+    }
+    println!(
+        "pole on a tree: elbow on the pole's side in {count}/{count}, smallest cosine {smallest_cosine}"
     );
 }
