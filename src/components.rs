@@ -9,30 +9,13 @@ use bevy_math::{Quat, Vec3};
 use bevy_reflect::prelude::*;
 use jacobian_ik::{DEFAULT_ROTATION_WEIGHT, JointLimits, JointModel, Method, SolveSettings};
 
-use crate::systems::IkSolveCache;
 
-/// An inverse kinematics chain: joints that turn so that an end effector reaches a
-/// target. Put it on any entity (the demo puts it on the chain's first joint); an
-/// [`IkStatus`] is added next to it.
-///
-/// Joints are entities with a [`Transform`](bevy_transform::components::Transform), each
-/// the child of the previous one. The solver only changes their rotations.
-#[derive(Component, Reflect, Clone, Debug, PartialEq)]
-#[reflect(Component, Default, Debug)]
-#[require(IkStatus, IkSolveCache)]
-pub struct IkChain {
-    /// The joints, root first.
-    #[entities]
-    pub joints: IkJoints,
-    /// The entity whose position (plus `effector_offset`) should reach the target: the
-    /// last joint or any of its descendants (a fingertip, a tool).
-    #[entities]
-    pub end_effector: Entity,
-    /// Offset from the end effector entity, in its local frame.
-    pub effector_offset: Vec3,
-    /// Where the effector should go.
-    #[entities]
-    pub target: IkTarget,
+/// How a chain or a tree is solved: the step method and its parameters, the joint model,
+/// the blend weight. [`IkChain`] and [`IkTree`] carry one each; their builders come from
+/// [`IkSolverSettings`].
+#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+#[reflect(Default, Debug)]
+pub struct IkSettings {
     /// The step method and its parameters.
     pub method: IkMethod,
     /// Degrees of freedom of every joint that has no [`IkJoint`] of its own.
@@ -40,51 +23,113 @@ pub struct IkChain {
     /// Largest number of iterations per frame, >= 1. One iteration per frame gives the
     /// coursework's slow, smooth motion.
     pub iterations: u32,
-    /// Distance at which the effector counts as on target, in metres, > 0.
+    /// Distance at which an effector counts as on target, in metres, > 0.
     pub tolerance: f32,
+    /// With orientation goals, the angle at which an effector counts as on target, in
+    /// radians, > 0.
+    pub angular_tolerance: f32,
     /// Largest joint rotation per iteration, in radians, > 0.
     pub max_joint_step: f32,
-    /// Largest error aimed at per iteration, as a fraction of the chain's reach, or
+    /// Largest error aimed at per iteration, as a fraction of each effector's reach, or
     /// `None` for the whole error.
     pub error_clamp: Option<f32>,
-    /// Whether the effector's rotation should match a rotation too.
-    pub orientation: IkOrientation,
-    /// With an orientation goal, the angle at which the effector counts as on target,
-    /// in radians, > 0.
-    pub angular_tolerance: f32,
-    /// A pole (hint) entity the chain's elbow bends towards, or `None`.
-    #[entities]
-    pub pole: Option<IkPole>,
     /// How much of the IK pose is laid over the pose the joints had this frame (from
     /// animation, or from the last frame), in `[0, 1]`: 1 is pure IK, 0 leaves the joints
     /// alone (the solve still runs, so the status shows what IK would do). The blend is
     /// a slerp between the two poses, so it respects joint limits only as far as the
     /// animated pose does.
     pub weight: f32,
-    /// When false the chain is left alone.
+    /// When false the joints are left alone.
     pub enabled: bool,
 }
 
-impl Default for IkChain {
+impl Default for IkSettings {
     fn default() -> Self {
         let settings = SolveSettings::default();
         Self {
-            joints: IkJoints::Listed(Vec::new()),
-            end_effector: Entity::PLACEHOLDER,
-            effector_offset: Vec3::ZERO,
-            target: IkTarget::Point(Vec3::ZERO),
             method: settings.method.into(),
             joint_model: IkJointModel::default(),
             iterations: settings.max_iterations,
             tolerance: settings.tolerance,
+            angular_tolerance: settings.angular_tolerance,
             max_joint_step: settings.max_joint_step,
             error_clamp: settings.error_clamp,
-            orientation: IkOrientation::Free,
-            angular_tolerance: settings.angular_tolerance,
-            pole: None,
             weight: 1.0,
             enabled: true,
         }
+    }
+}
+
+impl IkSettings {
+    /// The solver settings these fields describe.
+    pub fn solve_settings(&self) -> SolveSettings {
+        SolveSettings {
+            method: self.method.into(),
+            max_iterations: self.iterations,
+            tolerance: self.tolerance,
+            angular_tolerance: self.angular_tolerance,
+            max_joint_step: self.max_joint_step,
+            error_clamp: self.error_clamp,
+        }
+    }
+}
+
+/// The builders of [`IkSettings`], for [`IkChain`] and [`IkTree`] alike.
+pub trait IkSolverSettings: Sized {
+    /// The settings being built.
+    fn settings_mut(&mut self) -> &mut IkSettings;
+
+    /// With another method.
+    fn with_method(mut self, method: impl Into<IkMethod>) -> Self {
+        self.settings_mut().method = method.into();
+        self
+    }
+
+    /// With another default joint model.
+    fn with_joint_model(mut self, model: IkJointModel) -> Self {
+        self.settings_mut().joint_model = model;
+        self
+    }
+
+    /// With another iteration budget per frame.
+    fn with_iterations(mut self, iterations: u32) -> Self {
+        self.settings_mut().iterations = iterations;
+        self
+    }
+
+    /// With another tolerance in metres.
+    fn with_tolerance(mut self, tolerance: f32) -> Self {
+        self.settings_mut().tolerance = tolerance;
+        self
+    }
+
+    /// Blended over the pose the joints had this frame with `weight` in `[0, 1]`.
+    fn with_weight(mut self, weight: f32) -> Self {
+        self.settings_mut().weight = weight;
+        self
+    }
+}
+
+/// An inverse kinematics chain: joints that turn so that an end effector reaches a
+/// target, the one-effector form of an [`IkTree`]. Put it on any entity (the demo puts
+/// it on the chain's first joint); an [`IkStatus`] is added next to it.
+///
+/// Joints are entities with a [`Transform`](bevy_transform::components::Transform), each
+/// the child of the previous one. The solver only changes their rotations.
+#[derive(Component, Reflect, Clone, Debug, PartialEq, Default)]
+#[reflect(Component, Default, Debug)]
+#[require(IkStatus)]
+pub struct IkChain {
+    /// The joints, the end effector and its goal.
+    #[entities]
+    pub effector: IkEffector,
+    /// How it is solved.
+    pub settings: IkSettings,
+}
+
+impl IkSolverSettings for IkChain {
+    fn settings_mut(&mut self) -> &mut IkSettings {
+        &mut self.settings
     }
 }
 
@@ -97,52 +142,26 @@ impl IkChain {
         target: impl Into<IkTarget>,
     ) -> Self {
         Self {
-            joints: joints.into(),
-            end_effector,
-            target: target.into(),
-            ..Self::default()
+            effector: IkEffector::new(joints, end_effector, target),
+            settings: IkSettings::default(),
         }
     }
 
     /// The same chain with another target.
     pub fn with_target(mut self, target: impl Into<IkTarget>) -> Self {
-        self.target = target.into();
-        self
-    }
-
-    /// The same chain with another method.
-    pub fn with_method(mut self, method: impl Into<IkMethod>) -> Self {
-        self.method = method.into();
-        self
-    }
-
-    /// The same chain with another default joint model.
-    pub fn with_joint_model(mut self, model: IkJointModel) -> Self {
-        self.joint_model = model;
+        self.effector.target = target.into();
         self
     }
 
     /// The same chain with an offset from the end effector entity (its local frame).
     pub fn with_effector_offset(mut self, offset: Vec3) -> Self {
-        self.effector_offset = offset;
-        self
-    }
-
-    /// The same chain with another iteration budget per frame.
-    pub fn with_iterations(mut self, iterations: u32) -> Self {
-        self.iterations = iterations;
-        self
-    }
-
-    /// The same chain with another tolerance in metres.
-    pub fn with_tolerance(mut self, tolerance: f32) -> Self {
-        self.tolerance = tolerance;
+        self.effector.effector_offset = offset;
         self
     }
 
     /// The same chain with an orientation goal.
     pub fn with_orientation(mut self, orientation: IkOrientation) -> Self {
-        self.orientation = orientation;
+        self.effector.orientation = orientation;
         self
     }
 
@@ -150,36 +169,18 @@ impl IkChain {
     /// joint, so at least 1: the elbow of a shoulder-elbow-wrist chain) bends towards the
     /// entity `pole`.
     pub fn with_pole(mut self, pole: Entity, joint: u32) -> Self {
-        self.pole = Some(IkPole {
+        self.effector.pole = Some(IkPole {
             entity: pole,
             joint,
         });
         self
-    }
-
-    /// The same chain blended over the animated pose with `weight` in `[0, 1]`.
-    pub fn with_weight(mut self, weight: f32) -> Self {
-        self.weight = weight;
-        self
-    }
-
-    /// The solver settings these fields describe.
-    pub fn settings(&self) -> SolveSettings {
-        SolveSettings {
-            method: self.method.into(),
-            max_iterations: self.iterations,
-            tolerance: self.tolerance,
-            angular_tolerance: self.angular_tolerance,
-            max_joint_step: self.max_joint_step,
-            error_clamp: self.error_clamp,
-        }
     }
 }
 
 /// Several end effectors on joints they may share, solved together in one solve: both
 /// hands of a character on one spine, or a hand and a look-at on one neck. Put it on any
 /// entity; an [`IkStatus`] is added next to it, with the largest error of its effectors
-/// (each one's is in [`IkTreeCache::effector_errors`]).
+/// (each one's is in [`IkCache::effector_errors`]).
 ///
 /// Each [`IkEffector`] lists its own joints, root first, as an [`IkChain`] does; a joint
 /// listed by several effectors is shared by them, and its rotation serves all of them
@@ -188,8 +189,7 @@ impl IkChain {
 /// shoulder still hangs under the ribs another effector lists (the unlisted bones in
 /// between do not move), and an effector moves with every listed joint above it.
 /// Effectors whose joints hang under different roots share nothing and are solved one
-/// after the other, so one that cannot reach its target does not hold up the others;
-/// separate trees and [`IkChain`]s solve in parallel.
+/// after the other, so one that cannot reach its target does not hold up the others.
 ///
 /// ```
 /// use bevy_ecs::prelude::*;
@@ -208,52 +208,21 @@ impl IkChain {
 /// assert_eq!(tree.effectors.len(), 2);
 /// ```
 ///
-/// [`IkTreeCache::effector_errors`]: crate::IkTreeCache::effector_errors
-#[derive(Component, Reflect, Clone, Debug, PartialEq)]
+/// [`IkCache::effector_errors`]: crate::IkCache::effector_errors
+#[derive(Component, Reflect, Clone, Debug, PartialEq, Default)]
 #[reflect(Component, Default, Debug)]
-#[require(IkStatus, crate::trees::IkTreeCache)]
+#[require(IkStatus)]
 pub struct IkTree {
-    /// The effectors, each with its joints and target.
+    /// The effectors, each with its joints and goal.
     #[entities]
     pub effectors: Vec<IkEffector>,
-    /// The step method and its parameters.
-    pub method: IkMethod,
-    /// Degrees of freedom of every joint that has no [`IkJoint`] of its own.
-    pub joint_model: IkJointModel,
-    /// Largest number of iterations per frame, >= 1.
-    pub iterations: u32,
-    /// Distance at which an effector counts as on target, in metres, > 0.
-    pub tolerance: f32,
-    /// Largest joint rotation per iteration, in radians, > 0.
-    pub max_joint_step: f32,
-    /// Largest error aimed at per iteration, as a fraction of each effector's reach, or
-    /// `None` for the whole error.
-    pub error_clamp: Option<f32>,
-    /// With orientation goals, the angle at which an effector counts as on target, in
-    /// radians, > 0.
-    pub angular_tolerance: f32,
-    /// How much of the IK pose is laid over the joints' pose of this frame, in `[0, 1]`
-    /// (as [`IkChain::weight`]).
-    pub weight: f32,
-    /// When false the tree is left alone.
-    pub enabled: bool,
+    /// How it is solved.
+    pub settings: IkSettings,
 }
 
-impl Default for IkTree {
-    fn default() -> Self {
-        let chain = IkChain::default();
-        Self {
-            effectors: Vec::new(),
-            method: chain.method,
-            joint_model: chain.joint_model,
-            iterations: chain.iterations,
-            tolerance: chain.tolerance,
-            max_joint_step: chain.max_joint_step,
-            error_clamp: chain.error_clamp,
-            angular_tolerance: chain.angular_tolerance,
-            weight: 1.0,
-            enabled: true,
-        }
+impl IkSolverSettings for IkTree {
+    fn settings_mut(&mut self) -> &mut IkSettings {
+        &mut self.settings
     }
 }
 
@@ -262,62 +231,34 @@ impl IkTree {
     pub fn new(effectors: impl IntoIterator<Item = IkEffector>) -> Self {
         Self {
             effectors: effectors.into_iter().collect(),
-            ..Self::default()
-        }
-    }
-
-    /// The same tree with another method.
-    pub fn with_method(mut self, method: impl Into<IkMethod>) -> Self {
-        self.method = method.into();
-        self
-    }
-
-    /// The same tree with another default joint model.
-    pub fn with_joint_model(mut self, model: IkJointModel) -> Self {
-        self.joint_model = model;
-        self
-    }
-
-    /// The same tree with another iteration budget per frame.
-    pub fn with_iterations(mut self, iterations: u32) -> Self {
-        self.iterations = iterations;
-        self
-    }
-
-    /// The solver settings these fields describe.
-    pub fn settings(&self) -> SolveSettings {
-        SolveSettings {
-            method: self.method.into(),
-            max_iterations: self.iterations,
-            tolerance: self.tolerance,
-            angular_tolerance: self.angular_tolerance,
-            max_joint_step: self.max_joint_step,
-            error_clamp: self.error_clamp,
+            settings: IkSettings::default(),
         }
     }
 }
 
-/// One end effector of an [`IkTree`]: its joints, the entity that should reach the
-/// target, the target, and how much it counts.
+/// One end effector of an [`IkChain`] or [`IkTree`]: its joints, the entity that should
+/// reach the target, the target, how it should face it, and how much it counts.
 #[derive(Reflect, Clone, Debug, PartialEq)]
 #[reflect(Default)]
 pub struct IkEffector {
-    /// This effector's joints, root first; joints also listed by another effector are
-    /// shared with it.
+    /// This effector's joints, root first; in a tree, joints also listed by another
+    /// effector are shared with it.
     pub joints: IkJoints,
     /// The entity whose position (plus `effector_offset`) should reach the target: the
-    /// last joint or any of its descendants.
+    /// last joint or any of its descendants (a fingertip, a tool).
     pub end_effector: Entity,
     /// Offset from the end effector entity, in its local frame.
     pub effector_offset: Vec3,
     /// Where the effector should go.
     pub target: IkTarget,
+    /// Whether the effector's rotation should match a rotation too, or aim.
+    pub orientation: IkOrientation,
+    /// A pole (hint) entity the limb's elbow bends towards, or `None`.
+    pub pole: Option<IkPole>,
     /// Weight of this effector's errors (position, and rotation on top of the
     /// orientation's own weight), >= 0: when the effectors cannot all reach their
     /// targets, a heavier one gets closer. 0 takes it out of the solve.
     pub weight: f32,
-    /// Whether the effector's rotation should match a rotation too.
-    pub orientation: IkOrientation,
 }
 
 impl Default for IkEffector {
@@ -327,8 +268,9 @@ impl Default for IkEffector {
             end_effector: Entity::PLACEHOLDER,
             effector_offset: Vec3::ZERO,
             target: IkTarget::Point(Vec3::ZERO),
-            weight: 1.0,
             orientation: IkOrientation::Free,
+            pole: None,
+            weight: 1.0,
         }
     }
 }
@@ -348,7 +290,7 @@ impl IkEffector {
         }
     }
 
-    /// The same effector with another position weight.
+    /// The same effector with another weight.
     pub fn with_weight(mut self, weight: f32) -> Self {
         self.weight = weight;
         self
@@ -365,6 +307,17 @@ impl IkEffector {
         self.orientation = orientation;
         self
     }
+
+    /// The same effector with a pole: the joint at index `joint` of its joint list (the
+    /// elbow) bends towards the entity `pole`. In a tree, the limb that turns is the part
+    /// of the list above that joint that moves this effector only.
+    pub fn with_pole(mut self, pole: Entity, joint: u32) -> Self {
+        self.pole = Some(IkPole {
+            entity: pole,
+            joint,
+        });
+        self
+    }
 }
 
 impl MapEntities for IkEffector {
@@ -372,6 +325,9 @@ impl MapEntities for IkEffector {
         self.joints.map_entities(mapper);
         self.end_effector.map_entities(mapper);
         self.target.map_entities(mapper);
+        if let Some(pole) = &mut self.pole {
+            pole.map_entities(mapper);
+        }
     }
 }
 
@@ -414,14 +370,15 @@ impl IkOrientation {
     };
 }
 
-/// A pole (hint) target: at the start of each solve the chain turns about the line from
+/// A pole (hint) target: at the start of each solve the limb turns about the line from
 /// its first joint to its effector so that `joint` points towards `entity`; the
 /// iterations then restore whatever else the goal asks for.
 #[derive(Reflect, Clone, Copy, Debug, PartialEq)]
 pub struct IkPole {
     /// The entity whose world position is the pole.
     pub entity: Entity,
-    /// Index in the chain of the joint that points at the pole (the elbow), >= 1.
+    /// Index in the effector's joint list of the joint that points at the pole (the
+    /// elbow), >= 1.
     pub joint: u32,
 }
 
@@ -679,7 +636,7 @@ impl From<IkJointModel> for JointModel {
     }
 }
 
-/// Overrides [`IkChain::joint_model`] for the joint entity it is on.
+/// Overrides [`IkSettings::joint_model`] for the joint entity it is on.
 #[derive(Component, Reflect, Clone, Copy, Debug, PartialEq, Default)]
 #[reflect(Component, Default, Debug)]
 pub struct IkJoint(pub IkJointModel);

@@ -11,14 +11,15 @@ use bevy_reflect::prelude::*;
 use bevy_transform::TransformSystems;
 use bevy_transform::components::GlobalTransform;
 
-use crate::components::{IkChain, IkOrientation, IkState, IkStatus, IkTree};
-use crate::systems::IkSolveCache;
-use crate::trees::IkTreeCache;
+use jacobian_ik::Solver;
 
-/// Draws every [`IkChain`]: its bones, each joint's rotation axis of the last iteration,
-/// and the error vector from effector to target (for a look-at, the line of sight, and
-/// the error from where it looks to the target); and
-/// every [`IkTree`]'s bones and error vectors. Toggle parts with [`KinematicsDebugDraw`].
+use crate::cache::IkCache;
+use crate::components::{IkChain, IkOrientation, IkState, IkStatus, IkTree};
+
+/// Draws every [`IkChain`] and [`IkTree`]: its bones, each joint's rotation axes, and
+/// each effector's error vector from effector to target (for a look-at, the line of
+/// sight, and the error from where it looks to the target). Toggle parts with
+/// [`KinematicsDebugDraw`].
 #[derive(Default, Debug, Clone, Copy)]
 pub struct KinematicsDebugPlugin;
 
@@ -70,62 +71,69 @@ impl Plugin for KinematicsDebugPlugin {
         .register_type::<KinematicsDebugDraw>()
         .add_systems(
             PostUpdate,
-            (draw_chains, draw_trees).after(TransformSystems::Propagate),
+            draw.after(TransformSystems::Propagate),
         );
     }
 }
 
-fn draw_chains(
+/// Draws every chain and tree from its [`IkCache`]: the bones of the last solve, each
+/// degree of freedom's rotation axis in the pose drawn (the Jacobian of that pose, not
+/// of the last iteration), and each effector's error vector.
+fn draw(
     settings: Res<KinematicsDebugDraw>,
-    mut chains: Query<(&IkChain, &IkStatus, &mut IkSolveCache)>,
+    solves: Query<(&IkStatus, &IkCache, Option<&IkChain>, Option<&IkTree>)>,
     globals: Query<&GlobalTransform>,
+    mut solver: Local<Solver>,
     mut gizmos: Gizmos<KinematicsGizmos>,
 ) {
-    for (chain, status, mut cache) in &mut chains {
+    for (status, cache, chain, tree) in &solves {
         if matches!(
             status.state,
             IkState::Invalid(_) | IkState::Disabled | IkState::Pending
         ) {
             continue;
         }
-        let Ok(effector) = globals.get(chain.end_effector) else {
-            continue;
+        let effectors = match (chain, tree) {
+            (Some(chain), None) => core::slice::from_ref(&chain.effector),
+            (None, Some(tree)) => &tree.effectors[..],
+            _ => continue,
         };
-        let effector = sight_point(
-            effector,
-            chain.effector_offset,
-            chain.orientation,
-            cache.target(),
-        );
+        let position = |entity: Entity| globals.get(entity).ok().map(|g| g.translation());
         if settings.chain {
-            let mut previous = None;
-            for joint in cache.joints() {
-                let Ok(global) = globals.get(*joint) else {
-                    continue;
-                };
-                let p = global.translation();
-                if let Some(q) = previous {
-                    gizmos.line(q, p, css::GOLD);
+            for (parent, child) in cache.bones() {
+                if let (Some(p), Some(q)) = (position(parent), position(child)) {
+                    gizmos.line(p, q, css::GOLD);
+                    gizmos.sphere(q, 0.015, css::GOLD);
                 }
-                gizmos.sphere(p, 0.015, css::GOLD);
-                previous = Some(p);
             }
-            if let Some(q) = previous {
-                gizmos.line(q, effector, css::GOLD);
+            if let Some(root) = cache.joints().first().and_then(|root| position(*root)) {
+                gizmos.sphere(root, 0.015, css::GOLD);
+            }
+        }
+        for ((effector, tip), target) in effectors.iter().zip(cache.tips()).zip(cache.targets()) {
+            let Ok(global) = globals.get(effector.end_effector) else {
+                continue;
+            };
+            let point = sight_point(global, effector.effector_offset, effector.orientation, target);
+            if settings.chain
+                && let Some(tip) = position(*tip)
+            {
+                gizmos.line(tip, point, css::GOLD);
+            }
+            if settings.error {
+                gizmos.line(point, target, error_color(status.state));
             }
         }
         if settings.axes {
-            let cache = cache.bypass_change_detection();
-            cache.refresh_axes();
-            for (joint, axis, _) in cache.axes() {
-                if let Ok(global) = globals.get(joint) {
-                    let p = global.translation();
+            let (skeleton, goals) = cache.skeleton();
+            let Ok(axes) = solver.axes(skeleton, goals) else {
+                continue;
+            };
+            for (joint, axis, _) in axes {
+                if let Some(p) = cache.joints().get(joint).and_then(|e| position(*e)) {
                     gizmos.arrow(p, p + axis * settings.axis_length, css::DEEP_SKY_BLUE);
                 }
             }
-        }
-        if settings.error {
-            gizmos.line(effector, cache.target(), error_color(status.state));
         }
     }
 }
@@ -158,47 +166,3 @@ fn error_color(state: IkState) -> Color {
     }
 }
 
-fn draw_trees(
-    settings: Res<KinematicsDebugDraw>,
-    trees: Query<(&IkTree, &IkStatus, &IkTreeCache)>,
-    globals: Query<&GlobalTransform>,
-    mut gizmos: Gizmos<KinematicsGizmos>,
-) {
-    for (tree, status, cache) in &trees {
-        if matches!(
-            status.state,
-            IkState::Invalid(_) | IkState::Disabled | IkState::Pending
-        ) {
-            continue;
-        }
-        let position = |entity: Entity| globals.get(entity).ok().map(|g| g.translation());
-        if settings.chain {
-            for (parent, child) in cache.bones() {
-                if let (Some(p), Some(q)) = (position(parent), position(child)) {
-                    gizmos.line(p, q, css::GOLD);
-                    gizmos.sphere(q, 0.015, css::GOLD);
-                }
-            }
-        }
-        let targets = cache.targets();
-        for ((effector, tip), target) in tree.effectors.iter().zip(cache.tips()).zip(targets) {
-            let Ok(global) = globals.get(effector.end_effector) else {
-                continue;
-            };
-            let point = sight_point(
-                global,
-                effector.effector_offset,
-                effector.orientation,
-                target,
-            );
-            if settings.chain
-                && let Some(tip) = position(*tip)
-            {
-                gizmos.line(tip, point, css::GOLD);
-            }
-            if settings.error {
-                gizmos.line(point, target, error_color(status.state));
-            }
-        }
-    }
-}

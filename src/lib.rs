@@ -1,21 +1,24 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
+mod cache;
 mod components;
 #[cfg(feature = "debug-draw")]
 mod debug;
 pub mod fk;
+mod gather;
+mod hierarchy;
 pub mod kyle;
 mod named;
 mod plugin;
 mod systems;
-mod trees;
-mod workers;
 
+pub use cache::IkCache;
 pub use components::{
     IkChain, IkEffector, IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod,
-    IkOrientation, IkPole, IkState, IkStatus, IkTarget, IkTree,
+    IkOrientation, IkPole, IkSettings, IkSolverSettings, IkState, IkStatus, IkTarget, IkTree,
 };
+pub use hierarchy::IkHierarchy;
 #[cfg(feature = "debug-draw")]
 pub use debug::{KinematicsDebugDraw, KinematicsDebugPlugin, KinematicsGizmos};
 pub use fk::{FkController, FkJoint};
@@ -23,14 +26,13 @@ pub use fk::{FkController, FkJoint};
 pub use jacobian_ik;
 pub use named::{IkChainByName, NAME_WAIT_FRAMES, resolve_chains_by_name};
 pub use plugin::{KinematicsPlugin, KinematicsSystems};
-pub use systems::{IkSolveCache, IkWorkers, SolveWork, WriteWork, solve_ik_chains, write_ik_poses};
-pub use trees::{IkTreeCache, solve_ik_trees, write_ik_trees};
+pub use systems::{solve_ik, write_ik};
 
 /// The common imports.
 pub mod prelude {
     pub use crate::{
         FkController, FkJoint, IkChain, IkChainByName, IkEffector, IkJoint, IkJointLimits,
-        IkJointModel, IkJoints, IkMethod, IkOrientation, IkPole, IkState, IkStatus, IkTarget,
-        IkTree, KinematicsPlugin, KinematicsSystems,
+        IkJointModel, IkJoints, IkMethod, IkOrientation, IkPole, IkSettings, IkSolverSettings,
+        IkState, IkStatus, IkTarget, IkTree, KinematicsPlugin, KinematicsSystems,
     };
 }

@@ -92,13 +92,12 @@ pub fn resolve_chains_by_name(
             }
             continue;
         };
-        commands.entity(root).insert(IkChain {
-            joints: IkJoints::TipAndAncestors {
-                tip,
-                ancestors: named.ancestors,
-            },
-            end_effector,
-            ..named.chain.clone()
-        });
+        let mut chain = named.chain.clone();
+        chain.effector.joints = IkJoints::TipAndAncestors {
+            tip,
+            ancestors: named.ancestors,
+        };
+        chain.effector.end_effector = end_effector;
+        commands.entity(root).insert(chain);
     }
 }

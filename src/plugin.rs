@@ -2,45 +2,77 @@
 
 use bevy_app::AnimationSystems;
 use bevy_app::prelude::*;
+use bevy_ecs::intern::Interned;
 use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::ScheduleLabel;
 use bevy_transform::TransformSystems;
 
+use crate::cache::IkCache;
 use crate::components::{
     IkChain, IkEffector, IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod,
-    IkOrientation, IkPole, IkState, IkStatus, IkTarget, IkTree,
+    IkOrientation, IkPole, IkSettings, IkState, IkStatus, IkTarget, IkTree,
 };
 use crate::fk::{FkController, FkJoint, apply_fk_controllers};
 use crate::named::{IkChainByName, resolve_chains_by_name};
-use crate::systems::{IkWorkers, solve_ik_chains, write_ik_poses};
-use crate::trees::{solve_ik_trees, write_ik_trees};
+use crate::systems::{solve_ik, write_ik};
 
-/// Adds forward and inverse kinematics: [`FkController`]s are applied, then
-/// [`IkChain`]s are solved and written, then [`IkTree`]s, in `PostUpdate` after animation and before
-/// transform propagation, so the pose is rendered the same frame.
+/// Adds forward and inverse kinematics: [`FkController`]s are applied, then every
+/// [`IkChain`] and [`IkTree`] is solved (in parallel) and written, by default in
+/// `PostUpdate` after animation and before transform propagation, so the pose is
+/// rendered the same frame.
 ///
 /// ```
-/// use bevy_app::App;
+/// use bevy_app::{App, Update};
 /// use bevy_jacobian_ik::KinematicsPlugin;
 ///
-/// App::new().add_plugins(KinematicsPlugin);
+/// App::new().add_plugins(KinematicsPlugin::default());
+/// // Or somewhere else, when the game needs the IK pose earlier:
+/// App::new().add_plugins(KinematicsPlugin::in_schedule(Update));
 /// ```
-#[derive(Default, Debug, Clone, Copy)]
-pub struct KinematicsPlugin;
+#[derive(Debug, Clone, Copy)]
+pub struct KinematicsPlugin {
+    /// The schedule the systems run in (`PostUpdate` by default). There they are ordered
+    /// after `AnimationSystems` and before `TransformSystems::Propagate`, which exist in
+    /// `PostUpdate`; in another schedule, order [`KinematicsSystems`] as the game needs.
+    pub schedule: Interned<dyn ScheduleLabel>,
+}
 
-/// The plugin's system sets, run in this order in `PostUpdate`.
+impl Default for KinematicsPlugin {
+    fn default() -> Self {
+        Self::in_schedule(PostUpdate)
+    }
+}
+
+impl KinematicsPlugin {
+    /// The plugin with its systems in `schedule`.
+    pub fn in_schedule(schedule: impl ScheduleLabel) -> Self {
+        Self {
+            schedule: schedule.intern(),
+        }
+    }
+}
+
+/// The plugin's system sets, run in this order.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum KinematicsSystems {
-    /// Applies and captures [`FkController`] angles.
-    ForwardKinematics,
-    /// Solves every [`IkChain`] (in parallel) and writes the joints' rotations, then
-    /// every [`IkTree`] (in parallel) and writes theirs.
-    InverseKinematics,
+    /// Before the solve: [`FkController`] angles are applied and captured, and
+    /// [`IkChainByName`] chains are found. Systems that move targets or joints for this
+    /// frame's solve go before or in here.
+    Prepare,
+    /// Solves every [`IkChain`] and [`IkTree`] from this frame's local transforms.
+    Solve,
+    /// Writes the solved rotations to the joints' `Transform`s.
+    Write,
 }
 
 impl Plugin for KinematicsPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<IkWorkers>()
+        app.register_required_components::<IkChain, IkCache>()
+            .register_required_components::<IkTree, IkCache>()
             .register_type::<IkChain>()
+            .register_type::<IkTree>()
+            .register_type::<IkEffector>()
+            .register_type::<IkSettings>()
             .register_type::<IkJoints>()
             .register_type::<IkTarget>()
             .register_type::<IkMethod>()
@@ -50,37 +82,35 @@ impl Plugin for KinematicsPlugin {
             .register_type::<IkOrientation>()
             .register_type::<IkPole>()
             .register_type::<IkChainByName>()
-            .register_type::<IkTree>()
-            .register_type::<IkEffector>()
             .register_type::<IkStatus>()
             .register_type::<IkState>()
             .register_type::<IkInvalid>()
             .register_type::<FkController>()
-            .register_type::<FkJoint>()
-            .configure_sets(
-                PostUpdate,
-                (
-                    KinematicsSystems::ForwardKinematics,
-                    KinematicsSystems::InverseKinematics,
-                )
-                    .chain()
-                    .after(AnimationSystems)
+            .register_type::<FkJoint>();
+        let sets = (
+            KinematicsSystems::Prepare,
+            KinematicsSystems::Solve,
+            KinematicsSystems::Write,
+        )
+            .chain();
+        if self.schedule == PostUpdate.intern() {
+            app.configure_sets(
+                self.schedule,
+                sets.after(AnimationSystems)
                     .before(TransformSystems::Propagate),
-            )
-            .add_systems(
-                PostUpdate,
-                (
-                    apply_fk_controllers.in_set(KinematicsSystems::ForwardKinematics),
-                    (
-                        resolve_chains_by_name,
-                        solve_ik_chains,
-                        write_ik_poses,
-                        solve_ik_trees,
-                        write_ik_trees,
-                    )
-                        .chain()
-                        .in_set(KinematicsSystems::InverseKinematics),
-                ),
             );
+        } else {
+            app.configure_sets(self.schedule, sets);
+        }
+        app.add_systems(
+            self.schedule,
+            (
+                (apply_fk_controllers, resolve_chains_by_name)
+                    .chain()
+                    .in_set(KinematicsSystems::Prepare),
+                solve_ik.in_set(KinematicsSystems::Solve),
+                write_ik.in_set(KinematicsSystems::Write),
+            ),
+        );
     }
 }

@@ -1,0 +1,71 @@
+//! The per-entity state of a solve, kept between frames so the steady-state path does
+//! not allocate: the gathered skeleton and goals, the joint entities, the result.
+
+use bevy_ecs::prelude::*;
+use bevy_math::Vec3;
+use jacobian_ik::{Goal, Skeleton};
+
+/// What the last solve of an [`IkChain`] or [`IkTree`] gathered and found. The plugin
+/// adds it next to each of them (it is not part of their definition); read it for the
+/// joint entities of the solve, each effector's errors, or debug drawing.
+///
+/// [`IkChain`]: crate::IkChain
+/// [`IkTree`]: crate::IkTree
+#[derive(Component, Clone, Default, Debug)]
+pub struct IkCache {
+    /// The solver's skeleton: after a solve, the rotations to write.
+    pub(crate) skeleton: Skeleton,
+    /// One goal per effector.
+    pub(crate) goals: Vec<Goal>,
+    /// The joint entities in the skeleton's order (parents first).
+    pub(crate) entities: Vec<Entity>,
+    /// Each effector's last joint.
+    pub(crate) tips: Vec<Entity>,
+    /// Each effector's distance and angle to its goal after the last solve.
+    pub(crate) errors: Vec<(f32, f32)>,
+    /// Scratch: one effector's joints; the joints by depth.
+    pub(crate) listed: Vec<Entity>,
+    pub(crate) by_depth: Vec<(usize, Entity)>,
+    /// Whether this frame's solve has rotations to write.
+    pub(crate) pending_write: bool,
+}
+
+impl IkCache {
+    /// The joint entities of the last solve, every parent before its children (root
+    /// first for a chain).
+    pub fn joints(&self) -> &[Entity] {
+        &self.entities
+    }
+
+    /// Each effector's distance to its target (metres) and angle to its target rotation
+    /// (radians, 0 without an orientation goal) after the last solve, in the order of
+    /// the effectors.
+    pub fn effector_errors(&self) -> impl Iterator<Item = (f32, f32)> + '_ {
+        self.errors.iter().copied()
+    }
+
+    /// The bones of the last solve: each joint with the joint it hangs under, as
+    /// `(parent, child)`.
+    pub fn bones(&self) -> impl Iterator<Item = (Entity, Entity)> + '_ {
+        self.skeleton
+            .joints
+            .iter()
+            .zip(&self.entities)
+            .filter_map(|(joint, entity)| Some((self.entities[joint.parent?], *entity)))
+    }
+
+    /// Each effector's last joint, in the order of the effectors.
+    pub fn tips(&self) -> &[Entity] {
+        &self.tips
+    }
+
+    /// Each effector's world-space target in the last solve.
+    pub fn targets(&self) -> impl Iterator<Item = Vec3> + '_ {
+        self.goals.iter().map(|goal| goal.position)
+    }
+
+    /// The solver's skeleton and goals of the last solve (after it: the solved pose).
+    pub fn skeleton(&self) -> (&Skeleton, &[Goal]) {
+        (&self.skeleton, &self.goals)
+    }
+}

@@ -1,0 +1,185 @@
+//! From the IK components to the solver's skeleton and goals, for chains and trees alike:
+//! the union of the effectors' joints (parents first), the fixed bones between them,
+//! each effector's frame, target, eye and pole.
+
+use bevy_ecs::prelude::*;
+use jacobian_ik::{Effector, IkError, Joint};
+
+use crate::cache::IkCache;
+use crate::components::{IkEffector, IkInvalid, IkOrientation, IkSettings};
+use crate::hierarchy::{Hierarchy, MAX_DEPTH};
+
+/// An effector this close to a joint (in the joint's local units) sits on it.
+const ON_JOINT: f32 = 1e-6;
+
+/// Builds `cache`'s skeleton and goals from `effectors`. A joint whose parent is not
+/// listed hangs under the nearest listed ancestor, the bones in between composed into
+/// its frame; without one it is a root on its parent's world transform.
+pub(crate) fn gather(
+    effectors: &[IkEffector],
+    settings: &IkSettings,
+    cache: &mut IkCache,
+    hierarchy: &Hierarchy,
+) -> Result<(), IkInvalid> {
+    cache.entities.clear();
+    cache.tips.clear();
+    cache.skeleton.joints.clear();
+    cache.skeleton.effectors.clear();
+    cache.goals.clear();
+    if effectors.is_empty() {
+        return Err(IkInvalid::InvalidParameter {
+            name: "effectors",
+            requirement: "at least one",
+        });
+    }
+    for effector in effectors {
+        if !(effector.weight.is_finite() && effector.weight >= 0.0) {
+            return Err(IkInvalid::InvalidParameter {
+                name: "effector weight",
+                requirement: "finite and at least 0",
+            });
+        }
+        hierarchy.resolve_joints(&effector.joints, &mut cache.listed)?;
+        for &entity in &cache.listed {
+            if !cache.entities.contains(&entity) {
+                cache.entities.push(entity);
+            }
+        }
+        cache.tips.extend(cache.listed.last());
+    }
+
+    // Parents before children: a parent is nearer the root than its children. One
+    // effector's list is in order already.
+    if effectors.len() > 1 {
+        cache.by_depth.clear();
+        for &entity in &cache.entities {
+            let mut depth = 0;
+            let mut current = entity;
+            while let Some((_, Some(parent))) = hierarchy.local(current) {
+                current = parent;
+                depth += 1;
+                if depth > MAX_DEPTH {
+                    return Err(IkInvalid::BadTransform(entity));
+                }
+            }
+            cache.by_depth.push((depth, entity));
+        }
+        cache.by_depth.sort_by_key(|(depth, _)| *depth);
+        cache.entities.clear();
+        cache
+            .entities
+            .extend(cache.by_depth.iter().map(|(_, entity)| *entity));
+    }
+
+    for (index, &entity) in cache.entities.iter().enumerate() {
+        let (transform, parent) = hierarchy
+            .local(entity)
+            .ok_or(IkInvalid::MissingJoint(entity))?;
+        let (parent, frame) = match parent {
+            // The common case: directly under the joint before it.
+            Some(parent) if index > 0 && cache.entities[index - 1] == parent => {
+                (Some(index - 1), bevy_math::Affine3A::IDENTITY)
+            }
+            _ => hierarchy.frame_below(parent, &cache.entities[..index], entity)?,
+        };
+        let joint = Joint {
+            parent,
+            frame,
+            ..hierarchy.joint(entity, transform, settings.joint_model)
+        };
+        cache.skeleton.joints.push(joint);
+    }
+
+    for (effector, tip) in effectors.iter().zip(&cache.tips) {
+        let mut goal = hierarchy.target_goal(effector.target, effector.orientation)?;
+        let point = hierarchy.effector_point(
+            effector.end_effector,
+            effector.effector_offset,
+            effector.orientation,
+            goal.position,
+        )?;
+        // The effector must hang below its own joints, away from the last one (which
+        // could not move it: often the effector is that joint itself)...
+        let (on_tip, _, _) =
+            hierarchy.effector_in_joint_frame(effector.end_effector, point, |entity, point| {
+                (entity == *tip).then_some(point)
+            })?;
+        if on_tip.length_squared() <= ON_JOINT * ON_JOINT {
+            return Err(IkInvalid::ZeroLengthBone(*tip));
+        }
+        // ...and is fixed to the deepest joint that moves it, which may be another
+        // effector's (a hand below an arm some other effector moves). A joint the
+        // effector sits on does not move it: the one above does.
+        let entities = &cache.entities;
+        let (joint, offset, rotation) =
+            hierarchy.effector_in_joint_frame(effector.end_effector, point, |entity, point| {
+                let listed = entities.iter().position(|e| *e == entity)?;
+                (point.length_squared() > ON_JOINT * ON_JOINT).then_some(listed)
+            })?;
+        cache.skeleton.effectors.push(Effector {
+            joint,
+            offset,
+            rotation,
+        });
+        if let IkOrientation::LookAt { .. } = effector.orientation {
+            // The eye, in the same joint's frame as the effector point.
+            let attached = cache.entities[joint];
+            let (_, eye, _) = hierarchy.effector_in_joint_frame(
+                effector.end_effector,
+                effector.effector_offset,
+                |entity, _| (entity == attached).then_some(()),
+            )?;
+            goal.aim_from = Some(eye);
+        }
+        if let Some(pole) = effector.pole {
+            hierarchy.resolve_joints(&effector.joints, &mut cache.listed)?;
+            let elbow = cache
+                .listed
+                .get(pole.joint as usize)
+                .and_then(|entity| cache.entities.iter().position(|e| e == entity))
+                .ok_or(IkInvalid::InvalidParameter {
+                    name: "pole joint",
+                    requirement: "the index of one of the effector's joints after the first",
+                })?;
+            let world = hierarchy
+                .world(pole.entity)
+                .ok_or(IkInvalid::MissingPole(pole.entity))?;
+            goal = goal.with_pole(world.translation.into(), elbow);
+        }
+        // The effector's weight scales all of its errors; at 0 it is out of the solve.
+        goal.position_weight = effector.weight;
+        goal.rotation_weight *= effector.weight;
+        if effector.weight == 0.0 {
+            goal.rotation = None;
+        }
+        cache.goals.push(goal);
+    }
+    Ok(())
+}
+
+/// Names the entity behind a solver error (`entities` in the solver's joint order).
+pub(crate) fn invalid(error: IkError, entities: &[Entity]) -> IkInvalid {
+    let entity = |index: usize| entities.get(index).copied().unwrap_or(Entity::PLACEHOLDER);
+    match error {
+        IkError::EmptyChain => IkInvalid::NoJoints,
+        IkError::NonFiniteTarget => IkInvalid::NonFiniteTarget,
+        IkError::NonFiniteBase => IkInvalid::BadTransform(entity(0)),
+        IkError::NonFiniteEffector => {
+            IkInvalid::BadTransform(entity(entities.len().saturating_sub(1)))
+        }
+        IkError::NonFiniteJoint { joint } | IkError::DegenerateScale { joint } => {
+            IkInvalid::BadTransform(entity(joint))
+        }
+        IkError::ZeroLengthBone { joint } => IkInvalid::ZeroLengthBone(entity(joint)),
+        IkError::InvalidParameter { name, requirement } => IkInvalid::InvalidParameter {
+            // The component calls the solver's `max_iterations` `iterations`.
+            name: if name == "max_iterations" {
+                "iterations"
+            } else {
+                name
+            },
+            requirement,
+        },
+        IkError::NumericalFailure => IkInvalid::NumericalFailure,
+    }
+}

@@ -1,0 +1,267 @@
+//! Read access to the hierarchy of this frame's local transforms, as one system
+//! parameter: world poses, the parent of a joint, an effector's frame, per-joint
+//! components.
+
+use bevy_ecs::prelude::*;
+use bevy_ecs::system::SystemParam;
+use bevy_math::{Affine3A, Quat, Vec3};
+use bevy_transform::components::Transform;
+use jacobian_ik::{Goal, Joint};
+
+use crate::components::{
+    IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkOrientation, IkTarget,
+};
+
+/// Deeper hierarchies than this are treated as broken (a guard, not a real limit).
+pub(crate) const MAX_DEPTH: usize = 4096;
+
+/// The hierarchy as the IK systems read it: each entity's local [`Transform`] of this
+/// frame (not last frame's `GlobalTransform`, so a target moved in `Update` is reached
+/// the same frame), its parent, and the per-joint [`IkJoint`] and [`IkJointLimits`].
+#[derive(SystemParam)]
+pub struct IkHierarchy<'w, 's> {
+    transforms: Query<'w, 's, (&'static Transform, Option<&'static ChildOf>)>,
+    models: Query<'w, 's, &'static IkJoint>,
+    limits: Query<'w, 's, &'static IkJointLimits>,
+}
+
+/// [`IkHierarchy`] with what is known for the whole frame: whether any entity has an
+/// [`IkJoint`] or [`IkJointLimits`] at all (most apps have neither: no lookup per joint
+/// then).
+pub(crate) struct Hierarchy<'a, 'w, 's> {
+    params: &'a IkHierarchy<'w, 's>,
+    models: bool,
+    limits: bool,
+}
+
+impl<'w, 's> IkHierarchy<'w, 's> {
+    /// The view for one frame's solves.
+    pub(crate) fn frame(&self) -> Hierarchy<'_, 'w, 's> {
+        Hierarchy {
+            params: self,
+            models: !self.models.is_empty(),
+            limits: !self.limits.is_empty(),
+        }
+    }
+
+    /// World transform of `entity` composed from this frame's local `Transform`s, or
+    /// `None` if it has no `Transform` (or its ancestry is absurdly deep).
+    pub fn world(&self, entity: Entity) -> Option<Affine3A> {
+        let (transform, mut parent) = self.transforms.get(entity).ok()?;
+        let mut world = transform.compute_affine();
+        for _ in 0..MAX_DEPTH {
+            let Some(child_of) = parent else {
+                return Some(world);
+            };
+            let Ok((transform, next)) = self.transforms.get(child_of.parent()) else {
+                // The parent has no Transform: Bevy's propagation stops there too.
+                return Some(world);
+            };
+            world = transform.compute_affine() * world;
+            parent = next;
+        }
+        None
+    }
+
+    /// The local transform and parent of `entity`.
+    pub fn local(&self, entity: Entity) -> Option<(&Transform, Option<Entity>)> {
+        let (transform, parent) = self.transforms.get(entity).ok()?;
+        Some((transform, parent.map(ChildOf::parent)))
+    }
+}
+
+impl Hierarchy<'_, '_, '_> {
+    /// World transform of `entity` (see [`IkHierarchy::world`]).
+    pub fn world(&self, entity: Entity) -> Option<Affine3A> {
+        self.params.world(entity)
+    }
+
+    /// The local transform and parent of `entity`.
+    pub fn local(&self, entity: Entity) -> Option<(&Transform, Option<Entity>)> {
+        self.params.local(entity)
+    }
+
+    /// The solver's joint for `entity` with local `transform`: its [`IkJoint`] model or
+    /// `default_model`, and its [`IkJointLimits`].
+    pub fn joint(&self, entity: Entity, transform: &Transform, default_model: IkJointModel) -> Joint {
+        let model = if self.models {
+            self.params.models.get(entity).map_or(default_model, |j| j.0)
+        } else {
+            default_model
+        };
+        let limits = if self.limits {
+            self.params.limits.get(entity).ok().map(|l| (*l).into())
+        } else {
+            None
+        };
+        let mut joint = Joint::new(transform.translation, model.into())
+            // A non-unit quaternion would scale the joint; Bevy users mean the rotation.
+            .with_rotation(if transform.rotation.length_squared() > 1e-12 {
+                transform.rotation.normalize()
+            } else {
+                transform.rotation
+            })
+            .with_scale(transform.scale);
+        joint.limits = limits;
+        joint
+    }
+
+    /// Fills `entities` with the joints of `joints`, root first, checked to form a line
+    /// from parent to child.
+    pub fn resolve_joints(
+        &self,
+        joints: &IkJoints,
+        entities: &mut Vec<Entity>,
+    ) -> Result<(), IkInvalid> {
+        entities.clear();
+        match joints {
+            IkJoints::Listed(listed) => {
+                entities.extend_from_slice(listed);
+                for pair in listed.windows(2) {
+                    let (_, parent) = self.local(pair[1]).ok_or(IkInvalid::MissingJoint(pair[1]))?;
+                    if parent != Some(pair[0]) {
+                        return Err(IkInvalid::NotAnAncestorLine(pair[1]));
+                    }
+                }
+            }
+            IkJoints::TipAndAncestors { tip, ancestors } => {
+                let mut current = *tip;
+                entities.push(current);
+                for _ in 0..*ancestors {
+                    let (_, parent) = self.local(current).ok_or(IkInvalid::MissingJoint(current))?;
+                    current = parent.ok_or(IkInvalid::TooFewAncestors(*tip))?;
+                    entities.push(current);
+                }
+                entities.reverse();
+            }
+        }
+        match entities.first() {
+            Some(first) if self.local(*first).is_none() => Err(IkInvalid::MissingJoint(*first)),
+            Some(_) => Ok(()),
+            None => Err(IkInvalid::NoJoints),
+        }
+    }
+
+    /// The first entity at or above `end_effector` that `joint` accepts (given the entity
+    /// and the effector's position in its frame; returning what it says about it), and
+    /// `offset` in `end_effector`'s frame as a position and rotation in that entity's
+    /// frame.
+    pub fn effector_in_joint_frame<T>(
+        &self,
+        end_effector: Entity,
+        offset: Vec3,
+        joint: impl Fn(Entity, Vec3) -> Option<T>,
+    ) -> Result<(T, Vec3, Quat), IkInvalid> {
+        let mut point = offset;
+        let mut rotation = Quat::IDENTITY;
+        let mut current = end_effector;
+        for _ in 0..MAX_DEPTH {
+            if let Some(found) = joint(current, point) {
+                return Ok((found, point, rotation));
+            }
+            let (transform, parent) = self
+                .local(current)
+                .ok_or(IkInvalid::MissingEffector(end_effector))?;
+            point = transform.transform_point(point);
+            rotation = transform.rotation * rotation;
+            current = parent.ok_or(IkInvalid::EffectorNotBelowChain(end_effector))?;
+        }
+        Err(IkInvalid::EffectorNotBelowChain(end_effector))
+    }
+
+    /// The nearest of `joints` at or above `parent`, if any, and the transform from its
+    /// frame to `parent`'s: the bones in between that no effector lists do not move.
+    /// Without one, `None` and `parent`'s world transform.
+    pub fn frame_below(
+        &self,
+        parent: Option<Entity>,
+        joints: &[Entity],
+        joint: Entity,
+    ) -> Result<(Option<usize>, Affine3A), IkInvalid> {
+        let mut frame = Affine3A::IDENTITY;
+        let mut current = parent;
+        for _ in 0..MAX_DEPTH {
+            let Some(entity) = current else {
+                return Ok((None, frame));
+            };
+            if let Some(index) = joints.iter().position(|e| *e == entity) {
+                return Ok((Some(index), frame));
+            }
+            let Some((transform, next)) = self.local(entity) else {
+                // An ancestor without a Transform: Bevy's propagation stops there too.
+                return Ok((None, frame));
+            };
+            frame = transform.compute_affine() * frame;
+            current = next;
+        }
+        Err(IkInvalid::BadTransform(joint))
+    }
+
+    /// The goal for `target` and `orientation`.
+    pub fn target_goal(
+        &self,
+        target: IkTarget,
+        orientation: IkOrientation,
+    ) -> Result<Goal, IkInvalid> {
+        let (target, target_rotation) = match target {
+            IkTarget::Entity(target) => {
+                let world = self.world(target).ok_or(IkInvalid::MissingTarget(target))?;
+                // The rotation costs a decomposition: only for orientation goals.
+                let rotation = match orientation {
+                    IkOrientation::MatchTarget { .. } => {
+                        let (_, rotation, _) = world.to_scale_rotation_translation();
+                        rotation.normalize()
+                    }
+                    _ => Quat::IDENTITY,
+                };
+                (world.translation.into(), rotation)
+            }
+            IkTarget::Point(point) => (point, Quat::IDENTITY),
+        };
+        let goal = Goal::position(target);
+        Ok(match orientation {
+            // A look-at aims a point on its axis (see `effector_point`).
+            IkOrientation::Free | IkOrientation::LookAt { .. } => goal,
+            IkOrientation::MatchTarget { weight } => goal.with_rotation(target_rotation, weight),
+            IkOrientation::Fixed { rotation, weight } => {
+                // A typed rotation may not be unit length; a zero one fails validation.
+                let rotation = if rotation.length_squared() > 1e-12 {
+                    rotation.normalize()
+                } else {
+                    rotation
+                };
+                goal.with_rotation(rotation, weight)
+            }
+        })
+    }
+
+    /// The point in `end_effector`'s frame that should reach the target: `offset`, or for
+    /// a look-at the point on the axis from `offset` (the eye) at the target's distance:
+    /// the line from the eye through it is the line of sight that the aim goal turns.
+    pub fn effector_point(
+        &self,
+        end_effector: Entity,
+        offset: Vec3,
+        orientation: IkOrientation,
+        target: Vec3,
+    ) -> Result<Vec3, IkInvalid> {
+        let IkOrientation::LookAt { axis } = orientation else {
+            return Ok(offset);
+        };
+        let world = self
+            .world(end_effector)
+            .ok_or(IkInvalid::MissingEffector(end_effector))?;
+        // The axis's world length per local unit (the effector's frame may be scaled).
+        let stretch = (world.matrix3 * axis).length();
+        if !(axis.is_finite() && stretch.is_finite() && stretch > 1e-12) {
+            return Err(IkInvalid::InvalidParameter {
+                name: "look-at axis",
+                requirement: "finite and not zero",
+            });
+        }
+        let eye = world.transform_point3(offset);
+        // A target on the eye gives no direction; aim a millimetre out, which stalls still.
+        let distance = eye.distance(target).max(1e-3);
+        Ok(offset + axis * (distance / stretch))
+    }
+}
