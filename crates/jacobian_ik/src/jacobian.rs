@@ -20,29 +20,58 @@ const DEGENERATE: f32 = 1e-6;
 /// World transforms of a skeleton's pose.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Pose {
+    /// Each joint's local transform (`T * R * S`).
+    pub local: Vec<Affine3A>,
     /// World transform of each joint's parent frame.
     pub parent_world: Vec<Affine3A>,
     /// World transform of each joint.
     pub world: Vec<Affine3A>,
     /// World position of each effector.
     pub effector: Vec<Vec3A>,
+    /// Whether each joint's frame below its parent differs from the identity (a product
+    /// saved per joint and evaluation otherwise).
+    pub framed: Vec<bool>,
 }
 
 impl Pose {
-    /// Forward kinematics of `skeleton` into the buffers (no allocation once they have
-    /// grown to its size). `framed[j]` says whether joint `j`'s frame is not the
-    /// identity (a product saved per joint and evaluation otherwise).
-    pub fn evaluate(&mut self, skeleton: &Skeleton, framed: &[bool]) {
-        self.parent_world.clear();
-        self.world.clear();
-        for (j, joint) in skeleton.joints.iter().enumerate() {
+    /// Notes which joints of `skeleton` have a frame other than the identity below their
+    /// parent, and sizes the buffers (no allocation once they have grown).
+    pub fn prepare(&mut self, skeleton: &Skeleton) {
+        let n = skeleton.joints.len();
+        self.framed.clear();
+        self.framed.extend(
+            skeleton
+                .joints
+                .iter()
+                .map(|j| j.parent.is_some() && j.frame != Affine3A::IDENTITY),
+        );
+        for buffer in [&mut self.local, &mut self.parent_world, &mut self.world] {
+            buffer.resize(n, Affine3A::IDENTITY);
+        }
+    }
+
+    /// Forward kinematics of `skeleton` (as last prepared) into the buffers.
+    pub fn evaluate(&mut self, skeleton: &Skeleton) {
+        let n = skeleton.joints.len();
+        let (local, parent_world, world) = (
+            &mut self.local[..n],
+            &mut self.parent_world[..n],
+            &mut self.world[..n],
+        );
+        let mut previous = Affine3A::IDENTITY;
+        for (j, (joint, framed)) in skeleton.joints.iter().zip(&self.framed).enumerate() {
+            let matrix = joint.local_matrix();
             let parent = match joint.parent {
-                Some(parent) if framed[j] => self.world[parent] * joint.frame,
-                Some(parent) => self.world[parent],
+                // A chain: the joint just before, still in a register.
+                Some(parent) if parent + 1 == j && !*framed => previous,
+                Some(parent) if *framed => world[parent] * joint.frame,
+                Some(parent) => world[parent],
                 None => joint.frame,
             };
-            self.parent_world.push(parent);
-            self.world.push(parent * joint.local_matrix());
+            previous = parent * matrix;
+            local[j] = matrix;
+            parent_world[j] = parent;
+            world[j] = previous;
         }
         self.effector.clear();
         for effector in &skeleton.effectors {
@@ -69,6 +98,8 @@ pub(crate) struct Layout {
     pub rows: usize,
     /// The joint of each column (non-decreasing).
     pub column_joint: Vec<usize>,
+    /// The joints with columns, in order.
+    pub moving: Vec<usize>,
 }
 
 impl Layout {
@@ -102,11 +133,13 @@ impl Layout {
             }
         }
         self.column_joint.clear();
+        self.moving.clear();
         for (j, joint) in skeleton.joints.iter().enumerate() {
             let moves_any = (0..skeleton.effectors.len()).any(|k| self.active[k] && self.moves(k, j));
             if moves_any {
                 self.column_joint
                     .extend(core::iter::repeat_n(j, joint.model.dofs()));
+                self.moving.push(j);
             }
         }
     }
@@ -124,6 +157,19 @@ pub(crate) struct Jacobian {
     /// Scratch: the vector from joint `j` to effector `k` in `j`'s parent frame, at
     /// `k * joints + j` (for joints on the effector's path).
     to_effector: Vec<Vec3A>,
+    /// Scratch: the active effectors' rows.
+    blocks: Vec<Block>,
+}
+
+/// One active effector's block of rows.
+#[derive(Clone, Copy, Debug)]
+struct Block {
+    effector: usize,
+    row: usize,
+    position_weight: f64,
+    /// The orientation rows' weight, for an orientation goal.
+    rotation_weight: Option<f64>,
+    sight: Vec3A,
 }
 
 impl Jacobian {
@@ -139,21 +185,37 @@ impl Jacobian {
         locked: Option<&[bool]>,
     ) {
         let n = skeleton.joints.len();
-        // Backward pass: each effector in the frame of every joint above it.
-        self.to_effector.clear();
-        self.to_effector.resize(n * skeleton.effectors.len(), Vec3A::ZERO);
-        for (k, effector) in skeleton.effectors.iter().enumerate() {
-            if !layout.active[k] {
-                continue;
+        let size = n * skeleton.effectors.len();
+        if self.to_effector.len() != size {
+            self.to_effector.resize(size, Vec3A::ZERO);
+        }
+        // Each active effector's rows: first row, weights, line of sight.
+        self.blocks.clear();
+        for (k, ((goal, aim), active)) in goals.iter().zip(aim).zip(&layout.active).enumerate() {
+            if *active {
+                self.blocks.push(Block {
+                    effector: k,
+                    row: layout.row[k],
+                    position_weight: f64::from(goal.position_weight),
+                    rotation_weight: goal.rotation.map(|_| f64::from(goal.rotation_weight)),
+                    sight: aim.sight,
+                });
             }
+        }
+        // Backward pass: each effector in the parent frame of every joint above it, from
+        // the joints' local matrices (relative vectors only).
+        for block in &self.blocks {
+            let k = block.effector;
+            let effector = &skeleton.effectors[k];
             let mut local = Vec3A::from(effector.offset);
             let mut joint = Some(effector.joint);
             while let Some(j) = joint {
-                let bone = &skeleton.joints[j];
-                let r = Mat3A::from_quat(bone.rotation) * (local * Vec3A::from(bone.scale));
+                let matrix = &pose.local[j];
+                let r = matrix.matrix3 * local;
                 self.to_effector[k * n + j] = r;
-                local = Vec3A::from(bone.translation) + r;
-                if bone.parent.is_some() && bone.frame != Affine3A::IDENTITY {
+                local = matrix.translation + r;
+                let bone = &skeleton.joints[j];
+                if pose.framed[j] {
                     local = bone.frame.transform_point3a(local);
                 }
                 joint = bone.parent;
@@ -162,12 +224,15 @@ impl Jacobian {
 
         let rows = layout.rows;
         let columns = layout.column_joint.len();
-        self.axis.clear();
-        self.values.clear();
+        let oriented = self.blocks.iter().any(|b| b.rotation_weight.is_some());
+        self.axis.resize(columns, Vec3A::ZERO);
         self.values.resize(rows * columns, 0.0);
+        if self.blocks.len() > 1 || locked.is_some() {
+            // Rows of effectors a joint does not move, and locked joints, stay zero.
+            self.values.fill(0.0);
+        }
         let mut c = 0;
-        while c < columns {
-            let j = layout.column_joint[c];
+        for &j in &layout.moving {
             let joint = &skeleton.joints[j];
             let linear = pose.parent_world[j].matrix3;
             let mut axes = [Vec3A::ZERO; 3];
@@ -181,34 +246,40 @@ impl Jacobian {
                     3
                 }
                 JointModel::Hinge { axis } => {
-                    axes[0] = (Mat3A::from_quat(joint.rotation) * Vec3A::from(axis)).normalize();
+                    axes[0] = (joint.rotation * Vec3A::from(axis)).normalize();
                     1
                 }
             };
             let free = !locked.is_some_and(|locked| locked[j]);
             for axis in &axes[..dofs] {
-                self.axis.push(*axis);
+                self.axis[c] = *axis;
                 if free {
                     let column = &mut self.values[c * rows..(c + 1) * rows];
-                    let angular = (linear * *axis).normalize_or_zero();
-                    for (k, goal) in goals.iter().enumerate() {
-                        if !(layout.active[k] && layout.moves(k, j)) {
+                    let angular = if oriented {
+                        (linear * *axis).normalize_or_zero()
+                    } else {
+                        Vec3A::ZERO
+                    };
+                    for block in &self.blocks {
+                        if !layout.moves(block.effector, j) {
                             continue;
                         }
-                        let mut moved = linear * axis.cross(self.to_effector[k * n + j]);
+                        let r = self.to_effector[block.effector * n + j];
+                        let mut moved = linear * axis.cross(r);
                         // An aim goal moves its effector across the line of sight only.
-                        let sight = aim[k].sight;
-                        moved -= sight * sight.dot(moved);
-                        let row = layout.row[k];
-                        let wp = f64::from(goal.position_weight);
-                        for i in 0..3 {
-                            column[row + i] = wp * f64::from(moved[i]);
+                        let sight = block.sight;
+                        if sight != Vec3A::ZERO {
+                            moved -= sight * sight.dot(moved);
                         }
-                        if goal.rotation.is_some() {
-                            let wr = f64::from(goal.rotation_weight);
-                            for i in 0..3 {
-                                column[row + 3 + i] = wr * f64::from(angular[i]);
-                            }
+                        let rows = &mut column[block.row..];
+                        let wp = block.position_weight;
+                        rows[0] = wp * f64::from(moved.x);
+                        rows[1] = wp * f64::from(moved.y);
+                        rows[2] = wp * f64::from(moved.z);
+                        if let Some(wr) = block.rotation_weight {
+                            rows[3] = wr * f64::from(angular.x);
+                            rows[4] = wr * f64::from(angular.y);
+                            rows[5] = wr * f64::from(angular.z);
                         }
                     }
                 }
@@ -280,13 +351,9 @@ mod tests {
     /// A solver-side view of `skeleton` towards `goals`: the pose, every effector
     /// active, and the Jacobian built.
     fn built(skeleton: &Skeleton, goals: &[Goal]) -> (Pose, Layout, Jacobian) {
-        let framed: Vec<bool> = skeleton
-            .joints
-            .iter()
-            .map(|j| j.parent.is_some() && j.frame != Affine3A::IDENTITY)
-            .collect();
         let mut pose = Pose::default();
-        pose.evaluate(skeleton, &framed);
+        pose.prepare(skeleton);
+        pose.evaluate(skeleton);
         let mut layout = Layout::default();
         layout.paths(skeleton);
         layout.active = vec![true; goals.len()];

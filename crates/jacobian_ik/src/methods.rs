@@ -235,14 +235,30 @@ impl<'a, R: Dim> Columns<'a, R> {
         }
     }
 
-    /// `G = J J^T`.
+    /// `G = J J^T`, accumulated over the lower triangle (zero entries of a column, the
+    /// rows of effectors its joint does not move, are skipped) and mirrored.
     fn gram(&self) -> OMatrix<f64, R, R>
     where
         DefaultAllocator: Allocator<R, R>,
     {
+        // A constant for fixed row counts, so the loops unroll.
+        let n = self.rows.value();
         let mut g = OMatrix::<f64, R, R>::zeros_generic(self.rows, self.rows);
-        for c in self.iter() {
-            g.ger(1.0, &c, &c, 1.0);
+        let values = g.as_mut_slice();
+        for c in self.values.chunks_exact(n) {
+            for (j, &cj) in c.iter().enumerate() {
+                if cj == 0.0 {
+                    continue;
+                }
+                for i in j..n {
+                    values[j * n + i] += c[i] * cj;
+                }
+            }
+        }
+        for j in 0..n {
+            for i in j + 1..n {
+                values[i * n + j] = values[j * n + i];
+            }
         }
         g
     }
@@ -258,10 +274,10 @@ impl<'a, R: Dim> Columns<'a, R> {
         for i in 0..self.n {
             g[(i, i)] += damping;
         }
-        let Some(cholesky) = g.cholesky() else {
+        let mut y = e.clone_owned();
+        if !cholesky_solve(self.rows, g.as_mut_slice(), y.as_mut_slice()) {
             return false;
-        };
-        let y = cholesky.solve(e);
+        }
         self.transpose_times(&y, delta);
         true
     }
@@ -313,6 +329,49 @@ impl<'a, R: Dim> Columns<'a, R> {
             delta.iter_mut().for_each(|d| *d *= shrink);
         }
     }
+}
+
+/// Solves `G x = b` in place for a symmetric positive definite `G` (`rows` by `rows`,
+/// column-major; its lower triangle is overwritten by the Cholesky factor `L`), `b`
+/// becoming `x`. `false` when `G` is not positive definite.
+#[inline]
+fn cholesky_solve<R: Dim>(rows: R, g: &mut [f64], b: &mut [f64]) -> bool {
+    let n = rows.value();
+    // L[i][j] (i >= j) lives at g[j * n + i].
+    for j in 0..n {
+        let mut d = g[j * n + j];
+        for k in 0..j {
+            d -= g[k * n + j] * g[k * n + j];
+        }
+        if !(d > 0.0) {
+            return false;
+        }
+        let d = d.sqrt();
+        g[j * n + j] = d;
+        for i in j + 1..n {
+            let mut s = g[j * n + i];
+            for k in 0..j {
+                s -= g[k * n + i] * g[k * n + j];
+            }
+            g[j * n + i] = s / d;
+        }
+    }
+    // L y = b, then L^T x = y.
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= g[k * n + i] * b[k];
+        }
+        b[i] = s / g[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= g[i * n + k] * b[k];
+        }
+        b[i] = s / g[i * n + i];
+    }
+    true
 }
 
 /// Sum of the lengths of the 3-row blocks of `v`.

@@ -3,7 +3,7 @@
 
 use core::f32::consts::{FRAC_PI_4, PI};
 
-use glam::{Affine3A, Quat, Vec3, Vec3A};
+use glam::{Quat, Vec3, Vec3A};
 
 use crate::goal::{EffectorError, Goal, Pole};
 use crate::jacobian::{Jacobian, Layout, Pose};
@@ -137,8 +137,6 @@ pub struct Solver {
     pose: Pose,
     layout: Layout,
     jacobian: Jacobian,
-    /// Whether each joint's frame differs from the identity.
-    framed: Vec<bool>,
     /// Each effector's reach: the bone lengths from its path's root to it.
     reach: Vec<f32>,
     /// Each effector's root joint.
@@ -152,6 +150,8 @@ pub struct Solver {
     /// The weighted error of the rows.
     error: Vec<f64>,
     delta: Vec<f32>,
+    /// Each joint's rotation vector in the step (world axes in its parent frame).
+    turn: Vec<Vec3A>,
     /// Rotations before the current iteration (restored when it fails).
     saved: Vec<Quat>,
     /// Rotations the step is applied to: `saved` with clamped joints at their limits.
@@ -219,9 +219,9 @@ impl Solver {
         if limited {
             clamp_all(skeleton);
         }
-        self.note_frames(skeleton);
+        self.pose.prepare(skeleton);
         self.layout.paths(skeleton);
-        self.pose.evaluate(skeleton, &self.framed);
+        self.pose.evaluate(skeleton);
         if let Err(error) = self.check_bones(skeleton) {
             self.reset(skeleton);
             return Err(error);
@@ -241,7 +241,7 @@ impl Solver {
                 if limited {
                     clamp_all(skeleton);
                 }
-                self.pose.evaluate(skeleton, &self.framed);
+                self.pose.evaluate(skeleton);
             }
         }
 
@@ -362,7 +362,7 @@ impl Solver {
                 for (joint, rotation) in skeleton.joints.iter_mut().zip(&self.step_from) {
                     joint.rotation = *rotation;
                 }
-                self.pose.evaluate(skeleton, &self.framed);
+                self.pose.evaluate(skeleton);
                 measure(skeleton, goals, &self.pose, &self.layout.active, &mut self.aim);
             }
 
@@ -376,7 +376,7 @@ impl Solver {
                 if limited {
                     clamp_all(skeleton);
                 }
-                self.pose.evaluate(skeleton, &self.framed);
+                self.pose.evaluate(skeleton);
                 let candidate = measure(
                     skeleton,
                     goals,
@@ -407,7 +407,7 @@ impl Solver {
                     for (joint, rotation) in skeleton.joints.iter_mut().zip(&self.saved) {
                         joint.rotation = *rotation;
                     }
-                    self.pose.evaluate(skeleton, &self.framed);
+                    self.pose.evaluate(skeleton);
                     outcome = SolveOutcome::Stalled;
                     break;
                 }
@@ -483,28 +483,24 @@ impl Solver {
         {
             return false;
         }
-        let largest = self.turns(1.0).fold(0.0f32, |m, (_, v)| m.max(v.length()));
+        // Every moving joint's rotation vector (a ball joint turns by the length of its
+        // rotation vector, not by its largest component).
+        self.turn.clear();
+        self.turn.resize(self.layout.joints, Vec3A::ZERO);
+        for ((&j, axis), delta) in layout.column_joint.iter().zip(&self.jacobian.axis).zip(&self.delta) {
+            self.turn[j] += *axis * *delta;
+        }
+        let largest = layout
+            .moving
+            .iter()
+            .fold(0.0f32, |m, &j| m.max(self.turn[j].length_squared()))
+            .sqrt();
         if largest > settings.max_joint_step {
             let shrink = settings.max_joint_step / largest;
             self.delta.iter_mut().for_each(|d| *d *= shrink);
+            self.turn.iter_mut().for_each(|t| *t *= shrink);
         }
         true
-    }
-
-    /// Every moving joint's rotation vector in this step (a ball joint turns by the
-    /// length of its rotation vector, not by its largest component).
-    fn turns(&self, scale: f32) -> impl Iterator<Item = (usize, Vec3A)> + '_ {
-        let columns = &self.layout.column_joint;
-        let mut c = 0;
-        core::iter::from_fn(move || {
-            let joint = *columns.get(c)?;
-            let mut rotation_vector = Vec3A::ZERO;
-            while c < columns.len() && columns[c] == joint {
-                rotation_vector += self.jacobian.axis[c] * (self.delta[c] * scale);
-                c += 1;
-            }
-            Some((joint, rotation_vector))
-        })
     }
 
     /// Sets every moving joint to its step-start rotation (`saved`, or `step_from` with
@@ -522,8 +518,8 @@ impl Solver {
                 joint.rotation = *rotation;
             }
         }
-        for (j, rotation_vector) in self.turns(scale) {
-            let turn = Quat::from_scaled_axis(rotation_vector.into());
+        for &j in &self.layout.moving {
+            let turn = Quat::from_scaled_axis((self.turn[j] * scale).into());
             skeleton.joints[j].rotation = (turn * from[j]).normalize();
         }
     }
@@ -635,8 +631,8 @@ impl Solver {
                 requirement: "one per effector",
             });
         }
-        self.note_frames(skeleton);
-        self.pose.evaluate(skeleton, &self.framed);
+        self.pose.prepare(skeleton);
+        self.pose.evaluate(skeleton);
         self.layout.active.clear();
         self.layout.active.resize(skeleton.effectors.len(), true);
         measure(skeleton, goals, &self.pose, &self.layout.active, &mut self.errors);
@@ -669,17 +665,6 @@ impl Solver {
         &self.initial
     }
 
-    /// Notes which joints have a frame other than the identity below their parent.
-    fn note_frames(&mut self, skeleton: &Skeleton) {
-        self.framed.clear();
-        self.framed.extend(
-            skeleton
-                .joints
-                .iter()
-                .map(|j| j.parent.is_some() && j.frame != Affine3A::IDENTITY),
-        );
-    }
-
     /// Puts the skeleton back as it was when the solve began.
     fn reset(&self, skeleton: &mut Skeleton) {
         for (joint, rotation) in skeleton.joints.iter_mut().zip(&self.initial) {
@@ -702,12 +687,12 @@ impl Solver {
                 requirement: "one per effector",
             });
         }
-        self.note_frames(skeleton);
+        self.pose.prepare(skeleton);
         self.layout.paths(skeleton);
         self.layout.active.clear();
         self.layout.active.resize(skeleton.effectors.len(), true);
         self.layout.select(skeleton, goals);
-        self.pose.evaluate(skeleton, &self.framed);
+        self.pose.evaluate(skeleton);
         measure(skeleton, goals, &self.pose, &self.layout.active, &mut self.aim);
         self.jacobian
             .build(skeleton, &self.pose, &self.layout, goals, &self.aim, None);
