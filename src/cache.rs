@@ -23,11 +23,46 @@ pub struct IkCache {
     pub(crate) tips: Vec<Entity>,
     /// Each effector's distance and angle to its goal after the last solve.
     pub(crate) errors: Vec<(f32, f32)>,
+    /// Whether `entities`, `parents`, `tips` and `poles` hold the resolved joint lists.
+    pub(crate) resolved: bool,
+    /// Each joint's parent entity when the joints were resolved.
+    pub(crate) parents: Vec<Option<Entity>>,
+    /// Each effector's pole joint, as an index in the skeleton.
+    pub(crate) poles: Vec<Option<usize>>,
     /// Scratch: one effector's joints; the joints by depth.
     pub(crate) listed: Vec<Entity>,
     pub(crate) by_depth: Vec<(usize, Entity)>,
     /// Whether this frame's solve has rotations to write.
     pub(crate) pending_write: bool,
+    /// Whether the gather read a transform another chain or tree turns: then this one is
+    /// solved after the parallel ones, from their result.
+    pub(crate) dependent: bool,
+    /// How many ancestors the first joint has (dependent solves go shallowest first).
+    pub(crate) depth: usize,
+    /// The joints marked [`IkDriven`] by this solve.
+    pub(crate) claimed: Vec<Entity>,
+}
+
+/// On a joint entity that an [`IkChain`] or [`IkTree`] turns: which one. The plugin keeps
+/// it up to date. A chain or tree that reads a transform another one turns (an arm on a
+/// spine chain, a target held by another hand) is solved after it, from this frame's
+/// result; one that lists a joint another one already turns is reported as
+/// [`IkInvalid::SharedJoint`](crate::IkInvalid::SharedJoint).
+///
+/// [`IkChain`]: crate::IkChain
+/// [`IkTree`]: crate::IkTree
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct IkDriven {
+    pub(crate) owner: Entity,
+    /// The joint's index in the owner's skeleton.
+    pub(crate) index: usize,
+}
+
+impl IkDriven {
+    /// The chain or tree that turns this joint.
+    pub fn owner(&self) -> Entity {
+        self.owner
+    }
 }
 
 impl IkCache {

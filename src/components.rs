@@ -712,6 +712,9 @@ pub enum IkInvalid {
     },
     /// The solver produced a non-finite step (the pose was kept).
     NumericalFailure,
+    /// This joint is also turned by another chain or tree (the second entity), which
+    /// keeps it; solve both sets of effectors in one [`IkTree`] instead.
+    SharedJoint(Entity, Entity),
 }
 
 impl fmt::Display for IkInvalid {
@@ -757,6 +760,10 @@ impl fmt::Display for IkInvalid {
                 )
             }
             IkInvalid::NumericalFailure => write!(f, "the solver step was not finite"),
+            IkInvalid::SharedJoint(joint, other) => write!(
+                f,
+                "joint {joint} is already turned by {other}; put both sets of effectors in one IkTree"
+            ),
         }
     }
 }

@@ -7,25 +7,27 @@ use jacobian_ik::{Effector, IkError, Joint};
 
 use crate::cache::IkCache;
 use crate::components::{IkEffector, IkInvalid, IkOrientation, IkSettings};
-use crate::hierarchy::{Hierarchy, MAX_DEPTH};
+use crate::hierarchy::{Hierarchy, MAX_DEPTH, Reads};
 
 /// An effector this close to a joint (in the joint's local units) sits on it.
 const ON_JOINT: f32 = 1e-6;
 
-/// Builds `cache`'s skeleton and goals from `effectors`. A joint whose parent is not
-/// listed hangs under the nearest listed ancestor, the bones in between composed into
-/// its frame; without one it is a root on its parent's world transform.
+/// Builds `cache`'s skeleton and goals from `effectors` of the chain or tree `owner`. A
+/// joint whose parent is not listed hangs under the nearest listed ancestor, the bones in
+/// between composed into its frame; without one it is a root on its parent's world
+/// transform. Sets `cache.dependent` when a transform read is turned by another solve.
+///
+/// The joint entities are resolved again only when `changed` (the component was edited)
+/// or when a joint's parent is no longer the one it had (the hierarchy changed); every
+/// frame reads each joint's transform once.
 pub(crate) fn gather(
+    owner: Entity,
     effectors: &[IkEffector],
     settings: &IkSettings,
+    changed: bool,
     cache: &mut IkCache,
     hierarchy: &Hierarchy,
 ) -> Result<(), IkInvalid> {
-    cache.entities.clear();
-    cache.tips.clear();
-    cache.skeleton.joints.clear();
-    cache.skeleton.effectors.clear();
-    cache.goals.clear();
     if effectors.is_empty() {
         return Err(IkInvalid::InvalidParameter {
             name: "effectors",
@@ -39,6 +41,50 @@ pub(crate) fn gather(
                 requirement: "finite and at least 0",
             });
         }
+    }
+    if changed || !cache.resolved {
+        resolve(effectors, cache, hierarchy)?;
+    }
+    match pose(owner, effectors, settings, cache, hierarchy) {
+        Err(PoseError::Stale) => {
+            resolve(effectors, cache, hierarchy)?;
+            pose(owner, effectors, settings, cache, hierarchy).map_err(|error| match error {
+                PoseError::Invalid(reason) => reason,
+                PoseError::Stale => IkInvalid::NotAnAncestorLine(
+                    cache.entities.first().copied().unwrap_or(owner),
+                ),
+            })
+        }
+        Err(PoseError::Invalid(reason)) => Err(reason),
+        Ok(()) => Ok(()),
+    }
+}
+
+/// Why this frame's pose could not be gathered.
+enum PoseError {
+    /// A joint's parent is not the one it had when the joints were resolved.
+    Stale,
+    Invalid(IkInvalid),
+}
+
+impl From<IkInvalid> for PoseError {
+    fn from(reason: IkInvalid) -> Self {
+        PoseError::Invalid(reason)
+    }
+}
+
+/// Resolves the effectors' joint lists into `cache`: the union of their joints, parents
+/// first, each one's parent entity, each effector's last joint and pole joint.
+fn resolve(
+    effectors: &[IkEffector],
+    cache: &mut IkCache,
+    hierarchy: &Hierarchy,
+) -> Result<(), IkInvalid> {
+    cache.resolved = false;
+    cache.entities.clear();
+    cache.tips.clear();
+    cache.poles.clear();
+    for effector in effectors {
         hierarchy.resolve_joints(&effector.joints, &mut cache.listed)?;
         for &entity in &cache.listed {
             if !cache.entities.contains(&entity) {
@@ -70,17 +116,74 @@ pub(crate) fn gather(
             .entities
             .extend(cache.by_depth.iter().map(|(_, entity)| *entity));
     }
-
-    for (index, &entity) in cache.entities.iter().enumerate() {
-        let (transform, parent) = hierarchy
+    cache.parents.clear();
+    for &entity in &cache.entities {
+        let (_, parent) = hierarchy
             .local(entity)
             .ok_or(IkInvalid::MissingJoint(entity))?;
+        cache.parents.push(parent);
+    }
+    // Each pole's joint, as an index in the skeleton.
+    for effector in effectors {
+        let Some(pole) = effector.pole else {
+            cache.poles.push(None);
+            continue;
+        };
+        hierarchy.resolve_joints(&effector.joints, &mut cache.listed)?;
+        let elbow = cache
+            .listed
+            .get(pole.joint as usize)
+            .and_then(|entity| cache.entities.iter().position(|e| e == entity))
+            .ok_or(IkInvalid::InvalidParameter {
+                name: "pole joint",
+                requirement: "the index of one of the effector's joints after the first",
+            })?;
+        cache.poles.push(Some(elbow));
+    }
+    cache.resolved = true;
+    Ok(())
+}
+
+/// This frame's pose of the resolved joints, the effectors' frames and the goals.
+fn pose(
+    owner: Entity,
+    effectors: &[IkEffector],
+    settings: &IkSettings,
+    cache: &mut IkCache,
+    hierarchy: &Hierarchy,
+) -> Result<(), PoseError> {
+    let mut reads = Reads {
+        owner,
+        depends: false,
+    };
+    cache.skeleton.joints.clear();
+    cache.skeleton.effectors.clear();
+    cache.goals.clear();
+    for (index, &entity) in cache.entities.iter().enumerate() {
+        let (transform, parent, driver) = hierarchy
+            .local_driven(entity)
+            .ok_or(IkInvalid::MissingJoint(entity))?;
+        if parent != cache.parents[index] {
+            return Err(PoseError::Stale);
+        }
+        if let Some(other) = driver
+            && other != owner
+        {
+            return Err(IkInvalid::SharedJoint(entity, other).into());
+        }
         let (parent, frame) = match parent {
             // The common case: directly under the joint before it.
             Some(parent) if index > 0 && cache.entities[index - 1] == parent => {
                 (Some(index - 1), bevy_math::Affine3A::IDENTITY)
             }
-            _ => hierarchy.frame_below(parent, &cache.entities[..index], entity)?,
+            _ => {
+                let (parent, frame, depth) =
+                    hierarchy.frame_below(parent, &cache.entities[..index], entity, &mut reads)?;
+                if index == 0 {
+                    cache.depth = depth;
+                }
+                (parent, frame)
+            }
         };
         let joint = Joint {
             parent,
@@ -90,32 +193,44 @@ pub(crate) fn gather(
         cache.skeleton.joints.push(joint);
     }
 
-    for (effector, tip) in effectors.iter().zip(&cache.tips) {
-        let mut goal = hierarchy.target_goal(effector.target, effector.orientation)?;
+    for (k, (effector, tip)) in effectors.iter().zip(&cache.tips).enumerate() {
+        let mut goal = hierarchy.target_goal(effector.target, effector.orientation, &mut reads)?;
         let point = hierarchy.effector_point(
             effector.end_effector,
             effector.effector_offset,
             effector.orientation,
             goal.position,
+            &mut reads,
         )?;
         // The effector must hang below its own joints, away from the last one (which
         // could not move it: often the effector is that joint itself)...
-        let (on_tip, _, _) =
-            hierarchy.effector_in_joint_frame(effector.end_effector, point, |entity, point| {
-                (entity == *tip).then_some(point)
-            })?;
+        let (on_tip, _, tip_rotation) = hierarchy.effector_in_joint_frame(
+            effector.end_effector,
+            point,
+            &mut reads,
+            |entity, point| (entity == *tip).then_some(point),
+        )?;
         if on_tip.length_squared() <= ON_JOINT * ON_JOINT {
-            return Err(IkInvalid::ZeroLengthBone(*tip));
+            return Err(IkInvalid::ZeroLengthBone(*tip).into());
         }
         // ...and is fixed to the deepest joint that moves it, which may be another
         // effector's (a hand below an arm some other effector moves). A joint the
-        // effector sits on does not move it: the one above does.
-        let entities = &cache.entities;
-        let (joint, offset, rotation) =
-            hierarchy.effector_in_joint_frame(effector.end_effector, point, |entity, point| {
-                let listed = entities.iter().position(|e| *e == entity)?;
-                (point.length_squared() > ON_JOINT * ON_JOINT).then_some(listed)
-            })?;
+        // effector sits on does not move it: the one above does. With one effector that
+        // is its own last joint.
+        let (joint, offset, rotation) = if effectors.len() == 1 {
+            (cache.entities.len() - 1, on_tip, tip_rotation)
+        } else {
+            let entities = &cache.entities;
+            hierarchy.effector_in_joint_frame(
+                effector.end_effector,
+                point,
+                &mut reads,
+                |entity, point| {
+                    let listed = entities.iter().position(|e| *e == entity)?;
+                    (point.length_squared() > ON_JOINT * ON_JOINT).then_some(listed)
+                },
+            )?
+        };
         cache.skeleton.effectors.push(Effector {
             joint,
             offset,
@@ -127,22 +242,14 @@ pub(crate) fn gather(
             let (_, eye, _) = hierarchy.effector_in_joint_frame(
                 effector.end_effector,
                 effector.effector_offset,
+                &mut reads,
                 |entity, _| (entity == attached).then_some(()),
             )?;
             goal.aim_from = Some(eye);
         }
-        if let Some(pole) = effector.pole {
-            hierarchy.resolve_joints(&effector.joints, &mut cache.listed)?;
-            let elbow = cache
-                .listed
-                .get(pole.joint as usize)
-                .and_then(|entity| cache.entities.iter().position(|e| e == entity))
-                .ok_or(IkInvalid::InvalidParameter {
-                    name: "pole joint",
-                    requirement: "the index of one of the effector's joints after the first",
-                })?;
+        if let (Some(pole), Some(elbow)) = (effector.pole, cache.poles[k]) {
             let world = hierarchy
-                .world(pole.entity)
+                .world(pole.entity, &mut reads)
                 .ok_or(IkInvalid::MissingPole(pole.entity))?;
             goal = goal.with_pole(world.translation.into(), elbow);
         }
@@ -154,6 +261,7 @@ pub(crate) fn gather(
         }
         cache.goals.push(goal);
     }
+    cache.dependent = reads.depends;
     Ok(())
 }
 

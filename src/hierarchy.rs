@@ -8,6 +8,7 @@ use bevy_math::{Affine3A, Quat, Vec3};
 use bevy_transform::components::Transform;
 use jacobian_ik::{Goal, Joint};
 
+use crate::cache::IkDriven;
 use crate::components::{
     IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkOrientation, IkTarget,
 };
@@ -20,7 +21,15 @@ pub(crate) const MAX_DEPTH: usize = 4096;
 /// the same frame), its parent, and the per-joint [`IkJoint`] and [`IkJointLimits`].
 #[derive(SystemParam)]
 pub struct IkHierarchy<'w, 's> {
-    transforms: Query<'w, 's, (&'static Transform, Option<&'static ChildOf>)>,
+    transforms: Query<
+        'w,
+        's,
+        (
+            &'static Transform,
+            Option<&'static ChildOf>,
+            Option<&'static IkDriven>,
+        ),
+    >,
     models: Query<'w, 's, &'static IkJoint>,
     limits: Query<'w, 's, &'static IkJointLimits>,
 }
@@ -32,6 +41,24 @@ pub(crate) struct Hierarchy<'a, 'w, 's> {
     params: &'a IkHierarchy<'w, 's>,
     models: bool,
     limits: bool,
+}
+
+/// What one solve's gather read: whether any transform it read is turned by another
+/// chain or tree (then it must be solved after that one, from its result).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Reads {
+    /// The entity of the chain or tree being gathered.
+    pub owner: Entity,
+    /// A transform read belongs to a joint another solve turns.
+    pub depends: bool,
+}
+
+impl Reads {
+    fn note(&mut self, driven: Option<&IkDriven>) {
+        if driven.is_some_and(|driven| driven.owner != self.owner) {
+            self.depends = true;
+        }
+    }
 }
 
 impl<'w, 's> IkHierarchy<'w, 's> {
@@ -47,16 +74,26 @@ impl<'w, 's> IkHierarchy<'w, 's> {
     /// World transform of `entity` composed from this frame's local `Transform`s, or
     /// `None` if it has no `Transform` (or its ancestry is absurdly deep).
     pub fn world(&self, entity: Entity) -> Option<Affine3A> {
-        let (transform, mut parent) = self.transforms.get(entity).ok()?;
+        self.world_reading(entity, &mut Reads {
+            owner: Entity::PLACEHOLDER,
+            depends: false,
+        })
+    }
+
+    /// [`IkHierarchy::world`], noting what it reads.
+    fn world_reading(&self, entity: Entity, reads: &mut Reads) -> Option<Affine3A> {
+        let (transform, mut parent, driven) = self.transforms.get(entity).ok()?;
+        reads.note(driven);
         let mut world = transform.compute_affine();
         for _ in 0..MAX_DEPTH {
             let Some(child_of) = parent else {
                 return Some(world);
             };
-            let Ok((transform, next)) = self.transforms.get(child_of.parent()) else {
+            let Ok((transform, next, driven)) = self.transforms.get(child_of.parent()) else {
                 // The parent has no Transform: Bevy's propagation stops there too.
                 return Some(world);
             };
+            reads.note(driven);
             world = transform.compute_affine() * world;
             parent = next;
         }
@@ -65,20 +102,45 @@ impl<'w, 's> IkHierarchy<'w, 's> {
 
     /// The local transform and parent of `entity`.
     pub fn local(&self, entity: Entity) -> Option<(&Transform, Option<Entity>)> {
-        let (transform, parent) = self.transforms.get(entity).ok()?;
+        let (transform, parent, _) = self.transforms.get(entity).ok()?;
         Some((transform, parent.map(ChildOf::parent)))
+    }
+
+    /// The local transform and parent of `entity`, noting what it reads.
+    fn local_reading(
+        &self,
+        entity: Entity,
+        reads: &mut Reads,
+    ) -> Option<(&Transform, Option<Entity>)> {
+        let (transform, parent, driven) = self.transforms.get(entity).ok()?;
+        reads.note(driven);
+        Some((transform, parent.map(ChildOf::parent)))
+    }
+
+    /// The local transform, the parent and the chain or tree that turns `entity`.
+    fn local_driven(&self, entity: Entity) -> Option<(&Transform, Option<Entity>, Option<Entity>)> {
+        let (transform, parent, driven) = self.transforms.get(entity).ok()?;
+        Some((transform, parent.map(ChildOf::parent), driven.map(IkDriven::owner)))
     }
 }
 
 impl Hierarchy<'_, '_, '_> {
-    /// World transform of `entity` (see [`IkHierarchy::world`]).
-    pub fn world(&self, entity: Entity) -> Option<Affine3A> {
-        self.params.world(entity)
+    /// World transform of `entity` (see [`IkHierarchy::world`]), noting what it reads.
+    pub fn world(&self, entity: Entity, reads: &mut Reads) -> Option<Affine3A> {
+        self.params.world_reading(entity, reads)
     }
 
     /// The local transform and parent of `entity`.
     pub fn local(&self, entity: Entity) -> Option<(&Transform, Option<Entity>)> {
         self.params.local(entity)
+    }
+
+    /// The local transform, the parent and the chain or tree that turns `entity`.
+    pub fn local_driven(
+        &self,
+        entity: Entity,
+    ) -> Option<(&Transform, Option<Entity>, Option<Entity>)> {
+        self.params.local_driven(entity)
     }
 
     /// The solver's joint for `entity` with local `transform`: its [`IkJoint`] model or
@@ -150,6 +212,7 @@ impl Hierarchy<'_, '_, '_> {
         &self,
         end_effector: Entity,
         offset: Vec3,
+        reads: &mut Reads,
         joint: impl Fn(Entity, Vec3) -> Option<T>,
     ) -> Result<(T, Vec3, Quat), IkInvalid> {
         let mut point = offset;
@@ -160,7 +223,8 @@ impl Hierarchy<'_, '_, '_> {
                 return Ok((found, point, rotation));
             }
             let (transform, parent) = self
-                .local(current)
+                .params
+                .local_reading(current, reads)
                 .ok_or(IkInvalid::MissingEffector(end_effector))?;
             point = transform.transform_point(point);
             rotation = transform.rotation * rotation;
@@ -172,24 +236,26 @@ impl Hierarchy<'_, '_, '_> {
     /// The nearest of `joints` at or above `parent`, if any, and the transform from its
     /// frame to `parent`'s: the bones in between that no effector lists do not move.
     /// Without one, `None` and `parent`'s world transform.
+    /// Also returns how many ancestors were composed.
     pub fn frame_below(
         &self,
         parent: Option<Entity>,
         joints: &[Entity],
         joint: Entity,
-    ) -> Result<(Option<usize>, Affine3A), IkInvalid> {
+        reads: &mut Reads,
+    ) -> Result<(Option<usize>, Affine3A, usize), IkInvalid> {
         let mut frame = Affine3A::IDENTITY;
         let mut current = parent;
-        for _ in 0..MAX_DEPTH {
+        for depth in 0..MAX_DEPTH {
             let Some(entity) = current else {
-                return Ok((None, frame));
+                return Ok((None, frame, depth));
             };
             if let Some(index) = joints.iter().position(|e| *e == entity) {
-                return Ok((Some(index), frame));
+                return Ok((Some(index), frame, depth));
             }
-            let Some((transform, next)) = self.local(entity) else {
+            let Some((transform, next)) = self.params.local_reading(entity, reads) else {
                 // An ancestor without a Transform: Bevy's propagation stops there too.
-                return Ok((None, frame));
+                return Ok((None, frame, depth));
             };
             frame = transform.compute_affine() * frame;
             current = next;
@@ -202,10 +268,13 @@ impl Hierarchy<'_, '_, '_> {
         &self,
         target: IkTarget,
         orientation: IkOrientation,
+        reads: &mut Reads,
     ) -> Result<Goal, IkInvalid> {
         let (target, target_rotation) = match target {
             IkTarget::Entity(target) => {
-                let world = self.world(target).ok_or(IkInvalid::MissingTarget(target))?;
+                let world = self
+                    .world(target, reads)
+                    .ok_or(IkInvalid::MissingTarget(target))?;
                 // The rotation costs a decomposition: only for orientation goals.
                 let rotation = match orientation {
                     IkOrientation::MatchTarget { .. } => {
@@ -244,12 +313,13 @@ impl Hierarchy<'_, '_, '_> {
         offset: Vec3,
         orientation: IkOrientation,
         target: Vec3,
+        reads: &mut Reads,
     ) -> Result<Vec3, IkInvalid> {
         let IkOrientation::LookAt { axis } = orientation else {
             return Ok(offset);
         };
         let world = self
-            .world(end_effector)
+            .world(end_effector, reads)
             .ok_or(IkInvalid::MissingEffector(end_effector))?;
         // The axis's world length per local unit (the effector's frame may be scaled).
         let stretch = (world.matrix3 * axis).length();

@@ -13,7 +13,7 @@ mod named;
 mod plugin;
 mod systems;
 
-pub use cache::IkCache;
+pub use cache::{IkCache, IkDriven};
 pub use components::{
     IkChain, IkEffector, IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod,
     IkOrientation, IkPole, IkSettings, IkSolverSettings, IkState, IkStatus, IkTarget, IkTree,
@@ -26,7 +26,6 @@ pub use fk::{FkController, FkJoint};
 pub use jacobian_ik;
 pub use named::{IkChainByName, NAME_WAIT_FRAMES, resolve_chains_by_name};
 pub use plugin::{KinematicsPlugin, KinematicsSystems};
-pub use systems::{solve_ik, write_ik};
 
 /// The common imports.
 pub mod prelude {

@@ -14,7 +14,9 @@ use crate::components::{
 };
 use crate::fk::{FkController, FkJoint, apply_fk_controllers};
 use crate::named::{IkChainByName, resolve_chains_by_name};
-use crate::systems::{solve_ik, write_ik};
+use crate::systems::{
+    IkFrame, claim_ik_joints, forget_removed, solve_dependent_ik, solve_ik, write_ik,
+};
 
 /// Adds forward and inverse kinematics: [`FkController`]s are applied, then every
 /// [`IkChain`] and [`IkTree`] is solved (in parallel) and written, by default in
@@ -61,7 +63,8 @@ pub enum KinematicsSystems {
     Prepare,
     /// Solves every [`IkChain`] and [`IkTree`] from this frame's local transforms.
     Solve,
-    /// Writes the solved rotations to the joints' `Transform`s.
+    /// Writes the solved rotations to the joints' `Transform`s; then solves and writes,
+    /// one after the other, the chains and trees that read a joint another one turns.
     Write,
 }
 
@@ -69,6 +72,9 @@ impl Plugin for KinematicsPlugin {
     fn build(&self, app: &mut App) {
         app.register_required_components::<IkChain, IkCache>()
             .register_required_components::<IkTree, IkCache>()
+            .init_resource::<IkFrame>()
+            .add_observer(forget_removed::<IkChain>)
+            .add_observer(forget_removed::<IkTree>)
             .register_type::<IkChain>()
             .register_type::<IkTree>()
             .register_type::<IkEffector>()
@@ -109,7 +115,9 @@ impl Plugin for KinematicsPlugin {
                     .chain()
                     .in_set(KinematicsSystems::Prepare),
                 solve_ik.in_set(KinematicsSystems::Solve),
-                write_ik.in_set(KinematicsSystems::Write),
+                (write_ik, solve_dependent_ik, claim_ik_joints)
+                    .chain()
+                    .in_set(KinematicsSystems::Write),
             ),
         );
     }

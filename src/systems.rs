@@ -1,5 +1,7 @@
-//! The IK systems: solve every [`IkChain`] and [`IkTree`] from this frame's poses, in
-//! parallel on Bevy's compute pool, then write the joints' rotations.
+//! The IK systems, for chains and trees alike: solve every independent one from this
+//! frame's poses in parallel on Bevy's compute pool, write their rotations (in parallel,
+//! each joint once), then solve and write the ones that read another's joints, in order,
+//! from the poses just written.
 
 use bevy_ecs::prelude::*;
 use bevy_log::warn;
@@ -8,73 +10,82 @@ use bevy_transform::components::Transform;
 use bevy_utils::Parallel;
 use jacobian_ik::{SolveOutcome, Solver};
 
-use crate::cache::IkCache;
+use crate::cache::{IkCache, IkDriven};
 use crate::components::{IkChain, IkEffector, IkInvalid, IkSettings, IkState, IkStatus, IkTree};
 use crate::gather::{gather, invalid};
 use crate::hierarchy::{Hierarchy, IkHierarchy};
 
 /// Every chain and tree with its status and cache.
-type Solves<'w, 's> = Query<
+pub(crate) type Solves<'w, 's> = Query<
     'w,
     's,
     (
         Entity,
-        Option<&'static IkChain>,
-        Option<&'static IkTree>,
+        Option<Ref<'static, IkChain>>,
+        Option<Ref<'static, IkTree>>,
         &'static mut IkStatus,
         &'static mut IkCache,
     ),
     Or<(With<IkChain>, With<IkTree>)>,
 >;
 
-/// Solves every enabled [`IkChain`] and [`IkTree`] into its [`IkCache`], in parallel on
-/// Bevy's compute pool when there is one, with one reusable solver per thread.
-pub fn solve_ik(mut solves: Solves, hierarchy: IkHierarchy, solvers: Local<Parallel<Solver>>) {
+/// What the parallel solve leaves for the systems after it.
+#[derive(Resource, Default)]
+pub(crate) struct IkFrame {
+    /// Solves that read a joint another one turns, with their depth: solved after the
+    /// parallel ones, shallowest first.
+    dependents: Vec<(usize, Entity)>,
+    /// Solves whose joints are not the ones marked [`IkDriven`] for them.
+    unclaimed: Vec<Entity>,
+}
+
+/// Per-thread lists of the parallel solve.
+#[derive(Default)]
+pub(crate) struct Lists {
+    dependents: Vec<(usize, Entity)>,
+    unclaimed: Vec<Entity>,
+}
+
+/// Solves every enabled [`IkChain`] and [`IkTree`] that reads no joint another one turns
+/// into its [`IkCache`], in parallel on Bevy's compute pool when there is one, with one
+/// reusable solver per thread. The others are left to [`solve_dependent_ik`].
+pub(crate) fn solve_ik(
+    mut solves: Solves,
+    hierarchy: IkHierarchy,
+    solvers: Local<Parallel<Solver>>,
+    mut lists: Local<Parallel<Lists>>,
+    mut frame: ResMut<IkFrame>,
+) {
     let hierarchy = hierarchy.frame();
     let solve = |(entity, chain, tree, mut status, mut cache): (
         Entity,
-        Option<&IkChain>,
-        Option<&IkTree>,
+        Option<Ref<IkChain>>,
+        Option<Ref<IkTree>>,
         Mut<IkStatus>,
         Mut<IkCache>,
     )| {
         // Scratch space: writing it is not a change anyone needs to see.
         let cache = cache.bypass_change_detection();
         cache.pending_write = false;
-        let next = match (chain, tree) {
-            (Some(chain), None) => solvers.scope(|solver| {
-                next_status(
-                    entity,
-                    *status,
-                    core::slice::from_ref(&chain.effector),
-                    &chain.settings,
-                    cache,
-                    &hierarchy,
-                    solver,
-                )
-            }),
-            (None, Some(tree)) => solvers.scope(|solver| {
-                next_status(
-                    entity,
-                    *status,
-                    &tree.effectors,
-                    &tree.settings,
-                    cache,
-                    &hierarchy,
-                    solver,
-                )
-            }),
-            _ => invalid_status(
-                entity,
-                *status,
-                IkInvalid::InvalidParameter {
-                    name: "IkTree",
-                    requirement: "not on the same entity as an IkChain",
-                },
-            ),
-        };
+        if cache.dependent {
+            lists.scope(|lists| lists.dependents.push((cache.depth, entity)));
+            return;
+        }
+        let next = solvers.scope(|solver| {
+            next_status(entity, chain.as_deref(), tree.as_deref(), changed(&chain, &tree), *status, cache, &hierarchy, solver, false)
+        });
+        let solved = next.is_some_and(|next| {
+            !matches!(next.state, IkState::Invalid(_) | IkState::Disabled)
+        });
+        if cache.dependent {
+            lists.scope(|lists| lists.dependents.push((cache.depth, entity)));
+        } else if solved && cache.claimed != cache.entities {
+            lists.scope(|lists| lists.unclaimed.push(entity));
+        }
         // Only touch the status when it changes, so change detection stays useful.
-        if *status != next {
+        if let Some(next) = next
+            && *status != next
+        {
             *status = next;
         }
     };
@@ -84,28 +95,61 @@ pub fn solve_ik(mut solves: Solves, hierarchy: IkHierarchy, solvers: Local<Paral
     } else {
         solves.iter_mut().for_each(solve);
     }
+    let frame = &mut *frame;
+    frame.dependents.clear();
+    frame.unclaimed.clear();
+    for lists in lists.iter_mut() {
+        frame.dependents.append(&mut lists.dependents);
+        frame.unclaimed.append(&mut lists.unclaimed);
+    }
 }
 
-/// Solves one chain or tree and returns its new status.
+/// Whether the chain or tree was added or edited since the last solve.
+fn changed(chain: &Option<Ref<IkChain>>, tree: &Option<Ref<IkTree>>) -> bool {
+    chain.as_ref().is_some_and(Ref::is_changed) || tree.as_ref().is_some_and(Ref::is_changed)
+}
+
+/// Solves one chain or tree and returns its new status; `None` when it turned out to
+/// read a joint another solve turns and `ordered` is false (it waits for that one).
+#[allow(clippy::too_many_arguments)]
 fn next_status(
     entity: Entity,
+    chain: Option<&IkChain>,
+    tree: Option<&IkTree>,
+    changed: bool,
     status: IkStatus,
-    effectors: &[IkEffector],
-    settings: &IkSettings,
     cache: &mut IkCache,
     hierarchy: &Hierarchy,
     solver: &mut Solver,
-) -> IkStatus {
+    ordered: bool,
+) -> Option<IkStatus> {
+    let (effectors, settings) = match (chain, tree) {
+        (Some(chain), None) => (core::slice::from_ref(&chain.effector), &chain.settings),
+        (None, Some(tree)) => (&tree.effectors[..], &tree.settings),
+        _ => {
+            let reason = IkInvalid::InvalidParameter {
+                name: "IkTree",
+                requirement: "not on the same entity as an IkChain",
+            };
+            return Some(invalid_status(entity, status, reason));
+        }
+    };
     if !settings.enabled {
-        return IkStatus {
+        return Some(IkStatus {
             state: IkState::Disabled,
             iterations: 0,
             ..status
-        };
+        });
     }
-    match solve(effectors, settings, cache, hierarchy, solver) {
+    let result = prepare(entity, effectors, settings, changed, cache, hierarchy).and_then(|()| {
+        if cache.dependent && !ordered {
+            return Ok(None);
+        }
+        solve(settings, cache, solver).map(Some)
+    });
+    match result {
         Ok(next) => next,
-        Err(reason) => invalid_status(entity, status, reason),
+        Err(reason) => Some(invalid_status(entity, status, reason)),
     }
 }
 
@@ -121,17 +165,17 @@ fn invalid_status(entity: Entity, status: IkStatus, reason: IkInvalid) -> IkStat
     }
 }
 
-/// Gathers this frame's pose, solves it, and blends the result over the gathered pose;
-/// the status it ends in (errors measured on the pose that will be written).
-fn solve(
+/// Checks the settings and gathers this frame's pose into `cache`.
+fn prepare(
+    entity: Entity,
     effectors: &[IkEffector],
     settings: &IkSettings,
+    changed: bool,
     cache: &mut IkCache,
     hierarchy: &Hierarchy,
-    solver: &mut Solver,
-) -> Result<IkStatus, IkInvalid> {
-    let solve_settings = settings.solve_settings();
-    solve_settings
+) -> Result<(), IkInvalid> {
+    settings
+        .solve_settings()
         .validate()
         .map_err(|e| invalid(e, &cache.entities))?;
     if !(0.0..=1.0).contains(&settings.weight) {
@@ -140,23 +184,27 @@ fn solve(
             requirement: "between 0 and 1",
         });
     }
-    gather(effectors, settings, cache, hierarchy)?;
+    gather(entity, effectors, settings, changed, cache, hierarchy)
+}
+
+/// Solves the gathered pose and blends the result over it; the status it ends in
+/// (errors measured on the pose that will be written).
+fn solve(settings: &IkSettings, cache: &mut IkCache, solver: &mut Solver) -> Result<IkStatus, IkInvalid> {
+    let solve_settings = settings.solve_settings();
     let report = solver
         .solve(&mut cache.skeleton, &cache.goals, &solve_settings)
         .map_err(|e| invalid(e, &cache.entities))?;
     let mut outcome = report.outcome;
     let (mut error, mut angle_error) = (report.error, report.angle_error);
-    let joints = &mut cache.skeleton.joints;
-    let initial = solver.initial_rotations();
     if settings.weight < 1.0 {
-        for (joint, gathered) in joints.iter_mut().zip(initial) {
+        let initial = solver.initial_rotations();
+        for (joint, gathered) in cache.skeleton.joints.iter_mut().zip(initial) {
             joint.rotation = gathered.slerp(joint.rotation, settings.weight).normalize();
         }
         (error, angle_error) = solver
             .measure(&cache.skeleton, &cache.goals)
             .map_err(|e| invalid(e, &cache.entities))?;
-        let within =
-            error <= settings.tolerance && angle_error <= settings.angular_tolerance;
+        let within = error <= settings.tolerance && angle_error <= settings.angular_tolerance;
         if outcome == SolveOutcome::Converged && !within {
             // Converged as IK, but the blend holds the effector off the target: still
             // moving towards it over the next frames.
@@ -185,22 +233,169 @@ fn solve(
     })
 }
 
-/// Writes the rotations this frame's solves found, one chain or tree after the other.
-pub fn write_ik(mut caches: Query<&mut IkCache>, mut transforms: Query<&mut Transform>) {
-    for mut cache in &mut caches {
-        let cache = cache.bypass_change_detection();
-        if !cache.pending_write {
-            continue;
+/// Writes the rotations of this frame's parallel solves: each joint marked [`IkDriven`]
+/// takes its rotation from its solve, in parallel (a joint is written once, by its own
+/// task); joints not marked yet (a solve that just started or changed its joints) are
+/// written after, one solve after the other.
+pub(crate) fn write_ik(
+    mut transforms: ParamSet<(
+        Query<(Entity, &mut Transform, &IkDriven)>,
+        Query<&mut Transform>,
+    )>,
+    caches: Query<&IkCache>,
+    frame: Res<IkFrame>,
+) {
+    let write = |(entity, mut transform, driven): (Entity, Mut<Transform>, &IkDriven)| {
+        let Ok(cache) = caches.get(driven.owner) else {
+            return;
+        };
+        if !cache.pending_write || cache.entities.get(driven.index) != Some(&entity) {
+            return;
         }
-        cache.pending_write = false;
-        for (entity, joint) in cache.entities.iter().zip(&cache.skeleton.joints) {
-            // The solver never produces a non-finite rotation; this is the last guard.
-            if joint.rotation.is_finite()
-                && let Ok(mut transform) = transforms.get_mut(*entity)
-                && transform.rotation != joint.rotation
+        let rotation = cache.skeleton.joints[driven.index].rotation;
+        // The solver never produces a non-finite rotation; this is the last guard.
+        if rotation.is_finite() && transform.rotation != rotation {
+            transform.rotation = rotation;
+        }
+    };
+    let mut driven = transforms.p0();
+    if ComputeTaskPool::try_get().is_some() && !caches.is_empty() {
+        driven.par_iter_mut().for_each(write);
+    } else {
+        driven.iter_mut().for_each(write);
+    }
+    let mut transforms = transforms.p1();
+    for &entity in &frame.unclaimed {
+        if let Ok(cache) = caches.get(entity) {
+            write_cache(cache, &mut transforms);
+        }
+    }
+}
+
+/// Writes `cache`'s solved rotations to its joints.
+fn write_cache(cache: &IkCache, transforms: &mut Query<&mut Transform>) {
+    if !cache.pending_write {
+        return;
+    }
+    for (entity, joint) in cache.entities.iter().zip(&cache.skeleton.joints) {
+        if joint.rotation.is_finite()
+            && let Ok(mut transform) = transforms.get_mut(*entity)
+            && transform.rotation != joint.rotation
+        {
+            transform.rotation = joint.rotation;
+        }
+    }
+}
+
+/// Solves the chains and trees that read a joint another one turns (an arm chain on a
+/// spine chain), one after the other, shallowest first, each from the poses written
+/// before it this frame, and writes each at once: every status is true of the pose
+/// rendered.
+pub(crate) fn solve_dependent_ik(
+    mut solves: Solves,
+    mut transforms: ParamSet<(IkHierarchy, Query<&mut Transform>)>,
+    mut frame: ResMut<IkFrame>,
+    mut solver: Local<Solver>,
+) {
+    let frame = &mut *frame;
+    frame.dependents.sort_unstable();
+    for &(_, entity) in &frame.dependents {
+        let Ok((entity, chain, tree, mut status, mut cache)) = solves.get_mut(entity) else {
+            continue;
+        };
+        let cache = cache.bypass_change_detection();
+        {
+            let hierarchy = transforms.p0();
+            let hierarchy = hierarchy.frame();
+            let changed = changed(&chain, &tree);
+            let next = next_status(
+                entity,
+                chain.as_deref(),
+                tree.as_deref(),
+                changed,
+                *status,
+                cache,
+                &hierarchy,
+                &mut solver,
+                true,
+            );
+            if let Some(next) = next
+                && *status != next
             {
-                transform.rotation = joint.rotation;
+                *status = next;
+            }
+        }
+        write_cache(cache, &mut transforms.p1());
+        cache.pending_write = false;
+        if cache.resolved && cache.claimed != cache.entities {
+            frame.unclaimed.push(entity);
+        }
+    }
+}
+
+/// Marks the joints of solves that changed them with [`IkDriven`] (and unmarks the ones
+/// they left). A joint another live solve already turns stays with it: the newcomer is
+/// then reported as [`IkInvalid::SharedJoint`].
+pub(crate) fn claim_ik_joints(
+    mut commands: Commands,
+    mut frame: ResMut<IkFrame>,
+    mut caches: Query<&mut IkCache>,
+    drivers: Query<&IkDriven>,
+) {
+    for entity in frame.unclaimed.drain(..) {
+        let Ok(cache) = caches.get(entity) else {
+            continue;
+        };
+        for &old in &cache.claimed {
+            if !cache.entities.contains(&old)
+                && drivers.get(old).is_ok_and(|driven| driven.owner == entity)
+            {
+                commands.entity(old).try_remove::<IkDriven>();
+            }
+        }
+        for (index, &joint) in cache.entities.iter().enumerate() {
+            let claim = IkDriven {
+                owner: entity,
+                index,
+            };
+            match drivers.get(joint) {
+                Ok(driven) if *driven == claim => {}
+                Ok(driven) if driven.owner != entity && caches.contains(driven.owner) => {}
+                _ => {
+                    commands.entity(joint).try_insert(claim);
+                }
+            }
+        }
+        if let Ok(mut cache) = caches.get_mut(entity) {
+            let cache = cache.bypass_change_detection();
+            cache.claimed.clear();
+            let IkCache {
+                claimed, entities, ..
+            } = cache;
+            claimed.extend_from_slice(entities);
+        }
+    }
+}
+
+/// When a chain or tree goes, so do its status, its cache and its marks on the joints.
+pub(crate) fn forget_removed<C: Component>(
+    removed: On<Remove, C>,
+    caches: Query<&IkCache>,
+    both: Query<(Has<IkChain>, Has<IkTree>)>,
+    drivers: Query<&IkDriven>,
+    mut commands: Commands,
+) {
+    let entity = removed.entity;
+    // An entity with both keeps what the other needs (it is reported invalid anyway).
+    if both.get(entity).is_ok_and(|(chain, tree)| chain && tree) {
+        return;
+    }
+    if let Ok(cache) = caches.get(entity) {
+        for &joint in &cache.claimed {
+            if drivers.get(joint).is_ok_and(|driven| driven.owner == entity) {
+                commands.entity(joint).try_remove::<IkDriven>();
             }
         }
     }
+    commands.entity(entity).try_remove::<(IkStatus, IkCache)>();
 }

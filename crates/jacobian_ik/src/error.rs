@@ -67,3 +67,15 @@ impl fmt::Display for IkError {
 }
 
 impl std::error::Error for IkError {}
+
+/// `Ok` for a finite `value` above zero, else the parameter `name` is out of range.
+pub(crate) fn positive(name: &'static str, value: f32) -> Result<(), IkError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(IkError::InvalidParameter {
+            name,
+            requirement: "finite and greater than 0",
+        })
+    }
+}

@@ -81,18 +81,8 @@ impl Method {
 
     /// Checks the method's parameters.
     pub fn validate(&self) -> Result<(), IkError> {
-        let positive = |name, value: f32| {
-            if value.is_finite() && value > 0.0 {
-                Ok(())
-            } else {
-                Err(IkError::InvalidParameter {
-                    name,
-                    requirement: "finite and greater than 0",
-                })
-            }
-        };
         match *self {
-            Method::JacobianTranspose { alpha } => positive("alpha", alpha),
+            Method::JacobianTranspose { alpha } => crate::error::positive("alpha", alpha),
             Method::AdaptiveTranspose => Ok(()),
             Method::PseudoInverse { threshold } => {
                 if threshold > 0.0 && threshold < 1.0 {
@@ -104,8 +94,8 @@ impl Method {
                     })
                 }
             }
-            Method::DampedLeastSquares { lambda } => positive("lambda", lambda),
-            Method::LevenbergMarquardt { bias } => positive("bias", bias),
+            Method::DampedLeastSquares { lambda } => crate::error::positive("lambda", lambda),
+            Method::LevenbergMarquardt { bias } => crate::error::positive("bias", bias),
             Method::SelectivelyDamped { gamma_max } => {
                 if gamma_max > 0.0 && gamma_max <= PI {
                     Ok(())

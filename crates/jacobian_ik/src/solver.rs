@@ -54,21 +54,11 @@ impl SolveSettings {
                 requirement: "at least 1",
             });
         }
-        let positive = |name, value: f32| {
-            if value.is_finite() && value > 0.0 {
-                Ok(())
-            } else {
-                Err(IkError::InvalidParameter {
-                    name,
-                    requirement: "finite and greater than 0",
-                })
-            }
-        };
-        positive("tolerance", self.tolerance)?;
-        positive("angular_tolerance", self.angular_tolerance)?;
-        positive("max_joint_step", self.max_joint_step)?;
+        crate::error::positive("tolerance", self.tolerance)?;
+        crate::error::positive("angular_tolerance", self.angular_tolerance)?;
+        crate::error::positive("max_joint_step", self.max_joint_step)?;
         if let Some(clamp) = self.error_clamp {
-            positive("error_clamp", clamp)?;
+            crate::error::positive("error_clamp", clamp)?;
         }
         Ok(())
     }
@@ -200,13 +190,7 @@ impl Solver {
         settings: &SolveSettings,
     ) -> Result<SolveReport, IkError> {
         settings.validate()?;
-        skeleton.validate()?;
-        if goals.len() != skeleton.effectors.len() {
-            return Err(IkError::InvalidParameter {
-                name: "goals",
-                requirement: "one per effector",
-            });
-        }
+        check_goals(skeleton, goals)?;
         for goal in goals {
             goal.validate()?;
         }
@@ -624,13 +608,7 @@ impl Solver {
     /// moving it: the largest position and angle errors of the effectors that count, as
     /// a solve reports them. [`Solver::effector_errors`] then gives each one's.
     pub fn measure(&mut self, skeleton: &Skeleton, goals: &[Goal]) -> Result<(f32, f32), IkError> {
-        skeleton.validate()?;
-        if goals.len() != skeleton.effectors.len() {
-            return Err(IkError::InvalidParameter {
-                name: "goals",
-                requirement: "one per effector",
-            });
-        }
+        check_goals(skeleton, goals)?;
         self.pose.prepare(skeleton);
         self.pose.evaluate(skeleton);
         self.layout.active.clear();
@@ -680,13 +658,7 @@ impl Solver {
         skeleton: &Skeleton,
         goals: &'a [Goal],
     ) -> Result<impl Iterator<Item = (usize, Vec3, Vec3)> + 'a, IkError> {
-        skeleton.validate()?;
-        if goals.len() != skeleton.effectors.len() {
-            return Err(IkError::InvalidParameter {
-                name: "goals",
-                requirement: "one per effector",
-            });
-        }
+        check_goals(skeleton, goals)?;
         self.pose.prepare(skeleton);
         self.layout.paths(skeleton);
         self.layout.active.clear();
@@ -735,6 +707,18 @@ fn measure(
         errors.push(error);
     }
     cost.sqrt()
+}
+
+/// Checks `skeleton`, and that `goals` has one goal per effector.
+fn check_goals(skeleton: &Skeleton, goals: &[Goal]) -> Result<(), IkError> {
+    skeleton.validate()?;
+    if goals.len() != skeleton.effectors.len() {
+        return Err(IkError::InvalidParameter {
+            name: "goals",
+            requirement: "one per effector",
+        });
+    }
+    Ok(())
 }
 
 /// Clamps every limited joint into its limits.
