@@ -56,7 +56,7 @@ pub fn move_target(time: Res<Time>, mut targets: Query<&mut Transform, With<RigT
 #[allow(dead_code)]
 fn main() {
     App::new()
-        .add_plugins((DefaultPlugins, KinematicsPlugin))
+        .add_plugins((DefaultPlugins, KinematicsPlugin::default()))
         .insert_resource(ClearColor(Color::srgb(0.09, 0.10, 0.13)))
         .add_systems(Startup, setup)
         .add_systems(Update, (move_target, show_target))

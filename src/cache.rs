@@ -4,6 +4,13 @@
 use bevy_ecs::prelude::*;
 use bevy_math::Vec3;
 use jacobian_ik::{Goal, Skeleton};
+use smallvec::SmallVec;
+
+/// Per-joint data, inline for a limb of up to four joints: the frame reads the caches of
+/// thousands of chains in order instead of chasing a dozen heap blocks for each.
+pub(crate) type PerJoint<T> = SmallVec<[T; 4]>;
+/// Per-effector data, inline for up to two effectors.
+pub(crate) type PerEffector<T> = SmallVec<[T; 2]>;
 
 /// What the last solve of an [`IkChain`] or [`IkTree`] gathered and found. The plugin
 /// adds it next to each of them (it is not part of their definition); read it for the
@@ -16,19 +23,19 @@ pub struct IkCache {
     /// The solver's skeleton: after a solve, the rotations to write.
     pub(crate) skeleton: Skeleton,
     /// One goal per effector.
-    pub(crate) goals: Vec<Goal>,
+    pub(crate) goals: PerEffector<Goal>,
     /// The joint entities in the skeleton's order (parents first).
-    pub(crate) entities: Vec<Entity>,
+    pub(crate) entities: PerJoint<Entity>,
     /// Each effector's last joint.
-    pub(crate) tips: Vec<Entity>,
+    pub(crate) tips: PerEffector<Entity>,
     /// Each effector's distance and angle to its goal after the last solve.
-    pub(crate) errors: Vec<(f32, f32)>,
+    pub(crate) errors: PerEffector<(f32, f32)>,
     /// Whether `entities`, `parents`, `tips` and `poles` hold the resolved joint lists.
     pub(crate) resolved: bool,
     /// Each joint's parent entity when the joints were resolved.
-    pub(crate) parents: Vec<Option<Entity>>,
+    pub(crate) parents: PerJoint<Option<Entity>>,
     /// Each effector's pole joint, as an index in the skeleton.
-    pub(crate) poles: Vec<Option<usize>>,
+    pub(crate) poles: PerEffector<Option<usize>>,
     /// Scratch: one effector's joints; the joints by depth.
     pub(crate) listed: Vec<Entity>,
     pub(crate) by_depth: Vec<(usize, Entity)>,
@@ -40,7 +47,7 @@ pub struct IkCache {
     /// How many ancestors the first joint has (dependent solves go shallowest first).
     pub(crate) depth: usize,
     /// The joints marked [`IkDriven`] by this solve.
-    pub(crate) claimed: Vec<Entity>,
+    pub(crate) claimed: PerJoint<Entity>,
 }
 
 /// On a joint entity that an [`IkChain`] or [`IkTree`] turns: which one. The plugin keeps

@@ -9,7 +9,6 @@ use bevy_math::{Quat, Vec3};
 use bevy_reflect::prelude::*;
 use jacobian_ik::{DEFAULT_ROTATION_WEIGHT, JointLimits, JointModel, Method, SolveSettings};
 
-
 /// How a chain or a tree is solved: the step method and its parameters, the joint model,
 /// the blend weight. [`IkChain`] and [`IkTree`] carry one each; their builders come from
 /// [`IkSolverSettings`].

@@ -69,10 +69,7 @@ impl Plugin for KinematicsDebugPlugin {
         )
         .init_resource::<KinematicsDebugDraw>()
         .register_type::<KinematicsDebugDraw>()
-        .add_systems(
-            PostUpdate,
-            draw.after(TransformSystems::Propagate),
-        );
+        .add_systems(PostUpdate, draw.after(TransformSystems::Propagate));
     }
 }
 
@@ -114,7 +111,12 @@ fn draw(
             let Ok(global) = globals.get(effector.end_effector) else {
                 continue;
             };
-            let point = sight_point(global, effector.effector_offset, effector.orientation, target);
+            let point = sight_point(
+                global,
+                effector.effector_offset,
+                effector.orientation,
+                target,
+            );
             if settings.chain
                 && let Some(tip) = position(*tip)
             {
@@ -165,4 +167,3 @@ fn error_color(state: IkState) -> Color {
         _ => css::YELLOW.into(),
     }
 }
-

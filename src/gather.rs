@@ -50,9 +50,9 @@ pub(crate) fn gather(
             resolve(effectors, cache, hierarchy)?;
             pose(owner, effectors, settings, cache, hierarchy).map_err(|error| match error {
                 PoseError::Invalid(reason) => reason,
-                PoseError::Stale => IkInvalid::NotAnAncestorLine(
-                    cache.entities.first().copied().unwrap_or(owner),
-                ),
+                PoseError::Stale => {
+                    IkInvalid::NotAnAncestorLine(cache.entities.first().copied().unwrap_or(owner))
+                }
             })
         }
         Err(PoseError::Invalid(reason)) => Err(reason),
@@ -91,7 +91,7 @@ fn resolve(
                 cache.entities.push(entity);
             }
         }
-        cache.tips.extend(cache.listed.last());
+        cache.tips.extend(cache.listed.last().copied());
     }
 
     // Parents before children: a parent is nearer the root than its children. One
@@ -130,9 +130,9 @@ fn resolve(
             continue;
         };
         hierarchy.resolve_joints(&effector.joints, &mut cache.listed)?;
-        let elbow = cache
-            .listed
-            .get(pole.joint as usize)
+        let elbow = (pole.joint >= 1)
+            .then(|| cache.listed.get(pole.joint as usize))
+            .flatten()
             .and_then(|entity| cache.entities.iter().position(|e| e == entity))
             .ok_or(IkInvalid::InvalidParameter {
                 name: "pole joint",

@@ -74,10 +74,13 @@ impl<'w, 's> IkHierarchy<'w, 's> {
     /// World transform of `entity` composed from this frame's local `Transform`s, or
     /// `None` if it has no `Transform` (or its ancestry is absurdly deep).
     pub fn world(&self, entity: Entity) -> Option<Affine3A> {
-        self.world_reading(entity, &mut Reads {
-            owner: Entity::PLACEHOLDER,
-            depends: false,
-        })
+        self.world_reading(
+            entity,
+            &mut Reads {
+                owner: Entity::PLACEHOLDER,
+                depends: false,
+            },
+        )
     }
 
     /// [`IkHierarchy::world`], noting what it reads.
@@ -120,7 +123,11 @@ impl<'w, 's> IkHierarchy<'w, 's> {
     /// The local transform, the parent and the chain or tree that turns `entity`.
     fn local_driven(&self, entity: Entity) -> Option<(&Transform, Option<Entity>, Option<Entity>)> {
         let (transform, parent, driven) = self.transforms.get(entity).ok()?;
-        Some((transform, parent.map(ChildOf::parent), driven.map(IkDriven::owner)))
+        Some((
+            transform,
+            parent.map(ChildOf::parent),
+            driven.map(IkDriven::owner),
+        ))
     }
 }
 
@@ -145,9 +152,17 @@ impl Hierarchy<'_, '_, '_> {
 
     /// The solver's joint for `entity` with local `transform`: its [`IkJoint`] model or
     /// `default_model`, and its [`IkJointLimits`].
-    pub fn joint(&self, entity: Entity, transform: &Transform, default_model: IkJointModel) -> Joint {
+    pub fn joint(
+        &self,
+        entity: Entity,
+        transform: &Transform,
+        default_model: IkJointModel,
+    ) -> Joint {
         let model = if self.models {
-            self.params.models.get(entity).map_or(default_model, |j| j.0)
+            self.params
+                .models
+                .get(entity)
+                .map_or(default_model, |j| j.0)
         } else {
             default_model
         };
@@ -180,7 +195,9 @@ impl Hierarchy<'_, '_, '_> {
             IkJoints::Listed(listed) => {
                 entities.extend_from_slice(listed);
                 for pair in listed.windows(2) {
-                    let (_, parent) = self.local(pair[1]).ok_or(IkInvalid::MissingJoint(pair[1]))?;
+                    let (_, parent) = self
+                        .local(pair[1])
+                        .ok_or(IkInvalid::MissingJoint(pair[1]))?;
                     if parent != Some(pair[0]) {
                         return Err(IkInvalid::NotAnAncestorLine(pair[1]));
                     }
@@ -190,7 +207,9 @@ impl Hierarchy<'_, '_, '_> {
                 let mut current = *tip;
                 entities.push(current);
                 for _ in 0..*ancestors {
-                    let (_, parent) = self.local(current).ok_or(IkInvalid::MissingJoint(current))?;
+                    let (_, parent) = self
+                        .local(current)
+                        .ok_or(IkInvalid::MissingJoint(current))?;
                     current = parent.ok_or(IkInvalid::TooFewAncestors(*tip))?;
                     entities.push(current);
                 }

@@ -18,10 +18,10 @@ pub use components::{
     IkChain, IkEffector, IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod,
     IkOrientation, IkPole, IkSettings, IkSolverSettings, IkState, IkStatus, IkTarget, IkTree,
 };
-pub use hierarchy::IkHierarchy;
 #[cfg(feature = "debug-draw")]
 pub use debug::{KinematicsDebugDraw, KinematicsDebugPlugin, KinematicsGizmos};
 pub use fk::{FkController, FkJoint};
+pub use hierarchy::IkHierarchy;
 /// The engine-independent solver this plugin runs.
 pub use jacobian_ik;
 pub use named::{IkChainByName, NAME_WAIT_FRAMES, resolve_chains_by_name};

@@ -29,6 +29,25 @@ pub(crate) type Solves<'w, 's> = Query<
     Or<(With<IkChain>, With<IkTree>)>,
 >;
 
+/// One item of [`Solves`].
+type SolveItem<'a> = (
+    Entity,
+    Option<Ref<'a, IkChain>>,
+    Option<Ref<'a, IkTree>>,
+    Mut<'a, IkStatus>,
+    Mut<'a, IkCache>,
+);
+
+/// The joints marked [`IkDriven`], and every transform.
+type Writes<'w, 's> = ParamSet<
+    'w,
+    's,
+    (
+        Query<'static, 'static, (Entity, &'static mut Transform, &'static IkDriven)>,
+        Query<'static, 'static, &'static mut Transform>,
+    ),
+>;
+
 /// What the parallel solve leaves for the systems after it.
 #[derive(Resource, Default)]
 pub(crate) struct IkFrame {
@@ -57,13 +76,7 @@ pub(crate) fn solve_ik(
     mut frame: ResMut<IkFrame>,
 ) {
     let hierarchy = hierarchy.frame();
-    let solve = |(entity, chain, tree, mut status, mut cache): (
-        Entity,
-        Option<Ref<IkChain>>,
-        Option<Ref<IkTree>>,
-        Mut<IkStatus>,
-        Mut<IkCache>,
-    )| {
+    let solve = |(entity, chain, tree, mut status, mut cache): SolveItem| {
         // Scratch space: writing it is not a change anyone needs to see.
         let cache = cache.bypass_change_detection();
         cache.pending_write = false;
@@ -72,11 +85,20 @@ pub(crate) fn solve_ik(
             return;
         }
         let next = solvers.scope(|solver| {
-            next_status(entity, chain.as_deref(), tree.as_deref(), changed(&chain, &tree), *status, cache, &hierarchy, solver, false)
+            next_status(
+                entity,
+                chain.as_deref(),
+                tree.as_deref(),
+                changed(&chain, &tree),
+                *status,
+                cache,
+                &hierarchy,
+                solver,
+                false,
+            )
         });
-        let solved = next.is_some_and(|next| {
-            !matches!(next.state, IkState::Invalid(_) | IkState::Disabled)
-        });
+        let solved =
+            next.is_some_and(|next| !matches!(next.state, IkState::Invalid(_) | IkState::Disabled));
         if cache.dependent {
             lists.scope(|lists| lists.dependents.push((cache.depth, entity)));
         } else if solved && cache.claimed != cache.entities {
@@ -189,7 +211,11 @@ fn prepare(
 
 /// Solves the gathered pose and blends the result over it; the status it ends in
 /// (errors measured on the pose that will be written).
-fn solve(settings: &IkSettings, cache: &mut IkCache, solver: &mut Solver) -> Result<IkStatus, IkInvalid> {
+fn solve(
+    settings: &IkSettings,
+    cache: &mut IkCache,
+    solver: &mut Solver,
+) -> Result<IkStatus, IkInvalid> {
     let solve_settings = settings.solve_settings();
     let report = solver
         .solve(&mut cache.skeleton, &cache.goals, &solve_settings)
@@ -237,14 +263,7 @@ fn solve(settings: &IkSettings, cache: &mut IkCache, solver: &mut Solver) -> Res
 /// takes its rotation from its solve, in parallel (a joint is written once, by its own
 /// task); joints not marked yet (a solve that just started or changed its joints) are
 /// written after, one solve after the other.
-pub(crate) fn write_ik(
-    mut transforms: ParamSet<(
-        Query<(Entity, &mut Transform, &IkDriven)>,
-        Query<&mut Transform>,
-    )>,
-    caches: Query<&IkCache>,
-    frame: Res<IkFrame>,
-) {
+pub(crate) fn write_ik(mut transforms: Writes, caches: Query<&IkCache>, frame: Res<IkFrame>) {
     let write = |(entity, mut transform, driven): (Entity, Mut<Transform>, &IkDriven)| {
         let Ok(cache) = caches.get(driven.owner) else {
             return;
@@ -392,7 +411,10 @@ pub(crate) fn forget_removed<C: Component>(
     }
     if let Ok(cache) = caches.get(entity) {
         for &joint in &cache.claimed {
-            if drivers.get(joint).is_ok_and(|driven| driven.owner == entity) {
+            if drivers
+                .get(joint)
+                .is_ok_and(|driven| driven.owner == entity)
+            {
                 commands.entity(joint).try_remove::<IkDriven>();
             }
         }

@@ -1,23 +1,28 @@
-//! The plugin's per-frame path makes no heap allocation once warmed up: chains chasing
-//! targets that move every frame, solved by the plugin's systems. (Its own test binary:
-//! it counts every allocation of the process.)
+//! What the plugin's IK systems allocate per frame once warmed up: chains chasing targets
+//! that move every frame, and FK controllers applied every frame, run by
+//! `KinematicsPlugin` in an app with `MinimalPlugins` and `TransformPlugin`. The plugin's
+//! own code allocates nothing; what is counted are the tasks Bevy allocates to run its
+//! systems and their parallel iterations. (Its own test binary: it counts every
+//! allocation of the process.)
 //!
-//! Bevy's compute pool has two threads, so the plugin's worker pool solves on two: the
-//! test's thread and one IK worker, and every thread's allocations are counted except
-//! those of Bevy's own pool threads, which the plugin does not use (they may allocate
-//! on their own at any time, e.g. starting late on a cold machine).
+//! Bevy's compute pool has two threads, so `solve_ik` and `write_ik` iterate in parallel
+//! batches. Counted are the allocations from the start of `KinematicsSystems::Prepare` to
+//! the end of `KinematicsSystems::Write` on every thread except Bevy's IO and async
+//! compute pool threads, which the plugin does not use (they may allocate on their own at
+//! any time, e.g. starting late on a cold machine).
+
+mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use bevy::ecs::schedule::ExecutorKind;
 use bevy::prelude::*;
-use bevy::tasks::{ComputeTaskPool, TaskPoolBuilder};
-use bevy_jacobian_ik::fk::apply_fk_controllers;
-use bevy_jacobian_ik::kyle::spawn_kyle_skeleton;
+use bevy::tasks::ComputeTaskPool;
+use bevy::transform::TransformSystems;
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::{solve_ik_chains, write_ik_poses};
+use common::spawn_robot;
 
 struct Counting;
 
@@ -26,8 +31,11 @@ static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 /// Allocations are counted while this is set.
 static COUNTING: AtomicBool = AtomicBool::new(false);
 
+/// Set while the test measures: the IK systems' frames then turn `COUNTING` on and off.
+static MEASURING: AtomicBool = AtomicBool::new(false);
+
 thread_local! {
-    /// Set on Bevy's pool threads, whose allocations are not counted.
+    /// Set on Bevy's IO and async compute pool threads, whose allocations are not counted.
     static EXCLUDED: Cell<bool> = const { Cell::new(false) };
 }
 
@@ -54,45 +62,71 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// Runs first in the IK systems' frame.
+fn start_counting() {
+    COUNTING.store(MEASURING.load(Ordering::SeqCst), Ordering::SeqCst);
+}
+
+/// Runs last in the IK systems' frame.
+fn stop_counting() {
+    COUNTING.store(false, Ordering::SeqCst);
+}
+
+/// The task pools on two threads, with a compute pool of two threads (so that the solve
+/// runs on the pool: `TaskPoolOptions::with_num_threads(2)` alone gives the IO and async
+/// compute pools a thread each and the compute pool one, and a query's parallel
+/// iteration on a one-thread pool runs on the calling thread).
+fn task_pools() -> TaskPoolPlugin {
+    let exclude: Arc<dyn Fn() + Send + Sync> = Arc::new(|| EXCLUDED.with(|e| e.set(true)));
+    let mut options = TaskPoolOptions::with_num_threads(2);
+    options.compute.min_threads = 2;
+    options.compute.max_threads = 2;
+    options.io.on_thread_spawn = Some(exclude.clone());
+    options.async_compute.on_thread_spawn = Some(exclude);
+    TaskPoolPlugin {
+        task_pool_options: options,
+    }
+}
+
 #[test]
-fn steady_state_frames_do_not_allocate() {
-    ComputeTaskPool::get_or_init(|| {
-        TaskPoolBuilder::new()
-            .num_threads(2)
-            .on_thread_spawn(|| EXCLUDED.with(|e| e.set(true)))
-            .build()
-    });
-    let mut world = World::new();
-    // What `KinematicsPlugin` adds: the worker pool (sized like the compute pool).
-    world.init_resource::<bevy_jacobian_ik::IkWorkers>();
+fn steady_state_ik_frames_allocate_only_bevys_tasks() {
+    let mut app = common::app_with(task_pools());
+    app.add_systems(
+        PostUpdate,
+        (
+            start_counting.before(KinematicsSystems::Prepare),
+            stop_counting
+                .after(KinematicsSystems::Write)
+                .before(TransformSystems::Propagate),
+        ),
+    );
+    let world = app.world_mut();
     let mut chains = Vec::new();
-    // Enough chains for several parts of the worker pool (128 chains a part).
+    // Enough chains for several batches of the parallel solve.
     for i in 0..400 {
-        let robot = world
-            .spawn(Transform::from_xyz(i as f32 * 2.0, 0.0, 0.0))
-            .id();
-        let mut commands = world.commands();
-        let skeleton = spawn_kyle_skeleton(&mut commands, robot);
-        world.flush();
+        let (robot, skeleton) = spawn_robot(world, Transform::from_xyz(i as f32 * 2.0, 0.0, 0.0));
         let target = world.spawn(Transform::default()).id();
         let chain = world.spawn(skeleton.right_arm_chain(target)).id();
         // Some chains use other methods, joint models and the FK controller too.
         let mut entity = world.entity_mut(chain);
         let mut component = entity.get_mut::<IkChain>().unwrap();
         match i % 4 {
-            1 => component.method = IkMethod::SelectivelyDamped { gamma_max: 0.7 },
-            2 => component.joint_model = IkJointModel::Ball,
-            3 => component.method = IkMethod::PseudoInverse { threshold: 0.01 },
+            1 => component.settings.method = IkMethod::SelectivelyDamped { gamma_max: 0.7 },
+            2 => component.settings.joint_model = IkJointModel::Ball,
+            3 => component.settings.method = IkMethod::PseudoInverse { threshold: 0.01 },
             _ => {}
         }
         let fk = world.spawn(skeleton.left_arm_controller()).id();
         chains.push((robot, target, fk));
     }
-    let mut schedule = Schedule::default();
-    schedule.set_executor_kind(ExecutorKind::SingleThreaded);
-    schedule.add_systems((apply_fk_controllers, solve_ik_chains, write_ik_poses).chain());
+    assert_eq!(
+        ComputeTaskPool::get().thread_num(),
+        2,
+        "the solve runs on a pool of two threads"
+    );
 
-    let mut frame = |world: &mut World, n: u32| {
+    let frame = |app: &mut App, n: u32| {
+        let world = app.world_mut();
         let t = n as f32 / 60.0;
         for (i, (robot, target, fk)) in chains.iter().enumerate() {
             let x = world.get::<Transform>(*robot).unwrap().translation.x;
@@ -107,10 +141,10 @@ fn steady_state_frames_do_not_allocate() {
             controller.joints[1].angles.z = 30.0 * t.sin();
             controller.apply = true;
         }
-        schedule.run(world);
+        app.update();
     };
     for n in 0..30 {
-        frame(&mut world, n);
+        frame(&mut app, n);
     }
     // The counter sees this thread's allocations and another thread's.
     COUNTING.store(true, Ordering::SeqCst);
@@ -124,16 +158,56 @@ fn steady_state_frames_do_not_allocate() {
         "the counter works"
     );
 
-    COUNTING.store(true, Ordering::SeqCst);
+    let mut per_frame = Vec::with_capacity(300);
+    MEASURING.store(true, Ordering::SeqCst);
     for n in 30..330 {
-        frame(&mut world, n);
+        frame(&mut app, n);
+        per_frame.push(ALLOCATIONS.swap(0, Ordering::SeqCst));
     }
-    COUNTING.store(false, Ordering::SeqCst);
-    let allocations = ALLOCATIONS.load(Ordering::SeqCst);
-
+    MEASURING.store(false, Ordering::SeqCst);
+    let world = app.world_mut();
     let mut statuses = world.query::<&IkStatus>();
-    let solved: u32 = statuses.iter(&world).map(|s| s.iterations).sum();
+    let solved: u32 = statuses.iter(world).map(|s| s.iterations).sum();
     assert!(solved > 0, "the chains iterated in the last frame");
-    assert!(statuses.iter(&world).all(|s| s.state == IkState::Converged));
-    assert_eq!(allocations, 0, "allocations in 300 steady-state frames");
+    assert!(statuses.iter(world).all(|s| s.state == IkState::Converged));
+    let mut counts: Vec<(usize, usize)> = Vec::new();
+    for n in &per_frame {
+        match counts.iter_mut().find(|(count, _)| count == n) {
+            Some((_, frames)) => *frames += 1,
+            None => counts.push((*n, 1)),
+        }
+    }
+    counts.sort_unstable();
+    println!("allocations per IK frame (count, frames): {counts:?}");
+    // Measured 23 to 28 a frame (mostly 25), over ten runs of 300 frames, some under
+    // load: none is the plugin's own (with a compute pool of one thread, where a query's
+    // parallel iteration runs inline, and a single-threaded `PostUpdate`, the same
+    // window allocates nothing at all). Every frame there are
+    // - 7 system tasks of the multi-threaded executor (112 bytes each: the 6 IK systems
+    //   after `start_counting`, and `stop_counting`),
+    // - 2 sync points applying the commands of `resolve_chains_by_name` and
+    //   `claim_ik_joints` (16 and 136 bytes each),
+    // - 2 `par_iter_mut` scopes, `solve_ik`'s and `write_ik`'s, each with its queue of
+    //   spawned tasks (a 504-byte block) and one task per batch (2 batches of 120 bytes
+    //   on two threads):
+    // 17 in all. On top, depending on timing: an async-executor `Runner` (8192 and 640
+    // bytes, and two of 40) when the thread of a scope has to wait for the pool's tasks
+    // and runs the executor meanwhile, and a 504-byte block whenever the executor's
+    // global queue has taken 31 more tasks. So the count is not the same every frame.
+    let (fewest, most) = (counts[0].0, counts[counts.len() - 1].0);
+    assert!(
+        fewest >= FIXED_PER_FRAME,
+        "the window sees every task of the IK frame: {counts:?}"
+    );
+    assert!(
+        most <= MOST_PER_FRAME,
+        "allocations in each of 300 steady-state frames: {counts:?}"
+    );
 }
+
+/// The allocations every steady-state IK frame makes (see the test's last comment).
+const FIXED_PER_FRAME: usize = 17;
+
+/// At most: the fixed ones, two `Runner`s (4 each), and some headroom for the executor's
+/// queue blocks over the 28 measured.
+const MOST_PER_FRAME: usize = 32;

@@ -36,7 +36,7 @@ fn headless_app() -> App {
                 ..default()
             })
             .disable::<WinitPlugin>(),
-        KinematicsPlugin,
+        KinematicsPlugin::default(),
     ))
     .add_systems(
         Startup,

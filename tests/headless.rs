@@ -1,54 +1,19 @@
 //! Headless app tests: `MinimalPlugins` + `TransformPlugin` + the plugin, on the Kyle-like
 //! skeleton of Scene1.
 
+mod common;
+
 use bevy::prelude::*;
-use bevy::transform::TransformPlugin;
-use bevy_jacobian_ik::kyle::{KyleSkeleton, spawn_kyle_skeleton};
+use bevy_jacobian_ik::kyle::{KyleSkeleton, Side};
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::{IkInvalid, jacobian_ik::rigs};
-
-struct Scene {
-    app: App,
-    skeleton: KyleSkeleton,
-    chain: Entity,
-    target: Entity,
-}
-
-/// The moving target: its path is a function of the frame number.
-#[derive(Component)]
-struct Path(fn(u32) -> Vec3);
-
-#[derive(Resource, Default)]
-struct Frame(u32);
-
-fn move_targets(mut frame: ResMut<Frame>, mut targets: Query<(&Path, &mut Transform)>) {
-    frame.0 += 1;
-    for (path, mut transform) in &mut targets {
-        transform.translation = (path.0)(frame.0);
-    }
-}
+use bevy_jacobian_ik::{IkDriven, IkInvalid, jacobian_ik::rigs};
+use common::{Frame, Scene, spawn_robot};
 
 const START: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
 
+/// The robot with one target at `START` and the chain `chain` makes for it.
 fn scene(chain: impl FnOnce(&KyleSkeleton, Entity) -> IkChain) -> Scene {
-    let mut app = App::new();
-    app.add_plugins((MinimalPlugins, TransformPlugin, KinematicsPlugin))
-        .init_resource::<Frame>()
-        .add_systems(Update, move_targets);
-    let world = app.world_mut();
-    let robot = world.spawn(Transform::default()).id();
-    let target = world.spawn(Transform::from_translation(START)).id();
-    let mut commands = world.commands();
-    let skeleton = spawn_kyle_skeleton(&mut commands, robot);
-    world.flush();
-    let component = chain(&skeleton, target);
-    let chain = world.spawn(component).id();
-    Scene {
-        app,
-        skeleton,
-        chain,
-        target,
-    }
+    Scene::new(&[START], |skeleton, targets| chain(skeleton, targets[0]))
 }
 
 fn kyle_scene() -> Scene {
@@ -56,33 +21,22 @@ fn kyle_scene() -> Scene {
 }
 
 impl Scene {
-    fn joint(&self, name: &str) -> Entity {
-        self.skeleton.joint(name).unwrap()
-    }
-
-    fn status(&self) -> IkStatus {
-        *self.app.world().get::<IkStatus>(self.chain).unwrap()
-    }
-
     fn chain(&self) -> &IkChain {
-        self.app.world().get::<IkChain>(self.chain).unwrap()
+        self.ik()
     }
 
     fn chain_mut(&mut self) -> Mut<'_, IkChain> {
-        self.app.world_mut().get_mut::<IkChain>(self.chain).unwrap()
+        self.ik_mut()
     }
 
-    /// The fingertip's rendered (propagated) world position.
-    fn fingertip(&self) -> Vec3 {
-        let effector = self.joint(rigs::KYLE_RIGHT_EFFECTOR);
-        let global = self.app.world().get::<GlobalTransform>(effector).unwrap();
-        global.transform_point(rigs::kyle_right_finger_tip_offset())
+    fn target(&self) -> Entity {
+        self.targets[0]
     }
 
     fn target_position(&self) -> Vec3 {
         self.app
             .world()
-            .get::<GlobalTransform>(self.target)
+            .get::<GlobalTransform>(self.target())
             .unwrap()
             .translation()
     }
@@ -92,34 +46,6 @@ impl Scene {
             .iter()
             .map(|name| *self.app.world().get::<Transform>(self.joint(name)).unwrap())
             .collect()
-    }
-
-    fn set_path(&mut self, path: fn(u32) -> Vec3) {
-        let target = self.target;
-        self.app.world_mut().entity_mut(target).insert(Path(path));
-    }
-
-    /// Runs frames until the state is `state` (at most `frames`); returns the frames used.
-    fn run_until(&mut self, state: IkState, frames: u32) -> Option<u32> {
-        (1..=frames).find(|_| {
-            self.app.update();
-            self.status().state == state
-        })
-    }
-
-    /// Every joint of the robot has a finite local and world transform.
-    fn all_transforms_finite(&mut self) -> bool {
-        let world = self.app.world();
-        self.skeleton.joints().all(|(_, joint)| {
-            let (Some(t), Some(g)) = (
-                world.get::<Transform>(joint),
-                world.get::<GlobalTransform>(joint),
-            ) else {
-                // Despawned joints are gone, not broken.
-                return true;
-            };
-            t.is_finite() && g.affine().is_finite()
-        })
     }
 }
 
@@ -143,17 +69,12 @@ fn circle(frame: u32) -> Vec3 {
 #[test]
 fn right_arm_follows_a_target_moved_every_frame_in_the_same_frame() {
     let mut scene = kyle_scene();
-    scene.set_path(circle);
+    scene.set_path(0, circle);
     let frames = scene
         .run_until(IkState::Converged, 30)
         .expect("converges from rest");
     assert!(frames <= 3, "took {frames} frames");
-    let tolerance = scene
-        .app
-        .world()
-        .get::<IkChain>(scene.chain)
-        .unwrap()
-        .tolerance;
+    let tolerance = scene.chain().settings.tolerance;
     let bones: Vec<Vec3> = scene
         .arm_transforms()
         .iter()
@@ -163,7 +84,9 @@ fn right_arm_follows_a_target_moved_every_frame_in_the_same_frame() {
         scene.app.update();
         // The target moved in this frame's Update; the propagated fingertip of the same
         // frame is on it.
-        let error = scene.fingertip().distance(scene.target_position());
+        let error = scene
+            .fingertip(Side::Right)
+            .distance(scene.target_position());
         assert!(error <= tolerance * 1.01, "frame {frame}: {error} m");
         assert_eq!(scene.status().state, IkState::Converged, "frame {frame}");
         assert!(
@@ -196,12 +119,16 @@ fn every_method_tracks_the_moving_target() {
                 .with_method(method)
                 .with_iterations(100)
         });
-        scene.set_path(circle);
+        scene.set_path(0, circle);
         let mut worst: f32 = 0.0;
         for frame in 0..200 {
             scene.app.update();
             if frame >= 20 {
-                worst = worst.max(scene.fingertip().distance(scene.target_position()));
+                worst = worst.max(
+                    scene
+                        .fingertip(Side::Right)
+                        .distance(scene.target_position()),
+                );
             }
         }
         assert!(worst < 2e-3, "{method:?}: worst error {worst} m");
@@ -221,7 +148,7 @@ fn status_moves_through_its_states() {
     assert_eq!(scene.status().iterations, 0);
 
     // Out of reach: the arm stretches towards it, then holds still.
-    scene.chain_mut().target = IkTarget::Point(Vec3::new(-2.0, 1.5, 1.0));
+    scene.chain_mut().effector.target = IkTarget::Point(Vec3::new(-2.0, 1.5, 1.0));
     assert!(scene.run_until(IkState::Unreachable, 60).is_some());
     let held = scene.arm_transforms();
     for _ in 0..20 {
@@ -236,21 +163,21 @@ fn status_moves_through_its_states() {
         .unwrap()
         .translation();
     let best = Vec3::new(-2.0, 1.5, 1.0).distance(shoulder)
-        - rigs::kyle_right_arm(Default::default()).reach();
+        - rigs::kyle_right_arm(Default::default()).reach(0);
     assert!(scene.status().error < best + 0.02);
 
     // Back in reach.
-    scene.chain_mut().target = IkTarget::Entity(scene.target);
+    scene.chain_mut().effector.target = IkTarget::Entity(scene.target());
     assert!(scene.run_until(IkState::Converged, 30).is_some());
 
     // Disabled chains are left alone.
-    scene.chain_mut().enabled = false;
-    scene.set_path(circle);
+    scene.chain_mut().settings.enabled = false;
+    scene.set_path(0, circle);
     let before = scene.arm_transforms();
     scene.app.update();
     assert_eq!(scene.status().state, IkState::Disabled);
     assert_eq!(before, scene.arm_transforms());
-    scene.chain_mut().enabled = true;
+    scene.chain_mut().settings.enabled = true;
     scene.app.update();
     assert_eq!(scene.status().state, IkState::Converged);
 }
@@ -274,20 +201,14 @@ fn assert_rejected(edit: impl FnOnce(&mut Scene), reason: fn(&Scene) -> IkInvali
 fn non_finite_targets_are_rejected() {
     for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
         assert_rejected(
-            |scene| scene.chain_mut().target = IkTarget::Point(Vec3::new(bad, 1.0, 0.0)),
+            |scene| scene.chain_mut().effector.target = IkTarget::Point(Vec3::new(bad, 1.0, 0.0)),
             |_| IkInvalid::NonFiniteTarget,
         );
         // A target entity moved to NaN.
         assert_rejected(
             |scene| {
-                let target = scene.target;
-                scene
-                    .app
-                    .world_mut()
-                    .get_mut::<Transform>(target)
-                    .unwrap()
-                    .translation
-                    .y = bad;
+                let target = scene.target();
+                scene.transform_mut(target).translation.y = bad;
             },
             |_| IkInvalid::NonFiniteTarget,
         );
@@ -296,7 +217,7 @@ fn non_finite_targets_are_rejected() {
 
 #[test]
 fn nonsense_parameters_are_rejected() {
-    let edits: [fn(&mut IkChain); 9] = [
+    let edits: [fn(&mut IkSettings); 9] = [
         |c| c.method = IkMethod::DampedLeastSquares { lambda: 0.0 },
         |c| c.method = IkMethod::DampedLeastSquares { lambda: -0.1 },
         |c| c.method = IkMethod::JacobianTranspose { alpha: 0.0 },
@@ -314,8 +235,8 @@ fn nonsense_parameters_are_rejected() {
     for edit in edits {
         let mut scene = kyle_scene();
         scene.run_until(IkState::Converged, 10).unwrap();
-        edit(&mut scene.chain_mut());
-        scene.set_path(circle);
+        edit(&mut scene.chain_mut().settings);
+        scene.set_path(0, circle);
         let before = scene.arm_transforms();
         for _ in 0..3 {
             scene.app.update();
@@ -330,10 +251,7 @@ fn nonsense_parameters_are_rejected() {
             assert_eq!(scene.arm_transforms(), before);
         }
         // Fixing the value resumes solving.
-        let fixed = IkChain {
-            target: IkTarget::Entity(scene.target),
-            ..scene.skeleton.right_arm_chain(scene.target)
-        };
+        let fixed = scene.skeleton.right_arm_chain(scene.target());
         *scene.chain_mut() = fixed;
         assert!(scene.run_until(IkState::Converged, 10).is_some());
     }
@@ -349,22 +267,22 @@ fn joints_that_are_not_an_ancestor_line_are_rejected() {
                 rigs::KYLE_RIGHT_ARM[1],
             ]
             .map(|n| scene.joint(n));
-            scene.chain_mut().joints = IkJoints::from(joints);
+            scene.chain_mut().effector.joints = IkJoints::from(joints);
         },
         |scene| IkInvalid::NotAnAncestorLine(scene.joint(rigs::KYLE_RIGHT_ARM[2])),
     );
     assert_rejected(
-        |scene| scene.chain_mut().joints = IkJoints::Listed(vec![]),
+        |scene| scene.chain_mut().effector.joints = IkJoints::Listed(vec![]),
         |_| IkInvalid::NoJoints,
     );
     assert_rejected(
         |scene| {
             let root = scene.skeleton.root;
-            scene.chain_mut().joints = IkJoints::TipAndAncestors {
+            scene.chain_mut().effector.joints = IkJoints::TipAndAncestors {
                 tip: root,
                 ancestors: 5,
             };
-            scene.chain_mut().end_effector = root;
+            scene.chain_mut().effector.end_effector = root;
         },
         |scene| IkInvalid::TooFewAncestors(scene.skeleton.root),
     );
@@ -373,7 +291,9 @@ fn joints_that_are_not_an_ancestor_line_are_rejected() {
 #[test]
 fn an_effector_not_below_the_last_joint_is_rejected() {
     assert_rejected(
-        |scene| scene.chain_mut().end_effector = scene.joint("Left_Middle_Finger_Joint_01c"),
+        |scene| {
+            scene.chain_mut().effector.end_effector = scene.joint("Left_Middle_Finger_Joint_01c")
+        },
         |scene| IkInvalid::EffectorNotBelowChain(scene.joint("Left_Middle_Finger_Joint_01c")),
     );
 }
@@ -385,8 +305,8 @@ fn a_zero_length_bone_is_rejected() {
         |scene| {
             let wrist = scene.joint(rigs::KYLE_RIGHT_ARM[2]);
             let mut chain = scene.chain_mut();
-            chain.end_effector = wrist;
-            chain.effector_offset = Vec3::ZERO;
+            chain.effector.end_effector = wrist;
+            chain.effector.effector_offset = Vec3::ZERO;
         },
         |scene| IkInvalid::ZeroLengthBone(scene.joint(rigs::KYLE_RIGHT_ARM[2])),
     );
@@ -397,17 +317,17 @@ fn despawned_joints_and_targets_are_reported_not_panicked_on() {
     // The target goes away.
     assert_rejected(
         |scene| {
-            let target = scene.target;
+            let target = scene.target();
             scene.app.world_mut().despawn(target);
         },
-        |scene| IkInvalid::MissingTarget(scene.target),
+        |scene| IkInvalid::MissingTarget(scene.target()),
     );
     // A listed joint goes away while the chain runs (the wrist, with the hand below it).
     let mut scene = kyle_scene();
     let wrist = scene.joint(rigs::KYLE_RIGHT_ARM[2]);
     let joints = rigs::KYLE_RIGHT_ARM.map(|n| scene.joint(n));
-    scene.chain_mut().joints = IkJoints::from(joints);
-    scene.set_path(circle);
+    scene.chain_mut().effector.joints = IkJoints::from(joints);
+    scene.set_path(0, circle);
     scene.run_until(IkState::Converged, 10).unwrap();
     scene.app.world_mut().despawn(wrist);
     for _ in 0..3 {
@@ -419,7 +339,7 @@ fn despawned_joints_and_targets_are_reported_not_panicked_on() {
     }
     assert!(scene.all_transforms_finite());
     // The chain entity itself can go, too.
-    let chain = scene.chain;
+    let chain = scene.ik;
     scene.app.world_mut().despawn(chain);
     scene.app.update();
 }
@@ -428,11 +348,11 @@ fn despawned_joints_and_targets_are_reported_not_panicked_on() {
 fn targets_on_a_joint_or_on_the_effector_are_handled() {
     // Exactly on the effector: converged without a single iteration.
     let mut scene = kyle_scene();
-    scene.chain_mut().enabled = false;
+    scene.chain_mut().settings.enabled = false;
     scene.app.update();
-    scene.chain_mut().enabled = true;
-    let tip = scene.fingertip();
-    scene.chain_mut().target = IkTarget::Point(tip);
+    scene.chain_mut().settings.enabled = true;
+    let tip = scene.fingertip(Side::Right);
+    scene.chain_mut().effector.target = IkTarget::Point(tip);
     scene.app.update();
     assert_eq!(scene.status().state, IkState::Converged);
     assert_eq!(scene.status().iterations, 0);
@@ -444,9 +364,9 @@ fn targets_on_a_joint_or_on_the_effector_are_handled() {
         rigs::KYLE_RIGHT_ARM[0],
     ] {
         let mut scene = kyle_scene();
-        scene.chain_mut().enabled = false;
+        scene.chain_mut().settings.enabled = false;
         scene.app.update();
-        scene.chain_mut().enabled = true;
+        scene.chain_mut().settings.enabled = true;
         let joint = scene
             .app
             .world()
@@ -454,7 +374,7 @@ fn targets_on_a_joint_or_on_the_effector_are_handled() {
             .unwrap()
             .translation();
         assert!(joint.length() > 0.5, "rest pose propagated");
-        scene.chain_mut().target = IkTarget::Point(joint);
+        scene.chain_mut().effector.target = IkTarget::Point(joint);
         for _ in 0..30 {
             scene.app.update();
             assert!(
@@ -464,7 +384,10 @@ fn targets_on_a_joint_or_on_the_effector_are_handled() {
         }
         // The arm folds so the fingertip reaches the joint's old position.
         assert_eq!(scene.status().state, IkState::Converged, "{name}");
-        assert!(scene.fingertip().distance(joint) <= 1e-3, "{name}");
+        assert!(
+            scene.fingertip(Side::Right).distance(joint) <= 1e-3,
+            "{name}"
+        );
         assert!(scene.all_transforms_finite());
     }
 }
@@ -605,23 +528,20 @@ fn fk_angles_pose_the_left_arm_as_computed_by_hand() {
 
 #[test]
 fn many_chains_solve_together() {
-    // Enough chains for several parts of the worker pool (128 a part), solved and
-    // written in parallel; then a chain sharing the first robot's arm, which turns the
-    // parallel write off (the last chain written wins).
-    let mut app = App::new();
-    app.add_plugins((MinimalPlugins, TransformPlugin, KinematicsPlugin));
+    // Enough chains for several batches of the parallel solve and write; then a second
+    // chain on the first robot's arm, which is reported: the first chain keeps the arm.
+    let mut app = common::app();
     let world = app.world_mut();
     let mut chains = Vec::new();
+    let mut arms = Vec::new();
     let mut first_arm = None;
     for i in 0..400 {
         let offset = Vec3::new((i % 8) as f32 * 2.0, 0.0, (i / 8) as f32 * 2.0);
-        let robot = world.spawn(Transform::from_translation(offset)).id();
-        let mut commands = world.commands();
-        let skeleton = spawn_kyle_skeleton(&mut commands, robot);
-        world.flush();
+        let (_, skeleton) = spawn_robot(world, Transform::from_translation(offset));
         let target = offset + START + Vec3::new(0.0, (i as f32 * 0.37).sin() * 0.1, 0.0);
         chains.push(world.spawn(skeleton.right_arm_chain(target)).id());
         first_arm.get_or_insert(skeleton.right_arm_chain(target + Vec3::new(0.0, 0.05, 0.0)));
+        arms.push(rigs::KYLE_RIGHT_ARM.map(|name| skeleton.joint(name).unwrap()));
     }
     for _ in 0..5 {
         app.update();
@@ -632,28 +552,36 @@ fn many_chains_solve_together() {
             IkState::Converged
         );
     }
-    let parallel = |app: &App| {
-        app.world()
-            .resource::<bevy_jacobian_ik::IkWorkers>()
-            .writes_in_parallel()
+    let state = |app: &App, chain: Entity| app.world().get::<IkStatus>(chain).unwrap().state;
+    // Whether robot `robot`'s arm is marked as turned by `chain`. (This replaces
+    // `IkWorkers::writes_in_parallel`, gone with the plugin's worker pool: the joints
+    // now say which chain turns them.)
+    let turned_by = |app: &App, robot: usize, chain: Entity| {
+        arms[robot]
+            .iter()
+            .all(|joint| app.world().get::<IkDriven>(*joint).map(IkDriven::owner) == Some(chain))
     };
     assert!(
-        parallel(&app),
-        "no shared joint: the write-back runs on the pool"
+        (0..chains.len()).all(|i| turned_by(&app, i, chains[i])),
+        "no shared joint: every arm is its own chain's"
     );
     let sharing = app.world_mut().spawn(first_arm.unwrap()).id();
     for _ in 0..5 {
         app.update();
     }
-    assert!(!parallel(&app), "a shared joint: one chain after the other");
+    assert_eq!(
+        state(&app, sharing),
+        IkState::Invalid(IkInvalid::SharedJoint(arms[0][0], chains[0])),
+        "a shared joint: the second chain on the arm is reported"
+    );
+    assert!(turned_by(&app, 0, chains[0]));
     for chain in &chains[1..] {
         assert_eq!(
             app.world().get::<IkStatus>(*chain).unwrap().state,
             IkState::Converged
         );
     }
-    // The two chains on the first arm pull it two ways: each is solved from the pose
-    // the other left, and nothing breaks.
+    // Two chains on the first arm, and nothing breaks.
     assert!(
         app.world()
             .get::<IkStatus>(sharing)
@@ -663,12 +591,13 @@ fn many_chains_solve_together() {
     );
     let mut transforms = app.world_mut().query::<&Transform>();
     assert!(transforms.iter(app.world()).all(|t| t.is_finite()));
-    // Without the second chain the joints are disjoint again.
+    // Without the second chain the first one has its arm to itself.
     app.world_mut().despawn(sharing);
     for _ in 0..3 {
         app.update();
     }
-    assert!(parallel(&app));
+    assert!(turned_by(&app, 0, chains[0]));
+    assert_eq!(state(&app, chains[0]), IkState::Converged);
     // A copy of a chain (its cache cloned too) while another chain goes, so that the
     // number of chains stays the same, is noticed.
     let copied = {
@@ -681,30 +610,39 @@ fn many_chains_solve_together() {
     for _ in 0..3 {
         app.update();
     }
-    assert!(
-        !parallel(&app),
+    assert_eq!(
+        state(&app, copied),
+        IkState::Invalid(IkInvalid::SharedJoint(arms[3][0], chains[3])),
         "the copy shares the arm of the chain it copies"
     );
     app.world_mut().despawn(copied);
     for _ in 0..3 {
         app.update();
     }
-    assert!(parallel(&app));
+    // The copy's cloned cache took none of the arm's marks with it.
+    assert!(turned_by(&app, 3, chains[3]));
+    assert_eq!(state(&app, chains[3]), IkState::Converged);
     // A chain moved onto another robot's arm is noticed too.
     let second_arm = app
         .world()
         .get::<IkChain>(chains[1])
         .unwrap()
+        .effector
         .joints
         .clone();
     app.world_mut()
         .get_mut::<IkChain>(chains[2])
         .unwrap()
+        .effector
         .joints = second_arm;
     for _ in 0..3 {
         app.update();
     }
-    assert!(!parallel(&app));
+    assert_eq!(
+        state(&app, chains[2]),
+        IkState::Invalid(IkInvalid::SharedJoint(arms[1][0], chains[1]))
+    );
+    assert!(turned_by(&app, 1, chains[1]));
 }
 
 #[test]
@@ -716,11 +654,9 @@ fn a_joint_override_makes_the_elbow_a_hinge() {
         .world_mut()
         .entity_mut(elbow)
         .insert(IkJoint(IkJointModel::Hinge { axis: Vec3::Z }));
-    scene.set_path(circle);
+    scene.set_path(0, circle);
     assert!(scene.run_until(IkState::Converged, 10).is_some());
-    for _ in 0..60 {
-        scene.app.update();
-    }
+    scene.run(60);
     // The elbow only ever turned about its local Z axis (its rest rotation is identity).
     let rotation = scene.app.world().get::<Transform>(elbow).unwrap().rotation;
     assert!(
@@ -772,8 +708,9 @@ fn joint_limits_hold_every_frame_and_reachable_targets_are_still_reached() {
         })
     };
     // A target path that asks for more than the limits allow in places.
-    scene
-        .set_path(|frame| circle(frame) + Vec3::new(0.15, -0.1, 0.1) * (frame as f32 / 40.0).sin());
+    scene.set_path(0, |frame| {
+        circle(frame) + Vec3::new(0.15, -0.1, 0.1) * (frame as f32 / 40.0).sin()
+    });
     for _ in 0..120 {
         scene.app.update();
         assert!(inside(&scene), "a joint left its limits");
@@ -783,12 +720,12 @@ fn joint_limits_hold_every_frame_and_reachable_targets_are_still_reached() {
     let mut posed = rigs::kyle_right_arm(jacobian_ik::JointModel::Ball);
     posed.joints[0].rotation = Quat::from_rotation_x(-0.6);
     posed.joints[1].rotation = Quat::from_rotation_z(0.5);
-    let target = posed.end_effector_position();
+    let target = posed.effector_position(0);
     let mut scene = kyle_scene();
     limit_right_arm(&mut scene, 0.9, 0.4);
-    scene.chain_mut().target = IkTarget::Point(target);
+    scene.chain_mut().effector.target = IkTarget::Point(target);
     assert!(scene.run_until(IkState::Converged, 10).is_some());
-    assert!(scene.fingertip().distance(target) < 1e-3);
+    assert!(scene.fingertip(Side::Right).distance(target) < 1e-3);
     assert!(inside(&scene));
 }
 
@@ -804,36 +741,26 @@ fn an_orientation_goal_matches_the_target_entity_rotation() {
     // A reachable pose: the fingertip frame with the arm raised and bent.
     let joints = right_arm(&scene);
     let effector = scene.joint(rigs::KYLE_RIGHT_EFFECTOR);
-    scene.chain_mut().enabled = false;
+    scene.chain_mut().settings.enabled = false;
     let turns = [
         Quat::from_rotation_x(-0.7),
         Quat::from_rotation_z(0.6),
         Quat::from_rotation_y(0.4),
     ];
     for (joint, turn) in joints.iter().zip(turns) {
-        scene
-            .app
-            .world_mut()
-            .get_mut::<Transform>(*joint)
-            .unwrap()
-            .rotation = turn;
+        scene.transform_mut(*joint).rotation = turn;
     }
     scene.app.update();
     let goal = *scene.app.world().get::<GlobalTransform>(effector).unwrap();
-    let goal_position = scene.fingertip();
+    let goal_position = scene.fingertip(Side::Right);
     let goal_rotation = goal.rotation();
     for joint in joints {
-        scene
-            .app
-            .world_mut()
-            .get_mut::<Transform>(joint)
-            .unwrap()
-            .rotation = Quat::IDENTITY;
+        scene.transform_mut(joint).rotation = Quat::IDENTITY;
     }
-    let target = scene.target;
-    *scene.app.world_mut().get_mut::<Transform>(target).unwrap() =
+    let target = scene.target();
+    *scene.transform_mut(target) =
         Transform::from_translation(goal_position).with_rotation(goal_rotation);
-    scene.chain_mut().enabled = true;
+    scene.chain_mut().settings.enabled = true;
     assert!(scene.run_until(IkState::Converged, 10).is_some());
     let reached = scene
         .app
@@ -841,7 +768,7 @@ fn an_orientation_goal_matches_the_target_entity_rotation() {
         .get::<GlobalTransform>(effector)
         .unwrap()
         .rotation();
-    assert!(scene.fingertip().distance(goal_position) < 1e-3);
+    assert!(scene.fingertip(Side::Right).distance(goal_position) < 1e-3);
     assert!(
         reached.angle_between(goal_rotation) < 2e-3,
         "{}",
@@ -868,13 +795,11 @@ fn a_pole_entity_turns_the_elbow_towards_it() {
             .world_mut()
             .spawn(Transform::from_translation(shoulder_at + pole_offset))
             .id();
-        scene.chain_mut().pole = Some(IkPole {
+        scene.chain_mut().effector.pole = Some(IkPole {
             entity: pole,
             joint: 1,
         });
-        for _ in 0..40 {
-            scene.app.update();
-        }
+        scene.run(40);
         assert_eq!(scene.status().state, IkState::Converged);
         let elbow_at = scene
             .app
@@ -882,7 +807,7 @@ fn a_pole_entity_turns_the_elbow_towards_it() {
             .get::<GlobalTransform>(elbow)
             .unwrap()
             .translation();
-        let axis = (scene.fingertip() - shoulder_at).normalize();
+        let axis = (scene.fingertip(Side::Right) - shoulder_at).normalize();
         let reject = |v: Vec3| v - axis * axis.dot(v);
         let bend = reject(elbow_at - shoulder_at).normalize();
         let towards = reject(pole_offset).normalize();
@@ -911,14 +836,12 @@ fn weight_blends_the_ik_pose_over_the_animated_pose() {
             PostUpdate,
             animate_right_arm.in_set(bevy::app::AnimationSystems),
         );
-        scene.chain_mut().weight = weight;
-        for _ in 0..5 {
-            scene.app.update();
-        }
+        scene.chain_mut().settings.weight = weight;
+        scene.run(5);
         let rotations: Vec<Quat> = scene.arm_transforms().iter().map(|t| t.rotation).collect();
         (
             rotations,
-            scene.fingertip(),
+            scene.fingertip(Side::Right),
             scene.target_position(),
             scene.status(),
         )
@@ -953,7 +876,7 @@ fn bad_poles_weights_and_limits_are_rejected() {
                 .world_mut()
                 .spawn(Transform::from_xyz(0.0, f32::NAN, 0.0))
                 .id();
-            scene.chain_mut().pole = Some(IkPole {
+            scene.chain_mut().effector.pole = Some(IkPole {
                 entity: pole,
                 joint: 1,
             });
@@ -963,28 +886,28 @@ fn bad_poles_weights_and_limits_are_rejected() {
     assert_rejected(
         |scene| {
             let pole = scene.app.world_mut().spawn_empty().id();
-            scene.chain_mut().pole = Some(IkPole {
+            scene.chain_mut().effector.pole = Some(IkPole {
                 entity: pole,
                 joint: 1,
             });
         },
-        |scene| IkInvalid::MissingPole(scene.chain().pole.unwrap().entity),
+        |scene| IkInvalid::MissingPole(scene.chain().effector.pole.unwrap().entity),
     );
     assert_rejected(
         |scene| {
             let pole = scene.app.world_mut().spawn(Transform::default()).id();
-            scene.chain_mut().pole = Some(IkPole {
+            scene.chain_mut().effector.pole = Some(IkPole {
                 entity: pole,
                 joint: 7,
             });
         },
         |_| IkInvalid::InvalidParameter {
             name: "pole joint",
-            requirement: "a joint of the chain after the first",
+            requirement: "the index of one of the effector's joints after the first",
         },
     );
     assert_rejected(
-        |scene| scene.chain_mut().weight = 1.5,
+        |scene| scene.chain_mut().settings.weight = 1.5,
         |_| IkInvalid::InvalidParameter {
             name: "weight",
             requirement: "between 0 and 1",
@@ -1049,16 +972,16 @@ fn weight_blends_over_an_animation_player_driving_the_same_joints() {
                 .entity_mut(joint)
                 .insert((AnimationTargetId::from_name(&name), AnimatedBy(player)));
         }
-        scene.chain_mut().weight = weight;
+        scene.chain_mut().settings.weight = weight;
         scene.app.finish();
         scene.app.cleanup();
-        for _ in 0..8 {
-            scene.app.update();
-        }
+        scene.run(8);
         let rotations: Vec<Quat> = scene.arm_transforms().iter().map(|t| t.rotation).collect();
         (
             rotations,
-            scene.fingertip().distance(scene.target_position()),
+            scene
+                .fingertip(Side::Right)
+                .distance(scene.target_position()),
             scene.status(),
         )
     };

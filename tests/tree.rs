@@ -1,81 +1,49 @@
 //! Headless app tests of `IkTree`: both of Kyle's hands on targets, sharing the ribs,
 //! with weights, separate roots, limits and bad input.
 
+mod common;
+
 use bevy::prelude::*;
-use bevy::transform::TransformPlugin;
-use bevy_jacobian_ik::kyle::{KyleSkeleton, Side, spawn_kyle_skeleton};
+use bevy_jacobian_ik::IkInvalid;
+use bevy_jacobian_ik::jacobian_ik::{JointModel, rigs};
+use bevy_jacobian_ik::kyle::{KyleSkeleton, Side};
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::{IkInvalid, IkTreeCache, jacobian_ik::rigs};
+use common::{Path, Scene, fingertip, spawn_robot};
 
 const RIGHT: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
 const LEFT: Vec3 = Vec3::new(0.4, 1.2, 0.3);
-
-struct Scene {
-    app: App,
-    skeleton: KyleSkeleton,
-    tree: Entity,
-    targets: [Entity; 2],
-}
-
-/// Targets that move: their paths are functions of the frame number.
-#[derive(Component)]
-struct Path(fn(u32) -> Vec3);
-
-#[derive(Resource, Default)]
-struct Frame(u32);
-
-fn move_targets(mut frame: ResMut<Frame>, mut targets: Query<(&Path, &mut Transform)>) {
-    frame.0 += 1;
-    for (path, mut transform) in &mut targets {
-        transform.translation = (path.0)(frame.0);
-    }
-}
 
 fn hand(skeleton: &KyleSkeleton, right: bool, ancestors: u32, target: Entity) -> IkEffector {
     let side = if right { Side::Right } else { Side::Left };
     skeleton.hand_effector(side, ancestors, target)
 }
 
-fn scene(ancestors: u32, targets: [Vec3; 2]) -> Scene {
-    let mut app = App::new();
-    app.add_plugins((MinimalPlugins, TransformPlugin, KinematicsPlugin))
-        .init_resource::<Frame>()
-        .add_systems(Update, move_targets);
-    let world = app.world_mut();
-    let robot = world.spawn(Transform::default()).id();
-    let targets = targets.map(|t| world.spawn(Transform::from_translation(t)).id());
-    let mut commands = world.commands();
-    let skeleton = spawn_kyle_skeleton(&mut commands, robot);
-    world.flush();
-    let tree = IkTree::new([
-        hand(&skeleton, true, ancestors, targets[0]),
-        hand(&skeleton, false, ancestors, targets[1]),
+/// Both hands as a tree: each wrist and its `ancestors` nearest ancestors.
+fn hands_tree(skeleton: &KyleSkeleton, ancestors: u32, targets: &[Entity]) -> IkTree {
+    IkTree::new([
+        hand(skeleton, true, ancestors, targets[0]),
+        hand(skeleton, false, ancestors, targets[1]),
     ])
-    .with_iterations(30);
-    let tree = world.spawn(tree).id();
-    Scene {
-        app,
-        skeleton,
-        tree,
-        targets,
-    }
+    .with_iterations(30)
+}
+
+fn scene(ancestors: u32, targets: [Vec3; 2]) -> Scene {
+    Scene::new(&targets, |skeleton, targets| {
+        hands_tree(skeleton, ancestors, targets)
+    })
+}
+
+/// A point `beyond` metres further out to the side than the right arm reaches from its
+/// shoulder.
+fn beyond_right_reach(beyond: f32) -> Vec3 {
+    let arm = rigs::kyle_right_arm(JointModel::Ball);
+    let shoulder = arm.joint_positions()[0];
+    shoulder + Vec3::new(-(arm.reach(0) + beyond), 0.0, 0.0)
 }
 
 impl Scene {
-    fn joint(&self, name: &str) -> Entity {
-        self.skeleton.joint(name).unwrap()
-    }
-
-    fn status(&self) -> IkStatus {
-        *self.app.world().get::<IkStatus>(self.tree).unwrap()
-    }
-
     fn tree_mut(&mut self) -> Mut<'_, IkTree> {
-        self.app.world_mut().get_mut::<IkTree>(self.tree).unwrap()
-    }
-
-    fn cache(&self) -> &IkTreeCache {
-        self.app.world().get::<IkTreeCache>(self.tree).unwrap()
+        self.ik_mut()
     }
 
     fn errors(&self) -> Vec<f32> {
@@ -84,19 +52,7 @@ impl Scene {
 
     /// The rendered (propagated) fingertips, right then left.
     fn fingertips(&self) -> [Vec3; 2] {
-        let offset = rigs::kyle_right_finger_tip_offset();
-        [
-            (rigs::KYLE_RIGHT_EFFECTOR, offset),
-            (rigs::KYLE_LEFT_EFFECTOR, offset * Vec3::new(-1.0, 1.0, 1.0)),
-        ]
-        .map(|(name, offset)| {
-            let global = self
-                .app
-                .world()
-                .get::<GlobalTransform>(self.joint(name))
-                .unwrap();
-            global.transform_point(offset)
-        })
+        [Side::Right, Side::Left].map(|side| self.fingertip(side))
     }
 
     fn target(&self, index: usize) -> Vec3 {
@@ -108,6 +64,22 @@ impl Scene {
             .translation
     }
 
+    /// Runs `frames` frames; in each one whose status is converged, the rendered hands are
+    /// on `targets` (1 mm). Returns how many frames were.
+    fn run_checking_converged_hands(&mut self, frames: u32, targets: [Vec3; 2]) -> u32 {
+        let mut converged_frames = 0;
+        for _ in 0..frames {
+            self.app.update();
+            if self.status().state == IkState::Converged {
+                converged_frames += 1;
+                let tips = self.fingertips();
+                assert!(tips[0].distance(targets[0]) < 1e-3, "{tips:?}");
+                assert!(tips[1].distance(targets[1]) < 1e-3, "{tips:?}");
+            }
+        }
+        converged_frames
+    }
+
     /// Every skeleton joint's local rotation.
     fn rotations(&self) -> Vec<Quat> {
         self.skeleton
@@ -115,25 +87,12 @@ impl Scene {
             .map(|(_, joint)| self.app.world().get::<Transform>(joint).unwrap().rotation)
             .collect()
     }
-
-    /// Every remaining skeleton joint's local and propagated transforms are finite.
-    fn all_transforms_finite(&self) -> bool {
-        self.skeleton.joints().all(|(_, joint)| {
-            let world = self.app.world();
-            world.get::<Transform>(joint).is_none_or(|t| t.is_finite())
-                && world
-                    .get::<GlobalTransform>(joint)
-                    .is_none_or(|g| g.affine().is_finite())
-        })
-    }
 }
 
 #[test]
 fn both_hands_reach_their_targets_with_the_ribs_shared() {
     let mut scene = scene(4, [RIGHT, LEFT]);
-    for _ in 0..5 {
-        scene.app.update();
-    }
+    scene.run(5);
     assert_eq!(scene.status().state, IkState::Converged);
     let tips = scene.fingertips();
     assert!(tips[0].distance(RIGHT) < 1e-3, "{tips:?}");
@@ -153,17 +112,8 @@ fn both_hands_reach_their_targets_with_the_ribs_shared() {
     fn left_path(frame: u32) -> Vec3 {
         LEFT + Vec3::new(0.0, -0.06, 0.06) * (frame as f32 / 15.0).sin()
     }
-    let [right, left] = scene.targets;
-    scene
-        .app
-        .world_mut()
-        .entity_mut(right)
-        .insert(Path(right_path));
-    scene
-        .app
-        .world_mut()
-        .entity_mut(left)
-        .insert(Path(left_path));
+    scene.set_path(0, right_path);
+    scene.set_path(1, left_path);
     for _ in 0..60 {
         scene.app.update();
         let tips = scene.fingertips();
@@ -177,18 +127,14 @@ fn both_hands_reach_their_targets_with_the_ribs_shared() {
 fn the_ribs_lean_to_reach_further_than_the_arm() {
     // 8 cm beyond the right arm's reach, out to the side: the ribs lean over while the
     // left hand holds its place.
-    let arm = rigs::kyle_right_arm(bevy_jacobian_ik::jacobian_ik::JointModel::Ball);
-    let shoulder = arm.positions().next().unwrap();
-    let far = shoulder + Vec3::new(-(arm.reach() + 0.08), 0.0, 0.0);
+    let far = beyond_right_reach(0.08);
     let left_rest = {
-        let tree = rigs::kyle_arms_tree(bevy_jacobian_ik::jacobian_ik::JointModel::Ball, true);
+        let tree = rigs::kyle_arms_tree(JointModel::Ball, true);
         tree.effector_position(1)
     };
     let mut scene = scene(4, [far, left_rest]);
-    scene.tree_mut().joint_model = IkJointModel::Ball;
-    for _ in 0..10 {
-        scene.app.update();
-    }
+    scene.tree_mut().settings.joint_model = IkJointModel::Ball;
+    scene.run(10);
     assert_eq!(
         scene.status().state,
         IkState::Converged,
@@ -202,10 +148,8 @@ fn the_ribs_lean_to_reach_further_than_the_arm() {
     // With the arms alone (two ancestors each) the right hand stops short, and the left
     // hand still gets where it should: separate roots are solved separately.
     let mut scene = self::scene(2, [far, LEFT]);
-    scene.tree_mut().joint_model = IkJointModel::Ball;
-    for _ in 0..10 {
-        scene.app.update();
-    }
+    scene.tree_mut().settings.joint_model = IkJointModel::Ball;
+    scene.run(10);
     assert_eq!(scene.status().state, IkState::Unreachable);
     let errors = scene.errors();
     assert!(errors[0] > 0.05 && errors[1] < 1e-3, "{errors:?}");
@@ -219,9 +163,7 @@ fn the_heavier_hand_gets_closer_when_both_cannot() {
         let mut scene = scene(4, apart);
         scene.tree_mut().effectors[0].weight = right;
         scene.tree_mut().effectors[1].weight = left;
-        for _ in 0..20 {
-            scene.app.update();
-        }
+        scene.run(20);
         assert_eq!(scene.status().state, IkState::Unreachable);
         scene.errors()
     };
@@ -243,9 +185,7 @@ fn limits_on_a_shared_joint_hold() {
     // Unlimited, the ribs turn further than the limit below allows.
     let mut scene = scene(4, targets);
     let ribs = scene.joint("Ribs");
-    for _ in 0..20 {
-        scene.app.update();
-    }
+    scene.run(20);
     let free = scene.app.world().get::<Transform>(ribs).unwrap().rotation;
     assert!(free.angle_between(Quat::IDENTITY) > 0.2, "{free}");
 
@@ -253,29 +193,17 @@ fn limits_on_a_shared_joint_hold() {
     let limits = IkJointLimits::cone(Vec3::Y, 0.1, -0.1, 0.1);
     scene.app.world_mut().entity_mut(ribs).insert(limits);
     let limits = bevy_jacobian_ik::jacobian_ik::JointLimits::from(limits);
-    let model = bevy_jacobian_ik::jacobian_ik::JointModel::Adaptive;
+    let model = JointModel::Adaptive;
     for _ in 0..20 {
         scene.app.update();
         let rotation = scene.app.world().get::<Transform>(ribs).unwrap().rotation;
         assert!(limits.contains(model, rotation), "{rotation}");
     }
     // Targets the hands reach with the ribs inside their limits are still reached.
-    let [right, left] = scene.targets;
-    scene
-        .app
-        .world_mut()
-        .get_mut::<Transform>(right)
-        .unwrap()
-        .translation = RIGHT;
-    scene
-        .app
-        .world_mut()
-        .get_mut::<Transform>(left)
-        .unwrap()
-        .translation = LEFT;
-    for _ in 0..10 {
-        scene.app.update();
-    }
+    let [right, left] = [scene.targets[0], scene.targets[1]];
+    scene.transform_mut(right).translation = RIGHT;
+    scene.transform_mut(left).translation = LEFT;
+    scene.run(10);
     assert_eq!(scene.status().state, IkState::Converged);
     let tips = scene.fingertips();
     assert!(tips[0].distance(RIGHT) < 1e-3 && tips[1].distance(LEFT) < 1e-3);
@@ -286,9 +214,7 @@ fn effectors_whose_joints_start_at_different_depths_share_the_joints_above() {
     // The right hand lists the ribs; the left lists only its arm, whose parent (the
     // shoulder) hangs under the ribs. When the ribs lean for the right hand, the left
     // arm moves with them, and the left hand must still end on its target.
-    let arm = rigs::kyle_right_arm(bevy_jacobian_ik::jacobian_ik::JointModel::Ball);
-    let shoulder = arm.positions().next().unwrap();
-    let far = shoulder + Vec3::new(-(arm.reach() + 0.08), 0.0, 0.0);
+    let far = beyond_right_reach(0.08);
     let mut scene = scene(4, [far, LEFT]);
     if let IkJoints::TipAndAncestors { ancestors, .. } = &mut scene.tree_mut().effectors[1].joints {
         *ancestors = 2;
@@ -296,16 +222,7 @@ fn effectors_whose_joints_start_at_different_depths_share_the_joints_above() {
     // Whenever the status says converged, the rendered hands (through the real
     // hierarchy) are on their targets: a left arm solved on a stale shoulder would be
     // carried off by the lean written in the same frame.
-    let mut converged_frames = 0;
-    for _ in 0..10 {
-        scene.app.update();
-        if scene.status().state == IkState::Converged {
-            converged_frames += 1;
-            let tips = scene.fingertips();
-            assert!(tips[0].distance(far) < 1e-3, "{tips:?}");
-            assert!(tips[1].distance(LEFT) < 1e-3, "{tips:?}");
-        }
-    }
+    let converged_frames = scene.run_checking_converged_hands(10, [far, LEFT]);
     assert!(converged_frames > 0);
     assert_eq!(scene.status().state, IkState::Converged);
     let ribs = scene.joint("Ribs");
@@ -334,9 +251,7 @@ fn an_effector_below_another_effectors_joints_moves_with_them() {
         tree.effectors[1] = arm;
     }
     scene.tree_mut().effectors[1].weight = 0.0;
-    for _ in 0..10 {
-        scene.app.update();
-    }
+    scene.run(10);
     assert_eq!(
         scene.status().state,
         IkState::Converged,
@@ -351,9 +266,7 @@ fn two_unlisted_bones_between_listed_joints_compose_in_order() {
     // The left hand lists only its forearm and wrist: the shoulder and upper arm between
     // them and the ribs stay still, composed in order into the forearm's frame (they are
     // turned, so the order matters).
-    let arm = rigs::kyle_right_arm(bevy_jacobian_ik::jacobian_ik::JointModel::Ball);
-    let right_shoulder = arm.positions().next().unwrap();
-    let far = right_shoulder + Vec3::new(-(arm.reach() + 0.05), 0.0, 0.0);
+    let far = beyond_right_reach(0.05);
     let mut scene = scene(4, [far, LEFT]);
     let left_shoulder = scene.joint("Left_Shoulder_Joint_01");
     let left_upper = scene.joint(rigs::KYLE_LEFT_ARM[0]);
@@ -365,34 +278,20 @@ fn two_unlisted_bones_between_listed_joints_compose_in_order() {
         world.get_mut::<Transform>(left_upper).unwrap().rotation = upper_turn;
     }
     // The left target a little away from where the turned arm puts the hand.
-    scene.tree_mut().enabled = false;
+    scene.tree_mut().settings.enabled = false;
     scene.app.update();
     let left = scene.fingertips()[1] + Vec3::new(0.03, 0.04, 0.05);
     let left_target = scene.targets[1];
-    scene
-        .app
-        .world_mut()
-        .get_mut::<Transform>(left_target)
-        .unwrap()
-        .translation = left;
+    scene.transform_mut(left_target).translation = left;
     {
         let mut tree = scene.tree_mut();
-        tree.enabled = true;
-        tree.joint_model = IkJointModel::Ball;
+        tree.settings.enabled = true;
+        tree.settings.joint_model = IkJointModel::Ball;
         if let IkJoints::TipAndAncestors { ancestors, .. } = &mut tree.effectors[1].joints {
             *ancestors = 1;
         }
     }
-    let mut converged_frames = 0;
-    for _ in 0..15 {
-        scene.app.update();
-        if scene.status().state == IkState::Converged {
-            converged_frames += 1;
-            let tips = scene.fingertips();
-            assert!(tips[0].distance(far) < 1e-3, "{tips:?}");
-            assert!(tips[1].distance(left) < 1e-3, "{tips:?}");
-        }
-    }
+    let converged_frames = scene.run_checking_converged_hands(15, [far, left]);
     assert!(converged_frames > 0, "{:?}", scene.status());
     // The unlisted bones did not move; the ribs did.
     let world = scene.app.world();
@@ -417,18 +316,18 @@ fn a_hand_and_its_finger_as_two_effectors() {
     // The wrist's position is one effector (on the forearm's list), the fingertip another
     // (on a list that goes on to the wrist): the wrist joint, which the first effector
     // sits on, does not count as moving it; the forearm does.
-    let mut posed = rigs::kyle_right_arm(bevy_jacobian_ik::jacobian_ik::JointModel::Ball);
+    let mut posed = rigs::kyle_right_arm(JointModel::Ball);
     for (index, joint) in posed.joints.iter_mut().enumerate() {
         joint.rotation = Quat::from_euler(EulerRot::XYZ, 0.3, -0.2 * index as f32, 0.5);
     }
-    let wrist_target = posed.positions().nth(2).unwrap();
-    let finger_target = posed.end_effector_position();
+    let wrist_target = posed.joint_positions()[2];
+    let finger_target = posed.effector_position(0);
     let mut scene = scene(2, [finger_target, wrist_target]);
     let wrist = scene.joint(rigs::KYLE_RIGHT_ARM[2]);
     let forearm = scene.joint(rigs::KYLE_RIGHT_ARM[1]);
     let target = scene.targets[1];
     let mut tree = scene.tree_mut();
-    tree.joint_model = IkJointModel::Ball;
+    tree.settings.joint_model = IkJointModel::Ball;
     tree.effectors[1] = IkEffector::new(
         IkJoints::TipAndAncestors {
             tip: forearm,
@@ -437,9 +336,7 @@ fn a_hand_and_its_finger_as_two_effectors() {
         wrist,
         target,
     );
-    for _ in 0..10 {
-        scene.app.update();
-    }
+    scene.run(10);
     assert_eq!(
         scene.status().state,
         IkState::Converged,
@@ -457,17 +354,10 @@ fn a_weightless_effector_with_an_orientation_goal_is_out_of_the_solve() {
     let mut scene = scene(4, [RIGHT, LEFT]);
     let left = scene.targets[1];
     // A rotation the left hand is nowhere near.
-    scene
-        .app
-        .world_mut()
-        .get_mut::<Transform>(left)
-        .unwrap()
-        .rotation = Quat::from_rotation_x(3.0);
+    scene.transform_mut(left).rotation = Quat::from_rotation_x(3.0);
     scene.tree_mut().effectors[1].weight = 0.0;
     scene.tree_mut().effectors[1].orientation = IkOrientation::MATCH_TARGET;
-    for _ in 0..5 {
-        scene.app.update();
-    }
+    scene.run(5);
     assert_eq!(
         scene.status().state,
         IkState::Converged,
@@ -492,9 +382,7 @@ fn assert_rejected(edit: impl FnOnce(&mut Scene), reason: impl FnOnce(&Scene) ->
     assert_eq!(scene.status().state, IkState::Converged);
     let before = scene.rotations();
     edit(&mut scene);
-    for _ in 0..2 {
-        scene.app.update();
-    }
+    scene.run(2);
     assert_eq!(scene.status().state, IkState::Invalid(reason(&scene)));
     assert!(scene.all_transforms_finite());
     assert_eq!(scene.rotations(), before);
@@ -505,13 +393,7 @@ fn bad_trees_are_rejected_and_leave_the_joints_alone() {
     assert_rejected(
         |scene| {
             let target = scene.targets[1];
-            scene
-                .app
-                .world_mut()
-                .get_mut::<Transform>(target)
-                .unwrap()
-                .translation
-                .x = f32::NAN;
+            scene.transform_mut(target).translation.x = f32::NAN;
         },
         |_| IkInvalid::NonFiniteTarget,
     );
@@ -546,7 +428,7 @@ fn bad_trees_are_rejected_and_leave_the_joints_alone() {
         },
     );
     assert_rejected(
-        |scene| scene.tree_mut().iterations = 0,
+        |scene| scene.tree_mut().settings.iterations = 0,
         |_| IkInvalid::InvalidParameter {
             name: "iterations",
             requirement: "at least 1",
@@ -577,12 +459,7 @@ fn bad_trees_are_rejected_and_leave_the_joints_alone() {
                 *ancestors = 2;
             }
             let shoulder = scene.joint("Left_Shoulder_Joint_01");
-            scene
-                .app
-                .world_mut()
-                .get_mut::<Transform>(shoulder)
-                .unwrap()
-                .scale = Vec3::ZERO;
+            scene.transform_mut(shoulder).scale = Vec3::ZERO;
         },
         |scene| IkInvalid::BadTransform(scene.joint(rigs::KYLE_LEFT_ARM[0])),
     );
@@ -599,7 +476,7 @@ fn bad_trees_are_rejected_and_leave_the_joints_alone() {
         ));
     }
     assert!(scene.all_transforms_finite());
-    let tree = scene.tree;
+    let tree = scene.ik;
     scene.app.world_mut().despawn(tree);
     scene.app.update();
 }
@@ -607,7 +484,7 @@ fn bad_trees_are_rejected_and_leave_the_joints_alone() {
 #[test]
 fn a_tree_can_be_disabled_and_blended() {
     let mut scene = scene(4, [RIGHT, LEFT]);
-    scene.tree_mut().enabled = false;
+    scene.tree_mut().settings.enabled = false;
     scene.app.update();
     assert_eq!(scene.status().state, IkState::Disabled);
     let wrist = scene.joint(rigs::KYLE_RIGHT_ARM[2]);
@@ -617,16 +494,14 @@ fn a_tree_can_be_disabled_and_blended() {
     );
     // Half weight: each frame goes half way from the pose it finds to the IK pose, so
     // the hands close in on their targets over the frames without reaching them in one.
-    scene.tree_mut().enabled = true;
-    scene.tree_mut().weight = 0.5;
+    scene.tree_mut().settings.enabled = true;
+    scene.tree_mut().settings.weight = 0.5;
     scene.app.update();
     let first = scene.status().error;
     assert!(first > 1e-3, "{first}");
-    for _ in 0..30 {
-        scene.app.update();
-    }
+    scene.run(30);
     assert!(scene.status().error < 0.1 * first);
-    scene.tree_mut().weight = 1.5;
+    scene.tree_mut().settings.weight = 1.5;
     scene.app.update();
     assert!(matches!(
         scene.status().state,
@@ -638,53 +513,33 @@ fn a_tree_can_be_disabled_and_blended() {
 fn many_robots_each_with_a_tree_solve_in_one_frame() {
     // Twelve robots side by side, each with both hands on targets; the trees are solved
     // in parallel, each into its own joints.
-    let mut app = App::new();
-    app.add_plugins((MinimalPlugins, TransformPlugin, KinematicsPlugin));
+    let mut app = common::app();
     let world = app.world_mut();
     let mut robots = Vec::new();
     for index in 0..12 {
         let offset = Vec3::new(2.0 * index as f32, 0.0, 0.0);
-        let robot = world.spawn(Transform::from_translation(offset)).id();
+        let (_, skeleton) = spawn_robot(world, Transform::from_translation(offset));
         let wobble = Vec3::new(0.0, 0.01 * index as f32, 0.0);
         let targets = [RIGHT, LEFT].map(|t| {
             world
                 .spawn(Transform::from_translation(t + offset + wobble))
                 .id()
         });
-        let mut commands = world.commands();
-        let skeleton = spawn_kyle_skeleton(&mut commands, robot);
-        world.flush();
-        let tree = IkTree::new([
-            hand(&skeleton, true, 4, targets[0]),
-            hand(&skeleton, false, 4, targets[1]),
-        ])
-        .with_iterations(30);
-        let tree = world.spawn(tree).id();
+        let tree = world.spawn(hands_tree(&skeleton, 4, &targets)).id();
         robots.push((skeleton, tree, targets));
     }
     for _ in 0..3 {
         app.update();
     }
-    let offset = rigs::kyle_right_finger_tip_offset();
     for (skeleton, tree, targets) in &robots {
         let world = app.world();
         assert_eq!(
             world.get::<IkStatus>(*tree).unwrap().state,
             IkState::Converged
         );
-        for (name, offset, target) in [
-            (rigs::KYLE_RIGHT_EFFECTOR, offset, targets[0]),
-            (
-                rigs::KYLE_LEFT_EFFECTOR,
-                offset * Vec3::new(-1.0, 1.0, 1.0),
-                targets[1],
-            ),
-        ] {
-            let tip = world
-                .get::<GlobalTransform>(skeleton.joint(name).unwrap())
-                .unwrap()
-                .transform_point(offset);
-            let target = world.get::<Transform>(target).unwrap().translation;
+        for (side, target) in [Side::Right, Side::Left].into_iter().zip(targets) {
+            let tip = fingertip(world, skeleton, side);
+            let target = world.get::<Transform>(*target).unwrap().translation;
             assert!(tip.distance(target) < 1e-3, "{tip} {target}");
         }
     }
@@ -741,9 +596,7 @@ fn the_head_looks_at_a_moving_target_as_a_chain_and_in_the_tree() {
     }
 
     // As a third effector of the tree: the neck hangs under the ribs the hands lean.
-    let arm = rigs::kyle_right_arm(bevy_jacobian_ik::jacobian_ik::JointModel::Ball);
-    let shoulder = arm.positions().next().unwrap();
-    let far = shoulder + Vec3::new(-(arm.reach() + 0.05), 0.0, 0.0);
+    let far = beyond_right_reach(0.05);
     let mut scene = self::scene(4, [far, LEFT]);
     let head = scene.joint("Head");
     let look = scene
@@ -754,7 +607,7 @@ fn the_head_looks_at_a_moving_target_as_a_chain_and_in_the_tree() {
     scene.app.world_mut().entity_mut(look).insert(Path(path));
     {
         let mut tree = scene.tree_mut();
-        tree.joint_model = IkJointModel::Ball;
+        tree.settings.joint_model = IkJointModel::Ball;
         tree.effectors.push(
             IkEffector::new(
                 IkJoints::TipAndAncestors {

@@ -1,6 +1,8 @@
 //! A chain that cannot be solved logs one warning per new reason, not one per frame.
 //! (Its own test binary: it installs a global log subscriber that counts warnings.)
 
+mod common;
+
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -8,9 +10,8 @@ use bevy::log::tracing::{self, Event, Level, Subscriber};
 use bevy::log::tracing_subscriber::layer::{Context, Layer, SubscriberExt};
 use bevy::log::tracing_subscriber::registry;
 use bevy::prelude::*;
-use bevy::transform::TransformPlugin;
-use bevy_jacobian_ik::kyle::spawn_kyle_skeleton;
 use bevy_jacobian_ik::prelude::*;
+use common::spawn_robot;
 
 struct CountWarnings(Arc<AtomicUsize>);
 
@@ -28,13 +29,9 @@ fn one_warning_per_reason() {
     tracing::subscriber::set_global_default(registry().with(CountWarnings(warnings.clone())))
         .expect("no other subscriber in this test binary");
 
-    let mut app = App::new();
-    app.add_plugins((MinimalPlugins, TransformPlugin, KinematicsPlugin));
+    let mut app = common::app();
     let world = app.world_mut();
-    let robot = world.spawn(Transform::default()).id();
-    let mut commands = world.commands();
-    let skeleton = spawn_kyle_skeleton(&mut commands, robot);
-    world.flush();
+    let (robot, skeleton) = spawn_robot(world, Transform::default());
     let target = Vec3::new(-0.45, 1.1, 0.25);
     let chain = world.spawn(skeleton.right_arm_chain(target)).id();
     let count = || warnings.load(Ordering::SeqCst);
@@ -44,8 +41,11 @@ fn one_warning_per_reason() {
     }
     assert_eq!(count(), 0);
 
-    app.world_mut().get_mut::<IkChain>(chain).unwrap().method =
-        IkMethod::DampedLeastSquares { lambda: -1.0 };
+    app.world_mut()
+        .get_mut::<IkChain>(chain)
+        .unwrap()
+        .settings
+        .method = IkMethod::DampedLeastSquares { lambda: -1.0 };
     for _ in 0..10 {
         app.update();
     }
@@ -55,14 +55,26 @@ fn one_warning_per_reason() {
         "one warning for the bad lambda, not one a frame"
     );
 
-    app.world_mut().get_mut::<IkChain>(chain).unwrap().target = IkTarget::Point(Vec3::NAN);
-    app.world_mut().get_mut::<IkChain>(chain).unwrap().method = IkMethod::default();
+    app.world_mut()
+        .get_mut::<IkChain>(chain)
+        .unwrap()
+        .effector
+        .target = IkTarget::Point(Vec3::NAN);
+    app.world_mut()
+        .get_mut::<IkChain>(chain)
+        .unwrap()
+        .settings
+        .method = IkMethod::default();
     for _ in 0..10 {
         app.update();
     }
     assert_eq!(count(), 2, "a new reason warns once more");
 
-    app.world_mut().get_mut::<IkChain>(chain).unwrap().target = IkTarget::Point(target);
+    app.world_mut()
+        .get_mut::<IkChain>(chain)
+        .unwrap()
+        .effector
+        .target = IkTarget::Point(target);
     for _ in 0..10 {
         app.update();
     }

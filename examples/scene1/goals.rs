@@ -85,8 +85,8 @@ impl GoalSwitches<'_, '_> {
     /// adaptive joints have three degrees of freedom, too few for a position and a
     /// rotation: the orientation goal switches the arm to ball joints.
     pub fn set_orientation(&mut self, chain: &mut IkChain, on: bool) {
-        chain.orientation = if on {
-            chain.joint_model = IkJointModel::Ball;
+        chain.effector.orientation = if on {
+            chain.settings.joint_model = IkJointModel::Ball;
             IkOrientation::MATCH_TARGET
         } else {
             IkOrientation::Free
@@ -100,7 +100,7 @@ impl GoalSwitches<'_, '_> {
 
     /// Bend the elbow (joint 1 of the chain) towards the pole, and show the pole.
     pub fn set_pole(&mut self, chain: &mut IkChain, on: bool) {
-        chain.pole = on.then_some(IkPole {
+        chain.effector.pole = on.then_some(IkPole {
             entity: self.entities.pole,
             joint: 1,
         });
@@ -126,17 +126,17 @@ pub fn draw_goals(
     let Ok(chain) = chains.single() else {
         return;
     };
-    if chain.orientation != IkOrientation::Free {
+    if chain.effector.orientation != IkOrientation::Free {
         if let Some(target) = targets.single().ok().and_then(|t| globals.get(t).ok()) {
             gizmos.axes(target.compute_transform().with_scale(Vec3::ONE), 0.12);
         }
-        if let Ok(effector) = globals.get(chain.end_effector) {
+        if let Ok(effector) = globals.get(chain.effector.end_effector) {
             let mut frame = effector.compute_transform().with_scale(Vec3::ONE);
-            frame.translation = effector.transform_point(chain.effector_offset);
+            frame.translation = effector.transform_point(chain.effector.effector_offset);
             gizmos.axes(frame, 0.08);
         }
     }
-    if let Some(pole) = chain.pole
+    if let Some(pole) = chain.effector.pole
         && let (Ok(pole), Ok(elbow)) = (globals.get(pole.entity), globals.get(entities.arm[1]))
     {
         gizmos.line(

@@ -39,10 +39,9 @@ pub fn both_hands_tree(
     right_target: Entity,
     left_target: Entity,
 ) -> IkTree {
-    IkTree {
-        enabled: false,
-        ..skeleton.both_hands_tree(right_target, left_target)
-    }
+    let mut tree = skeleton.both_hands_tree(right_target, left_target);
+    tree.settings.enabled = false;
+    tree
 }
 
 /// The both-hands switches, as the window (and `--both-hands`) use them.
@@ -66,11 +65,11 @@ impl HandSwitches<'_, '_> {
             return;
         };
         if on {
-            tree.enabled = chain.enabled;
-            chain.enabled = false;
+            tree.settings.enabled = chain.settings.enabled;
+            chain.settings.enabled = false;
         } else {
-            chain.enabled = tree.enabled;
-            tree.enabled = false;
+            chain.settings.enabled = tree.settings.enabled;
+            tree.settings.enabled = false;
         }
         for mut visibility in &mut self.left_targets {
             *visibility = if on {
@@ -105,14 +104,14 @@ impl HandSwitches<'_, '_> {
 
     /// The tree's "IK enabled" while both hands are on.
     pub fn enabled(&self) -> bool {
-        self.trees.single().is_ok_and(|tree| tree.enabled)
+        self.trees.single().is_ok_and(|tree| tree.settings.enabled)
     }
 
     pub fn set_enabled(&mut self, on: bool) {
         if let Ok(mut tree) = self.trees.single_mut()
-            && tree.enabled != on
+            && tree.settings.enabled != on
         {
-            tree.enabled = on;
+            tree.settings.enabled = on;
         }
     }
 
@@ -152,19 +151,18 @@ pub fn neck_limits() -> IkJointLimits {
 /// `target`. Disabled until switched on.
 pub fn head_look_chain(skeleton: &KyleSkeleton, target: Entity) -> IkChain {
     let head = skeleton.joint("Head").expect("the head");
-    IkChain {
-        enabled: false,
-        ..IkChain::new(
-            IkJoints::TipAndAncestors {
-                tip: head,
-                ancestors: 1,
-            },
-            head,
-            target,
-        )
-        .with_joint_model(IkJointModel::Ball)
-        .with_orientation(IkOrientation::LookAt { axis: Vec3::Z })
-    }
+    let mut chain = IkChain::new(
+        IkJoints::TipAndAncestors {
+            tip: head,
+            ancestors: 1,
+        },
+        head,
+        target,
+    )
+    .with_joint_model(IkJointModel::Ball)
+    .with_orientation(IkOrientation::LookAt { axis: Vec3::Z });
+    chain.settings.enabled = false;
+    chain
 }
 
 /// Copies the right arm chain's method and parameters (as the Kinematics window sets
@@ -187,27 +185,23 @@ pub fn sync_tree_settings(
     let both_hands = left_targets
         .single()
         .is_ok_and(|visibility| *visibility != Visibility::Hidden);
-    let in_tree = look.0 && both_hands && tree.enabled;
-    let head_enabled = look.0 && !both_hands && chain.enabled;
-    if head.enabled != head_enabled {
-        head.enabled = head_enabled;
+    let in_tree = look.0 && both_hands && tree.settings.enabled;
+    let head_enabled = look.0 && !both_hands && chain.settings.enabled;
+    if head.settings.enabled != head_enabled {
+        head.settings.enabled = head_enabled;
     }
     let mut wanted = tree.clone();
-    wanted.method = chain.method;
-    wanted.joint_model = chain.joint_model;
-    wanted.iterations = chain.iterations;
-    wanted.tolerance = chain.tolerance;
-    wanted.max_joint_step = chain.max_joint_step;
-    wanted.error_clamp = chain.error_clamp;
-    wanted.angular_tolerance = chain.angular_tolerance;
-    wanted.effectors[0].orientation = chain.orientation;
+    // The chain's method and parameters; the tree keeps its own weight and switch.
+    wanted.settings = IkSettings {
+        weight: tree.settings.weight,
+        enabled: tree.settings.enabled,
+        ..chain.settings
+    };
+    wanted.effectors[0].orientation = chain.effector.orientation;
     wanted.effectors.truncate(2);
     if in_tree {
-        wanted.effectors.push(
-            IkEffector::new(head.joints.clone(), head.end_effector, head.target)
-                .with_effector_offset(head.effector_offset)
-                .with_orientation(head.orientation),
-        );
+        // The head's effector as its chain has it (joints, eye, look-at; weight 1).
+        wanted.effectors.push(head.effector.clone());
     }
     if *tree != wanted {
         *tree = wanted;

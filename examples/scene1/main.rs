@@ -119,7 +119,7 @@ pub fn build_app(options: DemoOptions) -> App {
         EguiPlugin::default(),
         DefaultInspectorConfigPlugin,
         TransformGizmoPlugin,
-        KinematicsPlugin,
+        KinematicsPlugin::default(),
         KinematicsDebugPlugin,
     ))
     .insert_resource(GizmoOptions {
@@ -313,7 +313,7 @@ fn setup(
     let right_arm = skeleton.joint(KYLE_RIGHT_ARM[0]).expect("right arm");
     let mut chain = skeleton.right_arm_chain(target);
     if let Some(method) = start.0 {
-        chain.method = method;
+        chain.settings.method = method;
     }
     commands.entity(right_arm).insert((IkArm, chain));
     // The head's look-at lives on the neck; the neck and the head are ball joints (in the
@@ -535,7 +535,7 @@ fn check_and_exit(
                 .get(effector.end_effector)
                 .ok()
                 .map(|g| g.transform_point(effector.effector_offset));
-            check_hand(hand, tip, target, tree.tolerance, status.state);
+            check_hand(hand, tip, target, tree.settings.tolerance, status.state);
         }
         if left_target.distance(left_script_path(MOVE_FRAMES)) > 1e-5 {
             failures.push("the left target did not follow the scripted path".into());
@@ -545,7 +545,7 @@ fn check_and_exit(
         let rotation = ribs.map_or(Quat::IDENTITY, |t| t.rotation);
         let lean = rotation.angle_between(Quat::IDENTITY);
         let limits = JointLimits::from(hands::ribs_limits());
-        let within = limits.contains(tree.joint_model.into(), rotation);
+        let within = limits.contains(tree.settings.joint_model.into(), rotation);
         println!(
             "smoke test: the ribs turned {:.2} degrees, within their limits: {within}",
             lean.to_degrees()
@@ -559,8 +559,8 @@ fn check_and_exit(
         let (chain, status) = chains.single().expect("the IK arm");
         let tip = joint(KYLE_RIGHT_EFFECTOR)
             .and_then(|e| globals.get(e).ok())
-            .map(|g| g.transform_point(chain.effector_offset));
-        check_hand("right", tip, target, chain.tolerance, status.state);
+            .map(|g| g.transform_point(chain.effector.effector_offset));
+        check_hand("right", tip, target, chain.settings.tolerance, status.state);
         for (name, angles) in KYLE_LEFT_ARM.iter().zip(TYPED_ANGLES) {
             let rotation = joint(name)
                 .and_then(|e| transforms.get(e).ok())

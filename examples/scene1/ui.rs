@@ -7,7 +7,7 @@ use bevy::prelude::*;
 use bevy_egui::{EguiContext, EguiContexts, PrimaryEguiContext, egui};
 use bevy_inspector_egui::bevy_inspector;
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::{IkInvalid, IkTreeCache, KinematicsDebugDraw};
+use bevy_jacobian_ik::{IkCache, IkInvalid, KinematicsDebugDraw};
 use egui_plot::{Line, Plot, PlotPoints};
 
 use super::goals::GoalSwitches;
@@ -188,7 +188,7 @@ pub fn kinematics_window(
     mut debug: ResMut<KinematicsDebugDraw>,
     history: Res<ErrorHistory>,
     mut ik: Query<(Entity, &mut IkChain, &IkStatus), With<IkArm>>,
-    trees: Query<(Entity, &IkStatus, &IkTreeCache), With<BothHands>>,
+    trees: Query<(Entity, &IkStatus, &IkCache), With<BothHands>>,
     heads: Query<&IkStatus, With<HeadLook>>,
     mut look: ResMut<LookAtSphere>,
     mut fk: Query<(Entity, &mut FkController), With<FkArm>>,
@@ -263,7 +263,7 @@ pub fn kinematics_window(
                 _ => chain_status,
             };
             ui.heading("Options IK");
-            let mut method = chain.method;
+            let mut method = chain.settings.method;
             let selected = method_index(&method);
             for (index, label) in METHODS.iter().enumerate() {
                 if ui.radio(selected == index, *label).clicked() && selected != index {
@@ -324,11 +324,11 @@ pub fn kinematics_window(
                             ui.end_row();
                         }
                     }
-                    let mut iterations = chain.iterations;
+                    let mut iterations = chain.settings.iterations;
                     ui.label("iterations / frame");
                     ui.add(egui::DragValue::new(&mut iterations).range(1..=500));
                     ui.end_row();
-                    let mut tolerance_mm = chain.tolerance * 1000.0;
+                    let mut tolerance_mm = chain.settings.tolerance * 1000.0;
                     ui.label("tolerance (mm)");
                     ui.add(
                         egui::DragValue::new(&mut tolerance_mm)
@@ -336,31 +336,31 @@ pub fn kinematics_window(
                             .range(0.01..=100.0),
                     );
                     ui.end_row();
-                    let mut model = chain.joint_model;
+                    let mut model = chain.settings.joint_model;
                     ui.label("joints");
                     ui.horizontal(|ui| {
                         ui.radio_value(&mut model, IkJointModel::Adaptive, "adaptive axis");
                         ui.radio_value(&mut model, IkJointModel::Ball, "ball");
                     });
                     ui.end_row();
-                    if iterations != chain.iterations {
-                        chain.iterations = iterations;
+                    if iterations != chain.settings.iterations {
+                        chain.settings.iterations = iterations;
                     }
-                    if (tolerance_mm / 1000.0 - chain.tolerance).abs() > 1e-9 {
-                        chain.tolerance = tolerance_mm / 1000.0;
+                    if (tolerance_mm / 1000.0 - chain.settings.tolerance).abs() > 1e-9 {
+                        chain.settings.tolerance = tolerance_mm / 1000.0;
                     }
-                    if model != chain.joint_model {
-                        chain.joint_model = model;
+                    if model != chain.settings.joint_model {
+                        chain.settings.joint_model = model;
                     }
                 });
             state.remember(&method);
-            if method != chain.method {
-                chain.method = method;
+            if method != chain.settings.method {
+                chain.settings.method = method;
             }
             let mut enabled = if both_hands {
                 hands.enabled()
             } else {
-                chain.enabled
+                chain.settings.enabled
             };
             let was_enabled = enabled;
             ui.horizontal(|ui| {
@@ -383,7 +383,7 @@ pub fn kinematics_window(
                 if both_hands {
                     hands.set_enabled(enabled);
                 } else {
-                    chain.enabled = enabled;
+                    chain.settings.enabled = enabled;
                 }
             }
 
@@ -399,7 +399,7 @@ pub fn kinematics_window(
             {
                 switches.set_limits(limits);
             }
-            let mut orientation = chain.orientation != IkOrientation::Free;
+            let mut orientation = chain.effector.orientation != IkOrientation::Free;
             ui.horizontal(|ui| {
                 if ui
                     .checkbox(&mut orientation, "match the sphere's rotation")
@@ -410,7 +410,7 @@ pub fn kinematics_window(
                 {
                     switches.set_orientation(&mut chain, orientation);
                 }
-                if let IkOrientation::MatchTarget { weight } = chain.orientation {
+                if let IkOrientation::MatchTarget { weight } = chain.effector.orientation {
                     let mut edited = weight;
                     ui.add(
                         egui::DragValue::new(&mut edited)
@@ -420,11 +420,11 @@ pub fn kinematics_window(
                     )
                     .on_hover_text("metres of position error one radian is worth");
                     if edited != weight {
-                        chain.orientation = IkOrientation::MatchTarget { weight: edited };
+                        chain.effector.orientation = IkOrientation::MatchTarget { weight: edited };
                     }
                 }
             });
-            let mut pole = chain.pole.is_some();
+            let mut pole = chain.effector.pole.is_some();
             if ui
                 .add_enabled(
                     !both_hands,
@@ -448,7 +448,7 @@ pub fn kinematics_window(
                 .on_hover_text("both arms in one IkTree, with the method above")
                 .changed()
             {
-                if on && chain.pole.is_some() {
+                if on && chain.effector.pole.is_some() {
                     switches.set_pole(&mut chain, false);
                 }
                 hands.set_active(&mut chain, on);
@@ -493,7 +493,7 @@ pub fn kinematics_window(
                     });
                 }
             }
-            if chain.orientation != IkOrientation::Free {
+            if chain.effector.orientation != IkOrientation::Free {
                 ui.horizontal(|ui| {
                     ui.label("angle to target:");
                     ui.monospace(format!("{:8.3}°", status.angle_error.to_degrees()));

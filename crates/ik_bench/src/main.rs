@@ -10,6 +10,7 @@
 //! and 90th percentiles as the spread. Markdown tables go to standard output; `--svg DIR`
 //! also writes the plots.
 
+mod frame;
 mod harness;
 mod peers;
 mod rapier;
@@ -22,7 +23,9 @@ use std::time::Instant;
 
 use glam::{Affine3A, Quat, Vec3};
 use jacobian_ik::rigs::{kyle_right_arm, reachable_targets, seven_joint_arm};
-use jacobian_ik::{Chain, Joint, JointModel, Method, SolveOutcome, SolveSettings, Solver};
+use jacobian_ik::{
+    Chain, Goal, Joint, JointModel, Method, Skeleton, SolveOutcome, SolveSettings, Solver,
+};
 
 use harness::{Summary, fit_exponent, summarize};
 
@@ -65,6 +68,14 @@ fn main() {
         "scale" => scale::run(&options, scale::Kind::Chains),
         "scale-trees" => scale::run(&options, scale::Kind::Trees),
         "peers" => peers::run(&options),
+        "frame" => frame::run(&options, 4.5),
+        m if m.starts_with("frame-") => match m["frame-".len()..].parse() {
+            Ok(millimetres) => frame::run(&options, millimetres),
+            Err(_) => {
+                eprintln!("frame-MM takes a distance in millimetres a frame, e.g. frame-4.5");
+                std::process::exit(2);
+            }
+        },
         "all" => {
             kernel(&options);
             convergence(&options);
@@ -84,18 +95,18 @@ fn main() {
 
 /// A chain of `n` hinge joints with alternating axes and a total length of 1 m,
 /// bent in its start pose.
-fn hinge_chain(n: usize) -> Chain {
+fn hinge_chain(n: usize) -> Skeleton {
     let link = 1.0 / n as f32;
     let mut chain = Chain::new(Affine3A::IDENTITY, Vec3::Y * link);
     for i in 0..n {
         let axis = [Vec3::Z, Vec3::X, Vec3::Y][i % 3];
         let offset = if i == 0 { Vec3::ZERO } else { Vec3::Y * link };
-        chain.joints.push(
+        chain = chain.with_joint(
             Joint::new(offset, JointModel::Hinge { axis })
                 .with_rotation(Quat::from_axis_angle(axis, 0.3 / (1.0 + i as f32 * 0.1))),
         );
     }
-    chain
+    chain.build()
 }
 
 /// Time per iteration of each method on chains of 3, 7, 30 and 100 joints.
@@ -114,7 +125,7 @@ fn kernel(options: &Options) {
         let mut medians = Vec::new();
         for &n in &sizes {
             let rest = hinge_chain(n);
-            let target = Vec3::new(0.35, 0.4, 0.2);
+            let goals = [Goal::position(Vec3::new(0.35, 0.4, 0.2))];
             let settings = SolveSettings {
                 method,
                 max_iterations: 10,
@@ -129,7 +140,7 @@ fn kernel(options: &Options) {
                 chain.joints.copy_from_slice(&rest.joints);
                 let start = Instant::now();
                 let report = solver
-                    .solve(black_box(&mut chain), black_box(target), &settings)
+                    .solve(black_box(&mut chain), black_box(&goals), &settings)
                     .unwrap();
                 let elapsed = start.elapsed().as_secs_f64();
                 if sample >= samples / 10 {
@@ -197,7 +208,9 @@ fn convergence(options: &Options) {
             for target in &targets {
                 let mut chain = rest.clone();
                 let start = Instant::now();
-                let report = solver.solve(&mut chain, *target, &settings).unwrap();
+                let report = solver
+                    .solve(&mut chain, &[Goal::position(*target)], &settings)
+                    .unwrap();
                 let elapsed = start.elapsed().as_secs_f64();
                 times.push(elapsed);
                 if report.outcome == SolveOutcome::Converged {

@@ -5,9 +5,9 @@
 
 use std::time::Instant;
 
-use glam::{Quat, Vec3};
+use glam::{Affine3A, Quat, Vec3};
 use jacobian_ik::rigs::{kyle_right_arm, reachable_targets, seven_joint_arm};
-use jacobian_ik::{Chain, JointModel, Method, SolveOutcome, SolveSettings, Solver};
+use jacobian_ik::{Chain, Goal, JointModel, Method, Skeleton, SolveOutcome, SolveSettings, Solver};
 use k::nalgebra::{Isometry3, Quaternion, Translation3, Unit, UnitQuaternion, Vector3};
 use k::prelude::*;
 use k::{Constraints, JacobianIkSolver, JointType, NodeBuilder};
@@ -29,10 +29,37 @@ pub struct Hinge {
     pub axis: Vec3,
 }
 
+/// A single limb's base (its first joint's parent frame, world) and effector offset (in
+/// its last joint's frame).
+pub struct Line {
+    pub base: Affine3A,
+    pub effector: Vec3,
+}
+
+/// The base and effector of a skeleton that is a single limb (as a `Chain` builds it):
+/// every joint directly under the one before, one effector on the last joint, its
+/// frame not turned.
+pub fn line(skeleton: &Skeleton) -> Line {
+    let single = skeleton.joints.iter().enumerate().all(|(i, joint)| {
+        joint.parent == i.checked_sub(1) && (i == 0 || joint.frame == Affine3A::IDENTITY)
+    });
+    assert!(
+        single
+            && skeleton.effectors.len() == 1
+            && skeleton.effectors[0].joint + 1 == skeleton.joints.len()
+            && skeleton.effectors[0].rotation == Quat::IDENTITY,
+        "a single limb"
+    );
+    Line {
+        base: skeleton.joints[0].frame,
+        effector: skeleton.effectors[0].offset,
+    }
+}
+
 /// The chain as revolute joints: hinges as they are, each ball joint as three coincident
 /// hinges about X, Y and Z (the same reachable set; adaptive joints are ball joints
 /// whose axis the solver picks).
-fn hinges(chain: &Chain) -> Vec<Hinge> {
+fn hinges(chain: &Skeleton) -> Vec<Hinge> {
     let mut out = Vec::new();
     for joint in &chain.joints {
         match joint.model {
@@ -77,7 +104,8 @@ fn rotation(q: Quat) -> UnitQuaternion<f64> {
 }
 
 /// The chain as a `k::SerialChain` from its base to a fixed effector link.
-fn to_k(chain: &Chain, hinges: &[Hinge]) -> k::SerialChain<f64> {
+fn to_k(chain: &Skeleton, hinges: &[Hinge]) -> k::SerialChain<f64> {
+    let chain = line(chain);
     let (_, base_rotation, base_translation) = chain.base.to_scale_rotation_translation();
     let base: k::Node<f64> = NodeBuilder::new()
         .name("base")
@@ -123,7 +151,7 @@ fn k_effector(arm: &k::SerialChain<f64>) -> Vec3 {
 /// ours to 1e-6 m at rest and in random poses of the hinges.
 fn check_conversion(
     peer: &str,
-    chain: &Chain,
+    chain: &Skeleton,
     hinges: &[Hinge],
     mut theirs: impl FnMut(&[f64]) -> Vec3,
 ) {
@@ -138,23 +166,24 @@ fn check_conversion(
         };
         let theirs = theirs(&angles);
         // Ours: the same hinges as a chain of hinge joints.
-        let mut ours = Chain::new(chain.base, chain.effector);
+        let Line { base, effector } = line(chain);
+        let mut ours = Chain::new(base, effector);
         for (hinge, angle) in hinges.iter().zip(&angles) {
-            ours.joints.push(
+            ours = ours.with_joint(
                 jacobian_ik::Joint::new(hinge.translation, JointModel::Hinge { axis: hinge.axis })
                     .with_rotation(
                         hinge.rotation * Quat::from_axis_angle(hinge.axis, *angle as f32),
                     ),
             );
         }
-        let mine = ours.end_effector_position();
+        let mine = ours.build().effector_position(0);
         assert!(
             mine.distance(theirs) < 1e-6,
             "{peer}: conversion differs by {} m",
             mine.distance(theirs)
         );
         if pose == 0 {
-            assert!(mine.distance(chain.end_effector_position()) < 1e-6);
+            assert!(mine.distance(chain.effector_position(0)) < 1e-6);
         }
     }
 }
@@ -222,7 +251,9 @@ pub fn run(options: &Options) {
         for target in &targets {
             let mut chain = rest.clone();
             let start = Instant::now();
-            let report = solver.solve(&mut chain, *target, &settings).expect("valid");
+            let report = solver
+                .solve(&mut chain, &[Goal::position(*target)], &settings)
+                .expect("valid");
             times.push(start.elapsed().as_secs_f64());
             successes += usize::from(report.outcome == SolveOutcome::Converged);
         }

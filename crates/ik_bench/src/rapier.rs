@@ -2,14 +2,14 @@
 //! multibody's body Jacobian) as a peer, on the chain converted to revolute joints.
 
 use glam::{Quat, Vec3};
-use jacobian_ik::Chain;
+use jacobian_ik::Skeleton;
 use rapier3d::dynamics::{
     GenericJointBuilder, InverseKinematicsOption, JointAxesMask, MultibodyJointHandle,
     MultibodyJointSet, RigidBodyBuilder, RigidBodySet,
 };
 use rapier3d::math::{DVector, Pose, Rotation, Vector};
 
-use crate::peers::Hinge;
+use crate::peers::{Hinge, line};
 
 fn vector(v: Vec3) -> Vector {
     Vector::new(v.x, v.y, v.z)
@@ -30,7 +30,8 @@ pub struct RapierArm {
 }
 
 impl RapierArm {
-    pub fn new(chain: &Chain, hinges: &[Hinge]) -> Self {
+    pub fn new(chain: &Skeleton, hinges: &[Hinge]) -> Self {
+        let chain = line(chain);
         let (_, base_rotation, base_translation) = chain.base.to_scale_rotation_translation();
         let mut bodies = RigidBodySet::new();
         let mut multibodies = MultibodyJointSet::new();

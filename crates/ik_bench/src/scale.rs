@@ -7,12 +7,10 @@ use std::process::Command;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
-use bevy_ecs::prelude::*;
-use bevy_ecs::schedule::ExecutorKind;
+use bevy_app::App;
+use bevy_ecs::schedule::{ExecutorKind, ScheduleLabel};
 use bevy_jacobian_ik::kyle::spawn_kyle_skeleton;
-use bevy_jacobian_ik::{
-    IkState, IkStatus, solve_ik_chains, solve_ik_trees, write_ik_poses, write_ik_trees,
-};
+use bevy_jacobian_ik::{IkState, IkStatus, KinematicsPlugin};
 use bevy_tasks::{ComputeTaskPool, TaskPoolBuilder};
 use bevy_transform::components::Transform;
 use glam::Vec3;
@@ -40,6 +38,11 @@ unsafe impl GlobalAlloc for Counting {
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
+
+/// The schedule that holds the plugin's systems and nothing else, so a run of it is the
+/// time of the IK systems alone.
+#[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
+struct Ik;
 
 const START: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
 const LEFT_START: Vec3 = Vec3::new(0.4, 1.2, 0.3);
@@ -70,7 +73,7 @@ pub fn run(options: &Options, kind: Kind) {
                     "## Scale in Bevy: N robots, each right arm chasing its own moving target\n"
                 );
                 println!(
-                    "Time of the plugin's IK systems per frame (`solve_ik_chains` + `write_ik_poses`), median (10th-90th percentile) over the measured frames, after a warm-up. Targets move about 1.5 mm a frame; tolerance 1 mm; default method (Levenberg-Marquardt).\n"
+                    "Time of the plugin's IK systems per frame (`solve_ik` + `write_ik`), median (10th-90th percentile) over the measured frames, after a warm-up. Targets move about 1.5 mm a frame; tolerance 1 mm; default method (Levenberg-Marquardt).\n"
                 );
                 println!(
                     "| threads | chains | IK time per frame | chains solved per second | iterations per chain per frame | heap allocations per frame |"
@@ -81,7 +84,7 @@ pub fn run(options: &Options, kind: Kind) {
                     "## Scale in Bevy: N robots, both hands of each on the shared ribs chasing their own moving targets (`-- scale-trees`)\n"
                 );
                 println!(
-                    "Time of `solve_ik_trees` + `write_ik_trees` per frame, as above: one `IkTree` a robot (seven joints, two effectors).\n"
+                    "Time of `solve_ik` + `write_ik` per frame, as above: one `IkTree` a robot (seven joints, two effectors).\n"
                 );
                 println!(
                     "| threads | trees | IK time per frame | trees solved per second | iterations per tree per frame | heap allocations per frame |"
@@ -175,9 +178,16 @@ pub fn run(options: &Options, kind: Kind) {
 }
 
 fn measure(threads: usize, robots: usize, smoke: bool, kind: Kind) {
-    let mut world = World::new();
-    // What `KinematicsPlugin` adds: the worker pool (sized like the compute pool).
-    world.init_resource::<bevy_jacobian_ik::IkWorkers>();
+    // The plugin's systems (`solve_ik`, `write_ik` and the rest of its sets) in a
+    // schedule of their own, on one thread; the solve spreads over the compute pool.
+    let mut app = App::new();
+    app.add_plugins(KinematicsPlugin::in_schedule(Ik))
+        .edit_schedule(Ik, |schedule| {
+            schedule.set_executor_kind(ExecutorKind::SingleThreaded);
+        });
+    app.finish();
+    app.cleanup();
+    let world = app.world_mut();
     let mut targets = Vec::with_capacity(robots);
     let side = (robots as f64).sqrt().ceil() as usize;
     for i in 0..robots {
@@ -203,12 +213,6 @@ fn measure(threads: usize, robots: usize, smoke: bool, kind: Kind) {
             }
         }
     }
-    let mut schedule = Schedule::default();
-    schedule.set_executor_kind(ExecutorKind::SingleThreaded);
-    match kind {
-        Kind::Chains => schedule.add_systems((solve_ik_chains, write_ik_poses).chain()),
-        Kind::Trees => schedule.add_systems((solve_ik_trees, write_ik_trees).chain()),
-    };
 
     let (warm_up, frames) = if smoke { (5, 10) } else { (30, 120) };
     let mut times = Vec::with_capacity(frames);
@@ -225,20 +229,20 @@ fn measure(threads: usize, robots: usize, smoke: bool, kind: Kind) {
         }
         let before = ALLOCATIONS.load(Ordering::Relaxed);
         let start = Instant::now();
-        schedule.run(&mut world);
+        world.run_schedule(Ik);
         let elapsed = start.elapsed().as_secs_f64();
         let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
         if frame >= warm_up {
             times.push(elapsed);
             allocations += allocated;
             iterations += statuses
-                .iter(&world)
+                .iter(world)
                 .map(|s| u64::from(s.iterations))
                 .sum::<u64>();
         }
     }
     let converged = statuses
-        .iter(&world)
+        .iter(world)
         .filter(|s| s.state == IkState::Converged)
         .count();
     assert_eq!(converged, robots, "every chain or tree on target");

@@ -3,7 +3,7 @@
 use std::time::Instant;
 
 use jacobian_ik::rigs::{kyle_arms_tree, reachable_tree_targets};
-use jacobian_ik::{Goal, JointModel, Method, SolveOutcome, SolveSettings, TreeSolver};
+use jacobian_ik::{Goal, JointModel, Method, SolveOutcome, SolveSettings, Solver};
 
 use crate::{METHODS, Options, convergence_cells};
 
@@ -35,7 +35,7 @@ pub fn run(options: &Options) {
                 tolerance: 1e-3,
                 ..SolveSettings::default()
             };
-            let mut solver = TreeSolver::default();
+            let mut solver = Solver::default();
             let mut iterations = Vec::new();
             let mut times = Vec::new();
             let mut successes = 0;

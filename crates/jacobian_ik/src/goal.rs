@@ -178,7 +178,6 @@ impl Goal {
     }
 }
 
-
 /// One effector's error against its goal.
 #[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct EffectorError {
@@ -201,8 +200,7 @@ impl EffectorError {
     pub fn measure(goal: &Goal, joint: &Affine3A, effector: Vec3A, rotation: Quat) -> Self {
         if let Some(eye) = goal.aim_from {
             let eye = joint.transform_point3a(eye.into());
-            let (position, distance, angle, sight) =
-                aim_error(eye, effector, goal.position.into());
+            let (position, distance, angle, sight) = aim_error(eye, effector, goal.position.into());
             return Self {
                 position,
                 rotation: Vec3A::ZERO,
@@ -245,8 +243,9 @@ impl EffectorError {
     /// Whether the goal is met. A zero weight takes its error out of the goal.
     pub fn within(&self, goal: &Goal, tolerance: f32, angular_tolerance: f32) -> bool {
         let position = goal.position_weight == 0.0 || self.distance <= tolerance;
-        let rotation =
-            goal.rotation.is_none() || goal.rotation_weight == 0.0 || self.angle <= angular_tolerance;
+        let rotation = goal.rotation.is_none()
+            || goal.rotation_weight == 0.0
+            || self.angle <= angular_tolerance;
         position && rotation
     }
 }

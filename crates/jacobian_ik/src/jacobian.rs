@@ -135,7 +135,8 @@ impl Layout {
         self.column_joint.clear();
         self.moving.clear();
         for (j, joint) in skeleton.joints.iter().enumerate() {
-            let moves_any = (0..skeleton.effectors.len()).any(|k| self.active[k] && self.moves(k, j));
+            let moves_any =
+                (0..skeleton.effectors.len()).any(|k| self.active[k] && self.moves(k, j));
             if moves_any {
                 self.column_joint
                     .extend(core::iter::repeat_n(j, joint.model.dofs()));
@@ -333,7 +334,11 @@ impl Jacobian {
     /// at `row`, unweighted by `weight`.
     pub fn position_column(&self, rows: usize, c: usize, row: usize, weight: f32) -> Vec3A {
         let column = &self.values[c * rows + row..c * rows + row + 3];
-        let unweight = if weight > 0.0 { 1.0 / f64::from(weight) } else { 0.0 };
+        let unweight = if weight > 0.0 {
+            1.0 / f64::from(weight)
+        } else {
+            0.0
+        };
         Vec3A::new(
             (column[0] * unweight) as f32,
             (column[1] * unweight) as f32,
@@ -363,7 +368,12 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(k, e)| {
-                EffectorError::measure(&goals[k], &pose.world[e.joint], pose.effector[k], e.rotation)
+                EffectorError::measure(
+                    &goals[k],
+                    &pose.world[e.joint],
+                    pose.effector[k],
+                    e.rotation,
+                )
             })
             .collect();
         let mut jacobian = Jacobian::default();
@@ -389,7 +399,11 @@ mod tests {
             for (k, goal) in goals.iter().enumerate() {
                 let row = layout.row[k];
                 let numeric = (plus.effector_position(k) - minus.effector_position(k)) / (2.0 * h);
-                let actual = Vec3::new(column[row] as f32, column[row + 1] as f32, column[row + 2] as f32);
+                let actual = Vec3::new(
+                    column[row] as f32,
+                    column[row + 1] as f32,
+                    column[row + 2] as f32,
+                );
                 let scale = numeric.length().max(1.0);
                 assert!(
                     actual.distance(numeric) < 2e-3 * scale,
@@ -482,21 +496,28 @@ mod tests {
     /// frame between the spine and the left arm, and non-uniform scale in the right arm.
     fn two_arms() -> Skeleton {
         let mut tree = Skeleton::default();
-        let base =
-            Affine3A::from_rotation_translation(Quat::from_rotation_y(0.3), Vec3::new(0.1, 1.0, -0.2));
+        let base = Affine3A::from_rotation_translation(
+            Quat::from_rotation_y(0.3),
+            Vec3::new(0.1, 1.0, -0.2),
+        );
         let spine = tree.add_root(
             base,
             Joint::new(Vec3::ZERO, JointModel::Ball).with_rotation(Quat::from_rotation_x(0.2)),
         );
-        let chest = tree.add_joint(spine, Joint::new(Vec3::Y * 0.3, JointModel::Hinge { axis: Vec3::Z }));
+        let chest = tree.add_joint(
+            spine,
+            Joint::new(Vec3::Y * 0.3, JointModel::Hinge { axis: Vec3::Z }),
+        );
         let right = tree.add_joint(
             chest,
             Joint::new(Vec3::new(-0.2, 0.1, 0.0), JointModel::Ball)
                 .with_scale(Vec3::new(1.0, 1.3, 0.8))
                 .with_rotation(Quat::from_rotation_z(-0.4)),
         );
-        let right_elbow =
-            tree.add_joint(right, Joint::new(Vec3::new(-0.25, 0.0, 0.0), JointModel::Adaptive));
+        let right_elbow = tree.add_joint(
+            right,
+            Joint::new(Vec3::new(-0.25, 0.0, 0.0), JointModel::Adaptive),
+        );
         tree.add_effector(right_elbow, Vec3::new(-0.3, 0.0, 0.05));
         let left = tree.add_joint_in(
             chest,
@@ -509,8 +530,11 @@ mod tests {
         );
         let left_elbow = tree.add_joint(
             left,
-            Joint::new(Vec3::new(0.25, 0.0, 0.0), JointModel::Hinge { axis: Vec3::Y })
-                .with_rotation(Quat::from_rotation_y(0.6)),
+            Joint::new(
+                Vec3::new(0.25, 0.0, 0.0),
+                JointModel::Hinge { axis: Vec3::Y },
+            )
+            .with_rotation(Quat::from_rotation_y(0.6)),
         );
         tree.add_effector(left_elbow, Vec3::new(0.3, 0.0, 0.0));
         tree.effectors[1].rotation = Quat::from_rotation_x(0.7);
@@ -561,7 +585,10 @@ mod tests {
             let p = pose.world[j].translation;
             let s = pose.effector[0];
             let coursework = (target - p).cross(target - s).normalize();
-            assert!(world_axis.distance(coursework) < 1e-5, "{world_axis:?} vs {coursework:?}");
+            assert!(
+                world_axis.distance(coursework) < 1e-5,
+                "{world_axis:?} vs {coursework:?}"
+            );
         }
     }
 
@@ -570,7 +597,10 @@ mod tests {
         // One adaptive joint with two effectors: the axis maximises the gain of both
         // errors, sum_k r_k x e_k.
         let mut tree = Skeleton::default();
-        let joint = tree.add_root(Affine3A::IDENTITY, Joint::new(Vec3::ZERO, JointModel::Adaptive));
+        let joint = tree.add_root(
+            Affine3A::IDENTITY,
+            Joint::new(Vec3::ZERO, JointModel::Adaptive),
+        );
         tree.add_effector(joint, Vec3::X);
         tree.add_effector(joint, Vec3::Y);
         let goals = [
@@ -580,7 +610,11 @@ mod tests {
         let (_, _, jacobian) = built(&tree, &goals);
         let errors = [Vec3A::new(0.0, 0.0, 0.5), Vec3A::new(0.1, 0.0, 0.0)];
         let expected = (Vec3A::X.cross(errors[0]) + Vec3A::Y.cross(errors[1])).normalize();
-        assert!(jacobian.axis[0].distance(expected) < 1e-5, "{} vs {expected}", jacobian.axis[0]);
+        assert!(
+            jacobian.axis[0].distance(expected) < 1e-5,
+            "{} vs {expected}",
+            jacobian.axis[0]
+        );
     }
 
     #[test]
@@ -591,17 +625,26 @@ mod tests {
             .with_joint(Joint::new(Vec3::ZERO, JointModel::Adaptive))
             .with_joint(Joint::new(Vec3::X, JointModel::Adaptive))
             .build();
-        let centimetres = Chain::new(Affine3A::from_scale(Vec3::splat(0.01)), Vec3::new(30.0, 30.0, 0.0))
-            .with_joint(Joint::new(Vec3::ZERO, JointModel::Adaptive))
-            .build();
+        let centimetres = Chain::new(
+            Affine3A::from_scale(Vec3::splat(0.01)),
+            Vec3::new(30.0, 30.0, 0.0),
+        )
+        .with_joint(Joint::new(Vec3::ZERO, JointModel::Adaptive))
+        .build();
         for (chain, targets) in [
-            (&straight, vec![Vec3::new(3.0, 0.0, 0.0), Vec3::new(2.0, 0.0, 0.0), Vec3::X]),
+            (
+                &straight,
+                vec![Vec3::new(3.0, 0.0, 0.0), Vec3::new(2.0, 0.0, 0.0), Vec3::X],
+            ),
             (&centimetres, vec![Vec3::new(0.15, 0.15, 0.0)]),
         ] {
             for target in targets {
                 let (_, _, jacobian) = built(chain, &[Goal::position(target)]);
                 for (axis, column) in jacobian.axis.iter().zip(jacobian.values.chunks(3)) {
-                    assert!(axis.is_finite() && (axis.length() - 1.0).abs() < 1e-5, "{axis}");
+                    assert!(
+                        axis.is_finite() && (axis.length() - 1.0).abs() < 1e-5,
+                        "{axis}"
+                    );
                     assert!(column.iter().all(|v| v.is_finite()));
                 }
             }

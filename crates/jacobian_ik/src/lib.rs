@@ -47,5 +47,5 @@ pub use error::IkError;
 pub use goal::{DEFAULT_ROTATION_WEIGHT, Goal, Pole};
 pub use limits::JointLimits;
 pub use methods::Method;
-pub use skeleton::{Chain, Effector, Joint, JointModel, Skeleton};
+pub use skeleton::{Chain, Effector, Effectors, Joint, JointModel, Joints, Skeleton};
 pub use solver::{SolveOutcome, SolveReport, SolveSettings, Solver};

@@ -11,7 +11,9 @@ use core::f32::consts::PI;
 
 use nalgebra::allocator::Allocator;
 use nalgebra::storage::Storage;
-use nalgebra::{Const, DefaultAllocator, Dim, DimDiff, DimSub, Dyn, OMatrix, U1, Vector, VectorView};
+use nalgebra::{
+    Const, DefaultAllocator, Dim, DimDiff, DimSub, Dyn, OMatrix, U1, Vector, VectorView,
+};
 
 use crate::IkError;
 
@@ -140,7 +142,11 @@ impl Method {
         }
         let n = rows.value();
         let e = VectorView::<f64, R>::from_slice_generic(error, rows, U1);
-        let columns = Columns { rows, n, values: columns };
+        let columns = Columns {
+            rows,
+            n,
+            values: columns,
+        };
         match *self {
             Method::JacobianTranspose { alpha } => {
                 columns.transpose_times(&(e * f64::from(alpha)), delta);
@@ -333,7 +339,8 @@ fn cholesky_solve<R: Dim>(rows: R, g: &mut [f64], b: &mut [f64]) -> bool {
         for k in 0..j {
             d -= g[k * n + j] * g[k * n + j];
         }
-        if !(d > 0.0) {
+        // Not positive, or NaN.
+        if d.is_nan() || d <= 0.0 {
             return false;
         }
         let d = d.sqrt();

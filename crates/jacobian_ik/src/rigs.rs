@@ -579,7 +579,13 @@ mod tests {
         let points = chain.joint_positions();
         assert!((points[1].distance(points[0]) - 0.24).abs() < 0.01);
         assert!((points[2].distance(points[1]) - 0.31).abs() < 0.01);
-        assert!(chain.effector_position(0).distance(rest(KYLE_RIGHT_EFFECTOR)) - 0.02 < 1e-6);
+        assert!(
+            chain
+                .effector_position(0)
+                .distance(rest(KYLE_RIGHT_EFFECTOR))
+                - 0.02
+                < 1e-6
+        );
         let straight_reach = chain.reach(0);
         assert!((0.68..0.72).contains(&straight_reach), "{straight_reach}");
     }

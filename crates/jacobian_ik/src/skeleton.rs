@@ -2,8 +2,15 @@
 //! forward kinematics. A [`Chain`] builds the skeleton of a single path.
 
 use glam::{Affine3A, Mat3A, Quat, Vec3};
+use smallvec::SmallVec;
 
 use crate::{IkError, JointLimits};
+
+/// A skeleton's joints: inline for up to four (a limb), so a skeleton kept per character
+/// is read in one piece.
+pub type Joints = SmallVec<[Joint; 4]>;
+/// A skeleton's effectors: inline for up to two.
+pub type Effectors = SmallVec<[Effector; 2]>;
 
 /// How a joint may rotate, which decides the Jacobian columns it contributes.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -122,8 +129,7 @@ impl Joint {
             return Err(IkError::NonFiniteJoint { joint: index });
         }
         // A collapsed scale or frame leaves nothing below to move.
-        if self.scale.abs().min_element() < 1e-12
-            || self.frame.matrix3.determinant().abs() < 1e-24
+        if self.scale.abs().min_element() < 1e-12 || self.frame.matrix3.determinant().abs() < 1e-24
         {
             return Err(IkError::DegenerateScale { joint: index });
         }
@@ -176,9 +182,9 @@ pub struct Effector {
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct Skeleton {
     /// The joints, every one after its parent.
-    pub joints: Vec<Joint>,
+    pub joints: Joints,
     /// The end effectors.
-    pub effectors: Vec<Effector>,
+    pub effectors: Effectors,
 }
 
 impl Skeleton {
@@ -365,10 +371,7 @@ impl Chain {
     /// The skeleton: each joint under the one before, the first on the base, and one
     /// effector (index 0) on the last joint.
     pub fn build(self) -> Skeleton {
-        let mut skeleton = Skeleton {
-            joints: Vec::with_capacity(self.joints.len()),
-            effectors: Vec::with_capacity(1),
-        };
+        let mut skeleton = Skeleton::default();
         for (index, joint) in self.joints.into_iter().enumerate() {
             match index {
                 0 => skeleton.add_root(self.base, joint),
@@ -422,8 +425,16 @@ mod tests {
         // Rotate the root 90 degrees about Z: the links now point along +Y.
         chain.joints[0].rotation = Quat::from_rotation_z(core::f32::consts::FRAC_PI_2);
         let points = chain.joint_positions();
-        assert_relative_eq!(points[0].to_array()[..], [1.0, 0.0, 0.0][..], epsilon = 1e-6);
-        assert_relative_eq!(points[1].to_array()[..], [1.0, 2.0, 0.0][..], epsilon = 1e-6);
+        assert_relative_eq!(
+            points[0].to_array()[..],
+            [1.0, 0.0, 0.0][..],
+            epsilon = 1e-6
+        );
+        assert_relative_eq!(
+            points[1].to_array()[..],
+            [1.0, 2.0, 0.0][..],
+            epsilon = 1e-6
+        );
         let effector = chain.effector_position(0);
         assert_relative_eq!(effector.to_array()[..], [1.0, 3.0, 0.0][..], epsilon = 1e-6);
         assert_relative_eq!(chain.reach(0), 3.0, epsilon = 1e-6);

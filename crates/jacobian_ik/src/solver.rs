@@ -240,7 +240,9 @@ impl Solver {
         for group in 0..self.roots.len() {
             let root = self.roots[group];
             self.layout.active.clear();
-            self.layout.active.extend(self.root.iter().map(|r| *r == root));
+            self.layout
+                .active
+                .extend(self.root.iter().map(|r| *r == root));
             self.layout.select(skeleton, goals);
             let (used, ended) = match self.solve_group(skeleton, goals, settings, limited) {
                 Ok(result) => result,
@@ -256,10 +258,19 @@ impl Solver {
                 _ => SolveOutcome::Converged,
             };
         }
-        // Every effector's error in the final pose.
-        self.layout.active.clear();
-        self.layout.active.resize(skeleton.effectors.len(), true);
-        measure(skeleton, goals, &self.pose, &self.layout.active, &mut self.errors);
+        // Every effector's error in the final pose (with one group, the group's last
+        // measure already has them all).
+        if self.roots.len() > 1 {
+            self.layout.active.clear();
+            self.layout.active.resize(skeleton.effectors.len(), true);
+            measure(
+                skeleton,
+                goals,
+                &self.pose,
+                &self.layout.active,
+                &mut self.errors,
+            );
+        }
         let (error, angle_error) = self.largest_errors(goals);
         Ok(SolveReport {
             error,
@@ -287,7 +298,13 @@ impl Solver {
                     > self.reach[k]
         });
         let n = skeleton.joints.len();
-        let mut cost = measure(skeleton, goals, &self.pose, &self.layout.active, &mut self.errors);
+        let mut cost = measure(
+            skeleton,
+            goals,
+            &self.pose,
+            &self.layout.active,
+            &mut self.errors,
+        );
         let mut iterations = 0;
         let mut outcome = SolveOutcome::Moving;
         while !self.within(goals, settings, &self.errors) {
@@ -296,7 +313,8 @@ impl Solver {
             }
             iterations += 1;
             self.saved.clear();
-            self.saved.extend(skeleton.joints.iter().map(|j| j.rotation));
+            self.saved
+                .extend(skeleton.joints.iter().map(|j| j.rotation));
             if limited {
                 self.step_from.clear();
                 self.step_from.extend_from_slice(&self.saved);
@@ -347,7 +365,13 @@ impl Solver {
                     joint.rotation = *rotation;
                 }
                 self.pose.evaluate(skeleton);
-                measure(skeleton, goals, &self.pose, &self.layout.active, &mut self.aim);
+                measure(
+                    skeleton,
+                    goals,
+                    &self.pose,
+                    &self.layout.active,
+                    &mut self.aim,
+                );
             }
 
             // Accept the step only if the weighted error shrinks; otherwise halve it.
@@ -471,7 +495,12 @@ impl Solver {
         // rotation vector, not by its largest component).
         self.turn.clear();
         self.turn.resize(self.layout.joints, Vec3A::ZERO);
-        for ((&j, axis), delta) in layout.column_joint.iter().zip(&self.jacobian.axis).zip(&self.delta) {
+        for ((&j, axis), delta) in layout
+            .column_joint
+            .iter()
+            .zip(&self.jacobian.axis)
+            .zip(&self.delta)
+        {
             self.turn[j] += *axis * *delta;
         }
         let largest = layout
@@ -542,7 +571,8 @@ impl Solver {
         if elbow >= skeleton.joints.len() || !layout.moves(k, elbow) {
             return None;
         }
-        let only_this = |j: usize| (0..skeleton.effectors.len()).all(|o| o == k || !layout.moves(o, j));
+        let only_this =
+            |j: usize| (0..skeleton.effectors.len()).all(|o| o == k || !layout.moves(o, j));
         let mut limb = None;
         let mut joint = skeleton.joints[elbow].parent;
         while let Some(j) = joint
@@ -613,7 +643,13 @@ impl Solver {
         self.pose.evaluate(skeleton);
         self.layout.active.clear();
         self.layout.active.resize(skeleton.effectors.len(), true);
-        measure(skeleton, goals, &self.pose, &self.layout.active, &mut self.errors);
+        measure(
+            skeleton,
+            goals,
+            &self.pose,
+            &self.layout.active,
+            &mut self.errors,
+        );
         Ok(self.largest_errors(goals))
     }
 
@@ -665,19 +701,21 @@ impl Solver {
         self.layout.active.resize(skeleton.effectors.len(), true);
         self.layout.select(skeleton, goals);
         self.pose.evaluate(skeleton);
-        measure(skeleton, goals, &self.pose, &self.layout.active, &mut self.aim);
+        measure(
+            skeleton,
+            goals,
+            &self.pose,
+            &self.layout.active,
+            &mut self.aim,
+        );
         self.jacobian
             .build(skeleton, &self.pose, &self.layout, goals, &self.aim, None);
         let (layout, jacobian, pose) = (&self.layout, &self.jacobian, &self.pose);
         Ok(layout.column_joint.iter().enumerate().map(move |(c, &j)| {
             let axis = (pose.parent_world[j].matrix3 * jacobian.axis[c]).normalize_or_zero();
             let k = (0..goals.len()).find(|&k| layout.moves(k, j)).unwrap_or(0);
-            let column = jacobian.position_column(
-                layout.rows,
-                c,
-                layout.row[k],
-                goals[k].position_weight,
-            );
+            let column =
+                jacobian.position_column(layout.rows, c, layout.row[k], goals[k].position_weight);
             (j, axis.into(), column.into())
         }))
     }

@@ -1,0 +1,178 @@
+//! Scale in a whole Bevy frame: N robots in an `App` with `TransformPlugin`, each right
+//! arm chasing its own target that moves a given distance a frame. The IK time is the
+//! median frame of the app with `KinematicsPlugin` minus the median frame of the same
+//! app without it, measured interleaved, so everything the IK costs counts: its
+//! systems, their scheduling, and the propagation of the joints it moved.
+
+use std::process::Command;
+use std::time::Instant;
+
+use bevy_app::prelude::*;
+use bevy_ecs::prelude::*;
+use bevy_jacobian_ik::kyle::spawn_kyle_skeleton;
+use bevy_jacobian_ik::{IkState, IkStatus};
+use bevy_tasks::{ComputeTaskPool, TaskPoolBuilder};
+use bevy_transform::TransformPlugin;
+use bevy_transform::components::Transform;
+use glam::Vec3;
+
+use crate::Options;
+use crate::harness::summarize;
+
+const START: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
+/// Radius of each target's circle, metres.
+const RADIUS: f32 = 0.05;
+
+/// The plugin as this version of the crate adds it.
+fn add_ik(app: &mut App) {
+    app.add_plugins(bevy_jacobian_ik::KinematicsPlugin::default());
+}
+
+/// Each target's start and phase; the frame number.
+#[derive(Resource)]
+struct Targets {
+    targets: Vec<(Entity, Vec3, f32)>,
+    /// Radians of the circle per frame.
+    speed: f32,
+    frame: u32,
+}
+
+/// Moves every target along its circle, `RADIUS * speed` metres a frame.
+fn move_targets(mut targets: ResMut<Targets>, mut transforms: Query<&mut Transform>) {
+    let targets = &mut *targets;
+    targets.frame += 1;
+    let angle = targets.frame as f32 * targets.speed;
+    for (target, start, phase) in &targets.targets {
+        if let Ok(mut transform) = transforms.get_mut(*target) {
+            let wobble = Vec3::new((angle + phase).cos(), (angle + phase).sin(), 0.0) * RADIUS;
+            transform.translation = *start + wobble;
+        }
+    }
+}
+
+/// The scene: `robots` Kyle robots on a grid, each with its right arm's chain.
+fn app(robots: usize, speed: f32, ik: bool) -> App {
+    let mut app = App::new();
+    app.add_plugins(TransformPlugin);
+    if ik {
+        add_ik(&mut app);
+    }
+    let mut targets = Vec::with_capacity(robots);
+    let side = (robots as f64).sqrt().ceil() as usize;
+    let world = app.world_mut();
+    for i in 0..robots {
+        let origin = Vec3::new((i % side) as f32 * 2.0, 0.0, (i / side) as f32 * 2.0);
+        let robot = world.spawn(Transform::from_translation(origin)).id();
+        let mut commands = world.commands();
+        let skeleton = spawn_kyle_skeleton(&mut commands, robot);
+        world.flush();
+        let phase = i as f32 * 0.7;
+        let start = origin + START;
+        let target = world
+            .spawn(Transform::from_translation(
+                start + Vec3::new(phase.cos(), phase.sin(), 0.0) * RADIUS,
+            ))
+            .id();
+        targets.push((target, start, phase));
+        world.spawn(skeleton.right_arm_chain(target));
+    }
+    app.insert_resource(Targets {
+        targets,
+        speed,
+        frame: 0,
+    })
+    .add_systems(Update, move_targets);
+    app
+}
+
+pub fn run(options: &Options, millimetres: f32) {
+    let mode = format!("frame-{millimetres}");
+    let Some(threads) = options.threads else {
+        println!(
+            "## A whole frame in Bevy: N robots, each right arm chasing a target {millimetres} mm a frame (`-- {mode}`)\n"
+        );
+        println!(
+            "An `App` with `TransformPlugin`; the IK time is the median frame with `KinematicsPlugin` minus the median frame without it (interleaved frames of the two apps), so scheduling and the propagation of the moved joints count. Tolerance 1 mm, Levenberg-Marquardt; `threads` is the size of Bevy's compute pool.\n"
+        );
+        println!(
+            "| threads | chains | IK time per frame | frame with IK | frame without | iterations per chain per frame |"
+        );
+        println!("|---|---|---|---|---|---|");
+        let exe = std::env::current_exe().expect("own path");
+        for threads in [1usize, 2] {
+            let mut args = vec![mode.clone(), "--threads".into(), threads.to_string()];
+            if options.smoke {
+                args.push("--smoke".into());
+            }
+            let output = Command::new(&exe)
+                .args(&args)
+                .output()
+                .expect("run the frame child");
+            print!("{}", String::from_utf8_lossy(&output.stdout));
+            if !output.status.success() {
+                eprintln!(
+                    "frame child failed: {}",
+                    String::from_utf8_lossy(&output.stderr)
+                );
+                std::process::exit(1);
+            }
+        }
+        println!();
+        return;
+    };
+    ComputeTaskPool::get_or_init(|| TaskPoolBuilder::new().num_threads(threads).build());
+    let sizes: &[usize] = if options.smoke {
+        &[100]
+    } else {
+        &[1_000, 10_000]
+    };
+    for &robots in sizes {
+        measure(threads, robots, millimetres, options.smoke);
+    }
+}
+
+fn measure(threads: usize, robots: usize, millimetres: f32, smoke: bool) {
+    let speed = millimetres * 1e-3 / RADIUS;
+    let mut with = app(robots, speed, true);
+    let mut without = app(robots, speed, false);
+    let (warm_up, frames) = if smoke { (5, 10) } else { (30, 150) };
+    let mut times = (Vec::with_capacity(frames), Vec::with_capacity(frames));
+    let mut iterations = 0u64;
+    let mut statuses = with.world_mut().query::<&IkStatus>();
+    for frame in 0..(warm_up + frames) {
+        let start = Instant::now();
+        with.update();
+        let ik = start.elapsed().as_secs_f64();
+        let start = Instant::now();
+        without.update();
+        let plain = start.elapsed().as_secs_f64();
+        if frame >= warm_up {
+            times.0.push(ik);
+            times.1.push(plain);
+            iterations += statuses
+                .iter(with.world())
+                .map(|s| u64::from(s.iterations))
+                .sum::<u64>();
+        }
+    }
+    let converged = statuses
+        .iter(with.world())
+        .filter(|s| s.state == IkState::Converged)
+        .count();
+    assert!(
+        converged * 100 >= robots * 99,
+        "{converged} of {robots} chains on target"
+    );
+    let (with, without) = (summarize(&mut times.0), summarize(&mut times.1));
+    println!(
+        "| {threads} | {robots} | {:.3} ms | {:.3} ms ({:.3}-{:.3}) | {:.3} ms ({:.3}-{:.3}) | {:.2} |",
+        (with.median - without.median) * 1e3,
+        with.median * 1e3,
+        with.p10 * 1e3,
+        with.p90 * 1e3,
+        without.median * 1e3,
+        without.p10 * 1e3,
+        without.p90 * 1e3,
+        iterations as f64 / (frames * robots) as f64,
+    );
+}
