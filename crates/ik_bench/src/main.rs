@@ -3,7 +3,7 @@
 //! ```text
 //! cargo run --release -p ik_bench -- all          # everything, a few minutes
 //! cargo run --release -p ik_bench -- all --smoke  # a few targets and frames (CI)
-//! cargo run --release -p ik_bench -- kernel | convergence | tree | peers | scale | scale-trees [--threads N]
+//! cargo run --release -p ik_bench -- kernel | convergence | tree | peers | scale | scale-trees | frame-MM [--threads N]
 //! ```
 //!
 //! Timing: every figure is the median of many samples after a warm-up, with the 10th
@@ -12,6 +12,7 @@
 
 mod frame;
 mod harness;
+mod limb;
 mod peers;
 mod rapier;
 mod scale;
@@ -83,10 +84,12 @@ fn main() {
             peers::run(&options);
             scale::run(&options, scale::Kind::Chains);
             scale::run(&options, scale::Kind::Trees);
+            frame::run(&options, 4.5);
+            frame::run(&options, 1.5);
         }
         other => {
             eprintln!(
-                "unknown mode {other}: kernel, convergence, tree, peers, scale, scale-trees or all"
+                "unknown mode {other}: kernel, convergence, tree, peers, scale, scale-trees, frame-MM or all"
             );
             std::process::exit(2);
         }

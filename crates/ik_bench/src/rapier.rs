@@ -9,7 +9,7 @@ use rapier3d::dynamics::{
 };
 use rapier3d::math::{DVector, Pose, Rotation, Vector};
 
-use crate::peers::{Hinge, line};
+use crate::limb::{Hinge, line};
 
 fn vector(v: Vec3) -> Vector {
     Vector::new(v.x, v.y, v.z)
