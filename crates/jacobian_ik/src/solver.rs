@@ -261,15 +261,7 @@ impl Solver {
         // Every effector's error in the final pose (with one group, the group's last
         // measure already has them all).
         if self.roots.len() > 1 {
-            self.layout.active.clear();
-            self.layout.active.resize(skeleton.effectors.len(), true);
-            measure(
-                skeleton,
-                goals,
-                &self.pose,
-                &self.layout.active,
-                &mut self.errors,
-            );
+            self.measure_all(skeleton, goals);
         }
         let (error, angle_error) = self.largest_errors(goals);
         Ok(SolveReport {
@@ -641,6 +633,12 @@ impl Solver {
         check_goals(skeleton, goals)?;
         self.pose.prepare(skeleton);
         self.pose.evaluate(skeleton);
+        self.measure_all(skeleton, goals);
+        Ok(self.largest_errors(goals))
+    }
+
+    /// Every effector's errors in the evaluated pose, into `errors` (all made active).
+    fn measure_all(&mut self, skeleton: &Skeleton, goals: &[Goal]) {
         self.layout.active.clear();
         self.layout.active.resize(skeleton.effectors.len(), true);
         measure(
@@ -650,7 +648,6 @@ impl Solver {
             &self.layout.active,
             &mut self.errors,
         );
-        Ok(self.largest_errors(goals))
     }
 
     /// The largest position and angle errors in `errors` of the effectors that count.
