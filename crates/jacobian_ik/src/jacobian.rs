@@ -252,12 +252,19 @@ impl Jacobian {
                 }
             };
             let free = !locked.is_some_and(|locked| locked[j]);
+            // A rotation axis is a pseudovector: under a mirrored parent frame (negative
+            // determinant) the world turns the other way about the mapped axis.
+            let handedness = if oriented && linear.determinant() < 0.0 {
+                -1.0
+            } else {
+                1.0
+            };
             for axis in &axes[..dofs] {
                 self.axis[c] = *axis;
                 if free {
                     let column = &mut self.values[c * rows..(c + 1) * rows];
                     let angular = if oriented {
-                        (linear * *axis).normalize_or_zero()
+                        (linear * *axis).normalize_or_zero() * handedness
                     } else {
                         Vec3A::ZERO
                     };
@@ -478,11 +485,26 @@ mod tests {
         }
     }
 
+    /// Mirrored bases (negative scale, as mirrored rigs and some exporters leave them):
+    /// a reflection, and a rotated, uniformly scaled reflection.
+    fn mirrored_bases() -> [Affine3A; 2] {
+        [
+            Affine3A::from_scale(Vec3::new(-1.0, 1.0, 1.0)),
+            Affine3A::from_scale_rotation_translation(
+                Vec3::new(0.5, -0.5, 0.5),
+                Quat::from_euler(glam::EulerRot::XYZ, 0.2, -0.7, 0.4),
+                Vec3::new(3.0, 1.0, -2.0),
+            ),
+        ]
+    }
+
     #[test]
     fn angular_columns_match_finite_differences_of_the_effector_rotation() {
-        // Bases without shear (rotation and uniform scale), where the angular column is
-        // exact (the scaled joint is made uniform here for the same reason).
-        for base in &bases()[..2] {
+        // Bases without shear (rotation and uniform scale, mirrored or not), where the
+        // angular column is exact (the scaled joint is made uniform here for the same
+        // reason).
+        let bases = bases();
+        for base in bases[..2].iter().chain(&mirrored_bases()) {
             for model in &MODELS[1..] {
                 let mut chain = arm(*model, *base);
                 chain.joints[1].scale = Vec3::splat(1.3);
@@ -539,6 +561,20 @@ mod tests {
         tree.add_effector(left_elbow, Vec3::new(0.3, 0.0, 0.0));
         tree.effectors[1].rotation = Quat::from_rotation_x(0.7);
         tree
+    }
+
+    #[test]
+    fn tree_columns_match_finite_differences_with_a_mirrored_arm() {
+        // The left arm hangs in a mirrored frame: its rotation rows turn the other way.
+        let mut tree = two_arms();
+        let left = 4;
+        tree.joints[left].frame *= Affine3A::from_scale(Vec3::new(-1.0, 1.0, 1.0));
+        tree.validate().unwrap();
+        let goals = [
+            Goal::position(Vec3::new(-0.6, 1.1, 0.3)),
+            Goal::position(Vec3::new(0.5, 1.5, 0.2)).with_rotation(Quat::from_rotation_y(1.0), 1.0),
+        ];
+        check_against_finite_differences(&tree, &goals, 5e-3);
     }
 
     #[test]

@@ -201,6 +201,41 @@ fn orientation_goals_are_met_with_the_position_on_the_seven_joint_arm() {
 }
 
 #[test]
+fn orientation_goals_are_met_under_a_mirrored_base() {
+    // Mirrored rigs (negative scale at the base, as some exporters leave them) meet
+    // position and orientation goals as the unmirrored arm does (100 of 100).
+    for mirror in [Vec3::new(-1.0, 1.0, 1.0), Vec3::new(0.8, -0.8, 0.8)] {
+        let mut rest = seven_joint_arm();
+        rest.joints[0].frame *= Affine3A::from_scale(mirror);
+        let mut random = SplitMix64::new(22);
+        let mut solver = Solver::default();
+        let settings = SolveSettings {
+            max_iterations: 200,
+            ..SolveSettings::default()
+        };
+        let count = 100;
+        let mut reached = 0;
+        for _ in 0..count {
+            let posed = random_pose(&rest, core::f32::consts::PI, &mut random);
+            let goal = Goal::position(posed.effector_position(0))
+                .with_rotation(posed.effector_rotation(0), 0.2);
+            let mut arm = rest.clone();
+            let report = solver.solve(&mut arm, &[goal], &settings).unwrap();
+            if report.outcome == SolveOutcome::Converged {
+                let angle = arm
+                    .effector_rotation(0)
+                    .angle_between(posed.effector_rotation(0));
+                assert!(arm.effector_position(0).distance(goal.position) <= 1.01e-3);
+                assert!(angle <= settings.angular_tolerance * 1.5, "{angle}");
+                reached += 1;
+            }
+        }
+        println!("mirror {mirror}: {reached} / {count}");
+        assert!(reached >= 99, "mirror {mirror}: {reached} / {count}");
+    }
+}
+
+#[test]
 fn the_elbow_bends_towards_the_pole_and_never_flips() {
     let rest = kyle_right_arm(JointModel::Ball);
     let shoulder = rest.joint_positions()[0];

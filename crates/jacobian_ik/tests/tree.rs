@@ -210,9 +210,9 @@ fn weights_decide_which_hand_wins_when_both_cannot() {
     );
 }
 
-#[test]
-fn orientation_goals_on_both_hands() {
-    let rest = kyle_arms_tree(JointModel::Ball, true);
+/// Solves 50 random reachable position and orientation goals for both hands of `rest`;
+/// returns how many met both goals.
+fn both_hands_with_orientation(rest: &Skeleton) -> usize {
     let mut random = SplitMix64::new(23);
     let mut solver = Solver::default();
     let count = 50;
@@ -245,8 +245,34 @@ fn orientation_goals_on_both_hands() {
             reached += 1;
         }
     }
-    println!("both hands with orientation: {reached}/{count}");
-    assert!(reached >= 45, "{reached}/{count}");
+    reached
+}
+
+#[test]
+fn orientation_goals_on_both_hands() {
+    let reached = both_hands_with_orientation(&kyle_arms_tree(JointModel::Ball, true));
+    println!("both hands with orientation: {reached}/50");
+    assert!(reached >= 45, "{reached}/50");
+}
+
+#[test]
+fn orientation_goals_on_both_hands_of_a_mirrored_rig() {
+    // A rig mirrored at its root (negative scale, as some exporters leave it), and one
+    // whose left arm alone hangs in a mirrored frame.
+    let mut mirrored = kyle_arms_tree(JointModel::Ball, true);
+    mirrored.joints[0].frame *= Affine3A::from_scale(Vec3::new(-1.0, 1.0, 1.0));
+    let mut left_mirrored = kyle_arms_tree(JointModel::Ball, true);
+    let left = left_mirrored
+        .joints
+        .iter()
+        .rposition(|joint| joint.parent == Some(0))
+        .unwrap();
+    left_mirrored.joints[left].frame *= Affine3A::from_scale(Vec3::new(1.0, 1.0, -1.0));
+    for (label, rest) in [("mirrored", mirrored), ("left arm mirrored", left_mirrored)] {
+        let reached = both_hands_with_orientation(&rest);
+        println!("{label}: both hands with orientation: {reached}/50");
+        assert!(reached >= 45, "{label}: {reached}/50");
+    }
 }
 
 #[test]
