@@ -14,9 +14,12 @@ use glam::{EulerRot, Quat, Vec3};
 /// assert!(q.abs_diff_eq(Quat::from_rotation_x(core::f32::consts::FRAC_PI_2), 1e-6));
 /// ```
 pub fn rotation_from_angles(degrees: Vec3) -> Quat {
-    let qx = Quat::from_rotation_x(degrees.x.to_radians());
-    let qy = Quat::from_rotation_y(degrees.y.to_radians());
-    let qz = Quat::from_rotation_z(degrees.z.to_radians());
+    // Whole turns first: the remainder is exact in `f32`, while radians of a large angle
+    // are not (1e9 degrees would turn by -109.8 instead of 280).
+    let radians = |degrees: f32| (degrees % 360.0).to_radians();
+    let qx = Quat::from_rotation_x(radians(degrees.x));
+    let qy = Quat::from_rotation_y(radians(degrees.y));
+    let qz = Quat::from_rotation_z(radians(degrees.z));
     qz * qy * qx
 }
 
@@ -49,6 +52,26 @@ mod tests {
             * Quat::from_rotation_y(45f32.to_radians())
             * Quat::from_rotation_z(60f32.to_radians());
         assert!((xyz * Vec3::Y).distance(q * Vec3::Y) > 0.1);
+    }
+
+    #[test]
+    fn large_angles_turn_by_their_remainder_of_whole_turns() {
+        for (large, small) in [
+            (1e9, 280.0),
+            (-1e9, -280.0),
+            (3600.5, 0.5),
+            (1e20, 1e20 % 360.0),
+            (720.0 + 45.0, 45.0),
+        ] {
+            for axis in [Vec3::X, Vec3::Y, Vec3::Z] {
+                let q = rotation_from_angles(axis * large);
+                let expected = rotation_from_angles(axis * small);
+                assert!(
+                    q.abs_diff_eq(expected, 1e-6) || q.abs_diff_eq(-expected, 1e-6),
+                    "{large} degrees about {axis}: {q} instead of {expected}"
+                );
+            }
+        }
     }
 
     #[test]
