@@ -672,6 +672,10 @@ pub enum IkState {
     Unreachable,
     /// `IkChain::enabled` is false.
     Disabled,
+    /// Nothing to solve: the blend weight, or every effector's weight, is 0. The joints
+    /// are left as they are; the errors are the effectors' real distances and angles to
+    /// their targets.
+    Idle,
     /// The chain cannot be solved; its joints were left as they were.
     Invalid(IkInvalid),
 }
@@ -698,8 +702,10 @@ pub enum IkInvalid {
     /// The target position is NaN or infinite.
     NonFiniteTarget,
     /// This joint (or its ancestors, or the effector offset) has a NaN or infinite
-    /// transform, or a zero scale or axis.
+    /// transform, or a zero scale.
     BadTransform(Entity),
+    /// This joint's hinge axis ([`IkJointModel::Hinge`]) is zero, NaN or infinite.
+    DegenerateAxis(Entity),
     /// The end effector sits on this tip joint, which therefore cannot move it.
     ZeroLengthBone(Entity),
     /// A parameter is out of range.
@@ -745,6 +751,9 @@ impl fmt::Display for IkInvalid {
             }
             IkInvalid::BadTransform(e) => {
                 write!(f, "{e} has a non-finite or degenerate transform")
+            }
+            IkInvalid::DegenerateAxis(e) => {
+                write!(f, "the hinge axis of joint {e} is zero or not finite")
             }
             IkInvalid::ZeroLengthBone(e) => {
                 write!(

@@ -278,13 +278,14 @@ pub(crate) fn invalid(error: IkError, entities: &[Entity]) -> IkInvalid {
         IkError::NonFiniteJoint { joint } | IkError::DegenerateScale { joint } => {
             IkInvalid::BadTransform(entity(joint))
         }
+        IkError::DegenerateAxis { joint } => IkInvalid::DegenerateAxis(entity(joint)),
         IkError::ZeroLengthBone { joint } => IkInvalid::ZeroLengthBone(entity(joint)),
         IkError::InvalidParameter { name, requirement } => IkInvalid::InvalidParameter {
-            // The component calls the solver's `max_iterations` `iterations`.
-            name: if name == "max_iterations" {
-                "iterations"
-            } else {
-                name
+            // The components' names for the solver's parameters.
+            name: match name {
+                "max_iterations" => "iterations",
+                "rotation_weight" => "orientation weight",
+                other => other,
             },
             requirement,
         },

@@ -216,6 +216,13 @@ fn solve(
     cache: &mut IkCache,
     solver: &mut Solver,
 ) -> Result<IkStatus, IkInvalid> {
+    let idle = settings.weight == 0.0
+        || cache.goals.iter().all(|goal| {
+            goal.position_weight == 0.0 && (goal.rotation.is_none() || goal.rotation_weight == 0.0)
+        });
+    if idle {
+        return idle_status(cache, solver);
+    }
     let solve_settings = settings.solve_settings();
     let report = solver
         .solve(&mut cache.skeleton, &cache.goals, &solve_settings)
@@ -256,6 +263,29 @@ fn solve(
             SolveOutcome::Moving => IkState::Moving,
             SolveOutcome::Stalled => IkState::Unreachable,
         },
+    })
+}
+
+/// The status of a solve with nothing to do: every effector's real errors, measured on
+/// the gathered pose, which is not written.
+fn idle_status(cache: &mut IkCache, solver: &mut Solver) -> Result<IkStatus, IkInvalid> {
+    solver
+        .measure(&cache.skeleton, &cache.goals)
+        .map_err(|e| invalid(e, &cache.entities))?;
+    cache.pending_write = false;
+    cache.errors.clear();
+    cache.errors.extend(solver.effector_errors());
+    let (error, angle_error) = cache
+        .errors
+        .iter()
+        .fold((0.0f32, 0.0f32), |(d, a), (distance, angle)| {
+            (d.max(*distance), a.max(*angle))
+        });
+    Ok(IkStatus {
+        error,
+        angle_error,
+        iterations: 0,
+        state: IkState::Idle,
     })
 }
 

@@ -846,14 +846,18 @@ fn weight_blends_the_ik_pose_over_the_animated_pose() {
             scene.status(),
         )
     };
-    let (animated, _, _, untouched) = run(0.0);
-    let (full, fingertip, target, status) = run(1.0);
+    let (animated, untouched_tip, target, untouched) = run(0.0);
+    let (full, fingertip, _, status) = run(1.0);
     let (half, _, _, blended) = run(0.5);
     assert_eq!(animated[0], Quat::from_rotation_z(-0.3));
     assert_eq!(animated[1], Quat::from_rotation_x(0.4));
+    // Weight 0 solves nothing and says so, with the hand's real distance.
+    assert_eq!(untouched.state, IkState::Idle);
+    assert_eq!(untouched.iterations, 0);
+    assert!((untouched.error - untouched_tip.distance(target)).abs() < 1e-5);
     // Every frame starts from the animated pose, so the solve is the same whatever the
     // weight.
-    assert_eq!(untouched.iterations, blended.iterations);
+    assert_eq!(status.iterations, blended.iterations);
     assert!(fingertip.distance(target) < 1e-3);
     assert_eq!(status.state, IkState::Converged);
     // Half the IK on top of the animation, every frame: the slerp halfway.
@@ -905,6 +909,36 @@ fn bad_poles_weights_and_limits_are_rejected() {
             name: "pole joint",
             requirement: "the index of one of the effector's joints after the first",
         },
+    );
+    // A bad orientation weight is named after the component's field.
+    assert_rejected(
+        |scene| scene.chain_mut().effector.orientation = IkOrientation::MatchTarget { weight: -1.0 },
+        |_| IkInvalid::InvalidParameter {
+            name: "orientation weight",
+            requirement: "finite and at least 0",
+        },
+    );
+    // A zero or NaN hinge axis is named as such, with its joint.
+    for axis in [Vec3::ZERO, Vec3::new(f32::NAN, 0.0, 1.0)] {
+        assert_rejected(
+            move |scene| {
+                let elbow = scene.joint(rigs::KYLE_RIGHT_ARM[1]);
+                scene
+                    .app
+                    .world_mut()
+                    .entity_mut(elbow)
+                    .insert(IkJoint(IkJointModel::Hinge { axis }));
+            },
+            |scene| IkInvalid::DegenerateAxis(scene.joint(rigs::KYLE_RIGHT_ARM[1])),
+        );
+    }
+    // A base whose scale collapses (the shoulder above the chain) leaves nothing to move.
+    assert_rejected(
+        |scene| {
+            let shoulder = scene.joint("Right_Shoulder_Joint_01");
+            scene.transform_mut(shoulder).scale = Vec3::ZERO;
+        },
+        |scene| IkInvalid::BadTransform(scene.joint(rigs::KYLE_RIGHT_ARM[0])),
     );
     assert_rejected(
         |scene| scene.chain_mut().settings.weight = 1.5,

@@ -376,6 +376,35 @@ fn a_weightless_effector_with_an_orientation_goal_is_out_of_the_solve() {
     }
 }
 
+#[test]
+fn a_tree_whose_effectors_all_weigh_nothing_is_idle_with_its_real_errors() {
+    let mut scene = scene(4, [RIGHT, LEFT]);
+    let rest = scene.rotations();
+    for effector in &mut scene.tree_mut().effectors {
+        effector.weight = 0.0;
+    }
+    scene.run(3);
+    let tips = scene.fingertips();
+    let status = scene.status();
+    assert_eq!(status.state, IkState::Idle, "{status:?}");
+    assert_eq!(status.iterations, 0);
+    // Nothing moved, and the errors are the hands' real distances (0.37 m and more).
+    assert_eq!(scene.rotations(), rest);
+    let real = [tips[0].distance(RIGHT), tips[1].distance(LEFT)];
+    let errors = scene.errors();
+    for (error, real) in errors.iter().zip(real) {
+        assert!((error - real).abs() < 1e-5, "{errors:?} vs {real}");
+    }
+    assert!(real.iter().all(|d| *d > 0.3), "{real:?}");
+    assert!((status.error - real[0].max(real[1])).abs() < 1e-5, "{status:?}");
+
+    // Weight back on one hand: solved again.
+    scene.tree_mut().effectors[0].weight = 1.0;
+    scene.run(5);
+    assert_eq!(scene.status().state, IkState::Converged);
+    assert!(scene.fingertips()[0].distance(RIGHT) < 1e-3);
+}
+
 fn assert_rejected(edit: impl FnOnce(&mut Scene), reason: impl FnOnce(&Scene) -> IkInvalid) {
     let mut scene = scene(4, [RIGHT, LEFT]);
     scene.app.update();

@@ -560,6 +560,7 @@ fn describe(status: &IkStatus) -> (String, egui::Color32) {
             egui::Color32::from_rgb(255, 140, 60),
         ),
         IkState::Disabled => ("disabled".into(), egui::Color32::GRAY),
+        IkState::Idle => ("weight 0: not solving".into(), egui::Color32::GRAY),
         IkState::Pending => ("not solved yet".into(), egui::Color32::GRAY),
         IkState::Invalid(reason) => (invalid_text(reason), egui::Color32::LIGHT_RED),
     }

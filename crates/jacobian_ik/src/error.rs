@@ -14,8 +14,13 @@ pub enum IkError {
     NonFiniteBase,
     /// The end effector offset is NaN or infinite.
     NonFiniteEffector,
-    /// A joint's transform (or hinge axis) is NaN, infinite, or a zero axis.
+    /// A joint's transform is NaN or infinite (or its rotation is zero).
     NonFiniteJoint {
+        /// Index of the joint in the chain.
+        joint: usize,
+    },
+    /// A hinge joint's axis is zero, NaN or infinite.
+    DegenerateAxis {
         /// Index of the joint in the chain.
         joint: usize,
     },
@@ -49,7 +54,10 @@ impl fmt::Display for IkError {
             IkError::NonFiniteBase => write!(f, "the chain's base transform is not finite"),
             IkError::NonFiniteEffector => write!(f, "the end effector offset is not finite"),
             IkError::NonFiniteJoint { joint } => {
-                write!(f, "joint {joint} has a non-finite transform or axis")
+                write!(f, "joint {joint} has a non-finite transform")
+            }
+            IkError::DegenerateAxis { joint } => {
+                write!(f, "the hinge axis of joint {joint} is zero or not finite")
             }
             IkError::DegenerateScale { joint } => write!(f, "joint {joint} has a zero scale"),
             IkError::ZeroLengthBone { joint } => {

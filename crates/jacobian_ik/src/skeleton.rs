@@ -123,10 +123,12 @@ impl Joint {
         if !(self.translation.is_finite()
             && self.rotation.is_finite()
             && self.rotation.length_squared() > 1e-12
-            && self.scale.is_finite()
-            && axis_ok)
+            && self.scale.is_finite())
         {
             return Err(IkError::NonFiniteJoint { joint: index });
+        }
+        if !axis_ok {
+            return Err(IkError::DegenerateAxis { joint: index });
         }
         // A collapsed scale or frame leaves nothing below to move.
         if self.scale.abs().min_element() < 1e-12 || self.frame.matrix3.determinant().abs() < 1e-24

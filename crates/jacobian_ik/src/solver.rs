@@ -91,6 +91,8 @@ pub struct SolveReport {
     pub outcome: SolveOutcome,
 }
 
+/// An aim goal's eye this close to its effector (in the joint's local units) is on it.
+const ON_EYE: f32 = 1e-6;
 /// A step whose error shrinks by less than this fraction counts as no progress.
 const STALL_FRACTION: f32 = 1e-5;
 /// How many times a step that made the error worse is halved before giving up.
@@ -752,6 +754,17 @@ fn check_goals(skeleton: &Skeleton, goals: &[Goal]) -> Result<(), IkError> {
             name: "goals",
             requirement: "one per effector",
         });
+    }
+    // An eye on its effector has no line of sight to turn.
+    for (goal, effector) in goals.iter().zip(&skeleton.effectors) {
+        if let Some(eye) = goal.aim_from
+            && (effector.offset - eye).length_squared() <= ON_EYE * ON_EYE
+        {
+            return Err(IkError::InvalidParameter {
+                name: "aim_from",
+                requirement: "away from the effector (the line of sight runs from the eye through it)",
+            });
+        }
     }
     Ok(())
 }

@@ -372,6 +372,38 @@ fn bad_input_is_rejected_and_the_tree_kept() {
             ..
         })
     ));
+    // An aim goal whose eye is on its effector: no line of sight.
+    let mut blind = good;
+    blind[0].aim_from = Some(rest.effectors[0].offset);
+    check(
+        &mut tree,
+        &blind,
+        IkError::InvalidParameter {
+            name: "aim_from",
+            requirement: "away from the effector (the line of sight runs from the eye through it)",
+        },
+        &mut solver,
+    );
+    // A zero or NaN hinge axis is named as such.
+    for axis in [Vec3::ZERO, Vec3::new(f32::NAN, 1.0, 0.0)] {
+        let mut hinge = rest.clone();
+        hinge.joints[2].model = JointModel::Hinge { axis };
+        check(
+            &mut hinge,
+            &good,
+            IkError::DegenerateAxis { joint: 2 },
+            &mut solver,
+        );
+    }
+    // A base whose scale collapses to zero leaves nothing to move.
+    let mut collapsed = rest.clone();
+    collapsed.joints[0].frame *= Affine3A::from_scale(Vec3::ZERO);
+    check(
+        &mut collapsed,
+        &good,
+        IkError::DegenerateScale { joint: 0 },
+        &mut solver,
+    );
     let mut on_joint = rest.clone();
     on_joint.effectors[0].offset = Vec3::ZERO;
     check(
