@@ -706,6 +706,10 @@ pub enum IkInvalid {
     BadTransform(Entity),
     /// This joint's hinge axis ([`IkJointModel::Hinge`]) is zero, NaN or infinite.
     DegenerateAxis(Entity),
+    /// This joint's parent changed, so the component now names other joints than the
+    /// ones it was solving (a tip-and-ancestors chain would turn the new parent). Edit
+    /// the component (or touch it with `set_changed`) to solve the joints it now names.
+    HierarchyChanged(Entity),
     /// The end effector sits on this tip joint, which therefore cannot move it.
     ZeroLengthBone(Entity),
     /// A parameter is out of range.
@@ -752,6 +756,10 @@ impl fmt::Display for IkInvalid {
             IkInvalid::BadTransform(e) => {
                 write!(f, "{e} has a non-finite or degenerate transform")
             }
+            IkInvalid::HierarchyChanged(e) => write!(
+                f,
+                "the parent of joint {e} changed, so the component names other joints now; edit it to solve them"
+            ),
             IkInvalid::DegenerateAxis(e) => {
                 write!(f, "the hinge axis of joint {e} is zero or not finite")
             }

@@ -42,17 +42,30 @@ pub(crate) fn gather(
             });
         }
     }
+    if changed {
+        // An edit of the component accepts whatever joints it now names.
+        cache.moved_joint = None;
+    }
+    if let Some(joint) = cache.moved_joint {
+        return Err(IkInvalid::HierarchyChanged(joint));
+    }
     if changed || !cache.resolved {
         resolve(effectors, cache, hierarchy)?;
     }
     match pose(owner, effectors, settings, cache, hierarchy) {
-        Err(PoseError::Stale) => {
+        Err(PoseError::Stale(joint)) => {
+            // The hierarchy changed under the joints. The same joints (a limb moved to
+            // another body) solve on; other ones (a tip-and-ancestors chain that would
+            // now turn some new, unrelated parent) wait for the component to be edited.
+            let before = cache.entities.clone();
             resolve(effectors, cache, hierarchy)?;
+            if cache.entities != before {
+                cache.moved_joint = Some(joint);
+                return Err(IkInvalid::HierarchyChanged(joint));
+            }
             pose(owner, effectors, settings, cache, hierarchy).map_err(|error| match error {
                 PoseError::Invalid(reason) => reason,
-                PoseError::Stale => {
-                    IkInvalid::NotAnAncestorLine(cache.entities.first().copied().unwrap_or(owner))
-                }
+                PoseError::Stale(joint) => IkInvalid::HierarchyChanged(joint),
             })
         }
         Err(PoseError::Invalid(reason)) => Err(reason),
@@ -62,8 +75,8 @@ pub(crate) fn gather(
 
 /// Why this frame's pose could not be gathered.
 enum PoseError {
-    /// A joint's parent is not the one it had when the joints were resolved.
-    Stale,
+    /// This joint's parent is not the one it had when the joints were resolved.
+    Stale(Entity),
     Invalid(IkInvalid),
 }
 
@@ -164,7 +177,7 @@ fn pose(
             .local_driven(entity)
             .ok_or(IkInvalid::MissingJoint(entity))?;
         if parent != cache.parents[index] {
-            return Err(PoseError::Stale);
+            return Err(PoseError::Stale(entity));
         }
         if let Some(other) = driver
             && other != owner

@@ -198,6 +198,41 @@ fn assert_rejected(edit: impl FnOnce(&mut Scene), reason: fn(&Scene) -> IkInvali
 }
 
 #[test]
+fn a_reparented_joint_is_reported_until_the_chain_is_edited() {
+    let mut scene = kyle_scene();
+    scene.run_until(IkState::Converged, 10).unwrap();
+    // The forearm moves under the left upper arm: wrist and two ancestors would now be
+    // the left upper arm, the forearm and the wrist.
+    let forearm = scene.joint(rigs::KYLE_RIGHT_ARM[1]);
+    let left_upper = scene.joint(rigs::KYLE_LEFT_ARM[0]);
+    scene
+        .app
+        .world_mut()
+        .entity_mut(forearm)
+        .insert(ChildOf(left_upper));
+    let left_before = *scene.app.world().get::<Transform>(left_upper).unwrap();
+    let target = scene.target();
+    scene.transform_mut(target).translation += Vec3::new(0.05, 0.05, 0.0);
+    for _ in 0..3 {
+        scene.app.update();
+        assert_eq!(
+            scene.status().state,
+            IkState::Invalid(IkInvalid::HierarchyChanged(forearm))
+        );
+        assert_eq!(
+            *scene.app.world().get::<Transform>(left_upper).unwrap(),
+            left_before,
+            "the new, unrelated parent is not turned"
+        );
+    }
+    // Edited (here only touched), the chain solves the joints it now names.
+    scene.chain_mut().set_changed();
+    scene.run(3);
+    assert!(!matches!(scene.status().state, IkState::Invalid(_)));
+    assert_eq!(scene.cache().joints()[0], left_upper);
+}
+
+#[test]
 fn non_finite_targets_are_rejected() {
     for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
         assert_rejected(
@@ -912,7 +947,9 @@ fn bad_poles_weights_and_limits_are_rejected() {
     );
     // A bad orientation weight is named after the component's field.
     assert_rejected(
-        |scene| scene.chain_mut().effector.orientation = IkOrientation::MatchTarget { weight: -1.0 },
+        |scene| {
+            scene.chain_mut().effector.orientation = IkOrientation::MatchTarget { weight: -1.0 }
+        },
         |_| IkInvalid::InvalidParameter {
             name: "orientation weight",
             requirement: "finite and at least 0",

@@ -396,7 +396,10 @@ fn a_tree_whose_effectors_all_weigh_nothing_is_idle_with_its_real_errors() {
         assert!((error - real).abs() < 1e-5, "{errors:?} vs {real}");
     }
     assert!(real.iter().all(|d| *d > 0.3), "{real:?}");
-    assert!((status.error - real[0].max(real[1])).abs() < 1e-5, "{status:?}");
+    assert!(
+        (status.error - real[0].max(real[1])).abs() < 1e-5,
+        "{status:?}"
+    );
 
     // Weight back on one hand: solved again.
     scene.tree_mut().effectors[0].weight = 1.0;
