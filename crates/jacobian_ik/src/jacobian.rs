@@ -83,7 +83,8 @@ impl Pose {
 }
 
 /// Which joints move which effector, the rows of the effectors being solved, and the
-/// columns.
+/// columns: everything about the Jacobian's shape that stays the same for the whole of
+/// one root's iterations, worked out once by [`Layout::select`].
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Layout {
     /// Joints in the skeleton.
@@ -98,8 +99,36 @@ pub(crate) struct Layout {
     pub rows: usize,
     /// The joint of each column (non-decreasing).
     pub column_joint: Vec<usize>,
-    /// The joints with columns, in order.
-    pub moving: Vec<usize>,
+    /// The joints with columns, in order, with their columns.
+    pub moving: Vec<Moving>,
+    /// The active effectors' blocks of rows, in effector order.
+    pub blocks: Vec<Block>,
+    /// Whether some active effector has an orientation goal.
+    pub oriented: bool,
+}
+
+/// A joint with columns in the Jacobian.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Moving {
+    /// The joint's index in the skeleton.
+    pub joint: usize,
+    /// Its first column.
+    pub column: usize,
+    /// Its number of columns (degrees of freedom).
+    pub dofs: usize,
+}
+
+/// One active effector's block of rows.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Block {
+    /// The effector.
+    pub effector: usize,
+    /// Its first row.
+    pub row: usize,
+    /// The position rows' weight.
+    pub position_weight: f64,
+    /// The orientation rows' weight, for an orientation goal.
+    pub rotation_weight: Option<f64>,
 }
 
 impl Layout {
@@ -122,25 +151,37 @@ impl Layout {
         self.on_path[k * self.joints + j]
     }
 
-    /// The rows and columns for the effectors in `active`.
+    /// The rows, blocks and columns for the effectors in `active`.
     pub fn select(&mut self, skeleton: &Skeleton, goals: &[Goal]) {
         self.row.clear();
+        self.blocks.clear();
         self.rows = 0;
-        for (goal, active) in goals.iter().zip(&self.active) {
+        for (k, (goal, active)) in goals.iter().zip(&self.active).enumerate() {
             self.row.push(self.rows);
             if *active {
+                self.blocks.push(Block {
+                    effector: k,
+                    row: self.rows,
+                    position_weight: f64::from(goal.position_weight),
+                    rotation_weight: goal.rotation.map(|_| f64::from(goal.rotation_weight)),
+                });
                 self.rows += if goal.rotation.is_some() { 6 } else { 3 };
             }
         }
+        self.oriented = self.blocks.iter().any(|b| b.rotation_weight.is_some());
         self.column_joint.clear();
         self.moving.clear();
         for (j, joint) in skeleton.joints.iter().enumerate() {
             let moves_any =
                 (0..skeleton.effectors.len()).any(|k| self.active[k] && self.moves(k, j));
             if moves_any {
-                self.column_joint
-                    .extend(core::iter::repeat_n(j, joint.model.dofs()));
-                self.moving.push(j);
+                let dofs = joint.model.dofs();
+                self.moving.push(Moving {
+                    joint: j,
+                    column: self.column_joint.len(),
+                    dofs,
+                });
+                self.column_joint.extend(core::iter::repeat_n(j, dofs));
             }
         }
     }
@@ -158,24 +199,26 @@ pub(crate) struct Jacobian {
     /// Scratch: the vector from joint `j` to effector `k` in `j`'s parent frame, at
     /// `k * joints + j` (for joints on the effector's path).
     to_effector: Vec<Vec3A>,
-    /// Scratch: the active effectors' rows.
-    blocks: Vec<Block>,
-}
-
-/// One active effector's block of rows.
-#[derive(Clone, Copy, Debug)]
-struct Block {
-    effector: usize,
-    row: usize,
-    position_weight: f64,
-    /// The orientation rows' weight, for an orientation goal.
-    rotation_weight: Option<f64>,
-    sight: Vec3A,
 }
 
 impl Jacobian {
-    /// Builds the columns of `layout` for `skeleton` in `pose`, aimed at the errors `aim`
-    /// (the adaptive axes follow them); `locked` joints get zero columns.
+    /// Sizes the buffers for `layout` and zeroes the values. The rows of effectors a
+    /// joint does not move are never written, so they stay zero for every
+    /// [`Jacobian::build`] of this layout.
+    pub fn prepare(&mut self, skeleton: &Skeleton, layout: &Layout) {
+        let size = layout.joints * skeleton.effectors.len();
+        if self.to_effector.len() != size {
+            self.to_effector.resize(size, Vec3A::ZERO);
+        }
+        let columns = layout.column_joint.len();
+        self.axis.resize(columns, Vec3A::ZERO);
+        self.values.clear();
+        self.values.resize(layout.rows * columns, 0.0);
+    }
+
+    /// Builds the columns of `layout` (as last prepared) for `skeleton` in `pose`, aimed
+    /// at the errors `aim` (the adaptive axes follow them); `locked` joints get zero
+    /// columns.
     pub fn build(
         &mut self,
         skeleton: &Skeleton,
@@ -185,27 +228,10 @@ impl Jacobian {
         aim: &[EffectorError],
         locked: Option<&[bool]>,
     ) {
-        let n = skeleton.joints.len();
-        let size = n * skeleton.effectors.len();
-        if self.to_effector.len() != size {
-            self.to_effector.resize(size, Vec3A::ZERO);
-        }
-        // Each active effector's rows: first row, weights, line of sight.
-        self.blocks.clear();
-        for (k, ((goal, aim), active)) in goals.iter().zip(aim).zip(&layout.active).enumerate() {
-            if *active {
-                self.blocks.push(Block {
-                    effector: k,
-                    row: layout.row[k],
-                    position_weight: f64::from(goal.position_weight),
-                    rotation_weight: goal.rotation.map(|_| f64::from(goal.rotation_weight)),
-                    sight: aim.sight,
-                });
-            }
-        }
+        let n = layout.joints;
         // Backward pass: each effector in the parent frame of every joint above it, from
         // the joints' local matrices (relative vectors only).
-        for block in &self.blocks {
+        for block in &layout.blocks {
             let k = block.effector;
             let effector = &skeleton.effectors[k];
             let mut local = Vec3A::from(effector.offset);
@@ -224,67 +250,55 @@ impl Jacobian {
         }
 
         let rows = layout.rows;
-        let columns = layout.column_joint.len();
-        let oriented = self.blocks.iter().any(|b| b.rotation_weight.is_some());
-        self.axis.resize(columns, Vec3A::ZERO);
-        self.values.resize(rows * columns, 0.0);
-        if self.blocks.len() > 1 || locked.is_some() {
-            // Rows of effectors a joint does not move, and locked joints, stay zero.
-            self.values.fill(0.0);
-        }
-        let mut c = 0;
-        for &j in &layout.moving {
+        for moving in &layout.moving {
+            let j = moving.joint;
             let joint = &skeleton.joints[j];
             let linear = pose.parent_world[j].matrix3;
             let mut axes = [Vec3A::ZERO; 3];
-            let dofs = match joint.model {
+            match joint.model {
                 JointModel::Adaptive => {
                     axes[0] = self.adaptive_axis(layout, goals, aim, linear, j);
-                    1
                 }
-                JointModel::Ball => {
-                    axes = [Vec3A::X, Vec3A::Y, Vec3A::Z];
-                    3
-                }
+                JointModel::Ball => axes = [Vec3A::X, Vec3A::Y, Vec3A::Z],
                 JointModel::Hinge { axis } => {
                     axes[0] = (joint.rotation * Vec3A::from(axis)).normalize();
-                    1
                 }
-            };
+            }
             let free = !locked.is_some_and(|locked| locked[j]);
-            for axis in &axes[..dofs] {
+            for (c, axis) in (moving.column..).zip(&axes[..moving.dofs]) {
                 self.axis[c] = *axis;
-                if free {
-                    let column = &mut self.values[c * rows..(c + 1) * rows];
-                    let angular = if oriented {
-                        (linear * *axis).normalize_or_zero()
-                    } else {
-                        Vec3A::ZERO
-                    };
-                    for block in &self.blocks {
-                        if !layout.moves(block.effector, j) {
-                            continue;
-                        }
+                let column = &mut self.values[c * rows..(c + 1) * rows];
+                let angular = if layout.oriented && free {
+                    (linear * *axis).normalize_or_zero()
+                } else {
+                    Vec3A::ZERO
+                };
+                for block in &layout.blocks {
+                    if !layout.moves(block.effector, j) {
+                        continue;
+                    }
+                    // A locked joint's rows are written as zeros.
+                    let mut moved = Vec3A::ZERO;
+                    if free {
                         let r = self.to_effector[block.effector * n + j];
-                        let mut moved = linear * axis.cross(r);
+                        moved = linear * axis.cross(r);
                         // An aim goal moves its effector across the line of sight only.
-                        let sight = block.sight;
+                        let sight = aim[block.effector].sight;
                         if sight != Vec3A::ZERO {
                             moved -= sight * sight.dot(moved);
                         }
-                        let rows = &mut column[block.row..];
-                        let wp = block.position_weight;
-                        rows[0] = wp * f64::from(moved.x);
-                        rows[1] = wp * f64::from(moved.y);
-                        rows[2] = wp * f64::from(moved.z);
-                        if let Some(wr) = block.rotation_weight {
-                            rows[3] = wr * f64::from(angular.x);
-                            rows[4] = wr * f64::from(angular.y);
-                            rows[5] = wr * f64::from(angular.z);
-                        }
+                    }
+                    let rows = &mut column[block.row..];
+                    let wp = block.position_weight;
+                    rows[0] = wp * f64::from(moved.x);
+                    rows[1] = wp * f64::from(moved.y);
+                    rows[2] = wp * f64::from(moved.z);
+                    if let Some(wr) = block.rotation_weight {
+                        rows[3] = wr * f64::from(angular.x);
+                        rows[4] = wr * f64::from(angular.y);
+                        rows[5] = wr * f64::from(angular.z);
                     }
                 }
-                c += 1;
             }
         }
     }
@@ -310,12 +324,13 @@ impl Jacobian {
         let mut sum = Vec3A::ZERO;
         let mut scale = 0.0;
         let mut first = None;
-        for (k, goal) in goals.iter().enumerate() {
-            if !(layout.active[k] && layout.moves(k, j)) {
+        for block in &layout.blocks {
+            let k = block.effector;
+            if !layout.moves(k, j) {
                 continue;
             }
             let r = self.to_effector[k * n + j];
-            let pulled = linear.transpose() * aim[k].position * goal.position_weight.powi(2);
+            let pulled = linear.transpose() * aim[k].position * goals[k].position_weight.powi(2);
             sum += r.cross(pulled);
             scale += r.length() * pulled.length();
             first.get_or_insert(r);
@@ -377,6 +392,7 @@ mod tests {
             })
             .collect();
         let mut jacobian = Jacobian::default();
+        jacobian.prepare(skeleton, &layout);
         jacobian.build(skeleton, &pose, &layout, goals, &aim, None);
         (pose, layout, jacobian)
     }

@@ -140,7 +140,8 @@ pub struct Solver {
     /// The weighted error of the rows.
     error: Vec<f64>,
     delta: Vec<f32>,
-    /// Each joint's rotation vector in the step (world axes in its parent frame).
+    /// Each moving joint's rotation vector in the step (world axes in its parent frame),
+    /// in the order of `Layout::moving`.
     turn: Vec<Vec3A>,
     /// Rotations before the current iteration (restored when it fails).
     saved: Vec<Quat>,
@@ -243,7 +244,7 @@ impl Solver {
             self.layout
                 .active
                 .extend(self.root.iter().map(|r| *r == root));
-            self.layout.select(skeleton, goals);
+            self.select(skeleton, goals);
             let (used, ended) = match self.solve_group(skeleton, goals, settings, limited) {
                 Ok(result) => result,
                 Err(error) => {
@@ -329,7 +330,7 @@ impl Solver {
                     &self.aim,
                     limited.then_some(&self.locked[..]),
                 );
-                if !self.step(settings, goals) {
+                if !self.step(settings) {
                     return Err(IkError::NumericalFailure);
                 }
                 if !limited {
@@ -454,29 +455,21 @@ impl Solver {
     /// The step for the current Jacobian and (clamped) `aim` errors into `delta`, scaled
     /// so that no joint turns more than `max_joint_step`. `false` when no finite step
     /// exists.
-    fn step(&mut self, settings: &SolveSettings, goals: &[Goal]) -> bool {
+    fn step(&mut self, settings: &SolveSettings) -> bool {
         let layout = &self.layout;
-        self.error.clear();
-        self.error.resize(layout.rows, 0.0);
-        for (k, goal) in goals.iter().enumerate() {
-            if !layout.active[k] {
-                continue;
-            }
-            let e = &self.aim[k];
-            let row = layout.row[k];
-            let wp = f64::from(goal.position_weight);
+        for block in &layout.blocks {
+            let e = &self.aim[block.effector];
+            let error = &mut self.error[block.row..];
+            let wp = block.position_weight;
             for i in 0..3 {
-                self.error[row + i] = wp * f64::from(e.position[i]);
+                error[i] = wp * f64::from(e.position[i]);
             }
-            if goal.rotation.is_some() {
-                let wr = f64::from(goal.rotation_weight);
+            if let Some(wr) = block.rotation_weight {
                 for i in 0..3 {
-                    self.error[row + 3 + i] = wr * f64::from(e.rotation[i]);
+                    error[3 + i] = wr * f64::from(e.rotation[i]);
                 }
             }
         }
-        self.delta.clear();
-        self.delta.resize(layout.column_joint.len(), 0.0);
         if !settings
             .method
             .step(&self.jacobian.values, &self.error, &mut self.delta)
@@ -485,27 +478,40 @@ impl Solver {
         }
         // Every moving joint's rotation vector (a ball joint turns by the length of its
         // rotation vector, not by its largest component).
-        self.turn.clear();
-        self.turn.resize(self.layout.joints, Vec3A::ZERO);
-        for ((&j, axis), delta) in layout
-            .column_joint
-            .iter()
-            .zip(&self.jacobian.axis)
-            .zip(&self.delta)
-        {
-            self.turn[j] += *axis * *delta;
+        let mut largest = 0.0f32;
+        for (turn, moving) in self.turn.iter_mut().zip(&layout.moving) {
+            let columns = moving.column..moving.column + moving.dofs;
+            *turn = Vec3A::ZERO;
+            for (axis, delta) in self.jacobian.axis[columns.clone()]
+                .iter()
+                .zip(&self.delta[columns])
+            {
+                *turn += *axis * *delta;
+            }
+            largest = largest.max(turn.length_squared());
         }
-        let largest = layout
-            .moving
-            .iter()
-            .fold(0.0f32, |m, &j| m.max(self.turn[j].length_squared()))
-            .sqrt();
+        let largest = largest.sqrt();
         if largest > settings.max_joint_step {
             let shrink = settings.max_joint_step / largest;
             self.delta.iter_mut().for_each(|d| *d *= shrink);
             self.turn.iter_mut().for_each(|t| *t *= shrink);
         }
         true
+    }
+
+    /// Selects the rows and columns of the active effectors and sizes the Jacobian and
+    /// the step's buffers for them (no allocation once they have grown).
+    fn select(&mut self, skeleton: &Skeleton, goals: &[Goal]) {
+        self.layout.select(skeleton, goals);
+        self.jacobian.prepare(skeleton, &self.layout);
+        // Every row belongs to an active effector's block, so every value is written
+        // in each step.
+        self.error.clear();
+        self.error.resize(self.layout.rows, 0.0);
+        self.delta.clear();
+        self.delta.resize(self.layout.column_joint.len(), 0.0);
+        self.turn.clear();
+        self.turn.resize(self.layout.moving.len(), Vec3A::ZERO);
     }
 
     /// Sets every moving joint to its step-start rotation (`saved`, or `step_from` with
@@ -523,8 +529,9 @@ impl Solver {
                 joint.rotation = *rotation;
             }
         }
-        for &j in &self.layout.moving {
-            let turn = Quat::from_scaled_axis((self.turn[j] * scale).into());
+        for (moving, turn) in self.layout.moving.iter().zip(&self.turn) {
+            let j = moving.joint;
+            let turn = Quat::from_scaled_axis((*turn * scale).into());
             skeleton.joints[j].rotation = (turn * from[j]).normalize();
         }
     }
@@ -696,7 +703,7 @@ impl Solver {
         self.layout.paths(skeleton);
         self.layout.active.clear();
         self.layout.active.resize(skeleton.effectors.len(), true);
-        self.layout.select(skeleton, goals);
+        self.select(skeleton, goals);
         self.pose.evaluate(skeleton);
         measure(
             skeleton,
