@@ -48,6 +48,7 @@ impl Pose {
         for buffer in [&mut self.local, &mut self.parent_world, &mut self.world] {
             buffer.resize(n, Affine3A::IDENTITY);
         }
+        self.effector.resize(skeleton.effectors.len(), Vec3A::ZERO);
     }
 
     /// Forward kinematics of `skeleton` (as last prepared) into the buffers.
@@ -73,11 +74,8 @@ impl Pose {
             parent_world[j] = parent;
             world[j] = previous;
         }
-        self.effector.clear();
-        for effector in &skeleton.effectors {
-            let world = &self.world[effector.joint];
-            self.effector
-                .push(world.transform_point3a(effector.offset.into()));
+        for (position, effector) in self.effector.iter_mut().zip(&skeleton.effectors) {
+            *position = world[effector.joint].transform_point3a(effector.offset.into());
         }
     }
 }

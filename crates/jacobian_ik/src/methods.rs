@@ -131,13 +131,17 @@ impl Method {
         fixed!(3 6 9 12 15 18 21 24)
     }
 
-    /// [`Method::step`] for `rows` rows.
+    /// [`Method::step`] for `rows` rows. Not inlined: each row count gets a stack frame
+    /// of its own size, instead of every step paying for the largest one's.
+    #[inline(never)]
     fn step_rows<R>(&self, rows: R, columns: &[f64], error: &[f64], delta: &mut [f32]) -> bool
     where
         R: DimSub<U1>,
         DefaultAllocator: Allocator<R> + Allocator<R, R> + Allocator<DimDiff<R, U1>>,
     {
-        if !(error.iter().all(|x| x.is_finite()) && columns.iter().all(|x| x.is_finite())) {
+        // Without early exits, so the check runs in vector registers.
+        let finite = |values: &[f64]| values.iter().fold(true, |ok, x| ok & x.is_finite());
+        if !(finite(error) & finite(columns)) {
             return false;
         }
         let n = rows.value();
@@ -203,7 +207,7 @@ impl Method {
                 columns.selectively_damped(&e, f64::from(gamma_max), delta);
             }
         }
-        delta.iter().all(|d| d.is_finite())
+        delta.iter().fold(true, |ok, d| ok & d.is_finite())
     }
 }
 
