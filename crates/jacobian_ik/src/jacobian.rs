@@ -45,10 +45,14 @@ impl Pose {
                 .iter()
                 .map(|j| j.parent.is_some() && j.frame != Affine3A::IDENTITY),
         );
-        for buffer in [&mut self.local, &mut self.parent_world, &mut self.world] {
-            buffer.resize(n, Affine3A::IDENTITY);
+        if self.world.len() != n {
+            for buffer in [&mut self.local, &mut self.parent_world, &mut self.world] {
+                buffer.resize(n, Affine3A::IDENTITY);
+            }
         }
-        self.effector.resize(skeleton.effectors.len(), Vec3A::ZERO);
+        if self.effector.len() != skeleton.effectors.len() {
+            self.effector.resize(skeleton.effectors.len(), Vec3A::ZERO);
+        }
     }
 
     /// Forward kinematics of `skeleton` (as last prepared) into the buffers.

@@ -106,11 +106,13 @@ impl Joint {
         Affine3A::from_scale_rotation_translation(self.scale, self.rotation, self.translation)
     }
 
-    /// Finite transform, non-zero scale and hinge axis, valid limits; `index` names the
-    /// joint in the error.
-    pub(crate) fn check(&self, index: usize) -> Result<(), IkError> {
+    /// Finite transform, non-zero scale, valid limits, and with `structure` a non-zero
+    /// hinge axis and a parent before the joint; `index` names the joint in the error.
+    pub(crate) fn check(&self, index: usize, structure: bool) -> Result<(), IkError> {
         let axis_ok = match self.model {
-            JointModel::Hinge { axis } => axis.is_finite() && axis.length_squared() > 1e-12,
+            JointModel::Hinge { axis } if structure => {
+                axis.is_finite() && axis.length_squared() > 1e-12
+            }
             _ => true,
         };
         if !self.frame.is_finite() {
@@ -133,7 +135,7 @@ impl Joint {
         {
             return Err(IkError::DegenerateScale { joint: index });
         }
-        if self.parent.is_some_and(|parent| parent >= index) {
+        if structure && self.parent.is_some_and(|parent| parent >= index) {
             return Err(IkError::InvalidParameter {
                 name: "parent",
                 requirement: "a joint earlier in the skeleton",
@@ -289,6 +291,17 @@ impl Skeleton {
     /// parents before children, finite transforms, non-zero scales, valid limits, and
     /// effectors on joints of the skeleton with finite offsets.
     pub fn validate(&self) -> Result<(), IkError> {
+        self.check(true)
+    }
+
+    /// [`Skeleton::validate`] for a skeleton whose structure (joint and effector counts,
+    /// parents, joint models, effector joints) is that of one that passed it: the
+    /// values only, in the same order, so the same error is reported.
+    pub(crate) fn validate_values(&self) -> Result<(), IkError> {
+        self.check(false)
+    }
+
+    fn check(&self, structure: bool) -> Result<(), IkError> {
         if self.joints.is_empty() {
             return Err(IkError::EmptyChain);
         }
@@ -299,10 +312,10 @@ impl Skeleton {
             });
         }
         for (index, joint) in self.joints.iter().enumerate() {
-            joint.check(index)?;
+            joint.check(index, structure)?;
         }
         for effector in &self.effectors {
-            if effector.joint >= self.joints.len() {
+            if structure && effector.joint >= self.joints.len() {
                 return Err(IkError::InvalidParameter {
                     name: "effector joint",
                     requirement: "a joint of the skeleton",

@@ -7,7 +7,7 @@ use glam::{Quat, Vec3, Vec3A};
 
 use crate::goal::{EffectorError, Goal, Pole};
 use crate::jacobian::{Jacobian, Layout, Pose};
-use crate::skeleton::Skeleton;
+use crate::skeleton::{JointModel, Skeleton};
 use crate::{IkError, Method};
 
 /// Parameters of one solve.
@@ -150,6 +150,70 @@ pub struct Solver {
     /// Joints removed from the Jacobian for the rest of the iteration.
     locked: Vec<bool>,
     initial: Vec<Quat>,
+    /// The shape the layout was last worked out for.
+    shape: Shape,
+}
+
+/// What the layout of a solve depends on: each joint's parent and model, each
+/// effector's joint, and each goal's rows and weights. A caller that rebuilds the same
+/// skeleton every frame (clearing and pushing its joints) solves the same shape again:
+/// then the last solve's paths, rows, columns and sizes still hold, and the skeleton's
+/// structure is known to be valid, so only its values are checked.
+#[derive(Clone, Debug, Default)]
+struct Shape {
+    /// Whether the layout (paths, and the rows and columns of a single root's
+    /// effectors, with the buffers sized for them) is the one of the shape below.
+    laid_out: bool,
+    joints: Vec<(Option<usize>, JointModel)>,
+    effectors: Vec<usize>,
+    /// Each goal's orientation rows (whether it has them) and weights.
+    goals: Vec<(bool, f32, f32)>,
+}
+
+impl Shape {
+    /// Whether `skeleton` and `goals` have the shape laid out last.
+    fn matches(&self, skeleton: &Skeleton, goals: &[Goal]) -> bool {
+        self.laid_out
+            && self.joints.len() == skeleton.joints.len()
+            && self.effectors.len() == skeleton.effectors.len()
+            && self.goals.len() == goals.len()
+            && self
+                .joints
+                .iter()
+                .zip(&skeleton.joints)
+                .all(|(&(parent, model), joint)| parent == joint.parent && model == joint.model)
+            && self
+                .effectors
+                .iter()
+                .zip(&skeleton.effectors)
+                .all(|(&joint, effector)| joint == effector.joint)
+            && self
+                .goals
+                .iter()
+                .zip(goals)
+                .all(|(&(rotation, wp, wr), goal)| {
+                    rotation == goal.rotation.is_some()
+                        && wp == goal.position_weight
+                        && wr == goal.rotation_weight
+                })
+    }
+
+    /// Notes the shape of `skeleton` and `goals`, now laid out.
+    fn record(&mut self, skeleton: &Skeleton, goals: &[Goal]) {
+        self.joints.clear();
+        self.joints
+            .extend(skeleton.joints.iter().map(|j| (j.parent, j.model)));
+        self.effectors.clear();
+        self.effectors
+            .extend(skeleton.effectors.iter().map(|e| e.joint));
+        self.goals.clear();
+        self.goals.extend(
+            goals
+                .iter()
+                .map(|g| (g.rotation.is_some(), g.position_weight, g.rotation_weight)),
+        );
+        self.laid_out = true;
+    }
 }
 
 impl Solver {
@@ -191,7 +255,14 @@ impl Solver {
         settings: &SolveSettings,
     ) -> Result<SolveReport, IkError> {
         settings.validate()?;
-        check_goals(skeleton, goals)?;
+        let same_shape = self.shape.matches(skeleton, goals);
+        if same_shape {
+            // The structure was validated with this shape: only the values may be bad.
+            skeleton.validate_values()?;
+        } else {
+            self.shape.laid_out = false;
+            check_goals(skeleton, goals)?;
+        }
         for goal in goals {
             goal.validate()?;
         }
@@ -205,7 +276,9 @@ impl Solver {
             clamp_all(skeleton);
         }
         self.pose.prepare(skeleton);
-        self.layout.paths(skeleton);
+        if !same_shape {
+            self.layout.paths(skeleton);
+        }
         self.pose.evaluate(skeleton);
         if let Err(error) = self.check_bones(skeleton) {
             self.reset(skeleton);
@@ -230,21 +303,27 @@ impl Solver {
             }
         }
 
-        self.roots.clear();
-        for &root in &self.root {
-            if !self.roots.contains(&root) {
-                self.roots.push(root);
+        if !same_shape {
+            self.roots.clear();
+            for &root in &self.root {
+                if !self.roots.contains(&root) {
+                    self.roots.push(root);
+                }
             }
         }
         let mut iterations = 0;
         let mut outcome = SolveOutcome::Converged;
         for group in 0..self.roots.len() {
-            let root = self.roots[group];
-            self.layout.active.clear();
-            self.layout
-                .active
-                .extend(self.root.iter().map(|r| *r == root));
-            self.select(skeleton, goals);
+            // With a single root the rows and columns of the same shape are those laid
+            // out last time.
+            if !(same_shape && self.roots.len() == 1) {
+                let root = self.roots[group];
+                self.layout.active.clear();
+                self.layout
+                    .active
+                    .extend(self.root.iter().map(|r| *r == root));
+                self.select(skeleton, goals);
+            }
             let (used, ended) = match self.solve_group(skeleton, goals, settings, limited) {
                 Ok(result) => result,
                 Err(error) => {
@@ -263,6 +342,8 @@ impl Solver {
         // measure already has them all).
         if self.roots.len() > 1 {
             self.measure_all(skeleton, goals);
+        } else if !same_shape {
+            self.shape.record(skeleton, goals);
         }
         let (error, angle_error) = self.largest_errors(goals);
         Ok(SolveReport {
@@ -461,12 +542,12 @@ impl Solver {
             let e = &self.aim[block.effector];
             let error = &mut self.error[block.row..];
             let wp = block.position_weight;
-            for i in 0..3 {
-                error[i] = wp * f64::from(e.position[i]);
+            for (row, value) in error[..3].iter_mut().zip(e.position.to_array()) {
+                *row = wp * f64::from(value);
             }
             if let Some(wr) = block.rotation_weight {
-                for i in 0..3 {
-                    error[3 + i] = wr * f64::from(e.rotation[i]);
+                for (row, value) in error[3..6].iter_mut().zip(e.rotation.to_array()) {
+                    *row = wr * f64::from(value);
                 }
             }
         }
@@ -646,6 +727,10 @@ impl Solver {
 
     /// Every effector's errors in the evaluated pose, into `errors` (all made active).
     fn measure_all(&mut self, skeleton: &Skeleton, goals: &[Goal]) {
+        // A single root's layout has every effector active already.
+        if self.layout.active.len() != skeleton.effectors.len() {
+            self.shape.laid_out = false;
+        }
         self.layout.active.clear();
         self.layout.active.resize(skeleton.effectors.len(), true);
         measure(
@@ -699,6 +784,7 @@ impl Solver {
         goals: &'a [Goal],
     ) -> Result<impl Iterator<Item = (usize, Vec3, Vec3)> + 'a, IkError> {
         check_goals(skeleton, goals)?;
+        self.shape.laid_out = false;
         self.pose.prepare(skeleton);
         self.layout.paths(skeleton);
         self.layout.active.clear();
