@@ -178,6 +178,17 @@ impl Goal {
     }
 }
 
+/// The length of `v`, also where its square overflows `f32` (a target 1e20 m away).
+pub(crate) fn length(v: Vec3A) -> f32 {
+    let length = v.length();
+    if length.is_finite() {
+        length
+    } else {
+        let largest = v.abs().max_element();
+        largest * (v / largest).length()
+    }
+}
+
 /// One effector's error against its goal.
 #[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct EffectorError {
@@ -225,7 +236,7 @@ impl EffectorError {
         Self {
             position,
             rotation,
-            distance: position.length(),
+            distance: length(position),
             angle,
             sight: Vec3A::ZERO,
         }

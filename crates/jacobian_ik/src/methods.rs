@@ -17,6 +17,11 @@ use nalgebra::{
 
 use crate::IkError;
 
+/// The reach (metres) from which a limb's damping is the method's `lambda` or `bias` as
+/// given: the coursework's Scene1 arm, shoulder to fingertip. A shorter limb is damped in
+/// proportion to its reach (see [`Method::DampedLeastSquares`]).
+pub const DAMPING_REACH: f32 = 0.7;
+
 /// How the solver turns the Jacobian and the error into joint angle changes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Method {
@@ -37,15 +42,24 @@ pub enum Method {
     },
     /// Damped least squares: `d = J^T (J J^T + lambda^2 I)^-1 e` (Buss 2004, eq. 10),
     /// solved with a 3x3 Cholesky factorisation.
+    ///
+    /// The damping follows the limb's size: `lambda` is in metres for limbs of
+    /// [`DAMPING_REACH`] (the coursework's arm, where the coursework's 0.1 means what it
+    /// meant there) or longer, and is scaled by `reach / DAMPING_REACH` for shorter ones,
+    /// so the preset damps a 3 cm finger as lightly for its size as it damps the arm.
     DampedLeastSquares {
-        /// Damping in metres, > 0. Larger is steadier near singularities, but slower.
+        /// Damping in metres (for limbs shorter than [`DAMPING_REACH`], in proportion
+        /// to their reach), in (0, 100]. Larger is steadier near singularities, but
+        /// slower.
         lambda: f32,
     },
     /// Levenberg-Marquardt with error-dependent damping (Sugihara 2011):
     /// damped least squares with `lambda^2 = |e|^2 / 2 + bias^2`, strong far from the
     /// target and vanishing near it, so it converges fast even at the edge of reach.
+    /// `bias` follows the limb's size as `lambda` does.
     LevenbergMarquardt {
-        /// Damping that remains at zero error, in metres, > 0.
+        /// Damping that remains at zero error, in metres (for limbs shorter than
+        /// [`DAMPING_REACH`], in proportion to their reach), in (0, 100].
         bias: f32,
     },
     /// Selectively damped least squares (Buss & Kim 2005): each singular direction is
@@ -81,6 +95,24 @@ impl Method {
         gamma_max: PI / 4.0,
     };
 
+    /// The method with its damping (`lambda`, `bias`) scaled to a limb of `reach`
+    /// metres: the damping values are metres for limbs of [`DAMPING_REACH`] (the reach
+    /// of the coursework's Scene1 arm, so its presets keep their meaning there) and
+    /// longer, and shrink in proportion for shorter limbs, so a finger is damped as
+    /// lightly for its size as the arm is (0.1 m would hold a 3 cm finger still).
+    pub(crate) fn for_reach(self, reach: f32) -> Method {
+        let scale = (reach / DAMPING_REACH).min(1.0);
+        match self {
+            Method::DampedLeastSquares { lambda } => Method::DampedLeastSquares {
+                lambda: lambda * scale,
+            },
+            Method::LevenbergMarquardt { bias } => {
+                Method::LevenbergMarquardt { bias: bias * scale }
+            }
+            other => other,
+        }
+    }
+
     /// Checks the method's parameters.
     pub fn validate(&self) -> Result<(), IkError> {
         match *self {
@@ -96,8 +128,8 @@ impl Method {
                     })
                 }
             }
-            Method::DampedLeastSquares { lambda } => crate::error::positive("lambda", lambda),
-            Method::LevenbergMarquardt { bias } => crate::error::positive("bias", bias),
+            Method::DampedLeastSquares { lambda } => damping("lambda", lambda),
+            Method::LevenbergMarquardt { bias } => damping("bias", bias),
             Method::SelectivelyDamped { gamma_max } => {
                 if gamma_max > 0.0 && gamma_max <= PI {
                     Ok(())
@@ -208,6 +240,22 @@ impl Method {
             }
         }
         delta.iter().fold(true, |ok, d| ok & d.is_finite())
+    }
+}
+
+/// The largest damping accepted: a hundred times the limb's size already makes steps of
+/// a few hundred-thousandths of a radian; beyond, no step would move a joint.
+const MAX_DAMPING: f32 = 100.0;
+
+/// `Ok` for a damping in `(0, MAX_DAMPING]`.
+fn damping(name: &'static str, value: f32) -> Result<(), IkError> {
+    if value.is_finite() && value > 0.0 && value <= MAX_DAMPING {
+        Ok(())
+    } else {
+        Err(IkError::InvalidParameter {
+            name,
+            requirement: "greater than 0 and at most 100 (more leaves steps too small to move a joint)",
+        })
     }
 }
 

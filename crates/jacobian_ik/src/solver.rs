@@ -57,6 +57,12 @@ impl SolveSettings {
         crate::error::positive("tolerance", self.tolerance)?;
         crate::error::positive("angular_tolerance", self.angular_tolerance)?;
         crate::error::positive("max_joint_step", self.max_joint_step)?;
+        if self.max_joint_step < MIN_TURN {
+            return Err(IkError::InvalidParameter {
+                name: "max_joint_step",
+                requirement: "at least 1e-6 radians (a smaller turn does not move an f32 rotation)",
+            });
+        }
         if let Some(clamp) = self.error_clamp {
             crate::error::positive("error_clamp", clamp)?;
         }
@@ -72,8 +78,9 @@ pub enum SolveOutcome {
     /// The iteration budget ran out while the error was still shrinking.
     Moving,
     /// The error stopped shrinking: the target is out of reach (no step gains more than
-    /// a sliver), or no step reduces the error at all (a singular pose). The pose is the
-    /// closest one found.
+    /// a sliver), or no pose nearby is better (limits, or a compromise between goals). A
+    /// straight limb short of a target within its reach, where no step helps, is bent
+    /// out of that singular pose first. The pose is the closest one found.
     Stalled,
 }
 
@@ -95,8 +102,26 @@ pub struct SolveReport {
 const ON_EYE: f32 = 1e-6;
 /// A step whose error shrinks by less than this fraction counts as no progress.
 const STALL_FRACTION: f32 = 1e-5;
-/// How many times a step that made the error worse is halved before giving up.
-const MAX_HALVINGS: u32 = 4;
+/// The smallest turn worth trying, in radians: below it an `f32` rotation barely
+/// changes. A step that made the error worse is halved until its largest turn is this
+/// small (a step too large for a long chain, or a large transpose factor, still finds
+/// its way down).
+const MIN_TURN: f32 = 1e-6;
+/// A guard on the halvings (a step of at most pi reaches `MIN_TURN` in 22).
+const MAX_HALVINGS: u32 = 40;
+/// Errors below this fraction of the coordinates in play (the limb's distance from the
+/// origin plus its reach) are below what `f32` poses resolve: a smaller tolerance counts
+/// as this.
+const POSITION_RESOLUTION: f32 = 16.0 * f32::EPSILON;
+/// Angles below this (radians) are below what `f32` rotations resolve.
+const ANGULAR_RESOLUTION: f32 = 4e-6;
+/// How far a straight limb is bent (radians) to leave a singular pose when no step
+/// helps and the target is within reach: its first joint one way, the next twice back.
+const KICK: f32 = 0.1;
+/// A target further than this times its limb's reach is aimed at through a point this
+/// far along the same line: the closest pose is the same, and the error stays in the
+/// range where `f32` distances still change as the limb turns.
+const FAR: f32 = 1.1;
 /// Below this angle between the pole and the root-to-effector line the pole fades out.
 const POLE_FADE: f32 = 0.25;
 /// Largest turn towards the pole in one solve, in radians: when the target crosses the
@@ -152,6 +177,15 @@ pub struct Solver {
     /// Joints removed from the Jacobian for the rest of the iteration.
     locked: Vec<bool>,
     initial: Vec<Quat>,
+    /// The goals iterated on: the caller's, with targets far out of reach brought in
+    /// along their line (see [`FAR`]).
+    aimed: Vec<Goal>,
+    /// The best rotations found before a kick out of a singular pose.
+    best: Vec<Quat>,
+    /// The largest joint turn of the current step, radians.
+    largest_turn: f32,
+    /// The largest reach of the effectors being solved (for the damping's scale).
+    group_reach: f32,
     /// The shape the layout was last worked out for.
     shape: Shape,
 }
@@ -271,6 +305,14 @@ impl Solver {
         self.initial.clear();
         self.initial
             .extend(skeleton.joints.iter().map(|j| j.rotation));
+        // A rotation left slightly off unit length (by a user or an importer) means the
+        // rotation: unnormalised it would scale its joint, and the first step's
+        // normalised rotations would jump.
+        for joint in &mut skeleton.joints {
+            if (joint.rotation.length_squared() - 1.0).abs() > 1e-6 {
+                joint.rotation = joint.rotation.normalize();
+            }
+        }
         // A pose outside the limits (animation, or limits just added) is brought inside
         // them first.
         let limited = skeleton.joints.iter().any(|j| j.limits.is_some());
@@ -286,6 +328,7 @@ impl Solver {
             self.reset(skeleton);
             return Err(error);
         }
+        let settings = &self.resolvable(settings);
         // Poles first: the swivel keeps the effector in place, and the iterations then
         // take up what it changes (the effector's rotation, a clamped limit).
         for (k, goal) in goals.iter().enumerate() {
@@ -326,13 +369,27 @@ impl Solver {
                     .extend(self.root.iter().map(|r| *r == root));
                 self.select(skeleton, goals);
             }
-            let (used, ended) = match self.solve_group(skeleton, goals, settings, limited) {
+            let far = self.aim_goals(goals);
+            let aimed = core::mem::take(&mut self.aimed);
+            let result = self.solve_group(skeleton, &aimed, settings, limited);
+            self.aimed = aimed;
+            let (used, ended) = match result {
                 Ok(result) => result,
                 Err(error) => {
                     self.reset(skeleton);
                     return Err(error);
                 }
             };
+            if far && self.roots.len() == 1 {
+                // The errors to report are the real targets'.
+                measure(
+                    skeleton,
+                    goals,
+                    &self.pose,
+                    &self.layout.active,
+                    &mut self.errors,
+                );
+            }
             iterations += used;
             outcome = match (outcome, ended) {
                 (SolveOutcome::Stalled, _) | (_, SolveOutcome::Stalled) => SolveOutcome::Stalled,
@@ -383,6 +440,8 @@ impl Solver {
         );
         let mut iterations = 0;
         let mut outcome = SolveOutcome::Moving;
+        // The cost before a kick out of a singular pose (see `kick`), once kicked.
+        let mut best_cost = None;
         while !self.within(goals, settings, &self.errors) {
             if iterations == settings.max_iterations {
                 break;
@@ -456,6 +515,9 @@ impl Solver {
             let mut scale = 1.0;
             let mut accepted = None;
             for _ in 0..=MAX_HALVINGS {
+                if scale * self.largest_turn < MIN_TURN && scale < 1.0 {
+                    break;
+                }
                 self.rotate(skeleton, scale, limited);
                 if limited {
                     clamp_all(skeleton);
@@ -491,16 +553,157 @@ impl Solver {
                     for (joint, rotation) in skeleton.joints.iter_mut().zip(&self.saved) {
                         joint.rotation = *rotation;
                     }
+                    // No step helps, short of a target within reach: a straight limb
+                    // (a T-pose, a target on its line) is singular there. Bend it once
+                    // and iterate on; the best pose is kept if that finds nothing better.
+                    if best_cost.is_none() && self.kick(skeleton, goals, settings) {
+                        best_cost = Some(cost);
+                        self.best.clone_from(&self.saved);
+                        if limited {
+                            clamp_all(skeleton);
+                        }
+                        self.pose.evaluate(skeleton);
+                        cost = measure(
+                            skeleton,
+                            goals,
+                            &self.pose,
+                            &self.layout.active,
+                            &mut self.errors,
+                        );
+                        continue;
+                    }
                     self.pose.evaluate(skeleton);
                     outcome = SolveOutcome::Stalled;
                     break;
                 }
             }
         }
+        if let Some(best) = best_cost
+            && best < cost
+        {
+            for (joint, rotation) in skeleton.joints.iter_mut().zip(&self.best) {
+                joint.rotation = *rotation;
+            }
+            self.pose.evaluate(skeleton);
+            measure(
+                skeleton,
+                goals,
+                &self.pose,
+                &self.layout.active,
+                &mut self.errors,
+            );
+            outcome = SolveOutcome::Stalled;
+        }
         if self.within(goals, settings, &self.errors) {
             outcome = SolveOutcome::Converged;
         }
         Ok((iterations, outcome))
+    }
+
+    /// `settings` with tolerances no finer than `f32` resolves for this skeleton's
+    /// coordinates (a tolerance of 1e-30 m would otherwise never be met).
+    fn resolvable(&self, settings: &SolveSettings) -> SolveSettings {
+        let extent = self
+            .root
+            .iter()
+            .zip(&self.reach)
+            .map(|(&root, reach)| self.pose.world[root].translation.abs().max_element() + reach)
+            .fold(0.0f32, f32::max);
+        SolveSettings {
+            tolerance: settings.tolerance.max(POSITION_RESOLUTION * extent),
+            angular_tolerance: settings.angular_tolerance.max(ANGULAR_RESOLUTION),
+            ..*settings
+        }
+    }
+
+    /// Fills `aimed` with the active goals as iterated on: a target further than `FAR`
+    /// times its limb's reach is replaced by the point at that distance on the line from
+    /// the limb's root through it. Returns whether any was.
+    fn aim_goals(&mut self, goals: &[Goal]) -> bool {
+        self.aimed.clear();
+        self.aimed.extend_from_slice(goals);
+        self.group_reach = 0.0;
+        let mut far = false;
+        for (k, goal) in self.aimed.iter_mut().enumerate() {
+            if !self.layout.active[k] {
+                continue;
+            }
+            let reach = self.reach[k];
+            self.group_reach = self.group_reach.max(reach);
+            if goal.aim_from.is_some() || goal.position_weight == 0.0 {
+                continue;
+            }
+            let root = self.pose.world[self.root[k]].translation;
+            let offset = Vec3A::from(goal.position) - root;
+            let distance = crate::goal::length(offset);
+            if distance > FAR * reach {
+                // Normalised by its largest component first, so a target at 1e20 m
+                // still gives a direction.
+                let direction = (offset / offset.abs().max_element()).normalize();
+                goal.position = (root + direction * (FAR * reach)).into();
+                far = true;
+            }
+        }
+        far
+    }
+
+    /// Bends the limb of some effector that is short of a target within its reach out
+    /// of a straight (singular) pose, where no step helps: its first joint that moves
+    /// that effector only turns by `KICK` and the next one by twice that back, in the
+    /// plane of the pole when the goal has one. Returns whether a joint moved.
+    fn kick(&self, skeleton: &mut Skeleton, goals: &[Goal], settings: &SolveSettings) -> bool {
+        let layout = &self.layout;
+        let world = &self.pose.world;
+        for (k, goal) in goals.iter().enumerate() {
+            let error = &self.errors[k];
+            if !layout.active[k]
+                || goal.aim_from.is_some()
+                || goal.position_weight == 0.0
+                || error.distance <= settings.tolerance
+            {
+                continue;
+            }
+            let root = world[self.root[k]].translation;
+            if Vec3A::from(goal.position).distance(root) >= self.reach[k] {
+                continue;
+            }
+            // The limb: the highest joints on the path that move this effector only
+            // (the whole path when every joint is shared).
+            let only_this =
+                |j: usize| (0..skeleton.effectors.len()).all(|o| o == k || !layout.moves(o, j));
+            let mut path = [None; 2];
+            let mut joint = Some(skeleton.effectors[k].joint);
+            while let Some(j) = joint {
+                if !(only_this(j) || path[0].is_none()) {
+                    break;
+                }
+                path = [Some(j), path[0]];
+                joint = skeleton.joints[j].parent;
+            }
+            let Some(first) = path[0] else { continue };
+            let start = world[first].translation;
+            let line = self.pose.effector[k] - start;
+            let across = goal
+                .pole
+                .map(|pole| {
+                    let to_pole = Vec3A::from(pole.position) - start;
+                    to_pole - line * (line.dot(to_pole) / line.length_squared().max(1e-30))
+                })
+                .and_then(Vec3A::try_normalize)
+                .unwrap_or_else(|| line.any_orthonormal_vector());
+            let Some(axis) = line.cross(across).try_normalize() else {
+                continue;
+            };
+            let mut moved = false;
+            for (j, angle) in path.iter().zip([KICK, -2.0 * KICK]) {
+                let Some(j) = *j else { continue };
+                moved |= bend(skeleton, j, &self.pose.parent_world[j].matrix3, axis, angle);
+            }
+            if moved {
+                return true;
+            }
+        }
+        false
     }
 
     /// Whether every active effector meets its goal in `errors`.
@@ -553,10 +756,11 @@ impl Solver {
                 }
             }
         }
-        if !settings
-            .method
-            .step(&self.jacobian.values, &self.error, &mut self.delta)
-        {
+        if !settings.method.for_reach(self.group_reach).step(
+            &self.jacobian.values,
+            &self.error,
+            &mut self.delta,
+        ) {
             return false;
         }
         // Every moving joint's rotation vector (a ball joint turns by the length of its
@@ -571,14 +775,15 @@ impl Solver {
             {
                 *turn += *axis * *delta;
             }
-            largest = largest.max(turn.length_squared());
+            // Robust to a huge step (a transpose factor of 1e30) whose square overflows.
+            largest = largest.max(crate::goal::length(*turn));
         }
-        let largest = largest.sqrt();
         if largest > settings.max_joint_step {
             let shrink = settings.max_joint_step / largest;
             self.delta.iter_mut().for_each(|d| *d *= shrink);
             self.turn.iter_mut().for_each(|t| *t *= shrink);
         }
+        self.largest_turn = largest.min(settings.max_joint_step);
         true
     }
 
@@ -837,6 +1042,47 @@ fn measure(
         errors.push(error);
     }
     cost.sqrt()
+}
+
+/// Turns joint `j` by `angle` about the world `axis` (a hinge about its own axis, in
+/// the sense closest to it), given its parent frame's `linear` part; a turn its limits
+/// forbid is tried the other way. Returns whether the joint moved.
+fn bend(skeleton: &mut Skeleton, j: usize, linear: &glam::Mat3A, axis: Vec3A, angle: f32) -> bool {
+    let joint = &skeleton.joints[j];
+    let (local, angle) = match joint.model {
+        crate::JointModel::Hinge { axis: hinge } => {
+            let hinge = Vec3A::from(joint.rotation * hinge.normalize());
+            let sense = if (*linear * hinge).dot(axis) < 0.0 {
+                -1.0
+            } else {
+                1.0
+            };
+            (hinge, angle * sense)
+        }
+        _ => {
+            // A mirrored parent turns the world the other way about the mapped axis.
+            let handedness = if linear.determinant() < 0.0 {
+                -1.0
+            } else {
+                1.0
+            };
+            let Some(local) = (linear.inverse() * axis).try_normalize() else {
+                return false;
+            };
+            (local, angle * handedness)
+        }
+    };
+    let turned =
+        |angle: f32| (Quat::from_axis_angle(local.into(), angle) * joint.rotation).normalize();
+    let mut rotation = turned(angle);
+    if let Some(limits) = joint.limits
+        && !limits.contains(joint.model, rotation)
+    {
+        rotation = turned(-angle);
+    }
+    let moved = rotation != joint.rotation;
+    skeleton.joints[j].rotation = rotation;
+    moved
 }
 
 /// Checks `skeleton`, and that `goals` has one goal per effector.
