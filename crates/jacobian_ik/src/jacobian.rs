@@ -31,6 +31,10 @@ pub(crate) struct Pose {
     /// Whether each joint's frame below its parent differs from the identity (a product
     /// saved per joint and evaluation otherwise).
     pub framed: Vec<bool>,
+    /// The world point the transforms are relative to (the first root's frame origin):
+    /// coordinates stay small however far from the world origin the skeleton stands, so
+    /// `f32` keeps its precision for the limb.
+    pub origin: Vec3A,
 }
 
 impl Pose {
@@ -38,6 +42,10 @@ impl Pose {
     /// parent, and sizes the buffers (no allocation once they have grown).
     pub fn prepare(&mut self, skeleton: &Skeleton) {
         let n = skeleton.joints.len();
+        self.origin = skeleton
+            .joints
+            .first()
+            .map_or(Vec3A::ZERO, |joint| joint.frame.translation);
         self.framed.clear();
         self.framed.extend(
             skeleton
@@ -63,6 +71,7 @@ impl Pose {
             &mut self.parent_world[..n],
             &mut self.world[..n],
         );
+        let origin = self.origin;
         let mut previous = Affine3A::IDENTITY;
         for (j, (joint, framed)) in skeleton.joints.iter().zip(&self.framed).enumerate() {
             let matrix = joint.local_matrix();
@@ -71,7 +80,11 @@ impl Pose {
                 Some(parent) if parent + 1 == j && !*framed => previous,
                 Some(parent) if *framed => world[parent] * joint.frame,
                 Some(parent) => world[parent],
-                None => joint.frame,
+                None => {
+                    let mut base = joint.frame;
+                    base.translation -= origin;
+                    base
+                }
             };
             previous = parent * matrix;
             local[j] = matrix;

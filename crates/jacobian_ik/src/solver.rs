@@ -177,8 +177,10 @@ pub struct Solver {
     /// Joints removed from the Jacobian for the rest of the iteration.
     locked: Vec<bool>,
     initial: Vec<Quat>,
-    /// The goals iterated on: the caller's, with targets far out of reach brought in
-    /// along their line (see [`FAR`]).
+    /// The caller's goals relative to the pose's origin.
+    relative: Vec<Goal>,
+    /// The goals iterated on: the relative ones, with targets far out of reach brought
+    /// in along their line (see [`FAR`]).
     aimed: Vec<Goal>,
     /// The best rotations found before a kick out of a singular pose.
     best: Vec<Quat>,
@@ -320,6 +322,24 @@ impl Solver {
             clamp_all(skeleton);
         }
         self.pose.prepare(skeleton);
+        // Everything from here on is relative to the skeleton's first root, so a limb
+        // 10 km from the origin solves as precisely as one at it.
+        let relative = self.relative_goals(goals);
+        let result = self.solve_relative(skeleton, &relative, settings, same_shape, limited);
+        self.relative = relative;
+        result
+    }
+
+    /// [`Solver::solve`] once the skeleton is checked and prepared, with `goals` relative
+    /// to the pose's origin.
+    fn solve_relative(
+        &mut self,
+        skeleton: &mut Skeleton,
+        goals: &[Goal],
+        settings: &SolveSettings,
+        same_shape: bool,
+        limited: bool,
+    ) -> Result<SolveReport, IkError> {
         if !same_shape {
             self.layout.paths(skeleton);
         }
@@ -598,6 +618,23 @@ impl Solver {
             outcome = SolveOutcome::Converged;
         }
         Ok((iterations, outcome))
+    }
+
+    /// `goals` with their positions (and poles) relative to the pose's origin, in a
+    /// buffer taken from the solver (give it back after use: no allocation once grown).
+    fn relative_goals(&mut self, goals: &[Goal]) -> Vec<Goal> {
+        let origin = Vec3::from(self.pose.origin);
+        let mut relative = core::mem::take(&mut self.relative);
+        relative.clear();
+        relative.extend(goals.iter().map(|goal| {
+            let mut goal = *goal;
+            goal.position -= origin;
+            if let Some(pole) = &mut goal.pole {
+                pole.position -= origin;
+            }
+            goal
+        }));
+        relative
     }
 
     /// `settings` with tolerances no finer than `f32` resolves for this skeleton's
@@ -928,7 +965,9 @@ impl Solver {
         check_goals(skeleton, goals)?;
         self.pose.prepare(skeleton);
         self.pose.evaluate(skeleton);
-        self.measure_all(skeleton, goals);
+        let relative = self.relative_goals(goals);
+        self.measure_all(skeleton, &relative);
+        self.relative = relative;
         Ok(self.largest_errors(goals))
     }
 
@@ -998,15 +1037,23 @@ impl Solver {
         self.layout.active.resize(skeleton.effectors.len(), true);
         self.select(skeleton, goals);
         self.pose.evaluate(skeleton);
+        let relative = self.relative_goals(goals);
         measure(
             skeleton,
-            goals,
+            &relative,
             &self.pose,
             &self.layout.active,
             &mut self.aim,
         );
-        self.jacobian
-            .build(skeleton, &self.pose, &self.layout, goals, &self.aim, None);
+        self.jacobian.build(
+            skeleton,
+            &self.pose,
+            &self.layout,
+            &relative,
+            &self.aim,
+            None,
+        );
+        self.relative = relative;
         let (layout, jacobian, pose) = (&self.layout, &self.jacobian, &self.pose);
         Ok(layout.column_joint.iter().enumerate().map(move |(c, &j)| {
             let axis = (pose.parent_world[j].matrix3 * jacobian.axis[c]).normalize_or_zero();

@@ -35,7 +35,11 @@ fn run(rest: &Skeleton, method: Method, max_iterations: u32) -> Stats {
         let reached = chain.effector_position(0).distance(*target);
         // The report tells the truth about the pose it left.
         assert!((reached - report.error).abs() < 1e-5);
-        assert_eq!(report.outcome == SolveOutcome::Converged, reached <= 1e-3);
+        // (The solver measures relative to the arm's base, this test in world
+        // coordinates: they may differ in the last bits right at the tolerance.)
+        if (reached - 1e-3).abs() > 1e-6 {
+            assert_eq!(report.outcome == SolveOutcome::Converged, reached <= 1e-3);
+        }
         for joint in &chain.joints {
             assert!(joint.rotation.is_finite() && joint.rotation.is_normalized());
         }

@@ -412,3 +412,37 @@ fn a_fixed_transpose_factor_keeps_closing_in_on_a_long_chain() {
     }
     panic!("still {last} m off after 300 frames");
 }
+
+#[test]
+fn a_limb_far_from_the_origin_solves_as_precisely_as_at_it() {
+    // The arm and its targets moved 1 km to 100 km away: the solver works relative to
+    // the arm's base, so every method reaches as many targets to 1 mm as at the origin
+    // (adaptive transpose reached 101 instead of 197 of 200 at 10 km in world
+    // coordinates).
+    let rest = kyle_right_arm(JointModel::Adaptive);
+    let targets = reachable_targets(&rest, 200, 41);
+    let reached = |offset: Vec3, method: Method| {
+        let mut moved = rest.clone();
+        moved.joints[0].frame.translation += glam::Vec3A::from(offset);
+        let mut solver = Solver::default();
+        targets
+            .iter()
+            .filter(|target| {
+                let mut arm = moved.clone();
+                let goal = Goal::position(**target + offset);
+                let report = solver
+                    .solve(&mut arm, &[goal], &settings(method, 200))
+                    .unwrap();
+                report.outcome == SolveOutcome::Converged
+            })
+            .count()
+    };
+    for (name, method) in METHODS {
+        let home = reached(Vec3::ZERO, method);
+        for distance in [1e3, 1e4, 1e5] {
+            let away = reached(Vec3::new(distance, 0.3 * distance, -0.5 * distance), method);
+            println!("{name}: {home} / 200 at the origin, {away} / 200 at {distance} m");
+            assert!(away + 1 >= home, "{name} at {distance} m: {away} of {home}");
+        }
+    }
+}

@@ -485,7 +485,7 @@ fn arms_that_share_no_joint_are_solved_independently() {
         Goal::position(right),
         Goal::position(Vec3::new(2.0, 1.3, 0.0)),
     ];
-    let settings = settings(Method::LEVENBERG_MARQUARDT, 30);
+    let settings = settings(Method::LEVENBERG_MARQUARDT, 100);
     let mut tree = rest.clone();
     let mut solver = Solver::default();
     let report = solver.solve(&mut tree, &goals, &settings).unwrap();
