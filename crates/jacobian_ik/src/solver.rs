@@ -393,15 +393,17 @@ impl Solver {
             let aimed = core::mem::take(&mut self.aimed);
             let result = self.solve_group(skeleton, &aimed, settings, limited);
             self.aimed = aimed;
-            let (used, ended) = match result {
+            let (used, mut ended) = match result {
                 Ok(result) => result,
                 Err(error) => {
                     self.reset(skeleton);
                     return Err(error);
                 }
             };
-            if far && self.roots.len() == 1 {
-                // The errors to report are the real targets'.
+            if far {
+                // The errors to report are the real targets'. A limb whose reach grows
+                // as it turns (non-uniform scale) may meet the point it aimed through
+                // and not the target: it goes on next time, from its longer reach.
                 measure(
                     skeleton,
                     goals,
@@ -409,6 +411,9 @@ impl Solver {
                     &self.layout.active,
                     &mut self.errors,
                 );
+                if ended == SolveOutcome::Converged && !self.within(goals, settings, &self.errors) {
+                    ended = SolveOutcome::Moving;
+                }
             }
             iterations += used;
             outcome = match (outcome, ended) {
