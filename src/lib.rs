@@ -1,5 +1,78 @@
-#![doc = include_str!("../README.md")]
+//! Forward and inverse kinematics for [Bevy](https://bevyengine.org) 0.18: Jacobian IK
+//! for joint chains ([`IkChain`]) and for trees of several effectors on shared joints
+//! ([`IkTree`]), solved by Levenberg-Marquardt by default, or by damped or selectively
+//! damped least squares, the pseudo-inverse or the Jacobian transpose ([`IkMethod`]);
+//! with joint limits ([`IkJointLimits`]), orientation and look-at goals
+//! ([`IkOrientation`]), poles ([`IkPole`]), blending over animation
+//! ([`IkSettings::weight`]), chains found by name in glTF rigs ([`IkChainByName`]) and
+//! joints posed by typed angles ([`FkController`]). The solver is the engine-independent
+//! [`jacobian_ik`] crate, re-exported here.
+//!
+//! # Quick start
+//!
+//! Add [`KinematicsPlugin`] and put an [`IkChain`] on any entity: it names the joints
+//! that turn (root first), the end effector and the target. The chain is solved every
+//! frame from that frame's transforms, and its [`IkStatus`] says how close it got.
+//!
+//! ```
+//! use bevy::prelude::*;
+//! use bevy::transform::TransformPlugin;
+//! use bevy_jacobian_ik::prelude::*;
+//!
+//! fn setup(mut commands: Commands) {
+//!     // A two-bone arm hanging from (0, 1.4, 0), and a target to reach.
+//!     let shoulder = commands.spawn(Transform::from_xyz(0.0, 1.4, 0.0)).id();
+//!     let elbow = commands
+//!         .spawn((Transform::from_xyz(0.0, -0.3, 0.0), ChildOf(shoulder)))
+//!         .id();
+//!     let hand = commands
+//!         .spawn((Transform::from_xyz(0.0, -0.3, 0.0), ChildOf(elbow)))
+//!         .id();
+//!     let target = commands.spawn(Transform::from_xyz(0.3, 1.2, 0.2)).id();
+//!     // The shoulder and elbow turn so the hand reaches the target, every frame.
+//!     commands.spawn(
+//!         IkChain::new([shoulder, elbow], hand, target).with_method(IkMethod::COURSEWORK_DLS),
+//!     );
+//! }
+//!
+//! let mut app = App::new();
+//! // In a game: DefaultPlugins instead of these two.
+//! app.add_plugins((MinimalPlugins, TransformPlugin, KinematicsPlugin::default()))
+//!     .add_systems(Startup, setup);
+//! for _ in 0..5 {
+//!     app.update();
+//! }
+//! let mut chains = app.world_mut().query::<(&IkChain, &IkStatus)>();
+//! let (chain, status) = chains.single(app.world()).unwrap();
+//! assert_eq!(status.state, IkState::Converged);
+//! assert!(status.error < chain.settings.tolerance);
+//! ```
+//!
+//! The [README](https://github.com/bevy-jacobian-ik/bevy_jacobian_ik#readme) starts the
+//! same way, then shows a tree with two hands on a shared spine, the tables of
+//! components, fields and methods, the examples and the demo.
+//!
+//! # Where to go next
+//!
+//! - [`IkEffector`] and [`IkSettings`]: what a chain or a tree reaches for, and how it is
+//!   solved; [`IkSolverSettings`] has the builders for both.
+//! - [`KinematicsPlugin::in_schedule`] and [`KinematicsSystems`]: when the IK runs.
+//! - [`IkState::Invalid`]: what happens with bad input (nothing panics; the joints stay
+//!   put).
+//! - [`kyle`]: the demo's Kyle-like robot as entities, for tests and examples.
+//!
+//! # Features
+//!
+#![cfg_attr(
+    feature = "debug-draw",
+    doc = "- `debug-draw`: [`KinematicsDebugPlugin`] draws chains, joint axes and errors with Bevy's gizmos."
+)]
+#![cfg_attr(
+    not(feature = "debug-draw"),
+    doc = "- `debug-draw`: `KinematicsDebugPlugin` draws chains, joint axes and errors with Bevy's gizmos."
+)]
 #![warn(missing_docs)]
+#![cfg_attr(docsrs, feature(doc_cfg))]
 
 mod cache;
 mod components;
@@ -19,6 +92,7 @@ pub use components::{
     IkOrientation, IkPole, IkSettings, IkSolverSettings, IkState, IkStatus, IkTarget, IkTree,
 };
 #[cfg(feature = "debug-draw")]
+#[cfg_attr(docsrs, doc(cfg(feature = "debug-draw")))]
 pub use debug::{KinematicsDebugDraw, KinematicsDebugPlugin, KinematicsGizmos};
 pub use fk::{FkController, FkJoint};
 pub use hierarchy::IkHierarchy;
@@ -34,4 +108,38 @@ pub mod prelude {
         IkJointModel, IkJoints, IkMethod, IkOrientation, IkPole, IkSettings, IkSolverSettings,
         IkState, IkStatus, IkTarget, IkTree, KinematicsPlugin, KinematicsSystems,
     };
+}
+
+/// The README's code blocks, tested with the crate's docs.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
+
+#[cfg(test)]
+mod tests {
+    /// The first Rust block after `heading`, in Markdown (`prefix` "") or in `//!` docs.
+    fn first_rust_block(text: &str, heading: &str, prefix: &str) -> String {
+        let mut lines = text.lines().map(|line| match line.strip_prefix(prefix) {
+            Some(line) if !prefix.is_empty() => line.strip_prefix(' ').unwrap_or(line),
+            _ => line,
+        });
+        lines.find(|line| *line == heading).expect("the heading");
+        lines
+            .find(|line| line.starts_with("```"))
+            .expect("a code block");
+        lines
+            .take_while(|line| *line != "```")
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+
+    #[test]
+    fn the_crate_docs_quick_start_is_the_readmes() {
+        let readme = first_rust_block(include_str!("../README.md"), "## Quick start", "");
+        let docs = first_rust_block(include_str!("lib.rs"), "# Quick start", "//!");
+        assert_eq!(
+            docs, readme,
+            "keep the quick start of src/lib.rs and README.md the same"
+        );
+    }
 }

@@ -9,6 +9,11 @@
 //! squares, Levenberg-Marquardt and selectively damped least squares. Joints may carry
 //! [`JointLimits`]. One effector or several, the iteration loop is the same. Units are
 //! metres and radians; [`fk`] converts the degrees typed in a forward kinematics window.
+//! Types are `glam`'s (0.30, as in Bevy 0.18); `nalgebra` does the decompositions.
+//!
+//! # Quick start
+//!
+//! Build a skeleton, then solve it towards a goal, once a frame or until it converges:
 //!
 //! ```
 //! use glam::{Affine3A, Vec3};
@@ -28,6 +33,23 @@
 //! }
 //! assert!(arm.effector_position(0).distance(goal.position) < settings.tolerance);
 //! ```
+//!
+//! Several effectors on one skeleton (two hands on a shared spine) are solved in one call,
+//! one [`Goal`] per effector: the [`SolveReport`] has the largest errors,
+//! [`Solver::effector_errors`] each effector's.
+//!
+//! # Features
+//!
+#![cfg_attr(
+    feature = "rigs",
+    doc = "- `rigs`: [`rigs`], the Kyle-like robot of the CAV coursework's Scene1 (its skeleton"
+)]
+#![cfg_attr(
+    not(feature = "rigs"),
+    doc = "- `rigs`: `rigs`, the Kyle-like robot of the CAV coursework's Scene1 (its skeleton"
+)]
+//!   table, arms and two-hand tree), a 7-joint arm, and seeded random reachable targets,
+//!   as the tests, the benchmarks and the Bevy plugin's demo use them.
 #![warn(missing_docs)]
 #![cfg_attr(docsrs, feature(doc_cfg))]
 
@@ -49,3 +71,37 @@ pub use limits::JointLimits;
 pub use methods::Method;
 pub use skeleton::{Chain, Effector, Effectors, Joint, JointModel, Joints, Skeleton};
 pub use solver::{SolveOutcome, SolveReport, SolveSettings, Solver};
+
+/// The README's code blocks, tested with the crate's docs.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
+
+#[cfg(test)]
+mod tests {
+    /// The first code block after `heading`, in Markdown (`prefix` "") or in `//!` docs.
+    fn first_code_block(text: &str, heading: &str, prefix: &str) -> String {
+        let mut lines = text.lines().map(|line| match line.strip_prefix(prefix) {
+            Some(line) if !prefix.is_empty() => line.strip_prefix(' ').unwrap_or(line),
+            _ => line,
+        });
+        lines.find(|line| *line == heading).expect("the heading");
+        lines
+            .find(|line| line.starts_with("```"))
+            .expect("a code block");
+        lines
+            .take_while(|line| *line != "```")
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+
+    #[test]
+    fn the_crate_docs_quick_start_is_the_readmes() {
+        let readme = first_code_block(include_str!("../README.md"), "## Quick start", "");
+        let docs = first_code_block(include_str!("lib.rs"), "# Quick start", "//!");
+        assert_eq!(
+            docs, readme,
+            "keep the quick start of src/lib.rs and README.md the same"
+        );
+    }
+}
