@@ -117,16 +117,16 @@ struct ReadmeDoctests;
 
 #[cfg(test)]
 mod tests {
-    /// The first Rust block after `heading`, in Markdown (`prefix` "") or in `//!` docs.
-    fn first_rust_block(text: &str, heading: &str, prefix: &str) -> String {
-        let mut lines = text.lines().map(|line| match line.strip_prefix(prefix) {
-            Some(line) if !prefix.is_empty() => line.strip_prefix(' ').unwrap_or(line),
-            _ => line,
+    /// The lines of the first code block opened by `fence` after the line `heading`, in
+    /// `text` with `prefix` taken off each line (`"//! "` for crate docs).
+    fn first_block(text: &str, prefix: &str, heading: &str, fence: &str) -> String {
+        let mut lines = text.lines().map(|line| {
+            line.strip_prefix(prefix)
+                .or_else(|| line.strip_prefix(prefix.trim_end()))
+                .unwrap_or(line)
         });
         lines.find(|line| *line == heading).expect("the heading");
-        lines
-            .find(|line| line.starts_with("```"))
-            .expect("a code block");
+        lines.find(|line| *line == fence).expect("the code block");
         lines
             .take_while(|line| *line != "```")
             .collect::<Vec<_>>()
@@ -135,10 +135,11 @@ mod tests {
 
     #[test]
     fn the_crate_docs_quick_start_is_the_readmes() {
-        let readme = first_rust_block(include_str!("../README.md"), "## Quick start", "");
-        let docs = first_rust_block(include_str!("lib.rs"), "# Quick start", "//!");
+        let readme = include_str!("../README.md");
+        let docs = include_str!("lib.rs");
         assert_eq!(
-            docs, readme,
+            first_block(docs, "//! ", "# Quick start", "```"),
+            first_block(readme, "", "## Quick start", "```rust"),
             "keep the quick start of src/lib.rs and README.md the same"
         );
     }
