@@ -5,7 +5,9 @@
 //! hands must end on them, the shared ribs must turn within their limits, the head must
 //! face the white sphere). Each run's screenshot must be
 //! written and not blank. Needs `xvfb` and `mesa-vulkan-drivers` (`.ci/run` installs
-//! them).
+//! them), and the feature `debug-draw`, which the demo draws with: it is the test's
+//! required feature, so `cargo test --workspace --all-features` runs it and a plain
+//! `cargo test` skips it.
 
 #[path = "../examples/scene1/main.rs"]
 #[allow(dead_code)]
