@@ -7,7 +7,7 @@ use glam::{Quat, Vec3, Vec3A};
 
 use crate::goal::{EffectorError, Goal, Pole};
 use crate::jacobian::{Jacobian, Layout, Pose};
-use crate::skeleton::Skeleton;
+use crate::skeleton::{JointModel, Skeleton};
 use crate::{IkError, Method};
 
 /// Parameters of one solve.
@@ -91,6 +91,8 @@ pub struct SolveReport {
     pub outcome: SolveOutcome,
 }
 
+/// An aim goal's eye this close to its effector (in the joint's local units) is on it.
+const ON_EYE: f32 = 1e-6;
 /// A step whose error shrinks by less than this fraction counts as no progress.
 const STALL_FRACTION: f32 = 1e-5;
 /// How many times a step that made the error worse is halved before giving up.
@@ -140,7 +142,8 @@ pub struct Solver {
     /// The weighted error of the rows.
     error: Vec<f64>,
     delta: Vec<f32>,
-    /// Each joint's rotation vector in the step (world axes in its parent frame).
+    /// Each moving joint's rotation vector in the step (world axes in its parent frame),
+    /// in the order of `Layout::moving`.
     turn: Vec<Vec3A>,
     /// Rotations before the current iteration (restored when it fails).
     saved: Vec<Quat>,
@@ -149,6 +152,70 @@ pub struct Solver {
     /// Joints removed from the Jacobian for the rest of the iteration.
     locked: Vec<bool>,
     initial: Vec<Quat>,
+    /// The shape the layout was last worked out for.
+    shape: Shape,
+}
+
+/// What the layout of a solve depends on: each joint's parent and model, each
+/// effector's joint, and each goal's rows and weights. A caller that rebuilds the same
+/// skeleton every frame (clearing and pushing its joints) solves the same shape again:
+/// then the last solve's paths, rows, columns and sizes still hold, and the skeleton's
+/// structure is known to be valid, so only its values are checked.
+#[derive(Clone, Debug, Default)]
+struct Shape {
+    /// Whether the layout (paths, and the rows and columns of a single root's
+    /// effectors, with the buffers sized for them) is the one of the shape below.
+    laid_out: bool,
+    joints: Vec<(Option<usize>, JointModel)>,
+    effectors: Vec<usize>,
+    /// Each goal's orientation rows (whether it has them) and weights.
+    goals: Vec<(bool, f32, f32)>,
+}
+
+impl Shape {
+    /// Whether `skeleton` and `goals` have the shape laid out last.
+    fn matches(&self, skeleton: &Skeleton, goals: &[Goal]) -> bool {
+        self.laid_out
+            && self.joints.len() == skeleton.joints.len()
+            && self.effectors.len() == skeleton.effectors.len()
+            && self.goals.len() == goals.len()
+            && self
+                .joints
+                .iter()
+                .zip(&skeleton.joints)
+                .all(|(&(parent, model), joint)| parent == joint.parent && model == joint.model)
+            && self
+                .effectors
+                .iter()
+                .zip(&skeleton.effectors)
+                .all(|(&joint, effector)| joint == effector.joint)
+            && self
+                .goals
+                .iter()
+                .zip(goals)
+                .all(|(&(rotation, wp, wr), goal)| {
+                    rotation == goal.rotation.is_some()
+                        && wp == goal.position_weight
+                        && wr == goal.rotation_weight
+                })
+    }
+
+    /// Notes the shape of `skeleton` and `goals`, now laid out.
+    fn record(&mut self, skeleton: &Skeleton, goals: &[Goal]) {
+        self.joints.clear();
+        self.joints
+            .extend(skeleton.joints.iter().map(|j| (j.parent, j.model)));
+        self.effectors.clear();
+        self.effectors
+            .extend(skeleton.effectors.iter().map(|e| e.joint));
+        self.goals.clear();
+        self.goals.extend(
+            goals
+                .iter()
+                .map(|g| (g.rotation.is_some(), g.position_weight, g.rotation_weight)),
+        );
+        self.laid_out = true;
+    }
 }
 
 impl Solver {
@@ -190,7 +257,14 @@ impl Solver {
         settings: &SolveSettings,
     ) -> Result<SolveReport, IkError> {
         settings.validate()?;
-        check_goals(skeleton, goals)?;
+        let same_shape = self.shape.matches(skeleton, goals);
+        if same_shape {
+            // The structure was validated with this shape: only the values may be bad.
+            skeleton.validate_values()?;
+        } else {
+            self.shape.laid_out = false;
+            check_goals(skeleton, goals)?;
+        }
         for goal in goals {
             goal.validate()?;
         }
@@ -204,7 +278,9 @@ impl Solver {
             clamp_all(skeleton);
         }
         self.pose.prepare(skeleton);
-        self.layout.paths(skeleton);
+        if !same_shape {
+            self.layout.paths(skeleton);
+        }
         self.pose.evaluate(skeleton);
         if let Err(error) = self.check_bones(skeleton) {
             self.reset(skeleton);
@@ -229,21 +305,27 @@ impl Solver {
             }
         }
 
-        self.roots.clear();
-        for &root in &self.root {
-            if !self.roots.contains(&root) {
-                self.roots.push(root);
+        if !same_shape {
+            self.roots.clear();
+            for &root in &self.root {
+                if !self.roots.contains(&root) {
+                    self.roots.push(root);
+                }
             }
         }
         let mut iterations = 0;
         let mut outcome = SolveOutcome::Converged;
         for group in 0..self.roots.len() {
-            let root = self.roots[group];
-            self.layout.active.clear();
-            self.layout
-                .active
-                .extend(self.root.iter().map(|r| *r == root));
-            self.layout.select(skeleton, goals);
+            // With a single root the rows and columns of the same shape are those laid
+            // out last time.
+            if !(same_shape && self.roots.len() == 1) {
+                let root = self.roots[group];
+                self.layout.active.clear();
+                self.layout
+                    .active
+                    .extend(self.root.iter().map(|r| *r == root));
+                self.select(skeleton, goals);
+            }
             let (used, ended) = match self.solve_group(skeleton, goals, settings, limited) {
                 Ok(result) => result,
                 Err(error) => {
@@ -262,6 +344,8 @@ impl Solver {
         // measure already has them all).
         if self.roots.len() > 1 {
             self.measure_all(skeleton, goals);
+        } else if !same_shape {
+            self.shape.record(skeleton, goals);
         }
         let (error, angle_error) = self.largest_errors(goals);
         Ok(SolveReport {
@@ -329,7 +413,7 @@ impl Solver {
                     &self.aim,
                     limited.then_some(&self.locked[..]),
                 );
-                if !self.step(settings, goals) {
+                if !self.step(settings) {
                     return Err(IkError::NumericalFailure);
                 }
                 if !limited {
@@ -454,29 +538,21 @@ impl Solver {
     /// The step for the current Jacobian and (clamped) `aim` errors into `delta`, scaled
     /// so that no joint turns more than `max_joint_step`. `false` when no finite step
     /// exists.
-    fn step(&mut self, settings: &SolveSettings, goals: &[Goal]) -> bool {
+    fn step(&mut self, settings: &SolveSettings) -> bool {
         let layout = &self.layout;
-        self.error.clear();
-        self.error.resize(layout.rows, 0.0);
-        for (k, goal) in goals.iter().enumerate() {
-            if !layout.active[k] {
-                continue;
+        for block in &layout.blocks {
+            let e = &self.aim[block.effector];
+            let error = &mut self.error[block.row..];
+            let wp = block.position_weight;
+            for (row, value) in error[..3].iter_mut().zip(e.position.to_array()) {
+                *row = wp * f64::from(value);
             }
-            let e = &self.aim[k];
-            let row = layout.row[k];
-            let wp = f64::from(goal.position_weight);
-            for i in 0..3 {
-                self.error[row + i] = wp * f64::from(e.position[i]);
-            }
-            if goal.rotation.is_some() {
-                let wr = f64::from(goal.rotation_weight);
-                for i in 0..3 {
-                    self.error[row + 3 + i] = wr * f64::from(e.rotation[i]);
+            if let Some(wr) = block.rotation_weight {
+                for (row, value) in error[3..6].iter_mut().zip(e.rotation.to_array()) {
+                    *row = wr * f64::from(value);
                 }
             }
         }
-        self.delta.clear();
-        self.delta.resize(layout.column_joint.len(), 0.0);
         if !settings
             .method
             .step(&self.jacobian.values, &self.error, &mut self.delta)
@@ -485,27 +561,40 @@ impl Solver {
         }
         // Every moving joint's rotation vector (a ball joint turns by the length of its
         // rotation vector, not by its largest component).
-        self.turn.clear();
-        self.turn.resize(self.layout.joints, Vec3A::ZERO);
-        for ((&j, axis), delta) in layout
-            .column_joint
-            .iter()
-            .zip(&self.jacobian.axis)
-            .zip(&self.delta)
-        {
-            self.turn[j] += *axis * *delta;
+        let mut largest = 0.0f32;
+        for (turn, moving) in self.turn.iter_mut().zip(&layout.moving) {
+            let columns = moving.column..moving.column + moving.dofs;
+            *turn = Vec3A::ZERO;
+            for (axis, delta) in self.jacobian.axis[columns.clone()]
+                .iter()
+                .zip(&self.delta[columns])
+            {
+                *turn += *axis * *delta;
+            }
+            largest = largest.max(turn.length_squared());
         }
-        let largest = layout
-            .moving
-            .iter()
-            .fold(0.0f32, |m, &j| m.max(self.turn[j].length_squared()))
-            .sqrt();
+        let largest = largest.sqrt();
         if largest > settings.max_joint_step {
             let shrink = settings.max_joint_step / largest;
             self.delta.iter_mut().for_each(|d| *d *= shrink);
             self.turn.iter_mut().for_each(|t| *t *= shrink);
         }
         true
+    }
+
+    /// Selects the rows and columns of the active effectors and sizes the Jacobian and
+    /// the step's buffers for them (no allocation once they have grown).
+    fn select(&mut self, skeleton: &Skeleton, goals: &[Goal]) {
+        self.layout.select(skeleton, goals);
+        self.jacobian.prepare(skeleton, &self.layout);
+        // Every row belongs to an active effector's block, so every value is written
+        // in each step.
+        self.error.clear();
+        self.error.resize(self.layout.rows, 0.0);
+        self.delta.clear();
+        self.delta.resize(self.layout.column_joint.len(), 0.0);
+        self.turn.clear();
+        self.turn.resize(self.layout.moving.len(), Vec3A::ZERO);
     }
 
     /// Sets every moving joint to its step-start rotation (`saved`, or `step_from` with
@@ -523,8 +612,9 @@ impl Solver {
                 joint.rotation = *rotation;
             }
         }
-        for &j in &self.layout.moving {
-            let turn = Quat::from_scaled_axis((self.turn[j] * scale).into());
+        for (moving, turn) in self.layout.moving.iter().zip(&self.turn) {
+            let j = moving.joint;
+            let turn = Quat::from_scaled_axis((*turn * scale).into());
             skeleton.joints[j].rotation = (turn * from[j]).normalize();
         }
     }
@@ -639,6 +729,10 @@ impl Solver {
 
     /// Every effector's errors in the evaluated pose, into `errors` (all made active).
     fn measure_all(&mut self, skeleton: &Skeleton, goals: &[Goal]) {
+        // A single root's layout has every effector active already.
+        if self.layout.active.len() != skeleton.effectors.len() {
+            self.shape.laid_out = false;
+        }
         self.layout.active.clear();
         self.layout.active.resize(skeleton.effectors.len(), true);
         measure(
@@ -692,11 +786,12 @@ impl Solver {
         goals: &'a [Goal],
     ) -> Result<impl Iterator<Item = (usize, Vec3, Vec3)> + 'a, IkError> {
         check_goals(skeleton, goals)?;
+        self.shape.laid_out = false;
         self.pose.prepare(skeleton);
         self.layout.paths(skeleton);
         self.layout.active.clear();
         self.layout.active.resize(skeleton.effectors.len(), true);
-        self.layout.select(skeleton, goals);
+        self.select(skeleton, goals);
         self.pose.evaluate(skeleton);
         measure(
             skeleton,
@@ -752,6 +847,17 @@ fn check_goals(skeleton: &Skeleton, goals: &[Goal]) -> Result<(), IkError> {
             name: "goals",
             requirement: "one per effector",
         });
+    }
+    // An eye on its effector has no line of sight to turn.
+    for (goal, effector) in goals.iter().zip(&skeleton.effectors) {
+        if let Some(eye) = goal.aim_from
+            && (effector.offset - eye).length_squared() <= ON_EYE * ON_EYE
+        {
+            return Err(IkError::InvalidParameter {
+                name: "aim_from",
+                requirement: "away from the effector (the line of sight runs from the eye through it)",
+            });
+        }
     }
     Ok(())
 }

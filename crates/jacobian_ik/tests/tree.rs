@@ -210,9 +210,9 @@ fn weights_decide_which_hand_wins_when_both_cannot() {
     );
 }
 
-#[test]
-fn orientation_goals_on_both_hands() {
-    let rest = kyle_arms_tree(JointModel::Ball, true);
+/// Solves 50 random reachable position and orientation goals for both hands of `rest`;
+/// returns how many met both goals.
+fn both_hands_with_orientation(rest: &Skeleton) -> usize {
     let mut random = SplitMix64::new(23);
     let mut solver = Solver::default();
     let count = 50;
@@ -245,8 +245,34 @@ fn orientation_goals_on_both_hands() {
             reached += 1;
         }
     }
-    println!("both hands with orientation: {reached}/{count}");
-    assert!(reached >= 45, "{reached}/{count}");
+    reached
+}
+
+#[test]
+fn orientation_goals_on_both_hands() {
+    let reached = both_hands_with_orientation(&kyle_arms_tree(JointModel::Ball, true));
+    println!("both hands with orientation: {reached}/50");
+    assert!(reached >= 45, "{reached}/50");
+}
+
+#[test]
+fn orientation_goals_on_both_hands_of_a_mirrored_rig() {
+    // A rig mirrored at its root (negative scale, as some exporters leave it), and one
+    // whose left arm alone hangs in a mirrored frame.
+    let mut mirrored = kyle_arms_tree(JointModel::Ball, true);
+    mirrored.joints[0].frame *= Affine3A::from_scale(Vec3::new(-1.0, 1.0, 1.0));
+    let mut left_mirrored = kyle_arms_tree(JointModel::Ball, true);
+    let left = left_mirrored
+        .joints
+        .iter()
+        .rposition(|joint| joint.parent == Some(0))
+        .unwrap();
+    left_mirrored.joints[left].frame *= Affine3A::from_scale(Vec3::new(1.0, 1.0, -1.0));
+    for (label, rest) in [("mirrored", mirrored), ("left arm mirrored", left_mirrored)] {
+        let reached = both_hands_with_orientation(&rest);
+        println!("{label}: both hands with orientation: {reached}/50");
+        assert!(reached >= 45, "{label}: {reached}/50");
+    }
 }
 
 #[test]
@@ -346,6 +372,38 @@ fn bad_input_is_rejected_and_the_tree_kept() {
             ..
         })
     ));
+    // An aim goal whose eye is on its effector: no line of sight.
+    let mut blind = good;
+    blind[0].aim_from = Some(rest.effectors[0].offset);
+    check(
+        &mut tree,
+        &blind,
+        IkError::InvalidParameter {
+            name: "aim_from",
+            requirement: "away from the effector (the line of sight runs from the eye through it)",
+        },
+        &mut solver,
+    );
+    // A zero or NaN hinge axis is named as such.
+    for axis in [Vec3::ZERO, Vec3::new(f32::NAN, 1.0, 0.0)] {
+        let mut hinge = rest.clone();
+        hinge.joints[2].model = JointModel::Hinge { axis };
+        check(
+            &mut hinge,
+            &good,
+            IkError::DegenerateAxis { joint: 2 },
+            &mut solver,
+        );
+    }
+    // A base whose scale collapses to zero leaves nothing to move.
+    let mut collapsed = rest.clone();
+    collapsed.joints[0].frame *= Affine3A::from_scale(Vec3::ZERO);
+    check(
+        &mut collapsed,
+        &good,
+        IkError::DegenerateScale { joint: 0 },
+        &mut solver,
+    );
     let mut on_joint = rest.clone();
     on_joint.effectors[0].offset = Vec3::ZERO;
     check(
