@@ -1074,3 +1074,48 @@ fn weight_blends_over_an_animation_player_driving_the_same_joints() {
         assert!(same_rotation(*h, a.slerp(*f, 0.5), 1e-5), "{h:?}");
     }
 }
+
+#[test]
+fn a_straight_arm_bends_for_targets_on_its_line_and_on_its_joints() {
+    // A T-pose arm (the rest pose of most glTF rigs): shoulder, elbow, wrist and hand
+    // on one line along -X. Targets on that line inside the reach, on the elbow and the
+    // wrist included, are reached (they stalled, reported out of reach).
+    for along in [0.1, 0.25, 0.4, 0.5, 0.6] {
+        let mut app = common::app();
+        let world = app.world_mut();
+        let shoulder = world.spawn(Transform::from_xyz(0.0, 1.4, 0.0)).id();
+        let elbow = world
+            .spawn((Transform::from_xyz(-0.25, 0.0, 0.0), ChildOf(shoulder)))
+            .id();
+        let wrist = world
+            .spawn((Transform::from_xyz(-0.25, 0.0, 0.0), ChildOf(elbow)))
+            .id();
+        let hand = world
+            .spawn((Transform::from_xyz(-0.15, 0.0, 0.0), ChildOf(wrist)))
+            .id();
+        let target = Vec3::new(-along, 1.4, 0.0);
+        let chain = world
+            .spawn(IkChain::new(vec![shoulder, elbow, wrist], hand, target))
+            .id();
+        let mut state = IkState::Pending;
+        for _ in 0..5 {
+            app.update();
+            state = app.world().get::<IkStatus>(chain).unwrap().state;
+            assert_ne!(
+                state,
+                IkState::Unreachable,
+                "target {along} m along the arm"
+            );
+            if state == IkState::Converged {
+                break;
+            }
+        }
+        assert_eq!(state, IkState::Converged, "target {along} m along the arm");
+        let at = app
+            .world()
+            .get::<GlobalTransform>(hand)
+            .unwrap()
+            .translation();
+        assert!(at.distance(target) < 1e-3, "{at} for {target}");
+    }
+}
