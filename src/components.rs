@@ -550,14 +550,16 @@ pub enum IkMethod {
         /// Relative cut-off, in (0, 1).
         threshold: f32,
     },
-    /// Damped least squares with damping `lambda` in metres.
+    /// Damped least squares with damping `lambda` in metres (for limbs shorter than the
+    /// coursework arm's 0.7 m, in proportion to their reach: see
+    /// [`jacobian_ik::Method::DampedLeastSquares`]).
     DampedLeastSquares {
-        /// Damping, > 0.
+        /// Damping, in (0, 100].
         lambda: f32,
     },
     /// Damped least squares whose damping follows the error (Sugihara 2011).
     LevenbergMarquardt {
-        /// Damping floor in metres, > 0.
+        /// Damping floor in metres (relative for short limbs, as `lambda`), in (0, 100].
         bias: f32,
     },
     /// Selectively damped least squares (Buss & Kim 2005).
