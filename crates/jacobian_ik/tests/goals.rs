@@ -86,7 +86,7 @@ fn hinge_limits_hold_and_targets_inside_them_are_reached() {
     // Targets the arm reaches with every joint inside its limits.
     let reached = reached_within_limits(&rest, count, 11, |random| random_pose(&rest, 1.1, random));
     println!("hinge limits: {reached} / {count} reached");
-    assert!(reached * 100 >= count * 97, "{reached} / {count}");
+    assert!(reached * 100 >= count * 99, "{reached} / {count}");
 }
 
 #[test]
@@ -131,7 +131,7 @@ fn ball_joint_cones_hold_and_targets_inside_them_are_reached() {
     let reached =
         reached_within_limits(&rest, count, 13, |random| random_pose(&rest, 0.45, random));
     println!("ball limits: {reached} / {count} reached");
-    assert!(reached * 100 >= count * 97, "{reached} / {count}");
+    assert!(reached * 100 >= count * 99, "{reached} / {count}");
 }
 
 #[test]
@@ -149,7 +149,7 @@ fn a_limited_joint_leaves_the_error_to_the_others() {
         posed
     });
     println!("one tight elbow: {reached} / {count} reached");
-    assert!(reached * 100 >= count * 97, "{reached} / {count}");
+    assert!(reached * 100 >= count * 99, "{reached} / {count}");
 }
 
 #[test]
@@ -157,12 +157,12 @@ fn orientation_goals_are_met_with_the_position_on_the_seven_joint_arm() {
     let rest = seven_joint_arm();
     let mut random = SplitMix64::new(21);
     let mut solver = Solver::default();
-    // Fraction of goals each method must meet (seen: 100%, 95.2%, 97.4%, 99.4%).
+    // Fraction of goals each method must meet (seen: 100%, 95.2%, 97.6%, 99.6%).
     for (method, required) in [
         (Method::LEVENBERG_MARQUARDT, 1.0),
-        (Method::COURSEWORK_DLS, 0.94),
-        (Method::PSEUDO_INVERSE, 0.96),
-        (Method::SDLS, 0.98),
+        (Method::COURSEWORK_DLS, 0.95),
+        (Method::PSEUDO_INVERSE, 0.97),
+        (Method::SDLS, 0.99),
     ] {
         let settings = SolveSettings {
             method,
@@ -340,7 +340,7 @@ fn a_pole_does_not_keep_an_orientation_goal_from_being_met() {
             usize::from(reject(points[1] - shoulder).dot(reject(pole - shoulder)) > 0.0);
     }
     println!("pole and orientation: elbow on the pole's side in {on_pole_side} / 50");
-    assert!(on_pole_side >= 45, "seen 49 of 50");
+    assert!(on_pole_side >= 48, "seen 49 of 50");
 }
 
 #[test]
@@ -420,7 +420,7 @@ fn aim_goals_point_the_line_of_sight_at_targets_near_and_far() {
         }
     }
     println!("aim goals: {reached}/{count}");
-    assert!(reached >= 195, "{reached}/{count}");
+    assert!(reached >= 199, "{reached}/{count}");
 }
 
 #[test]

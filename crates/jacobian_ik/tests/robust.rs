@@ -82,6 +82,27 @@ fn a_straight_limb_bends_for_targets_on_its_line() {
 }
 
 #[test]
+fn targets_just_off_a_straight_limbs_line_are_reached() {
+    // 1 to 3 cm off the line of a straight arm (the pseudo-inverse's cut-off stalled
+    // 0.40 m short there).
+    let rest = straight(3, 0.3, Vec3::X, JointModel::Ball);
+    for off in [0.01, 0.02, 0.03] {
+        for (name, method) in METHODS {
+            let target = Vec3::new(0.5, off, 0.0);
+            let mut arm = rest.clone();
+            let report = Solver::default()
+                .solve(&mut arm, &[Goal::position(target)], &settings(method, 100))
+                .unwrap();
+            assert_eq!(
+                report.outcome,
+                SolveOutcome::Converged,
+                "{name}, {off} m off"
+            );
+        }
+    }
+}
+
+#[test]
 fn a_nearly_straight_limb_and_a_straight_leg_bend_too() {
     // An elbow bent by 1e-4 rad (which stalled as the straight one did), and a straight
     // leg hanging down whose foot target is raised on its line.
@@ -140,7 +161,14 @@ fn a_hinge_limited_to_bend_one_way_bends_that_way() {
 
 #[test]
 fn far_targets_are_pointed_at_whatever_their_distance() {
-    let rest = kyle_right_arm(JointModel::Ball);
+    for model in [JointModel::Ball, JointModel::Adaptive] {
+        far_targets_are_pointed_at(kyle_right_arm(model));
+    }
+}
+
+/// Every method points `rest` at targets 10 m to 1e20 m away and holds the closest pose
+/// (the error is the distance less the reach).
+fn far_targets_are_pointed_at(rest: Skeleton) {
     let root = rest.joint_positions()[0];
     let reach = reach(&rest);
     let direction = Vec3::new(-1.0, 0.3, 0.5).normalize();

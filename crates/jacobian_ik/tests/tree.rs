@@ -79,11 +79,11 @@ fn both_hands_reach_random_pairs_with_the_spine_shared() {
         // Measured: 200/200 for the four below, 144 for the adaptive transpose and 57
         // for the coursework's fixed transpose (the transpose's steps are the same with
         // both joint models: the adaptive axis is the direction a ball joint's three
-        // transpose columns turn).
+        // transpose columns turn). The floors sit just below, so a regression shows.
         let floor = match name {
-            "LM" | "SDLS" | "DLS" | "pseudo-inverse" => 195,
-            "adaptive transpose" => 120,
-            _ => 40,
+            "LM" | "SDLS" | "DLS" | "pseudo-inverse" => 199,
+            "adaptive transpose" => 142,
+            _ => 55,
         };
         assert!(ball >= floor, "{name} with ball joints: {ball}/{count}");
         assert!(
@@ -252,7 +252,7 @@ fn both_hands_with_orientation(rest: &Skeleton) -> usize {
 fn orientation_goals_on_both_hands() {
     let reached = both_hands_with_orientation(&kyle_arms_tree(JointModel::Ball, true));
     println!("both hands with orientation: {reached}/50");
-    assert!(reached >= 45, "{reached}/50");
+    assert!(reached >= 49, "{reached}/50");
 }
 
 #[test]
@@ -271,7 +271,7 @@ fn orientation_goals_on_both_hands_of_a_mirrored_rig() {
     for (label, rest) in [("mirrored", mirrored), ("left arm mirrored", left_mirrored)] {
         let reached = both_hands_with_orientation(&rest);
         println!("{label}: both hands with orientation: {reached}/50");
-        assert!(reached >= 45, "{label}: {reached}/50");
+        assert!(reached >= 49, "{label}: {reached}/50");
     }
 }
 
@@ -296,7 +296,7 @@ fn limits_hold_in_a_tree() {
         reached += usize::from(report.outcome == SolveOutcome::Converged);
     }
     println!("inside the spine's limits: {reached}/50");
-    assert!(reached >= 45, "{reached}/50");
+    assert!(reached >= 49, "{reached}/50");
 }
 
 #[test]
