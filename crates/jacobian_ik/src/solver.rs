@@ -184,6 +184,8 @@ pub struct Solver {
     aimed: Vec<Goal>,
     /// The best rotations found before a kick out of a singular pose.
     best: Vec<Quat>,
+    /// The rotations when the current root's iterations began.
+    group_start: Vec<Quat>,
     /// The largest joint turn of the current step, radians.
     largest_turn: f32,
     /// The largest reach of the effectors being solved (for the damping's scale).
@@ -390,6 +392,22 @@ impl Solver {
                 self.select(skeleton, goals);
             }
             let far = self.aim_goals(goals);
+            // The real cost before: aiming through a point nearer than the target must
+            // not leave the limb farther from the target than it was.
+            let start = if far {
+                self.group_start.clear();
+                self.group_start
+                    .extend(skeleton.joints.iter().map(|joint| joint.rotation));
+                measure(
+                    skeleton,
+                    goals,
+                    &self.pose,
+                    &self.layout.active,
+                    &mut self.candidate,
+                )
+            } else {
+                0.0
+            };
             let aimed = core::mem::take(&mut self.aimed);
             let result = self.solve_group(skeleton, &aimed, settings, limited);
             self.aimed = aimed;
@@ -404,13 +422,23 @@ impl Solver {
                 // The errors to report are the real targets'. A limb whose reach grows
                 // as it turns (non-uniform scale) may meet the point it aimed through
                 // and not the target: it goes on next time, from its longer reach.
-                measure(
+                let cost = measure(
                     skeleton,
                     goals,
                     &self.pose,
                     &self.layout.active,
                     &mut self.errors,
                 );
+                if cost > start {
+                    // A limb that cannot point (a hinge off the target's line) came
+                    // closer to that point but not to the target: its joints go back.
+                    for moving in &self.layout.moving {
+                        skeleton.joints[moving.joint].rotation = self.group_start[moving.joint];
+                    }
+                    let active = &self.layout.active;
+                    evaluate(skeleton, &mut self.pose, goals, active, &mut self.errors);
+                    ended = SolveOutcome::Stalled;
+                }
                 if ended == SolveOutcome::Converged && !self.within(goals, settings, &self.errors) {
                     ended = SolveOutcome::Moving;
                 }
@@ -521,14 +549,11 @@ impl Solver {
                     break;
                 }
                 // Re-aim from the pose with the clamped joints at their limits.
-                for (joint, rotation) in skeleton.joints.iter_mut().zip(&self.step_from) {
-                    joint.rotation = *rotation;
-                }
-                self.pose.evaluate(skeleton);
-                measure(
+                set_rotations(skeleton, &self.step_from);
+                evaluate(
                     skeleton,
+                    &mut self.pose,
                     goals,
-                    &self.pose,
                     &self.layout.active,
                     &mut self.aim,
                 );
@@ -547,11 +572,10 @@ impl Solver {
                 if limited {
                     clamp_all(skeleton);
                 }
-                self.pose.evaluate(skeleton);
-                let candidate = measure(
+                let candidate = evaluate(
                     skeleton,
+                    &mut self.pose,
                     goals,
-                    &self.pose,
                     &self.layout.active,
                     &mut self.candidate,
                 );
@@ -575,9 +599,7 @@ impl Solver {
                     core::mem::swap(&mut self.errors, &mut self.candidate);
                 }
                 _ => {
-                    for (joint, rotation) in skeleton.joints.iter_mut().zip(&self.saved) {
-                        joint.rotation = *rotation;
-                    }
+                    set_rotations(skeleton, &self.saved);
                     // No step helps, short of a target within reach: a straight limb
                     // (a T-pose, a target on its line) is singular there. Bend it once
                     // and iterate on; the best pose is kept if that finds nothing better.
@@ -587,11 +609,10 @@ impl Solver {
                         if limited {
                             clamp_all(skeleton);
                         }
-                        self.pose.evaluate(skeleton);
-                        cost = measure(
+                        cost = evaluate(
                             skeleton,
+                            &mut self.pose,
                             goals,
-                            &self.pose,
                             &self.layout.active,
                             &mut self.errors,
                         );
@@ -606,14 +627,11 @@ impl Solver {
         if let Some(best) = best_cost
             && best < cost
         {
-            for (joint, rotation) in skeleton.joints.iter_mut().zip(&self.best) {
-                joint.rotation = *rotation;
-            }
-            self.pose.evaluate(skeleton);
-            measure(
+            set_rotations(skeleton, &self.best);
+            evaluate(
                 skeleton,
+                &mut self.pose,
                 goals,
-                &self.pose,
                 &self.layout.active,
                 &mut self.errors,
             );
@@ -1021,9 +1039,7 @@ impl Solver {
 
     /// Puts the skeleton back as it was when the solve began.
     fn reset(&self, skeleton: &mut Skeleton) {
-        for (joint, rotation) in skeleton.joints.iter_mut().zip(&self.initial) {
-            joint.rotation = *rotation;
-        }
+        set_rotations(skeleton, &self.initial);
     }
 
     /// The Jacobian of `skeleton`'s current pose towards `goals`, for debug drawing: for
@@ -1068,6 +1084,25 @@ impl Solver {
             (j, axis.into(), column.into())
         }))
     }
+}
+
+/// Sets every joint's rotation from `rotations` (in the skeleton's order).
+fn set_rotations(skeleton: &mut Skeleton, rotations: &[Quat]) {
+    for (joint, rotation) in skeleton.joints.iter_mut().zip(rotations) {
+        joint.rotation = *rotation;
+    }
+}
+
+/// Evaluates `pose` for `skeleton`'s rotations and measures it (see [`measure`]).
+fn evaluate(
+    skeleton: &Skeleton,
+    pose: &mut Pose,
+    goals: &[Goal],
+    active: &[bool],
+    errors: &mut Vec<EffectorError>,
+) -> f32 {
+    pose.evaluate(skeleton);
+    measure(skeleton, goals, pose, active, errors)
 }
 
 /// Measures every effector's error into `errors` and returns the weighted cost of the
