@@ -118,6 +118,12 @@ const ANGULAR_RESOLUTION: f32 = 4e-6;
 /// How far a straight limb is bent (radians) to leave a singular pose when no step
 /// helps and the target is within reach: its first joint one way, the next twice back.
 const KICK: f32 = 0.1;
+/// A step that improves the error by less than this fraction is a crawl: near a singular
+/// pose, the limb is bent out of it (see `KICK`).
+const CRAWL: f32 = 1e-3;
+/// How close to its error's line (as a sine) every joint of a crawling limb must be for
+/// the pose to count as singular.
+const SINGULAR: f32 = 0.05;
 /// A target further than this times its limb's reach is aimed at through a point this
 /// far along the same line: the closest pose is the same, and the error stays in the
 /// range where `f32` distances still change as the limb turns.
@@ -309,6 +315,12 @@ impl Solver {
         self.initial.clear();
         self.initial
             .extend(skeleton.joints.iter().map(|j| j.rotation));
+        // Room for the poses a kick or a far target may keep, so neither allocates
+        // mid-solve.
+        for buffer in [&mut self.best, &mut self.group_start] {
+            buffer.clear();
+            buffer.reserve(skeleton.joints.len());
+        }
         // A rotation left slightly off unit length (by a user or an importer) means the
         // rotation: unnormalised it would scale its joint, and the first step's
         // normalised rotations would jump.
@@ -493,8 +505,10 @@ impl Solver {
         );
         let mut iterations = 0;
         let mut outcome = SolveOutcome::Moving;
-        // The cost before a kick out of a singular pose (see `kick`), once kicked.
+        // The cost before a kick out of a singular pose (see `kick`), once kicked, and
+        // whether the kick was for a stall (or a crawl).
         let mut best_cost = None;
+        let mut kicked_stalled = false;
         while !self.within(goals, settings, &self.errors) {
             if iterations == settings.max_iterations {
                 break;
@@ -595,16 +609,38 @@ impl Solver {
                         || self.within(goals, settings, &self.candidate)
                         || cost - candidate > STALL_FRACTION * cost =>
                 {
+                    let crawling = cost - candidate < CRAWL * cost;
                     cost = candidate;
                     core::mem::swap(&mut self.errors, &mut self.candidate);
+                    // Barely moving short of a target within reach: a nearly straight
+                    // limb crawls off its singular pose. Bend it as a stalled one is.
+                    if crawling
+                        && !self.within(goals, settings, &self.errors)
+                        && best_cost.is_none()
+                    {
+                        self.best.clear();
+                        self.best
+                            .extend(skeleton.joints.iter().map(|joint| joint.rotation));
+                        if self.kick(skeleton, goals, settings, true) {
+                            best_cost = Some(cost);
+                            kicked_stalled = false;
+                            if limited {
+                                clamp_all(skeleton);
+                            }
+                            let active = &self.layout.active;
+                            cost =
+                                evaluate(skeleton, &mut self.pose, goals, active, &mut self.errors);
+                        }
+                    }
                 }
                 _ => {
                     set_rotations(skeleton, &self.saved);
                     // No step helps, short of a target within reach: a straight limb
                     // (a T-pose, a target on its line) is singular there. Bend it once
                     // and iterate on; the best pose is kept if that finds nothing better.
-                    if best_cost.is_none() && self.kick(skeleton, goals, settings) {
+                    if best_cost.is_none() && self.kick(skeleton, goals, settings, false) {
                         best_cost = Some(cost);
+                        kicked_stalled = true;
                         self.best.clone_from(&self.saved);
                         if limited {
                             clamp_all(skeleton);
@@ -635,7 +671,12 @@ impl Solver {
                 &self.layout.active,
                 &mut self.errors,
             );
-            outcome = SolveOutcome::Stalled;
+            // A crawl that found nothing better is still a crawl.
+            outcome = if kicked_stalled {
+                SolveOutcome::Stalled
+            } else {
+                SolveOutcome::Moving
+            };
         }
         if self.within(goals, settings, &self.errors) {
             outcome = SolveOutcome::Converged;
@@ -710,8 +751,16 @@ impl Solver {
     /// Bends the limb of some effector that is short of a target within its reach out
     /// of a straight (singular) pose, where no step helps: its first joint that moves
     /// that effector only turns by `KICK` and the next one by twice that back, in the
-    /// plane of the pole when the goal has one. Returns whether a joint moved.
-    fn kick(&self, skeleton: &mut Skeleton, goals: &[Goal], settings: &SolveSettings) -> bool {
+    /// plane of the pole when the goal has one. With `singular_only`, only a limb whose
+    /// joints all lie (nearly) on the line of its error is bent. Returns whether a joint
+    /// moved.
+    fn kick(
+        &self,
+        skeleton: &mut Skeleton,
+        goals: &[Goal],
+        settings: &SolveSettings,
+        singular_only: bool,
+    ) -> bool {
         let layout = &self.layout;
         let world = &self.pose.world;
         for (k, goal) in goals.iter().enumerate() {
@@ -725,6 +774,9 @@ impl Solver {
             }
             let root = world[self.root[k]].translation;
             if Vec3A::from(goal.position).distance(root) >= self.reach[k] {
+                continue;
+            }
+            if singular_only && !self.on_error_line(skeleton, k) {
                 continue;
             }
             // The limb: the highest joints on the path that move this effector only
@@ -764,6 +816,25 @@ impl Solver {
             }
         }
         false
+    }
+
+    /// Whether every joint on effector `k`'s path lies within `SINGULAR` (as a sine) of
+    /// the line through the effector along its error: a limb stretched along the
+    /// direction it must move, whose columns cannot serve that direction.
+    fn on_error_line(&self, skeleton: &Skeleton, k: usize) -> bool {
+        let Some(direction) = self.errors[k].position.try_normalize() else {
+            return false;
+        };
+        let effector = self.pose.effector[k];
+        let mut joint = Some(skeleton.effectors[k].joint);
+        while let Some(j) = joint {
+            let arm = effector - self.pose.world[j].translation;
+            if arm.cross(direction).length() > SINGULAR * arm.length() {
+                return false;
+            }
+            joint = skeleton.joints[j].parent;
+        }
+        true
     }
 
     /// Whether every active effector meets its goal in `errors`.

@@ -195,6 +195,10 @@ proptest! {
         let reach = link * joints as f32;
         let along = if on_joint { link * joint.min(joints - 1) as f32 } else { fraction * reach };
         let target = origin + direction * along;
+        // Far from the origin the target's coordinates round (by 8 mm at 100 km): one
+        // that rounds out of a small limb's reach is not a target on its line.
+        let rounded = (target.as_dvec3() - rest.joints[0].frame.translation.as_dvec3()).length();
+        prop_assume!(rounded < f64::from(reach) * 0.999);
         let settings = SolveSettings {
             method,
             max_iterations: 100,
