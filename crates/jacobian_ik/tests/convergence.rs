@@ -11,6 +11,8 @@ const SEED: u64 = 2026;
 
 struct Stats {
     success: f64,
+    /// Solves that ended `Stalled` (every target is reachable).
+    stalled: usize,
     mean_iterations: f64,
     p95_iterations: u32,
     max_iterations: u32,
@@ -26,6 +28,7 @@ fn run(rest: &Skeleton, method: Method, max_iterations: u32) -> Stats {
     };
     let mut solver = Solver::default();
     let mut successes = 0;
+    let mut stalled = 0;
     let mut iterations = Vec::new();
     for target in &targets {
         let mut chain = rest.clone();
@@ -33,6 +36,7 @@ fn run(rest: &Skeleton, method: Method, max_iterations: u32) -> Stats {
             .solve(&mut chain, &[Goal::position(*target)], &settings)
             .unwrap();
         let reached = chain.effector_position(0).distance(*target);
+        stalled += usize::from(report.outcome == SolveOutcome::Stalled);
         // The report tells the truth about the pose it left.
         assert!((reached - report.error).abs() < 1e-5);
         // (The solver measures relative to the arm's base, this test in world
@@ -52,6 +56,7 @@ fn run(rest: &Skeleton, method: Method, max_iterations: u32) -> Stats {
     let n = iterations.len().max(1);
     Stats {
         success: successes as f64 / TARGETS as f64,
+        stalled,
         mean_iterations: iterations.iter().map(|&i| f64::from(i)).sum::<f64>() / n as f64,
         p95_iterations: iterations.get(n * 95 / 100).copied().unwrap_or(0),
         max_iterations: iterations.last().copied().unwrap_or(0),
@@ -61,12 +66,19 @@ fn run(rest: &Skeleton, method: Method, max_iterations: u32) -> Stats {
 fn check(label: &str, rest: &Skeleton, method: Method, cap: u32, min_success: f64) {
     let stats = run(rest, method, cap);
     println!(
-        "{label:<40} success {:>6.1}%  mean {:>5.1} it  p95 {:>3} it  max {:>3} it  (cap {cap})",
+        "{label:<40} success {:>6.1}%  mean {:>5.1} it  p95 {:>3} it  max {:>3} it  (cap {cap}), {} stalled",
         stats.success * 100.0,
         stats.mean_iterations,
         stats.p95_iterations,
-        stats.max_iterations
+        stats.max_iterations,
+        stats.stalled
     );
+    // On the Kyle arm every target is reachable from the rest pose: one not reached
+    // is still being approached, never reported out of reach (8 of 1,000 ended stalled
+    // with the pseudo-inverse). The 7-joint arm's hinges have local minima.
+    if label.starts_with("Kyle") {
+        assert_eq!(stats.stalled, 0, "{label}");
+    }
     assert!(
         stats.success >= min_success,
         "{label}: {:.1}% < {:.1}%",
