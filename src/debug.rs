@@ -18,26 +18,41 @@ use crate::components::{IkChain, IkOrientation, IkState, IkStatus, IkTree};
 
 /// Draws every [`IkChain`] and [`IkTree`]: its bones, each joint's rotation axes, and
 /// each effector's error vector from effector to target (for a look-at, the line of
-/// sight, and the error from where it looks to the target). Toggle parts with
-/// [`KinematicsDebugDraw`].
+/// sight, and the error from where it looks to the target). What is drawn, and how, is
+/// the [`KinematicsGizmos`] config group's, in Bevy's `GizmoConfigStore`.
 #[derive(Default, Debug, Clone, Copy)]
 pub struct KinematicsDebugPlugin;
 
-/// What [`KinematicsDebugPlugin`] draws.
-#[derive(Resource, Reflect, Clone, Copy, Debug, PartialEq)]
-#[reflect(Resource, Default)]
-pub struct KinematicsDebugDraw {
-    /// Lines through the joints to the effector.
+/// The gizmo config group of the debug drawing: which parts [`KinematicsDebugPlugin`]
+/// draws, beside the group's `GizmoConfig` (drawn on top of the meshes, as the chain runs
+/// inside the limbs, with thicker lines; `enabled: false` turns all of it off). Change
+/// both at any time through `GizmoConfigStore`:
+///
+/// ```
+/// use bevy_ecs::system::ResMut;
+/// use bevy_gizmos::config::GizmoConfigStore;
+/// use bevy_jacobian_ik::KinematicsGizmos;
+///
+/// fn show_axes(mut store: ResMut<GizmoConfigStore>) {
+///     let (_, draw) = store.config_mut::<KinematicsGizmos>();
+///     draw.axes = true;
+///     draw.axis_length = 0.2;
+/// }
+/// ```
+#[derive(Reflect, GizmoConfigGroup, Clone, Copy, Debug, PartialEq)]
+#[reflect(Default)]
+pub struct KinematicsGizmos {
+    /// Lines through the joints to the effector (on by default).
     pub chain: bool,
-    /// Each degree of freedom's rotation axis at its joint.
+    /// Each degree of freedom's rotation axis at its joint (off by default).
     pub axes: bool,
-    /// The error vector from the effector to the target.
+    /// The error vector from the effector to the target (on by default).
     pub error: bool,
-    /// Length of the drawn axes, in metres.
+    /// Length of the drawn axes, in metres (0.1 by default).
     pub axis_length: f32,
 }
 
-impl Default for KinematicsDebugDraw {
+impl Default for KinematicsGizmos {
     fn default() -> Self {
         Self {
             chain: true,
@@ -48,16 +63,10 @@ impl Default for KinematicsDebugDraw {
     }
 }
 
-/// The gizmo group the debug drawing uses: drawn on top of the meshes (the chain runs
-/// inside the limbs), with thicker lines. Change it with `GizmoConfigStore`.
-#[derive(Default, Reflect, GizmoConfigGroup)]
-#[reflect(Default)]
-pub struct KinematicsGizmos;
-
 impl Plugin for KinematicsDebugPlugin {
     fn build(&self, app: &mut App) {
         app.insert_gizmo_config(
-            KinematicsGizmos,
+            KinematicsGizmos::default(),
             GizmoConfig {
                 depth_bias: -1.0,
                 line: GizmoLineConfig {
@@ -67,22 +76,22 @@ impl Plugin for KinematicsDebugPlugin {
                 ..Default::default()
             },
         )
-        .init_resource::<KinematicsDebugDraw>()
-        .register_type::<KinematicsDebugDraw>()
+        .register_type::<KinematicsGizmos>()
         .add_systems(PostUpdate, draw.after(TransformSystems::Propagate));
     }
 }
 
 /// Draws every chain and tree from its [`IkCache`]: the bones of the last solve, each
 /// degree of freedom's rotation axis in the pose drawn (the Jacobian of that pose, not
-/// of the last iteration), and each effector's error vector.
+/// of the last iteration), and each effector's error vector, as far as the group's
+/// [`KinematicsGizmos`] asks.
 fn draw(
-    settings: Res<KinematicsDebugDraw>,
     solves: Query<(&IkStatus, &IkCache, Option<&IkChain>, Option<&IkTree>)>,
     globals: Query<&GlobalTransform>,
     mut solver: Local<Solver>,
     mut gizmos: Gizmos<KinematicsGizmos>,
 ) {
+    let parts = *gizmos.config_ext;
     for (status, cache, chain, tree) in &solves {
         if matches!(
             status.state,
@@ -96,7 +105,7 @@ fn draw(
             _ => continue,
         };
         let position = |entity: Entity| globals.get(entity).ok().map(|g| g.translation());
-        if settings.chain {
+        if parts.chain {
             for (parent, child) in cache.bones() {
                 if let (Some(p), Some(q)) = (position(parent), position(child)) {
                     gizmos.line(p, q, css::GOLD);
@@ -117,23 +126,23 @@ fn draw(
                 effector.orientation,
                 target,
             );
-            if settings.chain
+            if parts.chain
                 && let Some(tip) = position(*tip)
             {
                 gizmos.line(tip, point, css::GOLD);
             }
-            if settings.error {
+            if parts.error {
                 gizmos.line(point, target, error_color(status.state));
             }
         }
-        if settings.axes {
+        if parts.axes {
             let (skeleton, goals) = cache.skeleton();
             let Ok(axes) = solver.axes(skeleton, goals) else {
                 continue;
             };
             for (joint, axis, _) in axes {
                 if let Some(p) = cache.joints().get(joint).and_then(|e| position(*e)) {
-                    gizmos.arrow(p, p + axis * settings.axis_length, css::DEEP_SKY_BLUE);
+                    gizmos.arrow(p, p + axis * parts.axis_length, css::DEEP_SKY_BLUE);
                 }
             }
         }

@@ -19,7 +19,7 @@ pub use components::{
     IkOrientation, IkPole, IkSettings, IkSolverSettings, IkState, IkStatus, IkTarget, IkTree,
 };
 #[cfg(feature = "debug-draw")]
-pub use debug::{KinematicsDebugDraw, KinematicsDebugPlugin, KinematicsGizmos};
+pub use debug::{KinematicsDebugPlugin, KinematicsGizmos};
 pub use fk::{FkController, FkJoint};
 pub use hierarchy::IkHierarchy;
 /// The engine-independent solver this plugin runs.

@@ -1,11 +1,35 @@
-//! An orbit camera: right-drag to orbit, wheel to zoom, middle-drag to pan. It ignores
-//! the mouse while egui or the transform gizmo has it.
+//! An orbit camera: right-drag to orbit, wheel to zoom, middle-drag to pan. It stands
+//! down while egui wants the pointer (the wheel over a window scrolls the window) or the
+//! transform gizmo has it.
 
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll, MouseScrollUnit};
 use bevy::prelude::*;
+use bevy::transform::TransformSystems;
+use bevy_egui::EguiPostUpdateSet;
 use bevy_egui::input::EguiWantsInput;
 use transform_gizmo_bevy::GizmoTarget;
 
+/// Moves the [`OrbitCamera`] after this frame's egui pass: bevy_egui writes
+/// `EguiWantsInput` in `PostUpdate`, in [`EguiPostUpdateSet::ProcessOutput`], once the
+/// pass has seen this frame's pointer and wheel. A system in `Update` reads the previous
+/// frame's answer, so a wheel turned as the pointer comes over a window zoomed the camera
+/// as well as scrolling the window. Before transform propagation, so the camera is drawn
+/// where it moved to.
+pub struct OrbitCameraPlugin;
+
+impl Plugin for OrbitCameraPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_systems(
+            PostUpdate,
+            orbit_camera
+                .after(EguiPostUpdateSet::ProcessOutput)
+                .before(TransformSystems::Propagate),
+        );
+    }
+}
+
+/// A camera looking at `focus` from `radius` away, turned by `yaw` about the vertical
+/// and raised by `pitch` (radians).
 #[derive(Component)]
 pub struct OrbitCamera {
     pub focus: Vec3,
@@ -15,6 +39,7 @@ pub struct OrbitCamera {
 }
 
 impl OrbitCamera {
+    /// The camera's transform for its orbit.
     pub fn transform(&self) -> Transform {
         let (sy, cy) = self.yaw.sin_cos();
         let (sp, cp) = self.pitch.sin_cos();
@@ -23,7 +48,10 @@ impl OrbitCamera {
     }
 }
 
-pub fn orbit_camera(
+/// Orbits on a right-drag, pans on a middle-drag and zooms on the wheel, unless egui
+/// wants the pointer or the gizmo is focused or dragged (a drag that started outside
+/// goes on over a window).
+fn orbit_camera(
     camera: Single<(&mut Transform, &mut OrbitCamera)>,
     buttons: Res<ButtonInput<MouseButton>>,
     motion: Res<AccumulatedMouseMotion>,

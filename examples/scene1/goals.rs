@@ -43,24 +43,17 @@ pub fn arm_limits(joints: [&str; 3], effector: &str) -> [IkJointLimits; 3] {
     ]
 }
 
-/// The switches, as the window (and `--goals`) use them.
+/// What switching a goal changes in the scene, as `DemoMode` asks for it.
 #[derive(SystemParam)]
 pub struct GoalSwitches<'w, 's> {
     commands: Commands<'w, 's>,
     entities: Res<'w, GoalEntities>,
-    limited: Query<'w, 's, (), With<IkJointLimits>>,
     gizmo: ResMut<'w, GizmoOptions>,
     poles: Query<'w, 's, &'static mut Visibility, With<Pole>>,
 }
 
 impl GoalSwitches<'_, '_> {
-    pub fn limits(&self) -> bool {
-        self.entities
-            .arm
-            .iter()
-            .any(|joint| self.limited.contains(*joint))
-    }
-
+    /// Human-like limits on both arms' joints, or none.
     pub fn set_limits(&mut self, on: bool) {
         let right = self
             .entities

@@ -10,6 +10,7 @@ use bevy_jacobian_ik::prelude::*;
 
 use super::IkArm;
 use super::goals::Pole;
+use super::mode::DemoMode;
 
 /// The blue sphere the left hand reaches for.
 #[derive(Component)]
@@ -44,7 +45,7 @@ pub fn both_hands_tree(
     tree
 }
 
-/// The both-hands switches, as the window (and `--both-hands`) use them.
+/// What switching both hands changes in the scene, as `DemoMode` asks for it.
 #[derive(SystemParam)]
 pub struct HandSwitches<'w, 's> {
     trees: Query<'w, 's, &'static mut IkTree, With<BothHands>>,
@@ -52,14 +53,8 @@ pub struct HandSwitches<'w, 's> {
 }
 
 impl HandSwitches<'_, '_> {
-    /// Whether both hands are solved by the tree (rather than the right arm's chain).
-    pub fn active(&self) -> bool {
-        self.left_targets
-            .single()
-            .is_ok_and(|visibility| *visibility != Visibility::Hidden)
-    }
-
-    /// Both hands on (the tree solves, the chain rests; "IK enabled" moves over) or off.
+    /// Both hands on (the tree solves, the chain rests; "IK enabled" moves over, and the
+    /// blue sphere is shown) or off.
     pub fn set_active(&mut self, chain: &mut IkChain, on: bool) {
         let Ok(mut tree) = self.trees.single_mut() else {
             return;
@@ -80,16 +75,7 @@ impl HandSwitches<'_, '_> {
         }
     }
 
-    /// Whether the ribs lean with the arms (a joint both hands share).
-    pub fn lean(&self) -> bool {
-        self.trees.single().is_ok_and(|tree| {
-            matches!(
-                tree.effectors[0].joints,
-                IkJoints::TipAndAncestors { ancestors, .. } if ancestors == WRIST_TO_RIBS
-            )
-        })
-    }
-
+    /// The hands' paths up to the ribs (a joint both hands share), or the arms only.
     pub fn set_lean(&mut self, on: bool) {
         let Ok(mut tree) = self.trees.single_mut() else {
             return;
@@ -101,45 +87,11 @@ impl HandSwitches<'_, '_> {
             }
         }
     }
-
-    /// The tree's "IK enabled" while both hands are on.
-    pub fn enabled(&self) -> bool {
-        self.trees.single().is_ok_and(|tree| tree.settings.enabled)
-    }
-
-    pub fn set_enabled(&mut self, on: bool) {
-        if let Ok(mut tree) = self.trees.single_mut()
-            && tree.settings.enabled != on
-        {
-            tree.settings.enabled = on;
-        }
-    }
-
-    /// The hands' weights, right then left.
-    pub fn weights(&self) -> [f32; 2] {
-        self.trees
-            .single()
-            .map_or([1.0; 2], |tree| [0, 1].map(|k| tree.effectors[k].weight))
-    }
-
-    pub fn set_weights(&mut self, weights: [f32; 2]) {
-        if let Ok(mut tree) = self.trees.single_mut() {
-            for (effector, weight) in tree.effectors.iter_mut().zip(weights) {
-                if effector.weight != weight {
-                    effector.weight = weight;
-                }
-            }
-        }
-    }
 }
 
 /// The head's look-at chain (neck and head, the face's +Z towards the white sphere).
 #[derive(Component)]
 pub struct HeadLook;
-
-/// Whether the head looks at the white sphere (the Kinematics window's switch).
-#[derive(Resource, Default)]
-pub struct LookAtSphere(pub bool);
 
 /// Limits for the neck and the head, so the look-at turns the head as a person would:
 /// each swings at most 35 degrees and twists at most 40 either way about the spine.
@@ -174,19 +126,15 @@ pub fn sync_tree_settings(
     chains: Query<&IkChain, (With<IkArm>, Without<HeadLook>)>,
     mut heads: Query<&mut IkChain, With<HeadLook>>,
     mut trees: Query<&mut IkTree, With<BothHands>>,
-    left_targets: Query<&Visibility, With<LeftTarget>>,
-    look: Res<LookAtSphere>,
+    mode: Res<DemoMode>,
 ) {
     let (Ok(chain), Ok(mut tree), Ok(mut head)) =
         (chains.single(), trees.single_mut(), heads.single_mut())
     else {
         return;
     };
-    let both_hands = left_targets
-        .single()
-        .is_ok_and(|visibility| *visibility != Visibility::Hidden);
-    let in_tree = look.0 && both_hands && tree.settings.enabled;
-    let head_enabled = look.0 && !both_hands && chain.settings.enabled;
+    let in_tree = mode.look && mode.both_hands && tree.settings.enabled;
+    let head_enabled = mode.look && !mode.both_hands && chain.settings.enabled;
     if head.settings.enabled != head_enabled {
         head.settings.enabled = head_enabled;
     }

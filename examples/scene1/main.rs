@@ -17,31 +17,33 @@
 //! The Kinematics window's "Both hands" switch gives the left hand its own target: both
 //! arms are then solved together by one `IkTree`, sharing the ribs when they lean.
 
+mod after_gizmo;
 mod camera;
 mod goals;
 mod hands;
+mod mode;
 mod robot;
+mod smoke;
 mod ui;
 
 use std::path::PathBuf;
 
+use bevy::gizmos::config::GizmoConfigStore;
 use bevy::prelude::*;
-use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured, save_to_disk};
 use bevy::window::WindowResolution;
-use bevy_egui::{EguiPlugin, EguiPrimaryContextPass};
+use bevy_egui::EguiPlugin;
 use bevy_inspector_egui::DefaultInspectorConfigPlugin;
-use bevy_jacobian_ik::fk::rotation_from_angles;
-use bevy_jacobian_ik::jacobian_ik::JointLimits;
-use bevy_jacobian_ik::jacobian_ik::rigs::{KYLE_LEFT_ARM, KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR};
+use bevy_jacobian_ik::jacobian_ik::rigs::{KYLE_LEFT_ARM, KYLE_RIGHT_ARM};
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::{KinematicsDebugDraw, KinematicsDebugPlugin};
+use bevy_jacobian_ik::{KinematicsDebugPlugin, KinematicsGizmos};
 use transform_gizmo_bevy::{
     GizmoCamera, GizmoMode, GizmoOptions, GizmoTarget, TransformGizmoPlugin,
 };
 
 use camera::OrbitCamera;
+use mode::DemoMode;
 use robot::BodyPart;
-use ui::{ErrorHistory, UiState};
+use ui::UiState;
 
 /// The chain entity of the right arm (it carries the `IkChain`).
 #[derive(Component)]
@@ -56,6 +58,7 @@ pub struct Target;
 /// Where the sphere starts: in front of the robot, within the right arm's reach.
 pub const TARGET_START: Vec3 = Vec3::new(-0.42, 1.12, 0.28);
 
+/// What the command line asks for.
 #[derive(Default)]
 pub struct DemoOptions {
     /// Run the scripted session, save a screenshot here, check the result and exit.
@@ -73,6 +76,7 @@ pub struct DemoOptions {
 }
 
 impl DemoOptions {
+    /// The options of this process's command line.
     pub fn from_args() -> Self {
         let args: Vec<String> = std::env::args().collect();
         let value = |flag: &str| {
@@ -102,6 +106,18 @@ impl DemoOptions {
             look: args.iter().any(|a| a == "--look"),
         }
     }
+
+    /// The switches the demo starts with.
+    pub fn mode(&self) -> DemoMode {
+        DemoMode {
+            limits: self.goals,
+            orientation: self.goals,
+            pole: self.goals,
+            both_hands: self.both_hands,
+            look: self.look,
+            ..default()
+        }
+    }
 }
 
 pub fn build_app(options: DemoOptions) -> App {
@@ -119,8 +135,10 @@ pub fn build_app(options: DemoOptions) -> App {
         EguiPlugin::default(),
         DefaultInspectorConfigPlugin,
         TransformGizmoPlugin,
-        KinematicsPlugin::default(),
+        after_gizmo::KinematicsAfterGizmoPlugin,
         KinematicsDebugPlugin,
+        camera::OrbitCameraPlugin,
+        ui::UiPlugin,
     ))
     .insert_resource(GizmoOptions {
         gizmo_modes: GizmoMode::all_translate(),
@@ -132,44 +150,36 @@ pub fn build_app(options: DemoOptions) -> App {
         brightness: 350.0,
         ..default()
     })
-    .insert_resource(KinematicsDebugDraw {
+    .insert_resource(StartMethod(options.method))
+    .insert_resource(options.mode())
+    .register_type::<DemoMode>()
+    .add_systems(Startup, setup)
+    .add_systems(
+        Update,
+        (
+            draw_floor_grid,
+            goals::draw_goals,
+            (mode::apply_mode, hands::sync_tree_settings).chain(),
+        ),
+    )
+    .add_observer(select_on_click);
+    let (_, draw) = app
+        .world_mut()
+        .resource_mut::<GizmoConfigStore>()
+        .into_inner()
+        .config_mut::<KinematicsGizmos>();
+    *draw = KinematicsGizmos {
         chain: options.draw_all,
         axes: options.draw_all,
         error: true,
         axis_length: 0.12,
-    })
-    .insert_resource(StartMethod(options.method))
-    .insert_resource(StartGoals {
-        goals: options.goals,
-        both_hands: options.both_hands,
-    })
-    .init_resource::<UiState>()
-    .insert_resource(hands::LookAtSphere(options.look))
-    .init_resource::<ErrorHistory>()
-    .add_systems(Startup, (setup, start_goals).chain())
-    .add_systems(
-        Update,
-        (
-            camera::orbit_camera,
-            draw_floor_grid,
-            goals::draw_goals,
-            hands::sync_tree_settings,
-        ),
-    )
-    .add_systems(
-        EguiPrimaryContextPass,
-        (ui::menu_bar, ui::kinematics_window, ui::inspector_window).chain(),
-    )
-    .add_systems(Last, ui::record_error)
-    .add_observer(select_on_click);
-    if let Some(path) = options.smoke_test {
-        app.insert_resource(Script {
-            screenshot: path,
-            frame: 0,
+    };
+    if let Some(screenshot) = options.smoke_test {
+        app.add_plugins(smoke::SmokeTestPlugin {
+            screenshot,
             both_hands: options.both_hands,
             look: options.look,
-        })
-        .add_systems(Update, run_script);
+        });
     }
     app
 }
@@ -182,33 +192,6 @@ fn main() {
 /// The method the chain starts with, from the command line.
 #[derive(Resource)]
 struct StartMethod(Option<IkMethod>);
-
-#[derive(Resource)]
-struct StartGoals {
-    goals: bool,
-    both_hands: bool,
-}
-
-fn start_goals(
-    start: Res<StartGoals>,
-    mut switches: goals::GoalSwitches,
-    mut hands: hands::HandSwitches,
-    mut chains: Query<&mut IkChain, With<IkArm>>,
-) {
-    let Ok(mut chain) = chains.single_mut() else {
-        return;
-    };
-    if start.goals {
-        switches.set_limits(true);
-        switches.set_orientation(&mut chain, true);
-        if !start.both_hands {
-            switches.set_pole(&mut chain, true);
-        }
-    }
-    if start.both_hands {
-        hands.set_active(&mut chain, true);
-    }
-}
 
 fn setup(
     mut commands: Commands,
@@ -381,223 +364,5 @@ fn select_on_click(
         for entity in &selected {
             commands.entity(entity).remove::<GizmoTarget>();
         }
-    }
-}
-
-/// The scripted session of `--smoke-test`.
-#[derive(Resource)]
-struct Script {
-    screenshot: PathBuf,
-    frame: u32,
-    both_hands: bool,
-    look: bool,
-}
-
-/// FK angles typed in the script: shoulder, elbow, wrist (degrees).
-const TYPED_ANGLES: [Vec3; 3] = [
-    Vec3::new(0.0, -20.0, 55.0),
-    Vec3::new(0.0, 0.0, 50.0),
-    Vec3::new(15.0, 0.0, 20.0),
-];
-const MOVE_FRAMES: u32 = 240;
-const SCREENSHOT_FRAME: u32 = 320;
-
-/// The blue sphere's scripted path: out to the robot's left and up, so that the ribs
-/// lean.
-fn left_script_path(frame: u32) -> Vec3 {
-    let t = frame as f32 / 60.0;
-    hands::LEFT_TARGET_START
-        + Vec3::new(
-            0.06 * (1.0 - (0.9 * t).cos()),
-            0.16 * (0.7 * t).sin(),
-            0.10 * (1.2 * t).sin(),
-        )
-}
-
-fn script_path(frame: u32) -> Vec3 {
-    let t = frame as f32 / 60.0;
-    TARGET_START
-        + Vec3::new(
-            -0.06 * (1.0 - (1.3 * t).cos()),
-            0.12 * (1.1 * t).sin(),
-            0.07 * (0.8 * t).sin(),
-        )
-}
-
-#[allow(clippy::too_many_arguments)]
-fn run_script(
-    mut script: ResMut<Script>,
-    mut commands: Commands,
-    mut state: ResMut<UiState>,
-    mut targets: Query<(Entity, &mut Transform), With<Target>>,
-    mut left_targets: Query<&mut Transform, (With<hands::LeftTarget>, Without<Target>)>,
-    mut fk: Query<&mut FkController, With<FkArm>>,
-    ik: Query<Entity, With<IkArm>>,
-    tree: Query<Entity, With<hands::BothHands>>,
-    mut debug: ResMut<KinematicsDebugDraw>,
-) {
-    script.frame += 1;
-    let frame = script.frame;
-    let Ok((target, mut transform)) = targets.single_mut() else {
-        return;
-    };
-    if frame == 1 {
-        // What a user does first: select the sphere, open CAV -> Kinematics.
-        commands.entity(target).insert(GizmoTarget::default());
-        ui::open_kinematics(&mut state, &mut fk);
-        // With both hands the inspector would hide the blue sphere; the tree's bones
-        // (and the head's line of sight) are drawn instead.
-        state.inspector_open = !script.both_hands;
-        debug.chain |= script.both_hands;
-        state.inspected = if script.both_hands {
-            tree.single().ok()
-        } else {
-            ik.single().ok()
-        };
-    }
-    if frame <= MOVE_FRAMES {
-        transform.translation = script_path(frame);
-        if script.both_hands
-            && let Ok(mut left) = left_targets.single_mut()
-        {
-            left.translation = left_script_path(frame);
-        }
-    }
-    // With both hands the left arm is IK's: no FK angles are typed.
-    if frame == 120 && !script.both_hands {
-        // Type the angles into the window's fields and press Rotate.
-        let mut controller = fk.single_mut().expect("the FK arm");
-        for (joint, angles) in controller.joints.iter_mut().zip(TYPED_ANGLES) {
-            joint.angles = angles;
-        }
-        ui::press_rotate(&mut controller);
-    }
-    if frame == SCREENSHOT_FRAME {
-        info!("smoke test: taking the screenshot");
-        commands
-            .spawn(Screenshot::primary_window())
-            .observe(save_to_disk(script.screenshot.clone()))
-            .observe(check_and_exit);
-    }
-}
-
-/// Checks the scripted session's outcome once the screenshot is saved, then exits.
-#[allow(clippy::too_many_arguments)]
-fn check_and_exit(
-    _: On<ScreenshotCaptured>,
-    script: Res<Script>,
-    chains: Query<(&IkChain, &IkStatus), With<IkArm>>,
-    trees: Query<(&IkTree, &IkStatus), With<hands::BothHands>>,
-    names: Query<(Entity, &Name)>,
-    globals: Query<&GlobalTransform>,
-    transforms: Query<&Transform>,
-    targets: Query<&GlobalTransform, With<Target>>,
-    left_targets: Query<&GlobalTransform, With<hands::LeftTarget>>,
-    mut exit: MessageWriter<AppExit>,
-) {
-    let mut failures = Vec::new();
-    let joint = |name: &str| {
-        names
-            .iter()
-            .find(|(_, n)| n.as_str() == name)
-            .map(|(e, _)| e)
-    };
-    let target = targets.single().expect("the target").translation();
-    if target.distance(script_path(MOVE_FRAMES)) > 1e-5 {
-        failures.push("the target did not follow the scripted path".into());
-    }
-    // Each hand's fingertip against its target, with the solver that moves it.
-    let mut check_hand = |hand: &str, tip: Option<Vec3>, target: Vec3, tolerance, state| {
-        let Some(tip) = tip else {
-            failures.push(format!("no {hand} fingertip"));
-            return;
-        };
-        let error = tip.distance(target);
-        println!("smoke test: {hand} fingertip {error:.6} m from its target ({state:?})");
-        if error > tolerance || state != IkState::Converged {
-            failures.push(format!(
-                "{hand} fingertip {error} m from its target, state {state:?}"
-            ));
-        }
-    };
-    if script.both_hands {
-        let (tree, status) = trees.single().expect("the both-hands tree");
-        let left_target = left_targets
-            .single()
-            .expect("the left target")
-            .translation();
-        for (effector, (hand, target)) in tree
-            .effectors
-            .iter()
-            .zip([("right", target), ("left", left_target)])
-        {
-            let tip = globals
-                .get(effector.end_effector)
-                .ok()
-                .map(|g| g.transform_point(effector.effector_offset));
-            check_hand(hand, tip, target, tree.settings.tolerance, status.state);
-        }
-        if left_target.distance(left_script_path(MOVE_FRAMES)) > 1e-5 {
-            failures.push("the left target did not follow the scripted path".into());
-        }
-        // The ribs are shared by both hands: they turn with them, within their limits.
-        let ribs = joint("Ribs").and_then(|e| transforms.get(e).ok());
-        let rotation = ribs.map_or(Quat::IDENTITY, |t| t.rotation);
-        let lean = rotation.angle_between(Quat::IDENTITY);
-        let limits = JointLimits::from(hands::ribs_limits());
-        let within = limits.contains(tree.settings.joint_model.into(), rotation);
-        println!(
-            "smoke test: the ribs turned {:.2} degrees, within their limits: {within}",
-            lean.to_degrees()
-        );
-        if lean < 0.01 || !within {
-            failures.push(format!(
-                "the ribs turned {lean} rad, within limits: {within}"
-            ));
-        }
-    } else {
-        let (chain, status) = chains.single().expect("the IK arm");
-        let tip = joint(KYLE_RIGHT_EFFECTOR)
-            .and_then(|e| globals.get(e).ok())
-            .map(|g| g.transform_point(chain.effector.effector_offset));
-        check_hand("right", tip, target, chain.settings.tolerance, status.state);
-        for (name, angles) in KYLE_LEFT_ARM.iter().zip(TYPED_ANGLES) {
-            let rotation = joint(name)
-                .and_then(|e| transforms.get(e).ok())
-                .map(|t| t.rotation);
-            let wanted = rotation_from_angles(angles);
-            let ok = rotation.is_some_and(|r| {
-                [Vec3::X, Vec3::Y, Vec3::Z]
-                    .iter()
-                    .all(|v| (r * *v).distance(wanted * *v) < 1e-4)
-            });
-            println!("smoke test: {name} at the typed angles {angles}: {ok}");
-            if !ok {
-                failures.push(format!("{name} is not at {angles}"));
-            }
-        }
-    }
-    if script.look {
-        // The head's face (+Z) towards the white sphere.
-        let head = joint("Head").and_then(|e| globals.get(e).ok());
-        let aim = head.map_or(f32::INFINITY, |g| {
-            let facing = Vec3::from(g.affine().matrix3 * Vec3A::Z);
-            facing.angle_between(target - g.translation())
-        });
-        println!(
-            "smoke test: the head looks {:.3} degrees off the sphere",
-            aim.to_degrees()
-        );
-        if aim > 2e-3 {
-            failures.push(format!("the head looks {aim} rad off the sphere"));
-        }
-    }
-    if failures.is_empty() {
-        exit.write(AppExit::Success);
-    } else {
-        for failure in &failures {
-            error!("smoke test: {failure}");
-        }
-        exit.write(AppExit::error());
     }
 }

@@ -1,0 +1,89 @@
+//! The demo's switches in one resource, `DemoMode`: which goals are on, whether both
+//! hands reach, whether the head looks at the sphere. The Kinematics window, the command
+//! line and the inspector change it; `apply_mode` makes the scene follow it.
+
+use bevy::prelude::*;
+use bevy_jacobian_ik::prelude::*;
+
+use super::IkArm;
+use super::goals::GoalSwitches;
+use super::hands::HandSwitches;
+
+/// The demo's switches. Systems that need a switch read it here, never back from the
+/// scene; the scene (components, the gizmo's modes, which spheres are shown) is derived
+/// from it by [`apply_mode`]. Reflected, so the inspector shows and edits it.
+#[derive(Resource, Reflect, Clone, Copy, Debug, PartialEq)]
+#[reflect(Resource, Default)]
+pub struct DemoMode {
+    /// Joint limits on both arms (`--goals`).
+    pub limits: bool,
+    /// The right hand matches the white sphere's rotation, and the gizmo rotates the
+    /// sphere too (`--goals`).
+    pub orientation: bool,
+    /// The right elbow bends towards the orange pole, which is shown (`--goals`). Poles
+    /// are for single chains: off while `both_hands` is on.
+    pub pole: bool,
+    /// The left hand reaches for the blue sphere, which is shown; both arms are solved by
+    /// one `IkTree` (`--both-hands`).
+    pub both_hands: bool,
+    /// With both hands, the ribs lean with the arms (a joint both hands share).
+    pub lean: bool,
+    /// The head looks at the white sphere (`--look`).
+    pub look: bool,
+}
+
+/// The scene as `setup` spawns it: every switch off, the ribs free to lean.
+impl Default for DemoMode {
+    fn default() -> Self {
+        Self {
+            limits: false,
+            orientation: false,
+            pole: false,
+            both_hands: false,
+            lean: true,
+            look: false,
+        }
+    }
+}
+
+impl DemoMode {
+    /// Whether the pole is in use: asked for, and a single chain moves the right arm.
+    pub fn pole_on(&self) -> bool {
+        self.pole && !self.both_hands
+    }
+}
+
+/// Makes the scene follow [`DemoMode`]: each switch that changed since the last run is
+/// applied once, so what the window or the inspector edits on the components stays (the
+/// joint model after the orientation goal chose ball joints, say).
+pub fn apply_mode(
+    mode: Res<DemoMode>,
+    mut applied: Local<DemoMode>,
+    mut goals: GoalSwitches,
+    mut hands: HandSwitches,
+    mut arms: Query<&mut IkChain, With<IkArm>>,
+) {
+    let (new, old) = (*mode, *applied);
+    if new == old {
+        return;
+    }
+    let Ok(mut chain) = arms.single_mut() else {
+        return;
+    };
+    if new.limits != old.limits {
+        goals.set_limits(new.limits);
+    }
+    if new.orientation != old.orientation {
+        goals.set_orientation(&mut chain, new.orientation);
+    }
+    if new.both_hands != old.both_hands {
+        hands.set_active(&mut chain, new.both_hands);
+    }
+    if new.pole_on() != old.pole_on() {
+        goals.set_pole(&mut chain, new.pole_on());
+    }
+    if new.lean != old.lean {
+        hands.set_lean(new.lean);
+    }
+    *applied = new;
+}

@@ -1,0 +1,119 @@
+//! The gizmo check: the white sphere is dragged by the centre of its transform gizmo,
+//! out and back to where it was, and in every frame the gizmo moves it, that frame's
+//! pose has the right fingertip on it and the sphere drawn where the gizmo put it.
+
+use bevy::input::ButtonState;
+use bevy::prelude::*;
+
+use super::super::Target;
+use super::super::camera::OrbitCamera;
+use super::super::ui::UiState;
+use super::mouse::Mouse;
+use super::{DRAG_FRAME, RightHand, Script};
+
+/// Frames the cursor moves out, and as many back.
+const STEPS: u32 = 8;
+/// How far the cursor moves each frame, in pixels (about 14 mm at the sphere).
+const STEP: Vec2 = Vec2::new(-4.0, -3.0);
+/// After the press, the frame the cursor starts to move.
+const FIRST_MOVE: u32 = 6;
+
+/// What the drag has seen so far.
+#[derive(Default)]
+pub struct Drag {
+    /// Where the cursor grabbed the sphere.
+    grab: Vec2,
+    /// Where the sphere was at the end of the last frame.
+    last: Vec3,
+    /// Frames in which the gizmo moved the sphere.
+    moved: u32,
+    /// The farthest the fingertip was from the sphere in those frames, in metres, and
+    /// the farthest the drawn sphere was from where the gizmo put it.
+    worst_reach: f32,
+    worst_drawn: f32,
+    /// What the inspector showed (the click that ends the drag selects the sphere).
+    inspected: Option<Entity>,
+}
+
+/// Grabs the sphere, drags it out and back a few pixels a frame, and at the start of each
+/// frame checks the last frame's pose; the transform gizmo moves the sphere in `Last`.
+pub fn drag_sphere(
+    mut script: ResMut<Script>,
+    mut mouse: Mouse,
+    mut drag: Local<Drag>,
+    camera: Single<(&Camera, &GlobalTransform), With<OrbitCamera>>,
+    sphere: Single<(&Transform, &GlobalTransform), With<Target>>,
+    hand: RightHand,
+    mut state: ResMut<UiState>,
+) {
+    let Some(step) = script.frame.checked_sub(DRAG_FRAME) else {
+        return;
+    };
+    let (transform, global) = *sphere;
+    let release = FIRST_MOVE + 2 * STEPS;
+    if (FIRST_MOVE + 1..=release + 1).contains(&step) {
+        drag.look_at_last_frame(transform, global, hand.fingertip());
+    }
+    match step {
+        0 => {
+            let (camera, view) = *camera;
+            let Ok(grab) = camera.world_to_viewport(view, global.translation()) else {
+                script.failures.push("the sphere is not in view".into());
+                return;
+            };
+            drag.grab = grab.round();
+            drag.last = transform.translation;
+            drag.inspected = state.inspected;
+            mouse.move_to(drag.grab);
+        }
+        4 => mouse.left(ButtonState::Pressed),
+        s if (FIRST_MOVE..release).contains(&s) => {
+            // Out for STEPS frames, then back to the grab.
+            let i = s - FIRST_MOVE;
+            let out = if i < STEPS { i + 1 } else { 2 * STEPS - i - 1 };
+            mouse.move_to(drag.grab + STEP * out as f32);
+        }
+        s if s == release => mouse.left(ButtonState::Released),
+        s if s == release + 2 => {
+            state.inspected = drag.inspected;
+            drag.report(&mut script.failures, hand.tolerance());
+        }
+        _ => {}
+    }
+}
+
+impl Drag {
+    /// If the gizmo moved the sphere in the last frame, how far the fingertip and the
+    /// drawn sphere were from where it put it.
+    fn look_at_last_frame(&mut self, transform: &Transform, global: &GlobalTransform, tip: Option<Vec3>) {
+        let placed = transform.translation;
+        if placed == self.last {
+            return;
+        }
+        self.last = placed;
+        self.moved += 1;
+        let reach = tip.map_or(f32::INFINITY, |tip| tip.distance(placed));
+        self.worst_reach = self.worst_reach.max(reach);
+        self.worst_drawn = self.worst_drawn.max(global.translation().distance(placed));
+    }
+
+    fn report(&self, failures: &mut Vec<String>, tolerance: f32) {
+        println!(
+            "smoke test: the gizmo moved the sphere in {} frames; in the same frame the fingertip was at most {:.6} m from it, the drawn sphere {:.6} m",
+            self.moved, self.worst_reach, self.worst_drawn
+        );
+        if self.moved < STEPS {
+            failures.push(format!(
+                "the gizmo moved the sphere in {} frames of {}",
+                self.moved,
+                2 * STEPS
+            ));
+        }
+        if self.worst_reach > tolerance || self.worst_drawn > 1e-5 {
+            failures.push(format!(
+                "in the frames the gizmo moved the sphere, the fingertip was up to {} m from it (tolerance {tolerance}), the drawn sphere {} m",
+                self.worst_reach, self.worst_drawn
+            ));
+        }
+    }
+}

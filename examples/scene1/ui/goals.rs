@@ -1,0 +1,69 @@
+//! The Kinematics window's "Goals" and "Both hands": the demo's switches (`DemoMode`),
+//! the orientation goal's weight and each hand's weight.
+
+use bevy_egui::egui;
+use bevy_jacobian_ik::prelude::*;
+
+use super::super::mode::DemoMode;
+
+/// The switches in `mode`, the orientation goal's weight in `orientation` while it
+/// matches the sphere's rotation, and the hands' weights (right, left) while both hands
+/// are on.
+pub fn section(
+    ui: &mut egui::Ui,
+    mode: &mut DemoMode,
+    orientation: &mut IkOrientation,
+    weights: &mut [f32; 2],
+) {
+    ui.heading("Goals");
+    ui.checkbox(&mut mode.limits, "joint limits")
+        .on_hover_text("both arms: shoulder 100°, elbow 130°, wrist 70° cones, with twist ranges");
+    ui.horizontal(|ui| {
+        ui.checkbox(&mut mode.orientation, "match the sphere's rotation")
+            .on_hover_text("the gizmo rotates the sphere too; switches the arm to ball joints");
+        if let IkOrientation::MatchTarget { weight } = orientation {
+            ui.add(
+                egui::DragValue::new(weight)
+                    .speed(0.005)
+                    .range(0.0..=2.0)
+                    .suffix(" m/rad"),
+            )
+            .on_hover_text("metres of position error one radian is worth");
+        }
+    });
+    let mut pole = mode.pole_on();
+    if ui
+        .add_enabled(
+            !mode.both_hands,
+            egui::Checkbox::new(&mut pole, "elbow pole (orange sphere)"),
+        )
+        .on_hover_text("click the orange sphere to drag it")
+        .on_disabled_hover_text("poles are for single chains: off with both hands")
+        .changed()
+    {
+        mode.pole = pole;
+    }
+    ui.checkbox(&mut mode.look, "the head looks at the white sphere")
+        .on_hover_text(
+            "IkOrientation::LookAt on the neck and head (the tree's third effector with both hands)",
+        );
+
+    ui.separator();
+    ui.heading("Both hands");
+    ui.checkbox(&mut mode.both_hands, "left hand reaches for the blue sphere")
+        .on_hover_text("both arms in one IkTree, with the method above");
+    if mode.both_hands {
+        ui.checkbox(
+            &mut mode.lean,
+            "lean with the ribs (a joint both hands share)",
+        )
+        .on_hover_text("the ribs lean at most 20° and twist at most 20°");
+        ui.horizontal(|ui| {
+            for (label, weight) in ["right weight", "left weight"].iter().zip(weights) {
+                ui.label(*label);
+                ui.add(egui::DragValue::new(weight).speed(0.01).range(0.0..=1.0))
+                    .on_hover_text("when both cannot reach, the heavier hand gets closer");
+            }
+        });
+    }
+}

@@ -1,0 +1,97 @@
+//! The demo's egui windows: the menu bar, the coursework's "Kinematics" window (menu
+//! CAV -> Kinematics), built from one module per section, and the inspector.
+
+mod debug_draw;
+mod fk;
+mod goals;
+mod history;
+mod inspector;
+mod menu;
+mod method;
+mod solvers;
+mod status;
+
+use bevy::gizmos::config::GizmoConfigStore;
+use bevy::prelude::*;
+use bevy_egui::{EguiContexts, EguiPrimaryContextPass, egui};
+use bevy_jacobian_ik::prelude::*;
+
+use super::FkArm;
+use super::mode::DemoMode;
+
+pub use fk::press_rotate;
+pub use menu::open_kinematics;
+
+/// The windows, the error history they plot, and their systems.
+pub struct UiPlugin;
+
+impl Plugin for UiPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<UiState>()
+            .init_resource::<history::ErrorHistory>()
+            .add_systems(
+                EguiPrimaryContextPass,
+                (
+                    menu::menu_bar,
+                    kinematics_window,
+                    inspector::inspector_window,
+                )
+                    .chain(),
+            )
+            .add_systems(Last, history::record_error);
+    }
+}
+
+/// What the windows show, and the parameters of the methods not selected right now (so
+/// switching back restores them).
+#[derive(Resource, Default)]
+pub struct UiState {
+    pub kinematics_open: bool,
+    pub inspector_open: bool,
+    pub inspected: Option<Entity>,
+    methods: method::MethodMemory,
+}
+
+impl UiState {
+    /// Shows `entity` in the inspector, and opens it.
+    fn inspect(&mut self, entity: Entity) {
+        self.inspected = Some(entity);
+        self.inspector_open = true;
+    }
+}
+
+/// The coursework's "Kinematics" window: the FK angles, the IK method and its
+/// parameters, the goals, both hands, the status with the error plot, and the debug
+/// drawing.
+pub fn kinematics_window(
+    mut contexts: EguiContexts,
+    mut state: ResMut<UiState>,
+    mut mode: ResMut<DemoMode>,
+    mut fk: Query<(Entity, &mut FkController), With<FkArm>>,
+    mut solvers: solvers::Solvers,
+    history: Res<history::ErrorHistory>,
+    mut gizmos: ResMut<GizmoConfigStore>,
+) -> Result {
+    let ctx = contexts.ctx_mut()?;
+    let mut open = state.kinematics_open;
+    egui::Window::new("Kinematics")
+        .open(&mut open)
+        .default_pos([10.0, 36.0])
+        .default_width(320.0)
+        .default_height(600.0)
+        .resizable(false)
+        .vscroll(true)
+        .show(ctx, |ui| {
+            if let Ok((entity, mut controller)) = fk.single_mut() {
+                fk::section(ui, &mut state, entity, &mut controller);
+                ui.separator();
+            }
+            let mut wanted = *mode;
+            solvers.show(ui, &mut state, &mut wanted, &history);
+            mode.set_if_neq(wanted);
+            ui.separator();
+            debug_draw::section(ui, &mut gizmos);
+        });
+    state.kinematics_open = open;
+    Ok(())
+}
