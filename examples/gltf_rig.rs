@@ -1,8 +1,9 @@
-//! IK on a rigged, skinned glTF model: the Kyle-like robot as exported by
+//! IK on a rigged, skinned glTF model: the robot's right hand follows a circling sphere.
+//!
+//! The model is the Kyle-like robot as exported by
 //! `cargo run -p jacobian_ik --example export_kyle_gltf` (`assets/kyle_robot.glb`), with
 //! a Mixamo-style 0.01 armature scale and a non-uniform scale on `Ribs`. The right arm's
-//! chain is found by its joints' names once the scene has spawned, and the hand follows
-//! a sphere moving on a circle.
+//! chain is found by its joints' names once the scene has spawned.
 //!
 //! `cargo run --example gltf_rig`
 

@@ -1,5 +1,4 @@
-//! The demo's kinematics run after the transform gizmo, so the arm is on the dragged
-//! sphere in the frame the gizmo moves it.
+//! The demo's kinematics, run after the transform gizmo moves the sphere.
 //!
 //! transform-gizmo-bevy moves its targets in `Last`, in systems of its own that no set
 //! names, after `PostUpdate` where `KinematicsPlugin::default()` solves. The demo solves

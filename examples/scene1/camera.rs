@@ -1,6 +1,7 @@
-//! An orbit camera: right-drag to orbit, wheel to zoom, middle-drag to pan. It stands
-//! down while egui wants the pointer (the wheel over a window scrolls the window) or the
-//! transform gizmo has it.
+//! The demo's orbit camera: right-drag to orbit, wheel to zoom, middle-drag to pan.
+//!
+//! It stands down while egui wants the pointer (the wheel over a window scrolls the
+//! window) or the transform gizmo has it.
 
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll, MouseScrollUnit};
 use bevy::prelude::*;

@@ -1,5 +1,6 @@
-//! The goals beyond the coursework, switched on from the Kinematics window: joint limits
-//! on the arms, matching the sphere's rotation, and a pole for the elbow.
+//! The goals beyond the coursework: joint limits, the sphere's rotation, the elbow pole.
+//!
+//! `DemoMode` switches them (from the Kinematics window, `--goals` or the inspector).
 
 use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;

@@ -1,7 +1,8 @@
-//! The second target: the left hand reaches for a blue sphere too, and both hands are
-//! solved together by one `IkTree`, which shares the ribs between them when "lean with
-//! the ribs" is on. The tree takes the right arm's method and parameters from the
-//! Kinematics window, so the window's settings apply to both hands.
+//! Both hands: the left hand reaches for a blue sphere too, in one `IkTree` with the right.
+//!
+//! The tree shares the ribs between the hands when "lean with the ribs" is on, and takes
+//! the right arm's method and parameters from the Kinematics window, so the window's
+//! settings apply to both hands.
 
 use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;

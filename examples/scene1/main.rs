@@ -1,21 +1,29 @@
-//! Scene1 of the CAV coursework, recreated: a Kyle-like robot whose left arm is posed by
-//! forward kinematics from the "Kinematics" window (menu CAV -> Kinematics) and whose
-//! right arm reaches by inverse kinematics for the white sphere, which you drag with a
-//! translation gizmo.
+//! Scene1 of the CAV coursework, recreated: a robot posed by FK and reaching by IK.
+//!
+//! The Kyle-like robot's left arm is posed by forward kinematics from the "Kinematics"
+//! window (menu CAV -> Kinematics); its right arm reaches by inverse kinematics for the
+//! white sphere, which you drag with a translation gizmo (the kinematics run after the
+//! gizmo, so the hand is on the sphere in the frame it moves).
 //!
 //! ```text
 //! cargo run --example scene1
+//! cargo run --example scene1 -- --method dls --draw-all
 //! cargo run --example scene1 -- --smoke-test docs/scene1.png
 //! ```
 //!
-//! `--smoke-test PATH` runs a scripted session (the sphere moves along a path, FK angles
-//! are typed and Rotate is pressed), checks the result, saves a screenshot to PATH and
-//! exits; `tests/demo.rs` runs it in CI. `--both-hands` starts with the left hand
-//! reaching for the blue sphere too (in the smoke test both spheres move), `--look` with
-//! the head looking at the white sphere.
+//! Flags: `--method NAME` starts with another method (`transpose`, `adaptive-transpose`,
+//! `pinv`, `dls`, `sdls` or `lm`, the default); `--draw-all` with every debug drawing
+//! on; `--goals` with joint limits, the orientation goal and the elbow pole on;
+//! `--both-hands` with the left hand reaching for the blue sphere too; `--look` with the
+//! head looking at the white sphere. `--smoke-test PATH` runs a scripted session (the
+//! sphere moves along a path, with `--both-hands` the blue one too; FK angles are typed
+//! and Rotate is pressed; the wheel is turned beside and over the Kinematics window; the
+//! sphere is dragged with the gizmo), checks the result, saves a screenshot to PATH and
+//! exits; `tests/demo.rs` runs it in CI.
 //!
 //! The Kinematics window's "Both hands" switch gives the left hand its own target: both
-//! arms are then solved together by one `IkTree`, sharing the ribs when they lean.
+//! arms are then solved together by one `IkTree`, sharing the ribs when they lean. The
+//! window's switches are the `DemoMode` resource, which the inspector shows too.
 
 mod after_gizmo;
 mod camera;
@@ -34,6 +42,7 @@ use bevy::window::WindowResolution;
 use bevy_egui::EguiPlugin;
 use bevy_inspector_egui::DefaultInspectorConfigPlugin;
 use bevy_jacobian_ik::jacobian_ik::rigs::{KYLE_LEFT_ARM, KYLE_RIGHT_ARM};
+use bevy_jacobian_ik::kyle::KyleSkeleton;
 use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{KinematicsDebugPlugin, KinematicsGizmos};
 use transform_gizmo_bevy::{
@@ -153,7 +162,7 @@ pub fn build_app(options: DemoOptions) -> App {
     .insert_resource(StartMethod(options.method))
     .insert_resource(options.mode())
     .register_type::<DemoMode>()
-    .add_systems(Startup, setup)
+    .add_systems(Startup, (setup_stage, setup_robot))
     .add_systems(
         Update,
         (
@@ -193,11 +202,11 @@ fn main() {
 #[derive(Resource)]
 struct StartMethod(Option<IkMethod>);
 
-fn setup(
+/// The camera, the sun and the floor.
+fn setup_stage(
     mut commands: Commands,
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<StandardMaterial>>,
-    start: Res<StartMethod>,
 ) {
     let orbit = OrbitCamera {
         focus: Vec3::new(-0.12, 1.05, 0.0),
@@ -231,36 +240,58 @@ fn setup(
         })),
         Pickable::IGNORE,
     ));
+}
 
+/// The robot, the spheres it reaches for (the blue one and the pole hidden, as every
+/// switch of `DemoMode` starts off) and its solvers.
+fn setup_robot(
+    mut commands: Commands,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+    start: Res<StartMethod>,
+) {
     let skeleton = robot::spawn_robot(&mut commands, &mut meshes, &mut materials);
-
+    let mut sphere = |radius: f32, color: Color, emissive: LinearRgba| {
+        (
+            Mesh3d(meshes.add(Sphere::new(radius).mesh().uv(32, 18))),
+            MeshMaterial3d(materials.add(StandardMaterial {
+                base_color: color,
+                emissive,
+                ..default()
+            })),
+        )
+    };
     let target = commands
         .spawn((
             Name::new("Target"),
             Target,
-            Mesh3d(meshes.add(Sphere::new(0.05).mesh().uv(32, 18))),
-            MeshMaterial3d(materials.add(StandardMaterial {
-                base_color: Color::WHITE,
-                emissive: LinearRgba::rgb(0.25, 0.25, 0.25),
-                ..default()
-            })),
+            sphere(0.05, Color::WHITE, LinearRgba::rgb(0.25, 0.25, 0.25)),
             Transform::from_translation(TARGET_START),
         ))
         .id();
-
-    // The IK chain lives on the right upper arm, the FK controller on the left one, so
-    // the inspector finds them on the arms.
     let pole = commands
         .spawn((
             Name::new("Pole"),
             goals::Pole,
-            Mesh3d(meshes.add(Sphere::new(0.03).mesh().uv(24, 12))),
-            MeshMaterial3d(materials.add(StandardMaterial {
-                base_color: Color::srgb(1.0, 0.55, 0.1),
-                emissive: LinearRgba::rgb(0.3, 0.15, 0.0),
-                ..default()
-            })),
+            sphere(
+                0.03,
+                Color::srgb(1.0, 0.55, 0.1),
+                LinearRgba::rgb(0.3, 0.15, 0.0),
+            ),
             Transform::from_translation(goals::POLE_START),
+            Visibility::Hidden,
+        ))
+        .id();
+    let left_target = commands
+        .spawn((
+            Name::new("Left target"),
+            hands::LeftTarget,
+            sphere(
+                0.05,
+                Color::srgb(0.45, 0.7, 1.0),
+                LinearRgba::rgb(0.08, 0.14, 0.25),
+            ),
+            Transform::from_translation(hands::LEFT_TARGET_START),
             Visibility::Hidden,
         ))
         .id();
@@ -269,43 +300,40 @@ fn setup(
         left_arm: KYLE_LEFT_ARM.map(|name| skeleton.joint(name).expect("left arm")),
         pole,
     });
+    spawn_solvers(&mut commands, &skeleton, [target, left_target], start.0);
+}
 
-    let left_target = commands
-        .spawn((
-            Name::new("Left target"),
-            hands::LeftTarget,
-            Mesh3d(meshes.add(Sphere::new(0.05).mesh().uv(32, 18))),
-            MeshMaterial3d(materials.add(StandardMaterial {
-                base_color: Color::srgb(0.45, 0.7, 1.0),
-                emissive: LinearRgba::rgb(0.08, 0.14, 0.25),
-                ..default()
-            })),
-            Transform::from_translation(hands::LEFT_TARGET_START),
-            Visibility::Hidden,
-        ))
-        .id();
+/// The solvers on the robot's joints, each where the inspector finds it: the right
+/// arm's chain (started with `method`) on its upper arm, the both-hands tree on the
+/// ribs, the head's look-at on the neck, the FK controller on the left upper arm. The
+/// spheres are `[white, blue]`.
+fn spawn_solvers(
+    commands: &mut Commands,
+    skeleton: &KyleSkeleton,
+    [target, left_target]: [Entity; 2],
+    method: Option<IkMethod>,
+) {
     // The both-hands tree lives on the ribs, the joint the two hands can share; the
     // ribs lean at most 20 degrees and twist as much either way.
     let ribs = skeleton.joint("Ribs").expect("the ribs");
     commands.entity(ribs).insert((
         hands::BothHands,
-        hands::both_hands_tree(&skeleton, target, left_target),
+        hands::both_hands_tree(skeleton, target, left_target),
         hands::ribs_limits(),
     ));
-
     let right_arm = skeleton.joint(KYLE_RIGHT_ARM[0]).expect("right arm");
     let mut chain = skeleton.right_arm_chain(target);
-    if let Some(method) = start.0 {
+    if let Some(method) = method {
         chain.settings.method = method;
     }
     commands.entity(right_arm).insert((IkArm, chain));
-    // The head's look-at lives on the neck; the neck and the head are ball joints (in the
-    // both-hands tree too) with human-like limits.
+    // The neck and the head are ball joints (in the both-hands tree too) with
+    // human-like limits.
     let neck = skeleton.joint("Neck").expect("the neck");
     let head = skeleton.joint("Head").expect("the head");
     commands
         .entity(neck)
-        .insert((hands::HeadLook, hands::head_look_chain(&skeleton, target)));
+        .insert((hands::HeadLook, hands::head_look_chain(skeleton, target)));
     for joint in [neck, head] {
         commands
             .entity(joint)
@@ -317,6 +345,7 @@ fn setup(
         .insert((FkArm, skeleton.left_arm_controller()));
 }
 
+/// A faint grid on the floor.
 fn draw_floor_grid(mut gizmos: Gizmos) {
     gizmos.grid(
         Isometry3d::new(
@@ -329,11 +358,11 @@ fn draw_floor_grid(mut gizmos: Gizmos) {
     );
 }
 
-/// Left click: the sphere gets the translation gizmo; a robot part is shown in the
-/// inspector; empty space deselects.
 /// The spheres the gizmo drags: the targets and the pole.
 type Draggable = Or<(With<Target>, With<hands::LeftTarget>, With<goals::Pole>)>;
 
+/// Left click: the sphere gets the translation gizmo; a robot part is shown in the
+/// inspector; empty space deselects.
 fn select_on_click(
     mut click: On<Pointer<Click>>,
     targets: Query<(), Draggable>,

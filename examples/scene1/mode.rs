@@ -1,6 +1,8 @@
-//! The demo's switches in one resource, `DemoMode`: which goals are on, whether both
-//! hands reach, whether the head looks at the sphere. The Kinematics window, the command
-//! line and the inspector change it; `apply_mode` makes the scene follow it.
+//! The demo's switches in one resource, `DemoMode`, and the system the scene follows.
+//!
+//! Which goals are on, whether both hands reach, whether the head looks at the sphere:
+//! the Kinematics window, the command line and the inspector change `DemoMode`;
+//! `apply_mode` makes the scene follow it.
 
 use bevy::prelude::*;
 use bevy_jacobian_ik::prelude::*;

@@ -1,6 +1,7 @@
-//! The Kyle-like robot of Scene1: the skeleton from `bevy_jacobian_ik::kyle`, dressed in
-//! simple meshes (capsules, boxes, spheres) that are children of the joints, so they
-//! follow every rotation the IK and FK write.
+//! The Kyle-like robot of Scene1, dressed in simple meshes on the plugin's skeleton.
+//!
+//! The skeleton is `bevy_jacobian_ik::kyle`'s; the capsules, boxes and spheres are
+//! children of the joints, so they follow every rotation the IK and FK write.
 
 use bevy::prelude::*;
 use bevy_jacobian_ik::jacobian_ik::rigs::{FINGER_TIP_LENGTH, kyle_joint};

@@ -1,8 +1,9 @@
-//! The scripted session of `--smoke-test PATH`: the white sphere moves along a path (the
-//! blue one too with both hands), FK angles are typed and Rotate is pressed, the mouse
-//! wheel is turned beside and over the Kinematics window, and the sphere is dragged with
-//! the transform gizmo; then a screenshot is saved to PATH, the outcome is checked, and
-//! the app exits with an error if a check failed. `tests/demo.rs` runs it.
+//! The scripted session of `--smoke-test PATH`, which `tests/demo.rs` runs.
+//!
+//! The white sphere moves along a path (the blue one too with both hands), FK angles are
+//! typed and Rotate is pressed, the mouse wheel is turned beside and over the Kinematics
+//! window, and the sphere is dragged with the transform gizmo; then a screenshot is saved
+//! to PATH, the outcome is checked, and the app exits with an error if a check failed.
 
 mod drag;
 mod mouse;
@@ -14,11 +15,11 @@ use bevy::ecs::system::SystemParam;
 use bevy::gizmos::config::GizmoConfigStore;
 use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured, save_to_disk};
+use bevy_jacobian_ik::KinematicsGizmos;
 use bevy_jacobian_ik::fk::rotation_from_angles;
 use bevy_jacobian_ik::jacobian_ik::JointLimits;
 use bevy_jacobian_ik::jacobian_ik::rigs::KYLE_LEFT_ARM;
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::KinematicsGizmos;
 use transform_gizmo_bevy::GizmoTarget;
 
 use super::hands::{self, BothHands, LeftTarget};
@@ -190,7 +191,10 @@ fn start_session(
 fn move_spheres(
     mut script: ResMut<Script>,
     mut targets: Query<(&mut Transform, &GlobalTransform), With<Target>>,
-    mut left_targets: Query<(&mut Transform, &GlobalTransform), (With<LeftTarget>, Without<Target>)>,
+    mut left_targets: Query<
+        (&mut Transform, &GlobalTransform),
+        (With<LeftTarget>, Without<Target>),
+    >,
 ) {
     let frame = script.frame;
     let (Ok(mut target), left) = (targets.single_mut(), left_targets.single_mut().ok()) else {
@@ -209,7 +213,9 @@ fn move_spheres(
                 .failures
                 .push("the target did not follow the scripted path".into());
         }
-        if left.is_some_and(|left| left.1.translation().distance(left_script_path(MOVE_FRAMES)) > 1e-5) {
+        if left
+            .is_some_and(|left| left.1.translation().distance(left_script_path(MOVE_FRAMES)) > 1e-5)
+        {
             script
                 .failures
                 .push("the left target did not follow the scripted path".into());
@@ -267,7 +273,14 @@ fn check_and_exit(
     let target = outcome.target();
     let tip = outcome.hand.fingertip();
     let state = outcome.hand.state();
-    check_hand(&mut failures, "right", tip, target, outcome.hand.tolerance(), state);
+    check_hand(
+        &mut failures,
+        "right",
+        tip,
+        target,
+        outcome.hand.tolerance(),
+        state,
+    );
     if script.both_hands {
         outcome.check_left_hand(&mut failures);
         outcome.check_ribs(&mut failures);
@@ -339,7 +352,14 @@ impl Outcome<'_, '_> {
             Some(global.transform_point(effector.effector_offset))
         });
         let tolerance = tree.settings.tolerance;
-        check_hand(failures, "left", tip, left_target, tolerance, Some(status.state));
+        check_hand(
+            failures,
+            "left",
+            tip,
+            left_target,
+            tolerance,
+            Some(status.state),
+        );
     }
 
     /// The ribs are shared by both hands: they turn with them, within their limits.

@@ -1,6 +1,8 @@
-//! The gizmo check: the white sphere is dragged by the centre of its transform gizmo,
-//! out and back to where it was, and in every frame the gizmo moves it, that frame's
-//! pose has the right fingertip on it and the sphere drawn where the gizmo put it.
+//! The smoke session's gizmo check: the dragged sphere is reached in the same frame.
+//!
+//! The white sphere is dragged by the centre of its transform gizmo, out and back to
+//! where it was; in every frame the gizmo moves it, that frame's pose has the right
+//! fingertip on it and the sphere drawn where the gizmo put it.
 
 use bevy::input::ButtonState;
 use bevy::prelude::*;
@@ -85,7 +87,12 @@ pub fn drag_sphere(
 impl Drag {
     /// If the gizmo moved the sphere in the last frame, how far the fingertip and the
     /// drawn sphere were from where it put it.
-    fn look_at_last_frame(&mut self, transform: &Transform, global: &GlobalTransform, tip: Option<Vec3>) {
+    fn look_at_last_frame(
+        &mut self,
+        transform: &Transform,
+        global: &GlobalTransform,
+        tip: Option<Vec3>,
+    ) {
         let placed = transform.translation;
         if placed == self.last {
             return;

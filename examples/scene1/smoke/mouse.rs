@@ -1,7 +1,8 @@
-//! Mouse input for the scripted checks, as the windowing backend delivers it: cursor
-//! moves, wheel turns and left-button presses as the primary window's input messages
-//! (which bevy_egui, picking and Bevy's input resources read), and the window's cursor
-//! position (which the transform gizmo reads).
+//! Mouse input for the smoke session, as the windowing backend delivers it.
+//!
+//! Cursor moves, wheel turns and left-button presses go out as the primary window's
+//! input messages (which bevy_egui, picking and Bevy's input resources read), and the
+//! cursor position is set on the window (which the transform gizmo reads).
 
 use bevy::ecs::system::SystemParam;
 use bevy::input::ButtonState;

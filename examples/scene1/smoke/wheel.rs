@@ -1,6 +1,8 @@
-//! The wheel check: turned beside the windows, the wheel zooms the camera; turned in the
-//! frame the pointer comes over the Kinematics window, and again while it rests there,
-//! it scrolls the window and leaves the camera where it was.
+//! The smoke session's wheel check: over the Kinematics window the wheel does not zoom.
+//!
+//! Turned beside the windows, the wheel zooms the camera; turned in the frame the pointer
+//! comes over the Kinematics window, and again while it rests there, it scrolls the
+//! window and leaves the camera where it was.
 
 use bevy::prelude::*;
 
@@ -15,7 +17,7 @@ const OVER_KINEMATICS: Vec2 = Vec2::new(160.0, 400.0);
 
 /// Turns the wheel a line at a time, three frames apart (so each turn has been through
 /// the input, egui's pass and the camera before the next), and checks the camera's
-/// distance after each; the camera and the window end as they were.
+/// distance after each, putting it back each time; the window ends scrolled back up.
 pub fn turn_wheel(
     mut script: ResMut<Script>,
     mut mouse: Mouse,
@@ -49,14 +51,15 @@ pub fn turn_wheel(
         9 => {
             let what = "as the pointer came over the Kinematics window";
             check(camera.radius != *radius, false, what);
+            camera.radius = *radius;
             // Back up, the pointer resting over the window.
             mouse.wheel(1.0);
         }
-        12 => check(
-            camera.radius != *radius,
-            false,
-            "with the pointer resting over the Kinematics window",
-        ),
+        12 => {
+            let what = "with the pointer resting over the Kinematics window";
+            check(camera.radius != *radius, false, what);
+            camera.radius = *radius;
+        }
         _ => {}
     }
 }

@@ -1,5 +1,4 @@
-//! The Kinematics window's "Debug drawing": which parts of the chains the plugin draws,
-//! switched in its gizmo config group.
+//! The Kinematics window's "Debug drawing": the plugin's gizmo config group, switched.
 
 use bevy::gizmos::config::GizmoConfigStore;
 use bevy::prelude::*;

@@ -1,5 +1,7 @@
-//! The Kinematics window's "Options FK": the left arm's shoulder, elbow and wrist angles
-//! typed in degrees and applied by Rotate, as in the coursework's window.
+//! The Kinematics window's "Options FK": typed joint angles for the left arm, and Rotate.
+//!
+//! The shoulder's, elbow's and wrist's X, Y and Z angles are typed in degrees and applied
+//! by Rotate, as in the coursework's window.
 
 use bevy::prelude::*;
 use bevy_egui::egui;

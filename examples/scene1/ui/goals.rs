@@ -1,5 +1,6 @@
-//! The Kinematics window's "Goals" and "Both hands": the demo's switches (`DemoMode`),
-//! the orientation goal's weight and each hand's weight.
+//! The Kinematics window's "Goals" and "Both hands": the demo's switches, and weights.
+//!
+//! The switches are `DemoMode`'s; the weights are the orientation goal's and each hand's.
 
 use bevy_egui::egui;
 use bevy_jacobian_ik::prelude::*;
@@ -50,8 +51,11 @@ pub fn section(
 
     ui.separator();
     ui.heading("Both hands");
-    ui.checkbox(&mut mode.both_hands, "left hand reaches for the blue sphere")
-        .on_hover_text("both arms in one IkTree, with the method above");
+    ui.checkbox(
+        &mut mode.both_hands,
+        "left hand reaches for the blue sphere",
+    )
+    .on_hover_text("both arms in one IkTree, with the method above");
     if mode.both_hands {
         ui.checkbox(
             &mut mode.lean,

@@ -1,5 +1,4 @@
-//! The error of whatever moves the right hand over the last seconds, for the status
-//! plot.
+//! The right hand's error over the last seconds, which the status plot shows.
 
 use std::collections::VecDeque;
 

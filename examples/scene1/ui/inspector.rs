@@ -1,5 +1,4 @@
-//! The inspector window: the demo's switches (`DemoMode`) and the selected entity's
-//! components, editable with bevy-inspector-egui.
+//! The inspector window: `DemoMode` and the selected entity's components, editable.
 
 use bevy::prelude::*;
 use bevy_egui::{EguiContext, PrimaryEguiContext, egui};

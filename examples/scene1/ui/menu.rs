@@ -1,5 +1,4 @@
-//! The menu bar: CAV -> Kinematics and CAV -> Inspector, and a line on how to use the
-//! mouse.
+//! The menu bar: CAV -> Kinematics, CAV -> Inspector, and how to use the mouse.
 
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, egui};

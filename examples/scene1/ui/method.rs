@@ -1,6 +1,7 @@
-//! The Kinematics window's "Options IK": the method (the coursework's radio buttons and
-//! the methods it did not have), its parameter, iterations per frame, tolerance and the
-//! joint model; whether the IK is enabled.
+//! The Kinematics window's "Options IK": the method, its parameter and solver settings.
+//!
+//! The coursework's methods and those it did not have, each one's parameter, iterations
+//! per frame, tolerance and the joint model; whether the IK is enabled.
 
 use bevy::prelude::*;
 use bevy_egui::egui;

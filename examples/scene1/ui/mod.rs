@@ -1,5 +1,7 @@
-//! The demo's egui windows: the menu bar, the coursework's "Kinematics" window (menu
-//! CAV -> Kinematics), built from one module per section, and the inspector.
+//! The demo's egui windows: the menu bar, the "Kinematics" window and the inspector.
+//!
+//! The coursework's Kinematics window (menu CAV -> Kinematics) is built from one module
+//! per section.
 
 mod debug_draw;
 mod fk;

@@ -1,6 +1,7 @@
-//! The solvers the Kinematics window shows and edits: the right arm's chain, the
-//! both-hands tree (which moves the right hand while both hands are on) and the head's
-//! look-at chain.
+//! The solvers the Kinematics window shows and edits, and which one moves the right hand.
+//!
+//! The right arm's chain, the both-hands tree (which moves the right hand while both
+//! hands are on) and the head's look-at chain.
 
 use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;
@@ -88,7 +89,9 @@ impl Solvers<'_, '_> {
         ui.separator();
         let hands = tree.as_ref().map(|(.., cache)| *cache);
         let report = status::Report {
-            status: tree.as_ref().map_or(chain_status, |(_, _, status, _)| *status),
+            status: tree
+                .as_ref()
+                .map_or(chain_status, |(_, _, status, _)| *status),
             hands,
             orientation: chain.effector.orientation != IkOrientation::Free,
             head_aim: mode.look.then(|| head_aim(&self.heads, hands)).flatten(),

@@ -1,5 +1,7 @@
-//! The Kinematics window's "Status": how far the hands are from their targets, the
-//! head's aim, the iterations, what the solver concluded, and the error plot.
+//! The Kinematics window's "Status": the errors, the solver's state, and the error plot.
+//!
+//! How far the hands are from their targets, the head's aim, the iterations, what the
+//! solver concluded.
 
 use bevy_egui::egui;
 use bevy_jacobian_ik::prelude::*;
@@ -64,11 +66,7 @@ fn value_row(ui: &mut egui::Ui, label: &str, value: String) {
 /// The error over the last seconds, in millimetres, the newest sample at 0.
 fn plot(ui: &mut egui::Ui, history: &ErrorHistory) {
     let now = history.samples.back().map_or(0.0, |p| p[0]);
-    let relative: Vec<[f64; 2]> = history
-        .samples
-        .iter()
-        .map(|p| [p[0] - now, p[1]])
-        .collect();
+    let relative: Vec<[f64; 2]> = history.samples.iter().map(|p| [p[0] - now, p[1]]).collect();
     Plot::new("error")
         .height(80.0)
         .allow_scroll(false)
