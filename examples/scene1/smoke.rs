@@ -158,6 +158,12 @@ fn count_frame(mut script: ResMut<Script>) {
     script.frame += 1;
 }
 
+/// The right arm's chain and the both-hands tree, each with whether it is the tree.
+type Solvers<'w, 's> = Query<'w, 's, (Entity, Has<BothHands>), Or<(With<IkArm>, With<BothHands>)>>;
+
+/// A sphere's transform, to move it, and where it was drawn.
+type Placement = (&'static mut Transform, &'static GlobalTransform);
+
 /// What a user does first: select the sphere, open CAV -> Kinematics.
 fn start_session(
     script: Res<Script>,
@@ -165,7 +171,7 @@ fn start_session(
     mut state: ResMut<UiState>,
     targets: Query<Entity, With<Target>>,
     mut fk: Query<&mut FkController, With<FkArm>>,
-    solvers: Query<(Entity, Has<BothHands>), Or<(With<IkArm>, With<BothHands>)>>,
+    solvers: Solvers,
     mut gizmos: ResMut<GizmoConfigStore>,
 ) {
     if script.frame != 1 {
@@ -190,11 +196,8 @@ fn start_session(
 /// ended (nothing else moved them).
 fn move_spheres(
     mut script: ResMut<Script>,
-    mut targets: Query<(&mut Transform, &GlobalTransform), With<Target>>,
-    mut left_targets: Query<
-        (&mut Transform, &GlobalTransform),
-        (With<LeftTarget>, Without<Target>),
-    >,
+    mut targets: Query<Placement, With<Target>>,
+    mut left_targets: Query<Placement, (With<LeftTarget>, Without<Target>)>,
 ) {
     let frame = script.frame;
     let (Ok(mut target), left) = (targets.single_mut(), left_targets.single_mut().ok()) else {

@@ -1,6 +1,6 @@
 //! The smoke session's gizmo check: the dragged sphere is reached in the same frame.
 //!
-//! The white sphere is dragged by the centre of its transform gizmo, out and back to
+//! The white sphere is dragged by the X arrow of its transform gizmo, out and back to
 //! where it was; in every frame the gizmo moves it, that frame's pose has the right
 //! fingertip on it and the sphere drawn where the gizmo put it.
 
@@ -15,16 +15,23 @@ use super::{DRAG_FRAME, RightHand, Script};
 
 /// Frames the cursor moves out, and as many back.
 const STEPS: u32 = 8;
-/// How far the cursor moves each frame, in pixels (about 14 mm at the sphere).
-const STEP: Vec2 = Vec2::new(-4.0, -3.0);
+/// How far along the X arrow, from the sphere's centre, the cursor grabs it (pixels; the
+/// arrow is about 60 long).
+const GRAB: f32 = 35.0;
+/// How far the cursor moves along the arrow each frame, in pixels (about 12 mm at the
+/// sphere).
+const STEP: f32 = 4.5;
 /// After the press, the frame the cursor starts to move.
 const FIRST_MOVE: u32 = 6;
 
 /// What the drag has seen so far.
 #[derive(Default)]
 pub struct Drag {
-    /// Where the cursor grabbed the sphere.
+    /// Where the cursor grabbed the sphere, and the X arrow's direction on the screen.
     grab: Vec2,
+    along: Vec2,
+    /// Where the sphere was when it was grabbed.
+    start: Vec3,
     /// Where the sphere was at the end of the last frame.
     last: Vec3,
     /// Frames in which the gizmo moved the sphere.
@@ -59,11 +66,15 @@ pub fn drag_sphere(
     match step {
         0 => {
             let (camera, view) = *camera;
-            let Ok(grab) = camera.world_to_viewport(view, global.translation()) else {
+            let centre = global.translation();
+            let screen = |point| camera.world_to_viewport(view, point).ok();
+            let (Some(from), Some(to)) = (screen(centre), screen(centre + 0.01 * Vec3::X)) else {
                 script.failures.push("the sphere is not in view".into());
                 return;
             };
-            drag.grab = grab.round();
+            drag.along = (to - from).normalize();
+            drag.grab = (from + GRAB * drag.along).round();
+            drag.start = transform.translation;
             drag.last = transform.translation;
             drag.inspected = state.inspected;
             mouse.move_to(drag.grab);
@@ -73,12 +84,17 @@ pub fn drag_sphere(
             // Out for STEPS frames, then back to the grab.
             let i = s - FIRST_MOVE;
             let out = if i < STEPS { i + 1 } else { 2 * STEPS - i - 1 };
-            mouse.move_to(drag.grab + STEP * out as f32);
+            let cursor = drag.grab + STEP * out as f32 * drag.along;
+            mouse.move_to(cursor.round());
         }
         s if s == release => mouse.left(ButtonState::Released),
         s if s == release + 2 => {
             state.inspected = drag.inspected;
-            drag.report(&mut script.failures, hand.tolerance());
+            drag.report(
+                &mut script.failures,
+                transform.translation,
+                hand.tolerance(),
+            );
         }
         _ => {}
     }
@@ -104,11 +120,18 @@ impl Drag {
         self.worst_drawn = self.worst_drawn.max(global.translation().distance(placed));
     }
 
-    fn report(&self, failures: &mut Vec<String>, tolerance: f32) {
+    /// Reports what the drag saw, the sphere now back at `end`.
+    fn report(&self, failures: &mut Vec<String>, end: Vec3, tolerance: f32) {
+        let back = end.distance(self.start);
         println!(
-            "smoke test: the gizmo moved the sphere in {} frames; in the same frame the fingertip was at most {:.6} m from it, the drawn sphere {:.6} m",
+            "smoke test: the gizmo moved the sphere in {} frames; in the same frame the fingertip was at most {:.6} m from it, the drawn sphere {:.6} m; back {back:.6} m from where it started",
             self.moved, self.worst_reach, self.worst_drawn
         );
+        if back > 1e-4 {
+            failures.push(format!(
+                "the dragged sphere ended {back} m from where it started"
+            ));
+        }
         if self.moved < STEPS {
             failures.push(format!(
                 "the gizmo moved the sphere in {} frames of {}",
