@@ -15,11 +15,11 @@ use bevy::ecs::system::SystemParam;
 use bevy::gizmos::config::GizmoConfigStore;
 use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured, save_to_disk};
-use bevy_jacobian_ik::KinematicsGizmos;
 use bevy_jacobian_ik::fk::rotation_from_angles;
 use bevy_jacobian_ik::jacobian_ik::JointLimits;
 use bevy_jacobian_ik::jacobian_ik::rigs::KYLE_LEFT_ARM;
 use bevy_jacobian_ik::prelude::*;
+use bevy_jacobian_ik::{IkCache, KinematicsGizmos};
 use transform_gizmo_bevy::GizmoTarget;
 
 use super::hands::{self, BothHands, LeftTarget};
@@ -116,40 +116,59 @@ fn script_path(frame: u32) -> Vec3 {
 /// hands are on, else the right arm's chain.
 #[derive(SystemParam)]
 pub struct RightHand<'w, 's> {
-    chains: Query<'w, 's, (&'static IkChain, &'static IkStatus), With<IkArm>>,
-    trees: Query<'w, 's, (&'static IkTree, &'static IkStatus), With<BothHands>>,
+    chains: Query<'w, 's, (&'static IkChain, &'static IkStatus, &'static IkCache), With<IkArm>>,
+    trees: Query<'w, 's, (&'static IkTree, &'static IkStatus, &'static IkCache), With<BothHands>>,
     globals: Query<'w, 's, &'static GlobalTransform>,
     mode: Res<'w, DemoMode>,
 }
 
+/// The right hand's effector, and its solver's settings and outcome.
+struct HandSolver<'a> {
+    effector: &'a IkEffector,
+    settings: &'a IkSettings,
+    status: &'a IkStatus,
+    cache: &'a IkCache,
+}
+
 impl RightHand<'_, '_> {
-    /// The right hand's effector, its solver's settings and status.
-    fn solver(&self) -> Option<(&IkEffector, &IkSettings, &IkStatus)> {
-        if self.mode.both_hands {
-            let (tree, status) = self.trees.single().ok()?;
-            Some((tree.effectors.first()?, &tree.settings, status))
+    fn solver(&self) -> Option<HandSolver<'_>> {
+        let (effector, settings, status, cache) = if self.mode.both_hands {
+            let (tree, status, cache) = self.trees.single().ok()?;
+            (tree.effectors.first()?, &tree.settings, status, cache)
         } else {
-            let (chain, status) = self.chains.single().ok()?;
-            Some((&chain.effector, &chain.settings, status))
-        }
+            let (chain, status, cache) = self.chains.single().ok()?;
+            (&chain.effector, &chain.settings, status, cache)
+        };
+        Some(HandSolver {
+            effector,
+            settings,
+            status,
+            cache,
+        })
     }
 
     /// Where the fingertip is in this frame's propagated pose.
     pub fn fingertip(&self) -> Option<Vec3> {
-        let (effector, ..) = self.solver()?;
+        let effector = self.solver()?.effector;
         let global = self.globals.get(effector.end_effector).ok()?;
         Some(global.transform_point(effector.effector_offset))
+    }
+
+    /// How far from its target the solver found the fingertip after its last solve.
+    pub fn solved_distance(&self) -> Option<f32> {
+        let (distance, _) = self.solver()?.cache.effector_errors().next()?;
+        Some(distance)
     }
 
     /// How close the fingertip must come to its target.
     pub fn tolerance(&self) -> f32 {
         self.solver()
-            .map_or(f32::INFINITY, |(_, settings, _)| settings.tolerance)
+            .map_or(f32::INFINITY, |solver| solver.settings.tolerance)
     }
 
     /// What the solver concluded in its last solve.
     fn state(&self) -> Option<IkState> {
-        self.solver().map(|(.., status)| status.state)
+        self.solver().map(|solver| solver.status.state)
     }
 }
 
