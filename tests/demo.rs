@@ -3,9 +3,10 @@
 //! sphere moves along a scripted path and the right arm must end on it, typed FK angles
 //! must be reached) and with both hands and the head's look-at (both spheres move, both
 //! hands must end on them, the shared ribs must turn within their limits, the head must
-//! face the white sphere). Each run's screenshot must be
-//! written and not blank. Needs `xvfb` and `mesa-vulkan-drivers` (`.ci/run` installs
-//! them).
+//! face the white sphere). In both, the mouse wheel must zoom beside the windows and not
+//! over the Kinematics window, and each frame's solve must aim at where the transform
+//! gizmo dragged the sphere in that frame. Each run's screenshot must be written and not
+//! blank. Needs `xvfb` and `mesa-vulkan-drivers` (`.ci/run` installs them).
 
 #[path = "../examples/scene1/main.rs"]
 #[allow(dead_code)]
