@@ -22,7 +22,9 @@ const GRAB: f32 = 35.0;
 /// How far the cursor moves along the arrow each frame, in pixels (about 12 mm at the
 /// sphere).
 const STEP: f32 = 4.5;
-/// After the press, the frame the cursor starts to move.
+/// Frames after [`DRAG_FRAME`]: the left button is pressed at `PRESS` (the cursor rests
+/// on the arrow until then, so picking sees it there), the cursor moves from `FIRST_MOVE`.
+const PRESS: u32 = 4;
 const FIRST_MOVE: u32 = 6;
 
 /// What the drag has seen so far.
@@ -82,7 +84,7 @@ pub fn drag_sphere(
             drag.inspected = state.inspected;
             mouse.move_to(drag.grab);
         }
-        4 => mouse.left(ButtonState::Pressed),
+        PRESS => mouse.left(ButtonState::Pressed),
         s if (FIRST_MOVE..release).contains(&s) => {
             // Out for STEPS frames, then back to the grab.
             let i = s - FIRST_MOVE;
