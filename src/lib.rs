@@ -93,7 +93,7 @@ pub use components::{
 };
 #[cfg(feature = "debug-draw")]
 #[cfg_attr(docsrs, doc(cfg(feature = "debug-draw")))]
-pub use debug::{KinematicsDebugDraw, KinematicsDebugPlugin, KinematicsGizmos};
+pub use debug::{KinematicsDebugPlugin, KinematicsGizmos};
 pub use fk::{FkController, FkJoint};
 pub use hierarchy::IkHierarchy;
 /// The engine-independent solver this plugin runs.

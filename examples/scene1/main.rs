@@ -1,47 +1,58 @@
-//! Scene1 of the CAV coursework, recreated: a Kyle-like robot whose left arm is posed by
-//! forward kinematics from the "Kinematics" window (menu CAV -> Kinematics) and whose
-//! right arm reaches by inverse kinematics for the white sphere, which you drag with a
-//! translation gizmo.
+//! Scene1 of the CAV coursework, recreated: a robot posed by FK and reaching by IK.
+//!
+//! The Kyle-like robot's left arm is posed by forward kinematics from the "Kinematics"
+//! window (menu CAV -> Kinematics); its right arm reaches by inverse kinematics for the
+//! white sphere, which you drag with a translation gizmo (the kinematics run after the
+//! gizmo, so the hand is on the sphere in the frame it moves).
 //!
 //! ```text
-//! cargo run --example scene1
-//! cargo run --example scene1 -- --smoke-test docs/scene1.png
+//! cargo run --example scene1 --features debug-draw
+//! cargo run --example scene1 --features debug-draw -- --method dls --draw-all
+//! cargo run --example scene1 --features debug-draw -- --smoke-test docs/scene1.png
 //! ```
 //!
-//! `--smoke-test PATH` runs a scripted session (the sphere moves along a path, FK angles
-//! are typed and Rotate is pressed), checks the result, saves a screenshot to PATH and
-//! exits; `tests/demo.rs` runs it in CI. `--both-hands` starts with the left hand
-//! reaching for the blue sphere too (in the smoke test both spheres move), `--look` with
-//! the head looking at the white sphere.
+//! Flags: `--method NAME` starts with another method (`transpose`, `adaptive-transpose`,
+//! `pinv`, `dls`, `sdls` or `lm`, the default); `--draw-all` with every debug drawing
+//! on; `--goals` with joint limits, the orientation goal and the elbow pole on;
+//! `--both-hands` with the left hand reaching for the blue sphere too; `--look` with the
+//! head looking at the white sphere. `--smoke-test PATH` runs a scripted session (the
+//! sphere moves along a path, with `--both-hands` the blue one too; FK angles are typed
+//! and Rotate is pressed; the wheel is turned beside and over the Kinematics window; the
+//! sphere is dragged with the gizmo), checks the result, saves a screenshot to PATH and
+//! exits; `tests/demo.rs` runs it in CI.
 //!
 //! The Kinematics window's "Both hands" switch gives the left hand its own target: both
-//! arms are then solved together by one `IkTree`, sharing the ribs when they lean.
+//! arms are then solved together by one `IkTree`, sharing the ribs when they lean. The
+//! window's switches are the `DemoMode` resource, which the inspector shows too.
 
+mod after_gizmo;
 mod camera;
 mod goals;
 mod hands;
+mod mode;
 mod robot;
+mod smoke;
 mod ui;
 
 use std::path::PathBuf;
 
+use bevy::gizmos::config::GizmoConfigStore;
 use bevy::prelude::*;
-use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured, save_to_disk};
 use bevy::window::WindowResolution;
-use bevy_egui::{EguiPlugin, EguiPrimaryContextPass};
+use bevy_egui::EguiPlugin;
 use bevy_inspector_egui::DefaultInspectorConfigPlugin;
-use bevy_jacobian_ik::fk::rotation_from_angles;
-use bevy_jacobian_ik::jacobian_ik::JointLimits;
-use bevy_jacobian_ik::jacobian_ik::rigs::{KYLE_LEFT_ARM, KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR};
+use bevy_jacobian_ik::jacobian_ik::rigs::{KYLE_LEFT_ARM, KYLE_RIGHT_ARM};
+use bevy_jacobian_ik::kyle::KyleSkeleton;
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::{KinematicsDebugDraw, KinematicsDebugPlugin};
+use bevy_jacobian_ik::{KinematicsDebugPlugin, KinematicsGizmos};
 use transform_gizmo_bevy::{
     GizmoCamera, GizmoMode, GizmoOptions, GizmoTarget, TransformGizmoPlugin,
 };
 
 use camera::OrbitCamera;
+use mode::DemoMode;
 use robot::BodyPart;
-use ui::{ErrorHistory, UiState};
+use ui::UiState;
 
 /// The chain entity of the right arm (it carries the `IkChain`).
 #[derive(Component)]
@@ -56,6 +67,7 @@ pub struct Target;
 /// Where the sphere starts: in front of the robot, within the right arm's reach.
 pub const TARGET_START: Vec3 = Vec3::new(-0.42, 1.12, 0.28);
 
+/// What the command line asks for.
 #[derive(Default)]
 pub struct DemoOptions {
     /// Run the scripted session, save a screenshot here, check the result and exit.
@@ -73,6 +85,7 @@ pub struct DemoOptions {
 }
 
 impl DemoOptions {
+    /// The options of this process's command line.
     pub fn from_args() -> Self {
         let args: Vec<String> = std::env::args().collect();
         let value = |flag: &str| {
@@ -102,6 +115,18 @@ impl DemoOptions {
             look: args.iter().any(|a| a == "--look"),
         }
     }
+
+    /// The switches the demo starts with.
+    pub fn mode(&self) -> DemoMode {
+        DemoMode {
+            limits: self.goals,
+            orientation: self.goals,
+            pole: self.goals,
+            both_hands: self.both_hands,
+            look: self.look,
+            ..default()
+        }
+    }
 }
 
 pub fn build_app(options: DemoOptions) -> App {
@@ -119,8 +144,10 @@ pub fn build_app(options: DemoOptions) -> App {
         EguiPlugin::default(),
         DefaultInspectorConfigPlugin,
         TransformGizmoPlugin,
-        KinematicsPlugin::default(),
+        after_gizmo::KinematicsAfterGizmoPlugin,
         KinematicsDebugPlugin,
+        camera::OrbitCameraPlugin,
+        ui::UiPlugin,
     ))
     .insert_resource(GizmoOptions {
         gizmo_modes: GizmoMode::all_translate(),
@@ -132,44 +159,36 @@ pub fn build_app(options: DemoOptions) -> App {
         brightness: 350.0,
         ..default()
     })
-    .insert_resource(KinematicsDebugDraw {
+    .insert_resource(StartMethod(options.method))
+    .insert_resource(options.mode())
+    .register_type::<DemoMode>()
+    .add_systems(Startup, (setup_stage, setup_robot))
+    .add_systems(
+        Update,
+        (
+            draw_floor_grid,
+            goals::draw_goals,
+            (mode::apply_mode, hands::sync_tree_settings).chain(),
+        ),
+    )
+    .add_observer(select_on_click);
+    let (_, draw) = app
+        .world_mut()
+        .resource_mut::<GizmoConfigStore>()
+        .into_inner()
+        .config_mut::<KinematicsGizmos>();
+    *draw = KinematicsGizmos {
         chain: options.draw_all,
         axes: options.draw_all,
         error: true,
         axis_length: 0.12,
-    })
-    .insert_resource(StartMethod(options.method))
-    .insert_resource(StartGoals {
-        goals: options.goals,
-        both_hands: options.both_hands,
-    })
-    .init_resource::<UiState>()
-    .insert_resource(hands::LookAtSphere(options.look))
-    .init_resource::<ErrorHistory>()
-    .add_systems(Startup, (setup, start_goals).chain())
-    .add_systems(
-        Update,
-        (
-            camera::orbit_camera,
-            draw_floor_grid,
-            goals::draw_goals,
-            hands::sync_tree_settings,
-        ),
-    )
-    .add_systems(
-        EguiPrimaryContextPass,
-        (ui::menu_bar, ui::kinematics_window, ui::inspector_window).chain(),
-    )
-    .add_systems(Last, ui::record_error)
-    .add_observer(select_on_click);
-    if let Some(path) = options.smoke_test {
-        app.insert_resource(Script {
-            screenshot: path,
-            frame: 0,
+    };
+    if let Some(screenshot) = options.smoke_test {
+        app.add_plugins(smoke::SmokeTestPlugin {
+            screenshot,
             both_hands: options.both_hands,
             look: options.look,
-        })
-        .add_systems(Update, run_script);
+        });
     }
     app
 }
@@ -183,38 +202,11 @@ fn main() {
 #[derive(Resource)]
 struct StartMethod(Option<IkMethod>);
 
-#[derive(Resource)]
-struct StartGoals {
-    goals: bool,
-    both_hands: bool,
-}
-
-fn start_goals(
-    start: Res<StartGoals>,
-    mut switches: goals::GoalSwitches,
-    mut hands: hands::HandSwitches,
-    mut chains: Query<&mut IkChain, With<IkArm>>,
-) {
-    let Ok(mut chain) = chains.single_mut() else {
-        return;
-    };
-    if start.goals {
-        switches.set_limits(true);
-        switches.set_orientation(&mut chain, true);
-        if !start.both_hands {
-            switches.set_pole(&mut chain, true);
-        }
-    }
-    if start.both_hands {
-        hands.set_active(&mut chain, true);
-    }
-}
-
-fn setup(
+/// The camera, the sun and the floor.
+fn setup_stage(
     mut commands: Commands,
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<StandardMaterial>>,
-    start: Res<StartMethod>,
 ) {
     let orbit = OrbitCamera {
         focus: Vec3::new(-0.12, 1.05, 0.0),
@@ -248,36 +240,58 @@ fn setup(
         })),
         Pickable::IGNORE,
     ));
+}
 
+/// The robot, the spheres it reaches for (the blue one and the pole hidden, as every
+/// switch of `DemoMode` starts off) and its solvers.
+fn setup_robot(
+    mut commands: Commands,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+    start: Res<StartMethod>,
+) {
     let skeleton = robot::spawn_robot(&mut commands, &mut meshes, &mut materials);
-
+    let mut sphere = |radius: f32, color: Color, emissive: LinearRgba| {
+        (
+            Mesh3d(meshes.add(Sphere::new(radius).mesh().uv(32, 18))),
+            MeshMaterial3d(materials.add(StandardMaterial {
+                base_color: color,
+                emissive,
+                ..default()
+            })),
+        )
+    };
     let target = commands
         .spawn((
             Name::new("Target"),
             Target,
-            Mesh3d(meshes.add(Sphere::new(0.05).mesh().uv(32, 18))),
-            MeshMaterial3d(materials.add(StandardMaterial {
-                base_color: Color::WHITE,
-                emissive: LinearRgba::rgb(0.25, 0.25, 0.25),
-                ..default()
-            })),
+            sphere(0.05, Color::WHITE, LinearRgba::rgb(0.25, 0.25, 0.25)),
             Transform::from_translation(TARGET_START),
         ))
         .id();
-
-    // The IK chain lives on the right upper arm, the FK controller on the left one, so
-    // the inspector finds them on the arms.
     let pole = commands
         .spawn((
             Name::new("Pole"),
             goals::Pole,
-            Mesh3d(meshes.add(Sphere::new(0.03).mesh().uv(24, 12))),
-            MeshMaterial3d(materials.add(StandardMaterial {
-                base_color: Color::srgb(1.0, 0.55, 0.1),
-                emissive: LinearRgba::rgb(0.3, 0.15, 0.0),
-                ..default()
-            })),
+            sphere(
+                0.03,
+                Color::srgb(1.0, 0.55, 0.1),
+                LinearRgba::rgb(0.3, 0.15, 0.0),
+            ),
             Transform::from_translation(goals::POLE_START),
+            Visibility::Hidden,
+        ))
+        .id();
+    let left_target = commands
+        .spawn((
+            Name::new("Left target"),
+            hands::LeftTarget,
+            sphere(
+                0.05,
+                Color::srgb(0.45, 0.7, 1.0),
+                LinearRgba::rgb(0.08, 0.14, 0.25),
+            ),
+            Transform::from_translation(hands::LEFT_TARGET_START),
             Visibility::Hidden,
         ))
         .id();
@@ -286,43 +300,40 @@ fn setup(
         left_arm: KYLE_LEFT_ARM.map(|name| skeleton.joint(name).expect("left arm")),
         pole,
     });
+    spawn_solvers(&mut commands, &skeleton, [target, left_target], start.0);
+}
 
-    let left_target = commands
-        .spawn((
-            Name::new("Left target"),
-            hands::LeftTarget,
-            Mesh3d(meshes.add(Sphere::new(0.05).mesh().uv(32, 18))),
-            MeshMaterial3d(materials.add(StandardMaterial {
-                base_color: Color::srgb(0.45, 0.7, 1.0),
-                emissive: LinearRgba::rgb(0.08, 0.14, 0.25),
-                ..default()
-            })),
-            Transform::from_translation(hands::LEFT_TARGET_START),
-            Visibility::Hidden,
-        ))
-        .id();
+/// The solvers on the robot's joints, each where the inspector finds it: the right
+/// arm's chain (started with `method`) on its upper arm, the both-hands tree on the
+/// ribs, the head's look-at on the neck, the FK controller on the left upper arm. The
+/// spheres are `[white, blue]`.
+fn spawn_solvers(
+    commands: &mut Commands,
+    skeleton: &KyleSkeleton,
+    [target, left_target]: [Entity; 2],
+    method: Option<IkMethod>,
+) {
     // The both-hands tree lives on the ribs, the joint the two hands can share; the
     // ribs lean at most 20 degrees and twist as much either way.
     let ribs = skeleton.joint("Ribs").expect("the ribs");
     commands.entity(ribs).insert((
         hands::BothHands,
-        hands::both_hands_tree(&skeleton, target, left_target),
+        hands::both_hands_tree(skeleton, target, left_target),
         hands::ribs_limits(),
     ));
-
     let right_arm = skeleton.joint(KYLE_RIGHT_ARM[0]).expect("right arm");
     let mut chain = skeleton.right_arm_chain(target);
-    if let Some(method) = start.0 {
+    if let Some(method) = method {
         chain.settings.method = method;
     }
     commands.entity(right_arm).insert((IkArm, chain));
-    // The head's look-at lives on the neck; the neck and the head are ball joints (in the
-    // both-hands tree too) with human-like limits.
+    // The neck and the head are ball joints (in the both-hands tree too) with
+    // human-like limits.
     let neck = skeleton.joint("Neck").expect("the neck");
     let head = skeleton.joint("Head").expect("the head");
     commands
         .entity(neck)
-        .insert((hands::HeadLook, hands::head_look_chain(&skeleton, target)));
+        .insert((hands::HeadLook, hands::head_look_chain(skeleton, target)));
     for joint in [neck, head] {
         commands
             .entity(joint)
@@ -334,6 +345,7 @@ fn setup(
         .insert((FkArm, skeleton.left_arm_controller()));
 }
 
+/// A faint grid on the floor.
 fn draw_floor_grid(mut gizmos: Gizmos) {
     gizmos.grid(
         Isometry3d::new(
@@ -346,11 +358,11 @@ fn draw_floor_grid(mut gizmos: Gizmos) {
     );
 }
 
-/// Left click: the sphere gets the translation gizmo; a robot part is shown in the
-/// inspector; empty space deselects.
 /// The spheres the gizmo drags: the targets and the pole.
 type Draggable = Or<(With<Target>, With<hands::LeftTarget>, With<goals::Pole>)>;
 
+/// Left click: the sphere gets the translation gizmo; a robot part is shown in the
+/// inspector; empty space deselects.
 fn select_on_click(
     mut click: On<Pointer<Click>>,
     targets: Query<(), Draggable>,
@@ -381,223 +393,5 @@ fn select_on_click(
         for entity in &selected {
             commands.entity(entity).remove::<GizmoTarget>();
         }
-    }
-}
-
-/// The scripted session of `--smoke-test`.
-#[derive(Resource)]
-struct Script {
-    screenshot: PathBuf,
-    frame: u32,
-    both_hands: bool,
-    look: bool,
-}
-
-/// FK angles typed in the script: shoulder, elbow, wrist (degrees).
-const TYPED_ANGLES: [Vec3; 3] = [
-    Vec3::new(0.0, -20.0, 55.0),
-    Vec3::new(0.0, 0.0, 50.0),
-    Vec3::new(15.0, 0.0, 20.0),
-];
-const MOVE_FRAMES: u32 = 240;
-const SCREENSHOT_FRAME: u32 = 320;
-
-/// The blue sphere's scripted path: out to the robot's left and up, so that the ribs
-/// lean.
-fn left_script_path(frame: u32) -> Vec3 {
-    let t = frame as f32 / 60.0;
-    hands::LEFT_TARGET_START
-        + Vec3::new(
-            0.06 * (1.0 - (0.9 * t).cos()),
-            0.16 * (0.7 * t).sin(),
-            0.10 * (1.2 * t).sin(),
-        )
-}
-
-fn script_path(frame: u32) -> Vec3 {
-    let t = frame as f32 / 60.0;
-    TARGET_START
-        + Vec3::new(
-            -0.06 * (1.0 - (1.3 * t).cos()),
-            0.12 * (1.1 * t).sin(),
-            0.07 * (0.8 * t).sin(),
-        )
-}
-
-#[allow(clippy::too_many_arguments)]
-fn run_script(
-    mut script: ResMut<Script>,
-    mut commands: Commands,
-    mut state: ResMut<UiState>,
-    mut targets: Query<(Entity, &mut Transform), With<Target>>,
-    mut left_targets: Query<&mut Transform, (With<hands::LeftTarget>, Without<Target>)>,
-    mut fk: Query<&mut FkController, With<FkArm>>,
-    ik: Query<Entity, With<IkArm>>,
-    tree: Query<Entity, With<hands::BothHands>>,
-    mut debug: ResMut<KinematicsDebugDraw>,
-) {
-    script.frame += 1;
-    let frame = script.frame;
-    let Ok((target, mut transform)) = targets.single_mut() else {
-        return;
-    };
-    if frame == 1 {
-        // What a user does first: select the sphere, open CAV -> Kinematics.
-        commands.entity(target).insert(GizmoTarget::default());
-        ui::open_kinematics(&mut state, &mut fk);
-        // With both hands the inspector would hide the blue sphere; the tree's bones
-        // (and the head's line of sight) are drawn instead.
-        state.inspector_open = !script.both_hands;
-        debug.chain |= script.both_hands;
-        state.inspected = if script.both_hands {
-            tree.single().ok()
-        } else {
-            ik.single().ok()
-        };
-    }
-    if frame <= MOVE_FRAMES {
-        transform.translation = script_path(frame);
-        if script.both_hands
-            && let Ok(mut left) = left_targets.single_mut()
-        {
-            left.translation = left_script_path(frame);
-        }
-    }
-    // With both hands the left arm is IK's: no FK angles are typed.
-    if frame == 120 && !script.both_hands {
-        // Type the angles into the window's fields and press Rotate.
-        let mut controller = fk.single_mut().expect("the FK arm");
-        for (joint, angles) in controller.joints.iter_mut().zip(TYPED_ANGLES) {
-            joint.angles = angles;
-        }
-        ui::press_rotate(&mut controller);
-    }
-    if frame == SCREENSHOT_FRAME {
-        info!("smoke test: taking the screenshot");
-        commands
-            .spawn(Screenshot::primary_window())
-            .observe(save_to_disk(script.screenshot.clone()))
-            .observe(check_and_exit);
-    }
-}
-
-/// Checks the scripted session's outcome once the screenshot is saved, then exits.
-#[allow(clippy::too_many_arguments)]
-fn check_and_exit(
-    _: On<ScreenshotCaptured>,
-    script: Res<Script>,
-    chains: Query<(&IkChain, &IkStatus), With<IkArm>>,
-    trees: Query<(&IkTree, &IkStatus), With<hands::BothHands>>,
-    names: Query<(Entity, &Name)>,
-    globals: Query<&GlobalTransform>,
-    transforms: Query<&Transform>,
-    targets: Query<&GlobalTransform, With<Target>>,
-    left_targets: Query<&GlobalTransform, With<hands::LeftTarget>>,
-    mut exit: MessageWriter<AppExit>,
-) {
-    let mut failures = Vec::new();
-    let joint = |name: &str| {
-        names
-            .iter()
-            .find(|(_, n)| n.as_str() == name)
-            .map(|(e, _)| e)
-    };
-    let target = targets.single().expect("the target").translation();
-    if target.distance(script_path(MOVE_FRAMES)) > 1e-5 {
-        failures.push("the target did not follow the scripted path".into());
-    }
-    // Each hand's fingertip against its target, with the solver that moves it.
-    let mut check_hand = |hand: &str, tip: Option<Vec3>, target: Vec3, tolerance, state| {
-        let Some(tip) = tip else {
-            failures.push(format!("no {hand} fingertip"));
-            return;
-        };
-        let error = tip.distance(target);
-        println!("smoke test: {hand} fingertip {error:.6} m from its target ({state:?})");
-        if error > tolerance || state != IkState::Converged {
-            failures.push(format!(
-                "{hand} fingertip {error} m from its target, state {state:?}"
-            ));
-        }
-    };
-    if script.both_hands {
-        let (tree, status) = trees.single().expect("the both-hands tree");
-        let left_target = left_targets
-            .single()
-            .expect("the left target")
-            .translation();
-        for (effector, (hand, target)) in tree
-            .effectors
-            .iter()
-            .zip([("right", target), ("left", left_target)])
-        {
-            let tip = globals
-                .get(effector.end_effector)
-                .ok()
-                .map(|g| g.transform_point(effector.effector_offset));
-            check_hand(hand, tip, target, tree.settings.tolerance, status.state);
-        }
-        if left_target.distance(left_script_path(MOVE_FRAMES)) > 1e-5 {
-            failures.push("the left target did not follow the scripted path".into());
-        }
-        // The ribs are shared by both hands: they turn with them, within their limits.
-        let ribs = joint("Ribs").and_then(|e| transforms.get(e).ok());
-        let rotation = ribs.map_or(Quat::IDENTITY, |t| t.rotation);
-        let lean = rotation.angle_between(Quat::IDENTITY);
-        let limits = JointLimits::from(hands::ribs_limits());
-        let within = limits.contains(tree.settings.joint_model.into(), rotation);
-        println!(
-            "smoke test: the ribs turned {:.2} degrees, within their limits: {within}",
-            lean.to_degrees()
-        );
-        if lean < 0.01 || !within {
-            failures.push(format!(
-                "the ribs turned {lean} rad, within limits: {within}"
-            ));
-        }
-    } else {
-        let (chain, status) = chains.single().expect("the IK arm");
-        let tip = joint(KYLE_RIGHT_EFFECTOR)
-            .and_then(|e| globals.get(e).ok())
-            .map(|g| g.transform_point(chain.effector.effector_offset));
-        check_hand("right", tip, target, chain.settings.tolerance, status.state);
-        for (name, angles) in KYLE_LEFT_ARM.iter().zip(TYPED_ANGLES) {
-            let rotation = joint(name)
-                .and_then(|e| transforms.get(e).ok())
-                .map(|t| t.rotation);
-            let wanted = rotation_from_angles(angles);
-            let ok = rotation.is_some_and(|r| {
-                [Vec3::X, Vec3::Y, Vec3::Z]
-                    .iter()
-                    .all(|v| (r * *v).distance(wanted * *v) < 1e-4)
-            });
-            println!("smoke test: {name} at the typed angles {angles}: {ok}");
-            if !ok {
-                failures.push(format!("{name} is not at {angles}"));
-            }
-        }
-    }
-    if script.look {
-        // The head's face (+Z) towards the white sphere.
-        let head = joint("Head").and_then(|e| globals.get(e).ok());
-        let aim = head.map_or(f32::INFINITY, |g| {
-            let facing = Vec3::from(g.affine().matrix3 * Vec3A::Z);
-            facing.angle_between(target - g.translation())
-        });
-        println!(
-            "smoke test: the head looks {:.3} degrees off the sphere",
-            aim.to_degrees()
-        );
-        if aim > 2e-3 {
-            failures.push(format!("the head looks {aim} rad off the sphere"));
-        }
-    }
-    if failures.is_empty() {
-        exit.write(AppExit::Success);
-    } else {
-        for failure in &failures {
-            error!("smoke test: {failure}");
-        }
-        exit.write(AppExit::error());
     }
 }
