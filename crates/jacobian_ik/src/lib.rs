@@ -68,7 +68,7 @@ mod solver;
 pub use error::IkError;
 pub use goal::{DEFAULT_ROTATION_WEIGHT, Goal, Pole};
 pub use limits::JointLimits;
-pub use methods::Method;
+pub use methods::{DAMPING_REACH, Method};
 pub use skeleton::{Chain, Effector, Effectors, Joint, JointModel, Joints, Skeleton};
 pub use solver::{SolveOutcome, SolveReport, SolveSettings, Solver};
 
