@@ -48,6 +48,9 @@ pub struct IkCache {
     pub(crate) depth: usize,
     /// The joints marked [`IkDriven`] by this solve.
     pub(crate) claimed: PerJoint<Entity>,
+    /// Whether the last frame's solve turns its joints (not disabled or invalid): only
+    /// then does it keep them marked.
+    pub(crate) active: bool,
     /// A joint whose parent changed so that the component now names other joints: the
     /// solve waits for the component to be edited.
     pub(crate) moved_joint: Option<Entity>,

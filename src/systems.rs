@@ -97,11 +97,9 @@ pub(crate) fn solve_ik(
                 false,
             )
         });
-        let solved =
-            next.is_some_and(|next| !matches!(next.state, IkState::Invalid(_) | IkState::Disabled));
         if cache.dependent {
             lists.scope(|lists| lists.dependents.push((cache.depth, entity)));
-        } else if solved && cache.claimed != cache.entities {
+        } else if claims_change(cache, next) {
             lists.scope(|lists| lists.unclaimed.push(entity));
         }
         // Only touch the status when it changes, so change detection stays useful.
@@ -123,6 +121,19 @@ pub(crate) fn solve_ik(
     for lists in lists.iter_mut() {
         frame.dependents.append(&mut lists.dependents);
         frame.unclaimed.append(&mut lists.unclaimed);
+    }
+}
+
+/// Whether the joints `cache`'s solve should mark as its own differ from the ones it has
+/// marked, after a frame that ended in `next`: a solve that turns its joints claims them;
+/// a disabled or invalid one lets them go, so that another chain or tree may take them.
+fn claims_change(cache: &mut IkCache, next: Option<IkStatus>) -> bool {
+    cache.active =
+        next.is_some_and(|next| !matches!(next.state, IkState::Invalid(_) | IkState::Disabled));
+    if cache.active {
+        cache.claimed != cache.entities
+    } else {
+        !cache.claimed.is_empty()
     }
 }
 
@@ -373,12 +384,12 @@ pub(crate) fn solve_dependent_ik(
             {
                 *status = next;
             }
+            if claims_change(cache, next) {
+                frame.unclaimed.push(entity);
+            }
         }
         write_cache(cache, &mut transforms.p1());
         cache.pending_write = false;
-        if cache.resolved && cache.claimed != cache.entities {
-            frame.unclaimed.push(entity);
-        }
     }
 }
 
@@ -395,14 +406,15 @@ pub(crate) fn claim_ik_joints(
         let Ok(cache) = caches.get(entity) else {
             continue;
         };
+        // A disabled or invalid solve turns nothing: it keeps no joint.
+        let wanted: &[Entity] = if cache.active { &cache.entities } else { &[] };
         for &old in &cache.claimed {
-            if !cache.entities.contains(&old)
-                && drivers.get(old).is_ok_and(|driven| driven.owner == entity)
+            if !wanted.contains(&old) && drivers.get(old).is_ok_and(|driven| driven.owner == entity)
             {
                 commands.entity(old).try_remove::<IkDriven>();
             }
         }
-        for (index, &joint) in cache.entities.iter().enumerate() {
+        for (index, &joint) in wanted.iter().enumerate() {
             let claim = IkDriven {
                 owner: entity,
                 index,
@@ -418,10 +430,12 @@ pub(crate) fn claim_ik_joints(
         if let Ok(mut cache) = caches.get_mut(entity) {
             let cache = cache.bypass_change_detection();
             cache.claimed.clear();
-            let IkCache {
-                claimed, entities, ..
-            } = cache;
-            claimed.extend_from_slice(entities);
+            if cache.active {
+                let IkCache {
+                    claimed, entities, ..
+                } = cache;
+                claimed.extend_from_slice(entities);
+            }
         }
     }
 }

@@ -163,3 +163,57 @@ fn a_removed_chain_leaves_no_status_cache_or_marks() {
     assert!(world.get::<bevy_jacobian_ik::IkCache>(chain).is_none());
     assert!(world.get::<IkDriven>(shoulder).is_none());
 }
+
+#[test]
+fn a_disabled_chain_lets_its_joints_go_to_the_one_that_takes_over() {
+    // The demo's switch to both hands: the arm's chain is disabled and a tree over both
+    // arms takes over. The tree solves the arm the chain let go (it was reported as
+    // sharing the chain's joints); the chain, enabled again, finds the arm taken.
+    let mut app = common::app();
+    let world = app.world_mut();
+    let (_, skeleton) = spawn_robot(world, Transform::default());
+    let right = world.spawn(Transform::from_xyz(-0.42, 1.12, 0.28)).id();
+    let left = world.spawn(Transform::from_xyz(0.4, 1.2, 0.3)).id();
+    let chain = world.spawn(skeleton.right_arm_chain(right)).id();
+    for _ in 0..3 {
+        app.update();
+    }
+    let state = |app: &App, entity: Entity| app.world().get::<IkStatus>(entity).unwrap().state;
+    assert_eq!(state(&app, chain), IkState::Converged);
+    app.world_mut()
+        .get_mut::<IkChain>(chain)
+        .unwrap()
+        .settings
+        .enabled = false;
+    let tree = app
+        .world_mut()
+        .spawn(skeleton.both_hands_tree(right, left))
+        .id();
+    for _ in 0..6 {
+        app.update();
+    }
+    assert_eq!(state(&app, chain), IkState::Disabled);
+    assert_eq!(state(&app, tree), IkState::Converged);
+    let hands = [Side::Right, Side::Left].map(|side| fingertip(app.world(), &skeleton, side));
+    let targets = [right, left].map(|t| app.world().get::<Transform>(t).unwrap().translation);
+    assert!(hands[0].distance(targets[0]) < 1e-3 && hands[1].distance(targets[1]) < 1e-3);
+    let shoulder = skeleton.joint("Right_Upper_Arm_Joint_01").unwrap();
+    assert_eq!(
+        app.world().get::<IkDriven>(shoulder).map(IkDriven::owner),
+        Some(tree)
+    );
+
+    app.world_mut()
+        .get_mut::<IkChain>(chain)
+        .unwrap()
+        .settings
+        .enabled = true;
+    for _ in 0..2 {
+        app.update();
+    }
+    assert!(matches!(
+        state(&app, chain),
+        IkState::Invalid(IkInvalid::SharedJoint(_, owner)) if owner == tree
+    ));
+    assert_eq!(state(&app, tree), IkState::Converged);
+}
