@@ -7,7 +7,7 @@ use glam::{Affine3A, Quat, Vec3};
 use jacobian_ik::rigs::{SplitMix64, kyle_right_arm, reachable_targets};
 use jacobian_ik::{
     Chain, Goal, IkError, Joint, JointLimits, JointModel, Method, Skeleton, SolveOutcome,
-    SolveSettings, Solver,
+    SolveReport, SolveSettings, Solver,
 };
 
 const METHODS: [(&str, Method); 5] = [
@@ -27,6 +27,28 @@ fn straight(joints: usize, link: f32, direction: Vec3, model: JointModel) -> Ske
         chain = chain.with_joint(Joint::new(offset, model));
     }
     chain.build()
+}
+
+/// Solves `arm` towards `target` for up to five frames of 100 iterations, until a frame
+/// ends `until`; every frame's report.
+fn frames(
+    arm: &mut Skeleton,
+    target: Vec3,
+    method: Method,
+    until: SolveOutcome,
+) -> Vec<SolveReport> {
+    let mut solver = Solver::default();
+    let mut reports = Vec::new();
+    for _ in 0..5 {
+        let report = solver
+            .solve(arm, &[Goal::position(target)], &settings(method, 100))
+            .unwrap();
+        reports.push(report);
+        if report.outcome == until {
+            break;
+        }
+    }
+    reports
 }
 
 fn settings(method: Method, max_iterations: u32) -> SolveSettings {
@@ -54,26 +76,16 @@ fn a_straight_limb_bends_for_targets_on_its_line() {
                 // it is moving, not stuck.
                 let target = Vec3::X * along;
                 let mut arm = rest.clone();
-                let mut solver = Solver::default();
-                let mut report = None;
-                for _ in 0..5 {
-                    let this = solver
-                        .solve(&mut arm, &[Goal::position(target)], &settings(method, 100))
-                        .unwrap();
-                    assert_ne!(
-                        this.outcome,
-                        SolveOutcome::Stalled,
-                        "{model:?}, {name}, {along} m"
-                    );
-                    report = Some(this);
-                    if this.outcome == SolveOutcome::Converged {
-                        break;
-                    }
-                }
+                let reports = frames(&mut arm, target, method, SolveOutcome::Converged);
+                assert!(
+                    reports.iter().all(|r| r.outcome != SolveOutcome::Stalled),
+                    "{model:?}, {name}, {along} m: {reports:?}"
+                );
+                let last = reports.last().unwrap();
                 assert_eq!(
-                    report.unwrap().outcome,
+                    last.outcome,
                     SolveOutcome::Converged,
-                    "{model:?}, {name}, target at {along} m: {report:?}"
+                    "{model:?}, {name}, target at {along} m: {last:?}"
                 );
                 assert!(arm.effector_position(0).distance(target) <= 1e-3);
             }
@@ -178,18 +190,9 @@ fn far_targets_are_pointed_at(rest: Skeleton) {
             // A few frames: the transpose is still closing in after the first.
             let target = root + direction * distance;
             let mut arm = rest.clone();
-            let mut solver = Solver::default();
-            let mut report = None;
-            for _ in 0..5 {
-                let this = solver
-                    .solve(&mut arm, &[Goal::position(target)], &settings(method, 100))
-                    .unwrap();
-                report = Some(this);
-                if this.outcome == SolveOutcome::Stalled {
-                    break;
-                }
-            }
-            let report = report.unwrap();
+            let report = *frames(&mut arm, target, method, SolveOutcome::Stalled)
+                .last()
+                .unwrap();
             let pointing = (arm.effector_position(0) - root).angle_between(direction);
             worst = worst.max(pointing.to_degrees());
             assert!(
