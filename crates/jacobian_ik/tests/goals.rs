@@ -164,31 +164,9 @@ fn orientation_goals_are_met_with_the_position_on_the_seven_joint_arm() {
         (Method::PSEUDO_INVERSE, 0.97),
         (Method::SDLS, 0.99),
     ] {
-        let settings = SolveSettings {
-            method,
-            max_iterations: 200,
-            ..SolveSettings::default()
-        };
-        let (count, mut reached) = (500, 0);
-        let mut iterations = 0;
-        for _ in 0..count {
-            let posed = random_pose(&rest, core::f32::consts::PI, &mut random);
-            let goal = Goal::position(posed.effector_position(0))
-                .with_rotation(posed.effector_rotation(0), 0.2);
-            let mut arm = rest.clone();
-            let report = solver.solve(&mut arm, &[goal], &settings).unwrap();
-            let (distance, angle) = (
-                arm.effector_position(0).distance(goal.position),
-                arm.effector_rotation(0)
-                    .angle_between(posed.effector_rotation(0)),
-            );
-            if report.outcome == SolveOutcome::Converged {
-                assert!(distance <= settings.tolerance * 1.01, "{distance}");
-                assert!(angle <= settings.angular_tolerance * 1.5, "{angle}");
-                reached += 1;
-                iterations += report.iterations;
-            }
-        }
+        let count = 500;
+        let (reached, iterations) =
+            oriented_goals_met(&rest, method, count, &mut random, &mut solver);
         println!(
             "{method:?} orientation: {reached} / {count}, mean {} iterations",
             iterations / reached.max(1) as u32
@@ -200,6 +178,42 @@ fn orientation_goals_are_met_with_the_position_on_the_seven_joint_arm() {
     }
 }
 
+/// Solves `count` position and orientation goals from `rest` with `method` (up to 200
+/// iterations), each the effector frame of a random pose, asserting that a converged
+/// solve is within both tolerances; returns how many converged and their iterations.
+fn oriented_goals_met(
+    rest: &Skeleton,
+    method: Method,
+    count: usize,
+    random: &mut SplitMix64,
+    solver: &mut Solver,
+) -> (usize, u32) {
+    let settings = SolveSettings {
+        method,
+        max_iterations: 200,
+        ..SolveSettings::default()
+    };
+    let (mut reached, mut iterations) = (0, 0);
+    for _ in 0..count {
+        let posed = random_pose(rest, core::f32::consts::PI, random);
+        let goal = Goal::position(posed.effector_position(0))
+            .with_rotation(posed.effector_rotation(0), 0.2);
+        let mut arm = rest.clone();
+        let report = solver.solve(&mut arm, &[goal], &settings).unwrap();
+        if report.outcome == SolveOutcome::Converged {
+            let distance = arm.effector_position(0).distance(goal.position);
+            let angle = arm
+                .effector_rotation(0)
+                .angle_between(posed.effector_rotation(0));
+            assert!(distance <= settings.tolerance * 1.01, "{distance}");
+            assert!(angle <= settings.angular_tolerance * 1.5, "{angle}");
+            reached += 1;
+            iterations += report.iterations;
+        }
+    }
+    (reached, iterations)
+}
+
 #[test]
 fn orientation_goals_are_met_under_a_mirrored_base() {
     // Mirrored rigs (negative scale at the base, as some exporters leave them) meet
@@ -208,30 +222,15 @@ fn orientation_goals_are_met_under_a_mirrored_base() {
         let mut rest = seven_joint_arm();
         rest.joints[0].frame *= Affine3A::from_scale(mirror);
         let mut random = SplitMix64::new(22);
-        let mut solver = Solver::default();
-        let settings = SolveSettings {
-            max_iterations: 200,
-            ..SolveSettings::default()
-        };
-        let count = 100;
-        let mut reached = 0;
-        for _ in 0..count {
-            let posed = random_pose(&rest, core::f32::consts::PI, &mut random);
-            let goal = Goal::position(posed.effector_position(0))
-                .with_rotation(posed.effector_rotation(0), 0.2);
-            let mut arm = rest.clone();
-            let report = solver.solve(&mut arm, &[goal], &settings).unwrap();
-            if report.outcome == SolveOutcome::Converged {
-                let angle = arm
-                    .effector_rotation(0)
-                    .angle_between(posed.effector_rotation(0));
-                assert!(arm.effector_position(0).distance(goal.position) <= 1.01e-3);
-                assert!(angle <= settings.angular_tolerance * 1.5, "{angle}");
-                reached += 1;
-            }
-        }
-        println!("mirror {mirror}: {reached} / {count}");
-        assert!(reached >= 99, "mirror {mirror}: {reached} / {count}");
+        let (reached, _) = oriented_goals_met(
+            &rest,
+            Method::default(),
+            100,
+            &mut random,
+            &mut Solver::default(),
+        );
+        println!("mirror {mirror}: {reached} / 100");
+        assert!(reached >= 99, "mirror {mirror}: {reached} / 100");
     }
 }
 
