@@ -2,7 +2,7 @@
 //! not allocate: the gathered skeleton and goals, the joint entities, the result.
 
 use bevy_ecs::prelude::*;
-use bevy_math::Vec3;
+use bevy_math::{Quat, Vec3};
 use jacobian_ik::{Goal, Skeleton};
 use smallvec::SmallVec;
 
@@ -39,6 +39,17 @@ pub struct IkCache {
     /// Scratch: one effector's joints; the joints by depth.
     pub(crate) listed: Vec<Entity>,
     pub(crate) by_depth: Vec<(usize, Entity)>,
+    /// Each joint's input pose (what it held before IK wrote it, or this frame's
+    /// animation), the last solve's IK rotation (before the blend), and the rotation
+    /// written, while `stored`: the rotations the joints held when gathered. A joint that
+    /// still holds what was written was written by nothing else since: its input is
+    /// the one stored.
+    pub(crate) input: PerJoint<Quat>,
+    pub(crate) solved: PerJoint<Quat>,
+    pub(crate) written: PerJoint<Quat>,
+    pub(crate) held: PerJoint<Quat>,
+    /// Whether `input`, `solved` and `written` hold a solve's rotations for `entities`.
+    pub(crate) stored: bool,
     /// Whether this frame's solve has rotations to write.
     pub(crate) pending_write: bool,
     /// Whether the gather read a transform another chain or tree turns: then this one is

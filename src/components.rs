@@ -32,12 +32,19 @@ pub struct IkSettings {
     /// Largest error aimed at per iteration, as a fraction of each effector's reach, or
     /// `None` for the whole error.
     pub error_clamp: Option<f32>,
-    /// How much of the IK pose is laid over the pose the joints had this frame (from
-    /// animation, or from the last frame), in `[0, 1]`: 1 is pure IK, 0 leaves the joints
-    /// alone (the solve still runs, so the status shows what IK would do). The blend is
-    /// a slerp between the two poses, so it respects joint limits only as far as the
-    /// animated pose does.
+    /// How much of the IK pose is laid over the joints' input pose, in `[0, 1]`: 1 is
+    /// pure IK, 0 the input pose. The input pose is what the joints hold before the
+    /// solve: this frame's animation, or, when nothing but the IK wrote a joint since its
+    /// last write, the pose it held before IK wrote it (kept by the plugin), so 0.5 stays
+    /// the halfway pose frame after frame without animation too. The blend is a slerp
+    /// between the two poses, so it respects joint limits only as far as the input pose
+    /// does.
     pub weight: f32,
+    /// Solve from the input pose every frame (see `weight`) instead of from the last
+    /// frame's result: the same target and input give the same pose whatever happened
+    /// before (give it enough `iterations` to converge in one frame). Off by default:
+    /// from the last result, a few iterations a frame follow a moving target smoothly.
+    pub repeatable: bool,
     /// When false the joints are left alone.
     pub enabled: bool,
 }
@@ -54,6 +61,7 @@ impl Default for IkSettings {
             max_joint_step: settings.max_joint_step,
             error_clamp: settings.error_clamp,
             weight: 1.0,
+            repeatable: false,
             enabled: true,
         }
     }
@@ -102,9 +110,15 @@ pub trait IkSolverSettings: Sized {
         self
     }
 
-    /// Blended over the pose the joints had this frame with `weight` in `[0, 1]`.
+    /// Blended over the joints' input pose with `weight` in `[0, 1]`.
     fn with_weight(mut self, weight: f32) -> Self {
         self.settings_mut().weight = weight;
+        self
+    }
+
+    /// Solved from the input pose every frame (see [`IkSettings::repeatable`]).
+    fn repeatable(mut self) -> Self {
+        self.settings_mut().repeatable = true;
         self
     }
 }
@@ -287,6 +301,12 @@ impl IkEffector {
             target: target.into(),
             ..Self::default()
         }
+    }
+
+    /// The same effector with another target.
+    pub fn with_target(mut self, target: impl Into<IkTarget>) -> Self {
+        self.target = target.into();
+        self
     }
 
     /// The same effector with another weight.
@@ -637,10 +657,52 @@ impl From<IkJointModel> for JointModel {
     }
 }
 
-/// Overrides [`IkSettings::joint_model`] for the joint entity it is on.
+/// On a joint entity: how that joint turns, overriding [`IkSettings::joint_model`], and
+/// how stiff it is.
+///
+/// ```
+/// use bevy_jacobian_ik::{IkJoint, IkJointModel};
+///
+/// // A knee that bends about its local X axis.
+/// let knee = IkJoint::new(IkJointModel::Hinge { axis: bevy_math::Vec3::X });
+/// // A spine joint of the settings' model that takes a fifth of the share it would.
+/// let spine = IkJoint::default().with_stiffness(0.8);
+/// assert_eq!(spine.model, None);
+/// # let _ = knee;
+/// ```
 #[derive(Component, Reflect, Clone, Copy, Debug, PartialEq, Default)]
 #[reflect(Component, Default, Debug)]
-pub struct IkJoint(pub IkJointModel);
+pub struct IkJoint {
+    /// The joint's model, or `None` for the chain's or tree's [`IkSettings::joint_model`].
+    pub model: Option<IkJointModel>,
+    /// How much the joint resists turning, in `[0, 1]`: 0 is free (the default), 1
+    /// locked. A stiff joint takes a smaller share of every step (weighted least
+    /// squares: its Jacobian columns and its turns are scaled by `1 - stiffness`), so
+    /// a spine can lean less than the arms move while the hands still reach.
+    pub stiffness: f32,
+}
+
+impl IkJoint {
+    /// A free joint of `model`.
+    pub fn new(model: IkJointModel) -> Self {
+        Self {
+            model: Some(model),
+            stiffness: 0.0,
+        }
+    }
+
+    /// The same joint with `stiffness` in `[0, 1]` (0 free, 1 locked).
+    pub fn with_stiffness(mut self, stiffness: f32) -> Self {
+        self.stiffness = stiffness;
+        self
+    }
+}
+
+impl From<IkJointModel> for IkJoint {
+    fn from(model: IkJointModel) -> Self {
+        IkJoint::new(model)
+    }
+}
 
 /// How the chain's last solve went. Added with every [`IkChain`] and [`IkTree`] (for a
 /// tree: its effectors' largest errors, and the iterations of all its subtrees).
@@ -675,8 +737,8 @@ pub enum IkState {
     /// `IkChain::enabled` is false.
     Disabled,
     /// Nothing to solve: the blend weight, or every effector's weight, is 0. The joints
-    /// are left as they are; the errors are the effectors' real distances and angles to
-    /// their targets.
+    /// hold their input pose (see [`IkSettings::weight`]); the errors are the effectors'
+    /// real distances and angles to their targets.
     Idle,
     /// The chain cannot be solved; its joints were left as they were.
     Invalid(IkInvalid),

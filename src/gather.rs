@@ -3,6 +3,7 @@
 //! each effector's frame, target, eye and pole.
 
 use bevy_ecs::prelude::*;
+use bevy_math::Quat;
 use jacobian_ik::{Effector, IkError, Joint};
 
 use crate::cache::IkCache;
@@ -94,7 +95,9 @@ fn resolve(
     hierarchy: &Hierarchy,
 ) -> Result<(), IkInvalid> {
     cache.resolved = false;
-    cache.entities.clear();
+    // The input pose stored for the joints stays theirs while the joints stay the same
+    // (an edit of the weight, say).
+    let previous = core::mem::take(&mut cache.entities);
     cache.tips.clear();
     cache.poles.clear();
     for effector in effectors {
@@ -153,6 +156,9 @@ fn resolve(
             })?;
         cache.poles.push(Some(elbow));
     }
+    if cache.entities != previous {
+        cache.stored = false;
+    }
     cache.resolved = true;
     Ok(())
 }
@@ -172,6 +178,15 @@ fn pose(
     cache.skeleton.joints.clear();
     cache.skeleton.effectors.clear();
     cache.goals.clear();
+    if !cache.stored {
+        let joints = cache.entities.len();
+        for rotations in [&mut cache.input, &mut cache.solved, &mut cache.written] {
+            rotations.clear();
+            rotations.resize(joints, Quat::NAN);
+        }
+        cache.stored = true;
+    }
+    cache.held.clear();
     for (index, &entity) in cache.entities.iter().enumerate() {
         let (transform, parent, driver) = hierarchy
             .local_driven(entity)
@@ -198,11 +213,24 @@ fn pose(
                 (parent, frame)
             }
         };
-        let joint = Joint {
+        let mut joint = Joint {
             parent,
             frame,
             ..hierarchy.joint(entity, transform, settings.joint_model)
         };
+        // A joint that holds what IK wrote last was written by nothing else since: its
+        // input is the one stored then, and IK goes on from its own last result.
+        let held = transform.rotation;
+        let kept = held == cache.written[index];
+        if !kept {
+            cache.input[index] = joint.rotation;
+        }
+        if settings.repeatable {
+            joint.rotation = cache.input[index];
+        } else if kept {
+            joint.rotation = cache.solved[index];
+        }
+        cache.held.push(held);
         cache.skeleton.joints.push(joint);
     }
 

@@ -151,21 +151,19 @@ impl Hierarchy<'_, '_, '_> {
     }
 
     /// The solver's joint for `entity` with local `transform`: its [`IkJoint`] model or
-    /// `default_model`, and its [`IkJointLimits`].
+    /// `default_model`, its stiffness, and its [`IkJointLimits`].
     pub fn joint(
         &self,
         entity: Entity,
         transform: &Transform,
         default_model: IkJointModel,
     ) -> Joint {
-        let model = if self.models {
-            self.params
-                .models
-                .get(entity)
-                .map_or(default_model, |j| j.0)
+        let settings = if self.models {
+            self.params.models.get(entity).ok().copied()
         } else {
-            default_model
+            None
         };
+        let model = settings.and_then(|j| j.model).unwrap_or(default_model);
         let limits = if self.limits {
             self.params.limits.get(entity).ok().map(|l| (*l).into())
         } else {
@@ -180,6 +178,7 @@ impl Hierarchy<'_, '_, '_> {
             })
             .with_scale(transform.scale);
         joint.limits = limits;
+        joint.stiffness = settings.map_or(0.0, |j| j.stiffness);
         joint
     }
 

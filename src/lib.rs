@@ -78,6 +78,7 @@ mod cache;
 mod components;
 #[cfg(feature = "debug-draw")]
 mod debug;
+mod events;
 pub mod fk;
 mod gather;
 mod hierarchy;
@@ -94,19 +95,23 @@ pub use components::{
 #[cfg(feature = "debug-draw")]
 #[cfg_attr(docsrs, doc(cfg(feature = "debug-draw")))]
 pub use debug::{KinematicsDebugPlugin, KinematicsGizmos};
+pub use events::IkStateChanged;
 pub use fk::{FkController, FkJoint};
 pub use hierarchy::IkHierarchy;
 /// The engine-independent solver this plugin runs.
 pub use jacobian_ik;
-pub use named::{IkChainByName, NAME_WAIT_FRAMES, resolve_chains_by_name};
+pub use named::{
+    IkChainByName, IkNamedEffector, IkNamedLimits, IkTreeByName, NAME_WAIT_FRAMES, resolve_by_name,
+};
 pub use plugin::{KinematicsPlugin, KinematicsSystems};
 
 /// The common imports.
 pub mod prelude {
     pub use crate::{
         FkController, FkJoint, IkChain, IkChainByName, IkEffector, IkJoint, IkJointLimits,
-        IkJointModel, IkJoints, IkMethod, IkOrientation, IkPole, IkSettings, IkSolverSettings,
-        IkState, IkStatus, IkTarget, IkTree, KinematicsPlugin, KinematicsSystems,
+        IkJointModel, IkJoints, IkMethod, IkNamedEffector, IkNamedLimits, IkOrientation, IkPole,
+        IkSettings, IkSolverSettings, IkState, IkStateChanged, IkStatus, IkTarget, IkTree,
+        IkTreeByName, KinematicsPlugin, KinematicsSystems,
     };
 }
 

@@ -12,10 +12,12 @@ use crate::components::{
     IkChain, IkEffector, IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod,
     IkOrientation, IkPole, IkSettings, IkState, IkStatus, IkTarget, IkTree,
 };
+use crate::events::IkStateChanged;
 use crate::fk::{FkController, FkJoint, apply_fk_controllers};
-use crate::named::{IkChainByName, resolve_chains_by_name};
+use crate::named::{IkChainByName, IkNamedEffector, IkNamedLimits, IkTreeByName, resolve_by_name};
 use crate::systems::{
-    IkFrame, claim_ik_joints, forget_removed, solve_dependent_ik, solve_ik, write_ik,
+    IkFrame, announce_state_changes, claim_ik_joints, forget_removed, solve_dependent_ik, solve_ik,
+    write_ik,
 };
 
 /// Adds forward and inverse kinematics: [`FkController`]s are applied, then every
@@ -58,13 +60,14 @@ impl KinematicsPlugin {
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum KinematicsSystems {
     /// Before the solve: [`FkController`] angles are applied and captured, and
-    /// [`IkChainByName`] chains are found. Systems that move targets or joints for this
+    /// [`IkChainByName`] chains and [`IkTreeByName`] trees are found. Systems that move targets or joints for this
     /// frame's solve go before or in here.
     Prepare,
     /// Solves every [`IkChain`] and [`IkTree`] from this frame's local transforms.
     Solve,
     /// Writes the solved rotations to the joints' `Transform`s; then solves and writes,
-    /// one after the other, the chains and trees that read a joint another one turns.
+    /// one after the other, the chains and trees that read a joint another one turns;
+    /// then triggers [`IkStateChanged`] for every state that changed.
     Write,
 }
 
@@ -88,9 +91,13 @@ impl Plugin for KinematicsPlugin {
             .register_type::<IkOrientation>()
             .register_type::<IkPole>()
             .register_type::<IkChainByName>()
+            .register_type::<IkTreeByName>()
+            .register_type::<IkNamedEffector>()
+            .register_type::<IkNamedLimits>()
             .register_type::<IkStatus>()
             .register_type::<IkState>()
             .register_type::<IkInvalid>()
+            .register_type::<IkStateChanged>()
             .register_type::<FkController>()
             .register_type::<FkJoint>();
         let sets = (
@@ -111,11 +118,16 @@ impl Plugin for KinematicsPlugin {
         app.add_systems(
             self.schedule,
             (
-                (apply_fk_controllers, resolve_chains_by_name)
+                (apply_fk_controllers, resolve_by_name)
                     .chain()
                     .in_set(KinematicsSystems::Prepare),
                 solve_ik.in_set(KinematicsSystems::Solve),
-                (write_ik, solve_dependent_ik, claim_ik_joints)
+                (
+                    write_ik,
+                    solve_dependent_ik,
+                    claim_ik_joints,
+                    announce_state_changes,
+                )
                     .chain()
                     .in_set(KinematicsSystems::Write),
             ),

@@ -12,6 +12,7 @@ use jacobian_ik::{SolveOutcome, Solver};
 
 use crate::cache::{IkCache, IkDriven};
 use crate::components::{IkChain, IkEffector, IkInvalid, IkSettings, IkState, IkStatus, IkTree};
+use crate::events::IkStateChanged;
 use crate::gather::{gather, invalid};
 use crate::hierarchy::{Hierarchy, IkHierarchy};
 
@@ -56,6 +57,8 @@ pub(crate) struct IkFrame {
     dependents: Vec<(usize, Entity)>,
     /// Solves whose joints are not the ones marked [`IkDriven`] for them.
     unclaimed: Vec<Entity>,
+    /// Solves whose state changed this frame: (entity, before, now).
+    changes: Vec<(Entity, IkState, IkState)>,
 }
 
 /// Per-thread lists of the parallel solve.
@@ -63,6 +66,7 @@ pub(crate) struct IkFrame {
 pub(crate) struct Lists {
     dependents: Vec<(usize, Entity)>,
     unclaimed: Vec<Entity>,
+    changes: Vec<(Entity, IkState, IkState)>,
 }
 
 /// Solves every enabled [`IkChain`] and [`IkTree`] that reads no joint another one turns
@@ -106,6 +110,9 @@ pub(crate) fn solve_ik(
         if let Some(next) = next
             && *status != next
         {
+            if status.state != next.state {
+                lists.scope(|lists| lists.changes.push((entity, status.state, next.state)));
+            }
             *status = next;
         }
     };
@@ -118,9 +125,11 @@ pub(crate) fn solve_ik(
     let frame = &mut *frame;
     frame.dependents.clear();
     frame.unclaimed.clear();
+    frame.changes.clear();
     for lists in lists.iter_mut() {
         frame.dependents.append(&mut lists.dependents);
         frame.unclaimed.append(&mut lists.unclaimed);
+        frame.changes.append(&mut lists.changes);
     }
 }
 
@@ -240,10 +249,14 @@ fn solve(
         .map_err(|e| invalid(e, &cache.entities))?;
     let mut outcome = report.outcome;
     let (mut error, mut angle_error) = (report.error, report.angle_error);
+    cache.solved.clear();
+    cache
+        .solved
+        .extend(cache.skeleton.joints.iter().map(|joint| joint.rotation));
     if settings.weight < 1.0 {
-        let initial = solver.initial_rotations();
-        for (joint, gathered) in cache.skeleton.joints.iter_mut().zip(initial) {
-            joint.rotation = gathered.slerp(joint.rotation, settings.weight).normalize();
+        // Over the input pose, not over what the joints hold (the last blend).
+        for (joint, input) in cache.skeleton.joints.iter_mut().zip(&cache.input) {
+            joint.rotation = input.slerp(joint.rotation, settings.weight).normalize();
         }
         (error, angle_error) = solver
             .measure(&cache.skeleton, &cache.goals)
@@ -255,14 +268,7 @@ fn solve(
             outcome = SolveOutcome::Moving;
         }
     }
-    // Only a pose that differs from the gathered one is written.
-    cache.pending_write = settings.weight > 0.0
-        && cache
-            .skeleton
-            .joints
-            .iter()
-            .zip(solver.initial_rotations())
-            .any(|(joint, gathered)| joint.rotation != *gathered);
+    record_write(cache);
     cache.errors.clear();
     cache.errors.extend(solver.effector_errors());
     Ok(IkStatus {
@@ -277,13 +283,35 @@ fn solve(
     })
 }
 
-/// The status of a solve with nothing to do: every effector's real errors, measured on
-/// the gathered pose, which is not written.
+/// Notes the skeleton's rotations as the ones written, and whether any differs from
+/// what its joint holds (only then is anything written).
+fn record_write(cache: &mut IkCache) {
+    cache.written.clear();
+    cache
+        .written
+        .extend(cache.skeleton.joints.iter().map(|joint| joint.rotation));
+    cache.pending_write = cache
+        .written
+        .iter()
+        .zip(&cache.held)
+        .any(|(written, held)| written != held);
+}
+
+/// The status of a solve with nothing to do: the joints go back to their input pose,
+/// and every effector's real errors are measured there.
 fn idle_status(cache: &mut IkCache, solver: &mut Solver) -> Result<IkStatus, IkInvalid> {
+    // Where IK goes on from when the weight comes back.
+    cache.solved.clear();
+    cache
+        .solved
+        .extend(cache.skeleton.joints.iter().map(|joint| joint.rotation));
+    for (joint, input) in cache.skeleton.joints.iter_mut().zip(&cache.input) {
+        joint.rotation = *input;
+    }
     solver
         .measure(&cache.skeleton, &cache.goals)
         .map_err(|e| invalid(e, &cache.entities))?;
-    cache.pending_write = false;
+    record_write(cache);
     cache.errors.clear();
     cache.errors.extend(solver.effector_errors());
     let (error, angle_error) = cache
@@ -382,6 +410,9 @@ pub(crate) fn solve_dependent_ik(
             if let Some(next) = next
                 && *status != next
             {
+                if status.state != next.state {
+                    frame.changes.push((entity, status.state, next.state));
+                }
                 *status = next;
             }
             if claims_change(cache, next) {
@@ -464,4 +495,16 @@ pub(crate) fn forget_removed<C: Component>(
         }
     }
     commands.entity(entity).try_remove::<(IkStatus, IkCache)>();
+}
+
+/// Triggers [`IkStateChanged`] for every solve whose state changed this frame, in the
+/// order of the solves.
+pub(crate) fn announce_state_changes(mut commands: Commands, mut frame: ResMut<IkFrame>) {
+    for (entity, previous, state) in frame.changes.drain(..) {
+        commands.trigger(IkStateChanged {
+            entity,
+            previous,
+            state,
+        });
+    }
 }

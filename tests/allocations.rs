@@ -185,7 +185,7 @@ fn steady_state_ik_frames_allocate_only_bevys_tasks() {
     // window allocates nothing at all). Every frame there are
     // - 7 system tasks of the multi-threaded executor (112 bytes each: the 6 IK systems
     //   after `start_counting`, and `stop_counting`),
-    // - 2 sync points applying the commands of `resolve_chains_by_name` and
+    // - 2 sync points applying the commands of `resolve_by_name` and
     //   `claim_ik_joints` (16 and 136 bytes each),
     // - 2 `par_iter_mut` scopes, `solve_ik`'s and `write_ik`'s, each with its queue of
     //   spawned tasks (a 504-byte block) and one task per batch (2 batches of 120 bytes

@@ -688,7 +688,7 @@ fn a_joint_override_makes_the_elbow_a_hinge() {
         .app
         .world_mut()
         .entity_mut(elbow)
-        .insert(IkJoint(IkJointModel::Hinge { axis: Vec3::Z }));
+        .insert(IkJoint::new(IkJointModel::Hinge { axis: Vec3::Z }));
     scene.set_path(0, circle);
     assert!(scene.run_until(IkState::Converged, 10).is_some());
     scene.run(60);
@@ -964,7 +964,7 @@ fn bad_poles_weights_and_limits_are_rejected() {
                     .app
                     .world_mut()
                     .entity_mut(elbow)
-                    .insert(IkJoint(IkJointModel::Hinge { axis }));
+                    .insert(IkJoint::new(IkJointModel::Hinge { axis }));
             },
             |scene| IkInvalid::DegenerateAxis(scene.joint(rigs::KYLE_RIGHT_ARM[1])),
         );

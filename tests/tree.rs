@@ -524,15 +524,22 @@ fn a_tree_can_be_disabled_and_blended() {
         scene.app.world().get::<Transform>(wrist).unwrap().rotation,
         Quat::IDENTITY
     );
-    // Half weight: each frame goes half way from the pose it finds to the IK pose, so
-    // the hands close in on their targets over the frames without reaching them in one.
+    // Half weight: the pose halfway from the input pose (the rest pose, as nothing
+    // else writes the joints) to the IK pose, frame after frame: the hands stay off
+    // their targets (the weight does not compound towards 1).
     scene.tree_mut().settings.enabled = true;
     scene.tree_mut().settings.weight = 0.5;
     scene.app.update();
     let first = scene.status().error;
-    assert!(first > 1e-3, "{first}");
+    assert!(first > 1e-2, "{first}");
     scene.run(30);
-    assert!(scene.status().error < 0.1 * first);
+    let held = scene.status().error;
+    assert!(held > 0.5 * first, "{held} of {first}");
+    let rotation = |scene: &Scene| scene.app.world().get::<Transform>(wrist).unwrap().rotation;
+    let settled = rotation(&scene);
+    scene.run(3);
+    assert_eq!(rotation(&scene), settled);
+    assert_eq!(scene.status().state, IkState::Moving);
     scene.tree_mut().settings.weight = 1.5;
     scene.app.update();
     assert!(matches!(

@@ -337,7 +337,7 @@ fn spawn_solvers(
     for joint in [neck, head] {
         commands
             .entity(joint)
-            .insert((IkJoint(IkJointModel::Ball), hands::neck_limits()));
+            .insert((IkJoint::new(IkJointModel::Ball), hands::neck_limits()));
     }
     let left_arm = skeleton.joint(KYLE_LEFT_ARM[0]).expect("left arm");
     commands

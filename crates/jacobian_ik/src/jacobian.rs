@@ -279,7 +279,10 @@ impl Jacobian {
                     axes[0] = (joint.rotation * Vec3A::from(axis)).normalize();
                 }
             }
-            let free = !locked.is_some_and(|locked| locked[j]);
+            // A stiff joint's columns are scaled by its mobility (weighted least
+            // squares; its turn is scaled again in the step).
+            let mobility = joint.mobility();
+            let free = !locked.is_some_and(|locked| locked[j]) && mobility > 0.0;
             // A rotation axis is a pseudovector: under a mirrored parent frame (negative
             // determinant) the world turns the other way about the mapped axis.
             let handedness = if layout.oriented && linear.determinant() < 0.0 {
@@ -291,7 +294,7 @@ impl Jacobian {
                 self.axis[c] = *axis;
                 let column = &mut self.values[c * rows..(c + 1) * rows];
                 let angular = if layout.oriented && free {
-                    (linear * *axis).normalize_or_zero() * handedness
+                    (linear * *axis).normalize_or_zero() * (handedness * mobility)
                 } else {
                     Vec3A::ZERO
                 };
@@ -303,7 +306,7 @@ impl Jacobian {
                     let mut moved = Vec3A::ZERO;
                     if free {
                         let r = self.to_effector[block.effector * n + j];
-                        moved = linear * axis.cross(r);
+                        moved = linear * axis.cross(r) * mobility;
                         // An aim goal moves its effector across the line of sight only.
                         let sight = aim[block.effector].sight;
                         if sight != Vec3A::ZERO {

@@ -59,6 +59,11 @@ pub struct Joint {
     pub model: JointModel,
     /// Angle limits, or `None` for a free joint.
     pub limits: Option<JointLimits>,
+    /// How much the joint resists turning, in `[0, 1]`: 0 is free, 1 locked. A stiff
+    /// joint takes a smaller share of every step (weighted least squares: its Jacobian
+    /// columns and its turns are scaled by `1 - stiffness`), so a spine can lean less
+    /// than the arms move.
+    pub stiffness: f32,
     /// Index of the joint this one hangs under (earlier in the skeleton), or `None` for a
     /// root.
     pub parent: Option<usize>,
@@ -77,6 +82,7 @@ impl Joint {
             scale: Vec3::ONE,
             model,
             limits: None,
+            stiffness: 0.0,
             parent: None,
             frame: Affine3A::IDENTITY,
         }
@@ -92,6 +98,18 @@ impl Joint {
     pub fn with_limits(mut self, limits: JointLimits) -> Self {
         self.limits = Some(limits);
         self
+    }
+
+    /// The same joint with the given stiffness in `[0, 1]` (0 free, 1 locked).
+    pub fn with_stiffness(mut self, stiffness: f32) -> Self {
+        self.stiffness = stiffness;
+        self
+    }
+
+    /// How freely the joint turns: `1 - stiffness`, the factor of its columns and turns.
+    #[inline]
+    pub(crate) fn mobility(&self) -> f32 {
+        1.0 - self.stiffness
     }
 
     /// The same joint with the given local scale.
@@ -141,6 +159,12 @@ impl Joint {
             return Err(IkError::InvalidParameter {
                 name: "parent",
                 requirement: "a joint earlier in the skeleton",
+            });
+        }
+        if !(0.0..=1.0).contains(&self.stiffness) {
+            return Err(IkError::InvalidParameter {
+                name: "stiffness",
+                requirement: "between 0 (free) and 1 (locked)",
             });
         }
         if let Some(limits) = &self.limits {

@@ -539,7 +539,7 @@ impl Solver {
                     &self.aim,
                     limited.then_some(&self.locked[..]),
                 );
-                if !self.step(settings) {
+                if !self.step(skeleton, settings) {
                     return Err(IkError::NumericalFailure);
                 }
                 if !limited {
@@ -872,7 +872,7 @@ impl Solver {
     /// The step for the current Jacobian and (clamped) `aim` errors into `delta`, scaled
     /// so that no joint turns more than `max_joint_step`. `false` when no finite step
     /// exists.
-    fn step(&mut self, settings: &SolveSettings) -> bool {
+    fn step(&mut self, skeleton: &Skeleton, settings: &SolveSettings) -> bool {
         let layout = &self.layout;
         for block in &layout.blocks {
             let e = &self.aim[block.effector];
@@ -906,6 +906,9 @@ impl Solver {
             {
                 *turn += *axis * *delta;
             }
+            // Weighted least squares: the step in the scaled columns' variables, back
+            // in the joint's (a stiff joint's share shrinks twice: column and turn).
+            *turn *= skeleton.joints[moving.joint].mobility();
             // Robust to a huge step (a transpose factor of 1e30) whose square overflows.
             largest = largest.max(crate::goal::length(*turn));
         }
@@ -1047,6 +1050,9 @@ impl Solver {
             return false;
         }
         let joint = &mut skeleton.joints[limb];
+        if joint.mobility() <= 0.0 {
+            return false;
+        }
         joint.rotation =
             (Quat::from_axis_angle(local_axis.into(), turn) * joint.rotation).normalize();
         true
@@ -1207,6 +1213,9 @@ fn measure(
 /// forbid is tried the other way. Returns whether the joint moved.
 fn bend(skeleton: &mut Skeleton, j: usize, linear: &glam::Mat3A, axis: Vec3A, angle: f32) -> bool {
     let joint = &skeleton.joints[j];
+    if joint.mobility() <= 0.0 {
+        return false;
+    }
     let (local, angle) = match joint.model {
         crate::JointModel::Hinge { axis: hinge } => {
             let hinge = Vec3A::from(joint.rotation * hinge.normalize());

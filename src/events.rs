@@ -1,0 +1,39 @@
+//! What the plugin tells observers: a chain's or tree's state changed.
+
+use bevy_ecs::prelude::*;
+use bevy_reflect::prelude::*;
+
+use crate::components::IkState;
+
+/// Triggered on an [`IkChain`] or [`IkTree`] entity when its [`IkStatus::state`]
+/// changes (from `Pending` to the first solve's state, `Converged` to `Unreachable`, to
+/// `Invalid(reason)`, or from one invalid reason to another), after the frame's solves
+/// are written, so a game reacts without polling the status.
+///
+/// ```
+/// use bevy_ecs::prelude::*;
+/// use bevy_jacobian_ik::{IkState, IkStateChanged};
+///
+/// fn out_of_reach(changed: On<IkStateChanged>) {
+///     if changed.state == IkState::Unreachable {
+///         println!("{} cannot reach its target: take a step", changed.entity);
+///     }
+/// }
+///
+/// let mut world = World::new();
+/// world.add_observer(out_of_reach);
+/// ```
+///
+/// [`IkChain`]: crate::IkChain
+/// [`IkTree`]: crate::IkTree
+/// [`IkStatus::state`]: crate::IkStatus::state
+#[derive(EntityEvent, Reflect, Clone, Copy, Debug, PartialEq)]
+#[reflect(Debug)]
+pub struct IkStateChanged {
+    /// The chain or tree.
+    pub entity: Entity,
+    /// The state before this frame's solve.
+    pub previous: IkState,
+    /// The state now.
+    pub state: IkState,
+}

@@ -1,0 +1,337 @@
+//! What character IK in a game needs from the plugin: a blend that keeps the input pose
+//! (with no animation, the weight does not compound), a repeatable mode, stiff joints,
+//! and events when a state changes.
+
+mod common;
+
+use bevy::prelude::*;
+use bevy_jacobian_ik::jacobian_ik::rigs;
+use bevy_jacobian_ik::kyle::Side;
+use bevy_jacobian_ik::prelude::*;
+use bevy_jacobian_ik::{IkInvalid, IkNamedEffector, IkNamedLimits, IkStateChanged, IkTreeByName};
+use common::Scene;
+
+const START: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
+
+/// The robot with Scene1's right-arm chain reaching for a target at `target`, set up by
+/// `settings`.
+fn arm_scene(target: Vec3, settings: impl FnOnce(IkChain) -> IkChain) -> Scene {
+    Scene::new(&[target], |skeleton, targets| {
+        settings(skeleton.right_arm_chain(targets[0]))
+    })
+}
+
+/// The right arm's joint rotations.
+fn arm(scene: &Scene) -> [Quat; 3] {
+    rigs::KYLE_RIGHT_ARM.map(|name| {
+        scene
+            .app
+            .world()
+            .get::<Transform>(scene.joint(name))
+            .unwrap()
+            .rotation
+    })
+}
+
+/// Rotations that move every unit vector by less than `tolerance`.
+fn same_rotation(a: Quat, b: Quat, tolerance: f32) -> bool {
+    [Vec3::X, Vec3::Y, Vec3::Z]
+        .iter()
+        .all(|v| (a * *v).distance(b * *v) < tolerance)
+}
+
+#[test]
+fn half_weight_stays_the_halfway_pose_frame_after_frame_without_animation() {
+    let mut full = arm_scene(START, |chain| chain);
+    let rest = arm(&full);
+    full.run(10);
+    let solved = arm(&full);
+    assert_eq!(full.status().state, IkState::Converged);
+
+    let mut half = arm_scene(START, |chain| chain.with_weight(0.5));
+    half.run(3);
+    let first = arm(&half);
+    for frame in 3..200 {
+        half.run(1);
+        // Blended over the pose the arm had before IK, not over the last blend (which
+        // would compound towards weight 1 and reach the target).
+        assert_eq!(arm(&half), first, "frame {frame}");
+    }
+    for ((r, s), h) in rest.iter().zip(&solved).zip(&first) {
+        assert!(same_rotation(*h, r.slerp(*s, 0.5), 1e-4), "{h:?}");
+    }
+    let status = half.status();
+    assert_eq!(status.state, IkState::Moving);
+    // Held halfway, the hand stays well off the target, and the status says how far.
+    let error = half.fingertip(Side::Right).distance(START);
+    assert!(error > 0.05, "{error}");
+    assert!((status.error - error).abs() < 1e-4);
+    // The IK pose under the blend has converged: no iterations are spent on it.
+    assert_eq!(status.iterations, 0);
+}
+
+#[test]
+fn weight_zero_gives_the_input_pose_back_and_weight_one_goes_on_from_the_ik_pose() {
+    let mut scene = arm_scene(START, |chain| chain);
+    let rest = arm(&scene);
+    scene.run(10);
+    let solved = arm(&scene);
+    assert_ne!(solved, rest);
+    scene.ik_mut::<IkChain>().settings.weight = 0.0;
+    scene.run(1);
+    assert_eq!(arm(&scene), rest, "weight 0 is the pose before IK");
+    assert_eq!(scene.status().state, IkState::Idle);
+    scene.ik_mut::<IkChain>().settings.weight = 1.0;
+    scene.run(1);
+    assert_eq!(scene.status().state, IkState::Converged);
+    assert_eq!(scene.status().iterations, 0, "from where IK was");
+    assert_eq!(arm(&scene), solved);
+}
+
+#[test]
+fn a_joint_the_game_turns_is_the_new_input_of_the_blend() {
+    let mut scene = arm_scene(START, |chain| chain.with_weight(0.5));
+    scene.run(5);
+    // Another system turns the elbow (a game's own code, or the inspector).
+    let elbow = scene.joint(rigs::KYLE_RIGHT_ARM[1]);
+    let turned = Quat::from_rotation_x(0.6);
+    scene.transform_mut(elbow).rotation = turned;
+    scene.run(1);
+    let after = arm(&scene);
+    let ik_elbow = scene.cache().skeleton().0.joints[1].rotation;
+    // This frame's elbow is halfway between the new input and the IK pose (the cache's
+    // skeleton holds the blend; the unblended IK elbow is near the solved one).
+    assert!(
+        !same_rotation(after[1], turned, 1e-3),
+        "IK still blends over it"
+    );
+    assert_eq!(after[1], ik_elbow);
+    for _ in 0..20 {
+        scene.run(1);
+    }
+    // It stays the input from then on: the blend no longer moves.
+    let settled = arm(&scene);
+    scene.run(5);
+    assert_eq!(arm(&scene), settled);
+}
+
+/// Ends a repeatable (or not) right arm at `target` after visiting `path` first: the
+/// arm's rotations.
+fn visit(path: &[Vec3], target: Vec3, repeatable: bool) -> [Quat; 3] {
+    let mut scene = arm_scene(path.first().copied().unwrap_or(target), |chain| {
+        let chain = chain.with_iterations(100);
+        if repeatable {
+            chain.repeatable()
+        } else {
+            chain
+        }
+    });
+    let entity = scene.targets[0];
+    for point in path.iter().chain([&target]) {
+        scene.transform_mut(entity).translation = *point;
+        scene.run(2);
+    }
+    assert_eq!(scene.status().state, IkState::Converged);
+    arm(&scene)
+}
+
+#[test]
+fn repeatable_gives_the_same_pose_for_the_same_target_whatever_came_before() {
+    let target = START;
+    let detour = [
+        Vec3::new(-0.3, 1.5, 0.4),
+        Vec3::new(-0.6, 0.9, -0.2),
+        Vec3::new(-0.2, 1.2, 0.45),
+    ];
+    let direct = visit(&[], target, true);
+    let after_detour = visit(&detour, target, true);
+    assert_eq!(direct, after_detour);
+    // Solved on from the last pose, the same target ends in another pose of the
+    // redundant arm: the test above could fail.
+    let from_last = visit(&detour, target, false);
+    assert!(
+        direct
+            .iter()
+            .zip(&from_last)
+            .any(|(a, b)| !same_rotation(*a, *b, 1e-3)),
+        "the detour left no trace without the repeatable mode"
+    );
+}
+
+#[test]
+fn a_stiff_spine_leans_less_while_both_hands_reach() {
+    let right = Vec3::new(-0.5, 1.0, 0.45);
+    let left = Vec3::new(0.55, 1.25, 0.35);
+    let run = |stiffness: f32| {
+        let mut scene = Scene::new(&[right, left], |skeleton, targets| {
+            skeleton
+                .both_hands_tree(targets[0], targets[1])
+                .with_iterations(50)
+        });
+        let ribs = scene.joint("Ribs");
+        scene
+            .app
+            .world_mut()
+            .entity_mut(ribs)
+            .insert(IkJoint::default().with_stiffness(stiffness));
+        let rest = scene.app.world().get::<Transform>(ribs).unwrap().rotation;
+        scene.run(10);
+        let leaned = scene.app.world().get::<Transform>(ribs).unwrap().rotation;
+        (scene.status(), leaned.angle_between(rest))
+    };
+    let (free, free_lean) = run(0.0);
+    let (stiff, stiff_lean) = run(0.8);
+    assert_eq!(free.state, IkState::Converged);
+    assert_eq!(stiff.state, IkState::Converged, "{stiff:?}");
+    assert!(
+        stiff_lean < 0.5 * free_lean,
+        "stiff {stiff_lean} rad, free {free_lean} rad"
+    );
+    // Locked, the ribs do not turn at all.
+    let (_, locked_lean) = run(1.0);
+    assert_eq!(locked_lean, 0.0);
+    // Out of range, the tree says why.
+    let (bad, _) = run(1.5);
+    assert_eq!(
+        bad.state,
+        IkState::Invalid(IkInvalid::InvalidParameter {
+            name: "stiffness",
+            requirement: "between 0 (free) and 1 (locked)",
+        })
+    );
+}
+
+/// The state changes observed, in order.
+#[derive(Resource, Default)]
+struct Seen(Vec<(Entity, IkState, IkState)>);
+
+#[test]
+fn a_state_change_triggers_one_event_on_the_chain() {
+    let mut scene = arm_scene(START, |chain| chain);
+    scene.app.init_resource::<Seen>();
+    scene
+        .app
+        .add_observer(|changed: On<IkStateChanged>, mut seen: ResMut<Seen>| {
+            seen.0
+                .push((changed.entity, changed.previous, changed.state));
+        });
+    let chain = scene.ik;
+    let seen = |scene: &Scene| scene.app.world().resource::<Seen>().0.clone();
+    scene.run(10);
+    // From Pending to the first solve's state, and on to Converged.
+    let first = seen(&scene);
+    assert_eq!(first[0].0, chain);
+    assert_eq!(first[0].1, IkState::Pending);
+    assert_eq!(first.last().unwrap().2, IkState::Converged);
+    for pair in first.windows(2) {
+        assert_eq!(
+            pair[0].2, pair[1].1,
+            "each event starts where the last ended"
+        );
+    }
+    // Nothing changes while the hand holds the target.
+    scene.run(20);
+    assert_eq!(seen(&scene).len(), first.len());
+
+    // Out of reach: the arm stretches, then says so, once.
+    let target = scene.targets[0];
+    scene.transform_mut(target).translation = Vec3::new(-3.0, 1.4, 0.0);
+    scene.run(30);
+    let far = seen(&scene);
+    assert_eq!(far.last().unwrap().2, IkState::Unreachable);
+    assert_eq!(
+        far.iter()
+            .filter(|(_, _, state)| *state == IkState::Unreachable)
+            .count(),
+        1
+    );
+    // The target goes: invalid, with the reason.
+    scene.app.world_mut().despawn(target);
+    scene.run(3);
+    let gone = seen(&scene);
+    assert_eq!(
+        gone.last().unwrap(),
+        &(
+            chain,
+            IkState::Unreachable,
+            IkState::Invalid(IkInvalid::MissingTarget(target))
+        )
+    );
+    assert_eq!(gone.len(), far.len() + 1);
+    assert_eq!(scene.status().state, gone.last().unwrap().2);
+}
+
+#[test]
+fn a_tree_by_name_gets_its_limits_measured_from_the_spawned_pose() {
+    let mut app = common::app();
+    let world = app.world_mut();
+    let (robot, skeleton) = common::spawn_robot(world, Transform::default());
+    // The rig spawned with its right elbow bent: that is its rest.
+    let elbow = skeleton.joint(rigs::KYLE_RIGHT_ARM[1]).unwrap();
+    let wrist = skeleton.joint(rigs::KYLE_RIGHT_ARM[2]).unwrap();
+    let spawned = Quat::from_rotation_x(0.5);
+    world.get_mut::<Transform>(elbow).unwrap().rotation = spawned;
+    let forearm = world
+        .get::<Transform>(wrist)
+        .unwrap()
+        .translation
+        .normalize();
+    let left_target = START * Vec3::new(-1.0, 1.0, 1.0);
+    let right = world.spawn(Transform::from_translation(START)).id();
+    let left = world.spawn(Transform::from_translation(left_target)).id();
+    let named = |side: Side, arm: [&str; 3], effector: &str, target: Entity| {
+        // The template's joints and end effector are replaced by the named ones.
+        IkNamedEffector::new(arm[2], 2, effector, skeleton.hand_effector(side, 0, target))
+    };
+    let swing = 0.2;
+    world.entity_mut(robot).insert(
+        IkTreeByName::new(
+            [
+                named(
+                    Side::Right,
+                    rigs::KYLE_RIGHT_ARM,
+                    rigs::KYLE_RIGHT_EFFECTOR,
+                    right,
+                ),
+                named(
+                    Side::Left,
+                    rigs::KYLE_LEFT_ARM,
+                    rigs::KYLE_LEFT_EFFECTOR,
+                    left,
+                ),
+            ],
+            IkTree::default().with_iterations(50),
+        )
+        .with_limits(IkNamedLimits::new(
+            rigs::KYLE_RIGHT_ARM[1],
+            IkJointLimits::cone(forearm, swing, -0.1, 0.1),
+        )),
+    );
+    app.update();
+    let tree = app
+        .world()
+        .get::<IkTree>(robot)
+        .expect("the tree is inserted");
+    assert_eq!(
+        tree.effectors[0].joints,
+        IkJoints::TipAndAncestors {
+            tip: wrist,
+            ancestors: 2
+        }
+    );
+    assert_eq!(tree.effectors[1].target, IkTarget::Entity(left));
+    let limits = *app.world().get::<IkJointLimits>(elbow).unwrap();
+    assert_eq!(limits.rest, spawned);
+    for _ in 0..20 {
+        app.update();
+    }
+    // The elbow stays within its cone about the spawned pose (around the identity, the
+    // limits would have pulled it 0.5 rad back), and the free left arm reaches.
+    let bent = app.world().get::<Transform>(elbow).unwrap().rotation;
+    assert!(bent.angle_between(spawned) <= swing + 0.1 + 1e-3);
+    assert_ne!(bent, spawned, "the elbow moved within its limits");
+    let cache = app.world().get::<bevy_jacobian_ik::IkCache>(robot).unwrap();
+    let (left_error, _) = cache.effector_errors().nth(1).unwrap();
+    assert!(left_error < 1e-3, "{left_error}");
+    assert!(common::fingertip(app.world(), &skeleton, Side::Left).distance(left_target) < 1e-3);
+}
