@@ -120,6 +120,9 @@ pub(crate) struct Layout {
     pub blocks: Vec<Block>,
     /// Whether some active effector has an orientation goal.
     pub oriented: bool,
+    /// Joints that get no column however they move an active effector (all but the two
+    /// joints of each two-bone limb); empty for none.
+    pub held: Vec<bool>,
 }
 
 /// A joint with columns in the Jacobian.
@@ -187,8 +190,8 @@ impl Layout {
         self.column_joint.clear();
         self.moving.clear();
         for (j, joint) in skeleton.joints.iter().enumerate() {
-            let moves_any =
-                (0..skeleton.effectors.len()).any(|k| self.active[k] && self.moves(k, j));
+            let moves_any = !self.held.get(j).copied().unwrap_or(false)
+                && (0..skeleton.effectors.len()).any(|k| self.active[k] && self.moves(k, j));
             if moves_any {
                 let dofs = joint.model.dofs();
                 self.moving.push(Moving {

@@ -64,6 +64,7 @@ mod methods;
 pub mod rigs;
 mod skeleton;
 mod solver;
+mod two_bone;
 
 pub use error::IkError;
 pub use goal::{DEFAULT_ROTATION_WEIGHT, Goal, Pole};

@@ -1,4 +1,5 @@
-//! Step methods: joint angle changes `d` from the Jacobian `J` and the error `e`.
+//! Step methods: joint angle changes `d` from the Jacobian `J` and the error `e`; and
+//! the analytic two-bone limb, which needs no step (see [`Method::TwoBone`]).
 //!
 //! All methods work through the matrix `G = J J^T`, 3x3 for one position goal (6x6 with
 //! an orientation, a block per effector for several), so one iteration costs O(joints)
@@ -22,7 +23,11 @@ use crate::IkError;
 /// proportion to its reach (see [`Method::DampedLeastSquares`]).
 pub const DAMPING_REACH: f32 = 0.7;
 
-/// How the solver turns the Jacobian and the error into joint angle changes.
+/// How the solver moves the joints: one of the iterative step methods, which turn the
+/// Jacobian and the error into joint angle changes until the goal is met, or the
+/// closed-form two-bone limb ([`Method::TwoBone`]), which poses an upper and a lower
+/// joint in one go and iterates (with Levenberg-Marquardt) only when joint limits spoil
+/// that pose.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Method {
     /// Jacobian transpose with a fixed factor: `d = alpha J^T e`
@@ -69,6 +74,65 @@ pub enum Method {
         /// Largest angle change per singular direction, in radians, in (0, pi].
         gamma_max: f32,
     },
+    /// The analytic two-bone limb (law of cosines), for arms and legs: each effector's
+    /// `upper` joint is the highest joint on its path that moves it only (a chain's
+    /// first joint, a hip below a shared pelvis), its `lower` joint the next one down
+    /// (the knee). The lower joint bends so that the effector is as far from the upper
+    /// joint as the target, `cos C = (a^2 + b^2 - d^2) / (2ab)` with the bone lengths
+    /// `a`, `b` measured in the pose (scaled and mirrored frames included), the distance
+    /// clamped to `[|a - b|, a + b]`; the upper joint then turns the limb onto the
+    /// target. Joints below the lower one on the path (a wrist, a foot) keep their
+    /// rotations; joints above the upper one do not move. Every goal needs a position
+    /// only (no rotation, no aim), and a pole, if any, on the lower joint: the
+    /// [`IkError::InvalidParameter`] `"method"` or `"pole joint"` says which is missing.
+    ///
+    /// The bend plane: with a [`crate::Pole`], the plane through the upper joint, the
+    /// target and the pole, the elbow on the pole's side; as the pole nears the line
+    /// from the upper joint to the target (within 0.25 rad), its direction fades into
+    /// the pose's, so the elbow never flips when the target crosses that line. Without
+    /// a pole, the plane of the pose (upper joint, lower joint, effector) turned onto
+    /// the target. A straight limb has no plane: a hinge lower joint bends about its
+    /// axis, a ball or adaptive one towards the pole, or without a pole about
+    /// `any_orthonormal_vector` of the limb's line (deterministic, but arbitrary: pass a
+    /// bent pose, such as the rest pose, or a pole). The result depends only on the
+    /// pose given, the target and the pole, so a caller that passes the same input pose
+    /// every frame gets the same rotations for the same goal.
+    ///
+    /// A reachable target is met in one step, with no Jacobian: the report gives 0
+    /// iterations. Joint limits are clamped after it; if the goal is then not met (a
+    /// knee that may not bend that way), Levenberg-Marquardt ([`Method::LEVENBERG_MARQUARDT`])
+    /// iterates on the upper and lower joints, up to `max_iterations`, towards the point
+    /// the closed form aimed at. The same happens where the closed form is not exact: a
+    /// hinge upper joint (it only turns about its axis), non-uniform scale on the upper
+    /// joint or between the two joints.
+    ///
+    /// With `soft`, the limb straightens smoothly instead of snapping straight as the
+    /// target nears its reach; with `stretch`, its bones lengthen to reach further.
+    /// Status: [`crate::SolveOutcome::Converged`] when every effector is where the closed
+    /// form puts it (within `tolerance`) and its target is within the limb's reach
+    /// (stretched as far as allowed), even where soft reach holds it short of the target;
+    /// [`crate::SolveOutcome::Stalled`] when a target is out of reach (beyond it, or
+    /// nearer the upper joint than `|a - b|`). The report's `error` is always the distance
+    /// to the real target.
+    TwoBone {
+        /// Soft reach (Andy Nicholas's soft IK), a fraction of the reach `a + b` in
+        /// `[0, 1)`, 0 for none: with `ds = (1 - soft)(a + b)` and `s = soft (a + b)`, a
+        /// target at a distance `d > ds` from the upper joint is reached for at
+        /// `ds + s (1 - exp(-(d - ds) / s))`, which approaches `a + b` with no kink, so
+        /// the knee does not pop straight.
+        soft: f32,
+        /// The largest extra bone length, a fraction in `[0, 10]`, 0 for none: a target
+        /// beyond what the limb reaches lengthens both bones by the same factor, up to
+        /// `1 + stretch`, so that the effector reaches it; with `soft`, the bones
+        /// lengthen from the start of the soft zone by `d / soft(d)`, so the effector
+        /// stays on the target until the stretch runs out. The solver then changes
+        /// translations: the lower joint's [`crate::Joint::translation`], those of the
+        /// joints below it on the effector's path, and the [`crate::Effector::offset`]
+        /// are scaled (exactly the world bone lengths when no fixed bones with a
+        /// translation, [`crate::Joint::frame`], lie between them). Pass the unstretched
+        /// lengths to every solve: stretched ones would stretch again.
+        stretch: f32,
+    },
 }
 
 impl Default for Method {
@@ -94,6 +158,20 @@ impl Method {
     pub const SDLS: Method = Method::SelectivelyDamped {
         gamma_max: PI / 4.0,
     };
+    /// The analytic two-bone limb with neither soft reach nor stretch.
+    pub const TWO_BONE: Method = Method::TwoBone {
+        soft: 0.0,
+        stretch: 0.0,
+    };
+
+    /// The step method the solver iterates with: the method itself, or for
+    /// [`Method::TwoBone`] the Levenberg-Marquardt refinement.
+    pub(crate) fn iterative(self) -> Method {
+        match self {
+            Method::TwoBone { .. } => Method::LEVENBERG_MARQUARDT,
+            other => other,
+        }
+    }
 
     /// The method with its damping (`lambda`, `bias`) scaled to a limb of `reach`
     /// metres: the damping values are metres for limbs of [`DAMPING_REACH`] (the reach
@@ -102,7 +180,7 @@ impl Method {
     /// lightly for its size as the arm is (0.1 m would hold a 3 cm finger still).
     pub(crate) fn for_reach(self, reach: f32) -> Method {
         let scale = (reach / DAMPING_REACH).min(1.0);
-        match self {
+        match self.iterative() {
             Method::DampedLeastSquares { lambda } => Method::DampedLeastSquares {
                 lambda: lambda * scale,
             },
@@ -140,6 +218,21 @@ impl Method {
                     })
                 }
             }
+            Method::TwoBone { soft, stretch } => {
+                if !(0.0..1.0).contains(&soft) {
+                    return Err(IkError::InvalidParameter {
+                        name: "soft",
+                        requirement: "in [0, 1) (a fraction of the limb's reach)",
+                    });
+                }
+                if !(0.0..=MAX_STRETCH).contains(&stretch) {
+                    return Err(IkError::InvalidParameter {
+                        name: "stretch",
+                        requirement: "in [0, 10] (the largest extra bone length, a fraction)",
+                    });
+                }
+                Ok(())
+            }
         }
     }
 
@@ -151,12 +244,14 @@ impl Method {
     /// The row count is a type: fixed-size matrices up to 24 rows (eight position
     /// effectors, or four with orientations) live on the stack; beyond that the
     /// decompositions use heap matrices.
+    /// [`Method::TwoBone`] steps as its refinement does, with Levenberg-Marquardt.
     pub(crate) fn step(&self, columns: &[f64], error: &[f64], delta: &mut [f32]) -> bool {
+        let method = self.iterative();
         macro_rules! fixed {
             ($($n:literal)*) => {
                 match error.len() {
-                    $($n => self.step_rows(Const::<$n>, columns, error, delta),)*
-                    rows => self.step_rows(Dyn(rows), columns, error, delta),
+                    $($n => method.step_rows(Const::<$n>, columns, error, delta),)*
+                    rows => method.step_rows(Dyn(rows), columns, error, delta),
                 }
             };
         }
@@ -238,10 +333,17 @@ impl Method {
             Method::SelectivelyDamped { gamma_max } => {
                 columns.selectively_damped(&e, f64::from(gamma_max), delta);
             }
+            // Not a step formula: `step` iterates it as Levenberg-Marquardt.
+            Method::TwoBone { .. } => {
+                return Method::LEVENBERG_MARQUARDT.step_rows(rows, columns.values, error, delta);
+            }
         }
         delta.iter().fold(true, |ok, d| ok & d.is_finite())
     }
 }
+
+/// The largest [`Method::TwoBone`] stretch accepted: bones eleven times their length.
+const MAX_STRETCH: f32 = 10.0;
 
 /// The largest damping accepted: a hundred times the limb's size already makes steps of
 /// a few hundred-thousandths of a radian; beyond, no step would move a joint.
@@ -581,6 +683,20 @@ mod tests {
     }
 
     #[test]
+    fn the_two_bone_refinement_steps_as_levenberg_marquardt() {
+        let j = jacobian(&[[0.3, 0.1, 0.0], [0.0, 0.2, 0.1], [0.2, 0.0, 0.25]]);
+        let e = [0.05, -0.02, 0.03];
+        let (mut two_bone, mut lm) = (vec![0.0; 3], vec![0.0; 3]);
+        assert!(Method::TWO_BONE.step(&j, &e, &mut two_bone));
+        assert!(Method::LEVENBERG_MARQUARDT.step(&j, &e, &mut lm));
+        assert_eq!(two_bone, lm);
+        assert_eq!(
+            Method::TWO_BONE.for_reach(0.35),
+            Method::LEVENBERG_MARQUARDT.for_reach(0.35)
+        );
+    }
+
+    #[test]
     fn non_finite_input_gives_no_step() {
         let j = jacobian(&[[0.3, 0.1, f64::NAN]]);
         let mut d = vec![0.0; 1];
@@ -599,6 +715,34 @@ mod tests {
             Method::PseudoInverse { threshold: 1.5 },
             Method::SelectivelyDamped { gamma_max: 0.0 },
             Method::LevenbergMarquardt { bias: 0.0 },
+            Method::TwoBone {
+                soft: 1.0,
+                stretch: 0.0,
+            },
+            Method::TwoBone {
+                soft: -0.1,
+                stretch: 0.0,
+            },
+            Method::TwoBone {
+                soft: f32::NAN,
+                stretch: 0.0,
+            },
+            Method::TwoBone {
+                soft: 0.0,
+                stretch: -0.01,
+            },
+            Method::TwoBone {
+                soft: 0.0,
+                stretch: 10.5,
+            },
+            Method::TwoBone {
+                soft: 0.0,
+                stretch: f32::INFINITY,
+            },
+            Method::TwoBone {
+                soft: 0.0,
+                stretch: f32::NAN,
+            },
         ] {
             assert!(
                 matches!(bad.validate(), Err(IkError::InvalidParameter { .. })),
@@ -612,6 +756,11 @@ mod tests {
             Method::SDLS,
             Method::AdaptiveTranspose,
             Method::LEVENBERG_MARQUARDT,
+            Method::TWO_BONE,
+            Method::TwoBone {
+                soft: 0.99,
+                stretch: 10.0,
+            },
         ] {
             assert_eq!(good.validate(), Ok(()));
         }

@@ -8,6 +8,7 @@ use glam::{Quat, Vec3, Vec3A};
 use crate::goal::{EffectorError, Goal, Pole};
 use crate::jacobian::{Jacobian, Layout, Pose};
 use crate::skeleton::{JointModel, Skeleton};
+use crate::two_bone::{self, Limb, Original, Reach};
 use crate::{IkError, Method};
 
 /// Parameters of one solve.
@@ -73,7 +74,9 @@ impl SolveSettings {
 /// How a solve ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SolveOutcome {
-    /// The effector is within tolerance of the target.
+    /// The effector is within tolerance of the target (with [`Method::TwoBone`]'s soft
+    /// reach or stretch limit, of the point they hold it at, the target being within the
+    /// limb's reach).
     Converged,
     /// The iteration budget ran out while the error was still shrinking.
     Moving,
@@ -92,7 +95,8 @@ pub struct SolveReport {
     /// Angle between the effector frame and the target rotation after the solve, in
     /// radians (0 without an orientation goal).
     pub angle_error: f32,
-    /// Iterations (Jacobian evaluations) used.
+    /// Iterations (Jacobian evaluations) used: 0 when [`Method::TwoBone`]'s closed form
+    /// met the goal.
     pub iterations: u32,
     /// How the solve ended.
     pub outcome: SolveOutcome,
@@ -129,7 +133,7 @@ const SINGULAR: f32 = 0.05;
 /// range where `f32` distances still change as the limb turns.
 const FAR: f32 = 1.1;
 /// Below this angle between the pole and the root-to-effector line the pole fades out.
-const POLE_FADE: f32 = 0.25;
+pub(crate) const POLE_FADE: f32 = 0.25;
 /// Largest turn towards the pole in one solve, in radians: when the target crosses the
 /// line through the limb's first joint and the pole, the elbow swings over to the pole's
 /// new side in about 20 frames instead of flipping in one.
@@ -196,6 +200,11 @@ pub struct Solver {
     largest_turn: f32,
     /// The largest reach of the effectors being solved (for the damping's scale).
     group_reach: f32,
+    /// With [`Method::TwoBone`]: each effector's limb, where the closed form put it, and
+    /// the translations a stretch changed (put back if the solve fails).
+    limbs: Vec<Limb>,
+    reaches: Vec<Reach>,
+    originals: Vec<Original>,
     /// The shape the layout was last worked out for.
     shape: Shape,
 }
@@ -214,12 +223,16 @@ struct Shape {
     effectors: Vec<usize>,
     /// Each goal's orientation rows (whether it has them) and weights.
     goals: Vec<(bool, f32, f32)>,
+    /// Whether the method is [`Method::TwoBone`] (which holds the joints outside the
+    /// limbs).
+    two_bone: bool,
 }
 
 impl Shape {
     /// Whether `skeleton` and `goals` have the shape laid out last.
-    fn matches(&self, skeleton: &Skeleton, goals: &[Goal]) -> bool {
+    fn matches(&self, skeleton: &Skeleton, goals: &[Goal], two_bone: bool) -> bool {
         self.laid_out
+            && self.two_bone == two_bone
             && self.joints.len() == skeleton.joints.len()
             && self.effectors.len() == skeleton.effectors.len()
             && self.goals.len() == goals.len()
@@ -245,7 +258,7 @@ impl Shape {
     }
 
     /// Notes the shape of `skeleton` and `goals`, now laid out.
-    fn record(&mut self, skeleton: &Skeleton, goals: &[Goal]) {
+    fn record(&mut self, skeleton: &Skeleton, goals: &[Goal], two_bone: bool) {
         self.joints.clear();
         self.joints
             .extend(skeleton.joints.iter().map(|j| (j.parent, j.model)));
@@ -258,6 +271,7 @@ impl Shape {
                 .iter()
                 .map(|g| (g.rotation.is_some(), g.position_weight, g.rotation_weight)),
         );
+        self.two_bone = two_bone;
         self.laid_out = true;
     }
 }
@@ -301,7 +315,9 @@ impl Solver {
         settings: &SolveSettings,
     ) -> Result<SolveReport, IkError> {
         settings.validate()?;
-        let same_shape = self.shape.matches(skeleton, goals);
+        self.originals.clear();
+        let two_bone = matches!(settings.method, Method::TwoBone { .. });
+        let same_shape = self.shape.matches(skeleton, goals, two_bone);
         if same_shape {
             // The structure was validated with this shape: only the values may be bad.
             skeleton.validate_values()?;
@@ -363,10 +379,25 @@ impl Solver {
             return Err(error);
         }
         let settings = &self.resolvable(settings);
+        let two_bone = match settings.method {
+            Method::TwoBone { soft, stretch } => Some((soft, stretch)),
+            _ => None,
+        };
+        if two_bone.is_some() {
+            if let Err(error) = self.find_limbs(skeleton, goals) {
+                self.reset(skeleton);
+                return Err(error);
+            }
+        } else {
+            self.layout.held.clear();
+        }
         // Poles first: the swivel keeps the effector in place, and the iterations then
-        // take up what it changes (the effector's rotation, a clamped limit).
+        // take up what it changes (the effector's rotation, a clamped limit). The
+        // two-bone limb places its elbow itself.
         for (k, goal) in goals.iter().enumerate() {
-            let Some(pole) = goal.pole else { continue };
+            let Some(pole) = goal.pole.filter(|_| two_bone.is_none()) else {
+                continue;
+            };
             let Some(limb) = self.limb_root(skeleton, k, pole.joint) else {
                 self.reset(skeleton);
                 return Err(IkError::InvalidParameter {
@@ -380,6 +411,13 @@ impl Solver {
                 }
                 self.pose.evaluate(skeleton);
             }
+        }
+
+        if let Some((soft, stretch)) = two_bone
+            && let Err(error) = self.pose_limbs(skeleton, goals, soft, stretch, limited)
+        {
+            self.reset(skeleton);
+            return Err(error);
         }
 
         if !same_shape {
@@ -403,7 +441,13 @@ impl Solver {
                     .extend(self.root.iter().map(|r| *r == root));
                 self.select(skeleton, goals);
             }
-            let far = self.aim_goals(goals);
+            let far = match two_bone {
+                Some(_) => {
+                    self.aim_two_bone(goals);
+                    false
+                }
+                None => self.aim_goals(goals),
+            };
             // The real cost before: aiming through a point nearer than the target must
             // not leave the limb farther from the target than it was.
             let start = if far {
@@ -455,6 +499,20 @@ impl Solver {
                     ended = SolveOutcome::Moving;
                 }
             }
+            if two_bone.is_some() {
+                // The errors to report are the real targets'; the limbs met the points
+                // the closed form aimed at, which is all a target out of reach gets.
+                measure(
+                    skeleton,
+                    goals,
+                    &self.pose,
+                    &self.layout.active,
+                    &mut self.errors,
+                );
+                if ended == SolveOutcome::Converged && !self.limbs_reach(goals, settings) {
+                    ended = SolveOutcome::Stalled;
+                }
+            }
             iterations += used;
             outcome = match (outcome, ended) {
                 (SolveOutcome::Stalled, _) | (_, SolveOutcome::Stalled) => SolveOutcome::Stalled,
@@ -467,7 +525,7 @@ impl Solver {
         if self.roots.len() > 1 {
             self.measure_all(skeleton, goals);
         } else if !same_shape {
-            self.shape.record(skeleton, goals);
+            self.shape.record(skeleton, goals, two_bone.is_some());
         }
         let (error, angle_error) = self.largest_errors(goals);
         Ok(SolveReport {
@@ -746,6 +804,87 @@ impl Solver {
             }
         }
         far
+    }
+
+    /// Fills `aimed` with the active goals as a two-bone solve iterates on them: each
+    /// target replaced by the point the closed form aimed at (the target itself, unless
+    /// soft reach, the limb's reach or the stretch limit hold the effector short of it).
+    fn aim_two_bone(&mut self, goals: &[Goal]) {
+        self.aimed.clear();
+        self.aimed.extend_from_slice(goals);
+        self.group_reach = 0.0;
+        for (k, goal) in self.aimed.iter_mut().enumerate() {
+            if self.layout.active[k] {
+                self.group_reach = self.group_reach.max(self.reach[k]);
+                goal.position = self.reaches[k].aimed.into();
+            }
+        }
+    }
+
+    /// Whether every active effector's target is within its limb's reach, or met.
+    fn limbs_reach(&self, goals: &[Goal], settings: &SolveSettings) -> bool {
+        (0..goals.len()).all(|k| {
+            !self.layout.active[k]
+                || self.reaches[k].reachable
+                || self.errors[k].within(&goals[k], settings.tolerance, settings.angular_tolerance)
+        })
+    }
+
+    /// Finds every effector's two-bone limb (see [`Method::TwoBone`]) and holds every
+    /// other joint out of the Jacobian.
+    fn find_limbs(&mut self, skeleton: &Skeleton, goals: &[Goal]) -> Result<(), IkError> {
+        two_bone::limbs(skeleton, &self.layout, goals, &mut self.limbs)?;
+        let held = &mut self.layout.held;
+        held.clear();
+        held.resize(skeleton.joints.len(), true);
+        for limb in &self.limbs {
+            held[limb.upper] = false;
+            held[limb.lower] = false;
+        }
+        Ok(())
+    }
+
+    /// Poses every limb in closed form, clamps the limits and evaluates the pose. A
+    /// stretched limb reaches further: the reaches are measured again.
+    fn pose_limbs(
+        &mut self,
+        skeleton: &mut Skeleton,
+        goals: &[Goal],
+        soft: f32,
+        stretch: f32,
+        limited: bool,
+    ) -> Result<(), IkError> {
+        self.reaches.clear();
+        for (k, goal) in goals.iter().enumerate() {
+            let limb = self.limbs[k];
+            if goal.position_weight == 0.0 {
+                // No position to reach: the limb stays as it is.
+                self.reaches.push(Reach {
+                    aimed: goal.position.into(),
+                    reachable: true,
+                });
+                continue;
+            }
+            let parent = self.pose.parent_world[limb.upper];
+            let reach = two_bone::pose(
+                skeleton,
+                &parent,
+                limb,
+                goal,
+                soft,
+                stretch,
+                &mut self.originals,
+            );
+            self.reaches.push(reach);
+        }
+        if limited {
+            clamp_all(skeleton);
+        }
+        self.pose.evaluate(skeleton);
+        if !self.originals.is_empty() {
+            self.check_bones(skeleton)?;
+        }
+        Ok(())
     }
 
     /// Bends the limb of some effector that is short of a target within its reach out
@@ -1111,6 +1250,10 @@ impl Solver {
     /// Puts the skeleton back as it was when the solve began.
     fn reset(&self, skeleton: &mut Skeleton) {
         set_rotations(skeleton, &self.initial);
+        // Stretched bones back, the last change first.
+        for original in self.originals.iter().rev() {
+            original.restore(skeleton);
+        }
     }
 
     /// The Jacobian of `skeleton`'s current pose towards `goals`, for debug drawing: for
@@ -1125,6 +1268,7 @@ impl Solver {
         self.shape.laid_out = false;
         self.pose.prepare(skeleton);
         self.layout.paths(skeleton);
+        self.layout.held.clear();
         self.layout.active.clear();
         self.layout.active.resize(skeleton.effectors.len(), true);
         self.select(skeleton, goals);

@@ -88,6 +88,7 @@ fn solving_does_not_allocate_once_the_buffers_have_grown() {
         Method::LEVENBERG_MARQUARDT,
         Method::SDLS,
         Method::PSEUDO_INVERSE,
+        Method::TWO_BONE,
     ] {
         for (name, rig) in [
             ("chain", &chain),
