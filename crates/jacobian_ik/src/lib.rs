@@ -6,8 +6,9 @@
 //! [`Goal`]s (a position, optionally the effector's rotation or an aim, a [`Pole`] for
 //! the elbow, weights), with one of the [`Method`]s of Buss (2004) and Buss & Kim (2005):
 //! Jacobian transpose (fixed or adaptive step), pseudo-inverse by SVD, damped least
-//! squares, Levenberg-Marquardt and selectively damped least squares. Joints may carry
-//! [`JointLimits`]. One effector or several, the iteration loop is the same. Units are
+//! squares, Levenberg-Marquardt and selectively damped least squares; or, for arms and
+//! legs, the analytic two-bone limb ([`Method::TwoBone`]: the law of cosines in one step,
+//! with soft reach and stretch). Joints may carry [`JointLimits`]. One effector or several, the iteration loop is the same. Units are
 //! metres and radians; [`fk`] converts the degrees typed in a forward kinematics window.
 //! Types are `glam`'s (0.30, as in Bevy 0.18); `nalgebra` does the decompositions.
 //!
