@@ -567,6 +567,16 @@ pub enum IkMethod {
         /// Largest angle change per iteration, radians, in (0, pi].
         gamma_max: f32,
     },
+    /// The analytic two-bone limb ([`jacobian_ik::Method::TwoBone`]): each effector's
+    /// upper and lower joint posed by the law of cosines in one step, for position goals
+    /// (orientation and aim goals are rejected as invalid).
+    TwoBone {
+        /// Soft reach, a fraction of the limb's reach in [0, 1), 0 for none.
+        soft: f32,
+        /// Largest extra bone length, a fraction in [0, 10], 0 for none. The plugin
+        /// writes rotations only, so a stretched limb is not shown stretched yet: keep 0.
+        stretch: f32,
+    },
 }
 
 impl Default for IkMethod {
@@ -593,6 +603,7 @@ impl From<IkMethod> for Method {
             IkMethod::DampedLeastSquares { lambda } => Method::DampedLeastSquares { lambda },
             IkMethod::LevenbergMarquardt { bias } => Method::LevenbergMarquardt { bias },
             IkMethod::SelectivelyDamped { gamma_max } => Method::SelectivelyDamped { gamma_max },
+            IkMethod::TwoBone { soft, stretch } => Method::TwoBone { soft, stretch },
         }
     }
 }
@@ -606,6 +617,7 @@ impl From<Method> for IkMethod {
             Method::DampedLeastSquares { lambda } => IkMethod::DampedLeastSquares { lambda },
             Method::LevenbergMarquardt { bias } => IkMethod::LevenbergMarquardt { bias },
             Method::SelectivelyDamped { gamma_max } => IkMethod::SelectivelyDamped { gamma_max },
+            Method::TwoBone { soft, stretch } => IkMethod::TwoBone { soft, stretch },
         }
     }
 }

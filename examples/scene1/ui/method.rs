@@ -27,6 +27,8 @@ fn method_index(method: &IkMethod) -> usize {
         IkMethod::DampedLeastSquares { .. } => 3,
         IkMethod::LevenbergMarquardt { .. } => 4,
         IkMethod::SelectivelyDamped { .. } => 5,
+        // Set in code only: no button is selected.
+        IkMethod::TwoBone { .. } => METHODS.len(),
     }
 }
 
@@ -84,7 +86,7 @@ impl MethodMemory {
             IkMethod::SelectivelyDamped { gamma_max } => {
                 self.gamma_max_degrees = gamma_max.to_degrees()
             }
-            IkMethod::AdaptiveTranspose => {}
+            IkMethod::AdaptiveTranspose | IkMethod::TwoBone { .. } => {}
         }
     }
 }
@@ -175,6 +177,13 @@ fn parameter(ui: &mut egui::Ui, method: &mut IkMethod) {
         IkMethod::AdaptiveTranspose => {
             ui.label("alpha");
             ui.label("adaptive (Buss)");
+        }
+        IkMethod::TwoBone { soft, stretch } => {
+            ui.label("soft (of the reach)");
+            ui.add(egui::DragValue::new(soft).speed(0.005).range(0.0..=0.5));
+            ui.end_row();
+            ui.label("stretch (extra length)");
+            ui.add(egui::DragValue::new(stretch).speed(0.005).range(0.0..=1.0));
         }
     }
     ui.end_row();
