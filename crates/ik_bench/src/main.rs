@@ -3,7 +3,7 @@
 //! ```text
 //! cargo run --release -p ik_bench -- all          # everything, a few minutes
 //! cargo run --release -p ik_bench -- all --smoke  # a few targets and frames (CI)
-//! cargo run --release -p ik_bench -- kernel | convergence | tree | peers | scale | scale-trees | frame-MM [--threads N]
+//! cargo run --release -p ik_bench -- kernel | convergence | tree | two-bone | peers | scale | scale-trees | frame-MM [--threads N]
 //! ```
 //!
 //! Timing: every figure is the median of many samples after a warm-up, with the 10th
@@ -18,6 +18,7 @@ mod rapier;
 mod scale;
 mod svg;
 mod tree;
+mod two_bone;
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -66,6 +67,7 @@ fn main() {
         "kernel" => kernel(&options),
         "convergence" => convergence(&options),
         "tree" => tree::run(&options),
+        "two-bone" => two_bone::run(&options),
         "scale" => scale::run(&options, scale::Kind::Chains),
         "scale-trees" => scale::run(&options, scale::Kind::Trees),
         "peers" => peers::run(&options),
@@ -81,6 +83,7 @@ fn main() {
             kernel(&options);
             convergence(&options);
             tree::run(&options);
+            two_bone::run(&options);
             peers::run(&options);
             scale::run(&options, scale::Kind::Chains);
             scale::run(&options, scale::Kind::Trees);
@@ -89,7 +92,7 @@ fn main() {
         }
         other => {
             eprintln!(
-                "unknown mode {other}: kernel, convergence, tree, peers, scale, scale-trees, frame-MM or all"
+                "unknown mode {other}: kernel, convergence, tree, two-bone, peers, scale, scale-trees, frame-MM or all"
             );
             std::process::exit(2);
         }
