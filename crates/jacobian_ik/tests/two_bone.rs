@@ -64,6 +64,11 @@ fn reachable_targets_are_met_in_one_step_with_no_iteration() {
         (JointModel::Ball, JointModel::Ball),
         (JointModel::Adaptive, JointModel::Adaptive),
         (JointModel::Ball, JointModel::Hinge { axis: Vec3::X }),
+        // A planar limb: the hip only turns the leg in its plane.
+        (
+            JointModel::Hinge { axis: Vec3::X },
+            JointModel::Hinge { axis: Vec3::X },
+        ),
     ] {
         let rest = leg(base, hip, knee);
         let mut solver = Solver::default();
@@ -926,6 +931,104 @@ proptest! {
         if with_pole && towards.length() > 0.8f32.sin() * (pole - hip).length() {
             let elbow = reject(solved.joint_positions()[1] - hip, axis);
             prop_assert!(elbow.dot(towards) > 0.0, "elbow {} vs pole {}", elbow, towards);
+        }
+    }
+}
+
+fn vec3(range: f32) -> impl Strategy<Value = Vec3> {
+    (-range..range, -range..range, -range..range).prop_map(|(x, y, z)| Vec3::new(x, y, z))
+}
+
+/// A random chain of one to six joints of any model, any rotation, some with a
+/// (non-uniform) scale, on a base that may be mirrored.
+fn random_chain() -> impl Strategy<Value = Skeleton> {
+    let model = prop_oneof![
+        Just(JointModel::Adaptive),
+        Just(JointModel::Ball),
+        vec3(1.0).prop_map(|axis| JointModel::Hinge {
+            axis: axis.try_normalize().unwrap_or(Vec3::X)
+        }),
+    ];
+    let joint = (
+        vec3(0.5),
+        vec3(1.0),
+        -3.1f32..3.1,
+        model,
+        prop::option::weighted(0.2, vec3(1.0)),
+    )
+        .prop_map(|(translation, axis, angle, model, scale)| {
+            let rotation = Quat::from_axis_angle(axis.try_normalize().unwrap_or(Vec3::Y), angle);
+            let joint = Joint::new(translation, model).with_rotation(rotation);
+            match scale {
+                Some(scale) => joint.with_scale(scale.abs() + Vec3::splat(0.2)),
+                None => joint,
+            }
+        });
+    (
+        prop::collection::vec(joint, 1..7),
+        vec3(0.3),
+        vec3(2.0),
+        0usize..4,
+    )
+        .prop_map(|(joints, effector, origin, mirror)| {
+            let mut flip = Vec3::ONE;
+            if mirror < 3 {
+                flip[mirror] = -1.0;
+            }
+            let base = Affine3A::from_translation(origin) * Affine3A::from_scale(flip);
+            joints
+                .into_iter()
+                .fold(
+                    Chain::new(base, effector + Vec3::X * 0.05),
+                    Chain::with_joint,
+                )
+                .build()
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(512))]
+
+    /// Whatever the chain, target, pole, soft reach and stretch: no panic, no
+    /// non-finite rotation, a truthful report, and a rejected solve leaves the chain as
+    /// it was (stretched bones included).
+    #[test]
+    fn two_bone_solves_of_any_chain_are_safe_and_truthful(
+        chain in random_chain(),
+        target in vec3(4.0),
+        pole in prop::option::of(vec3(4.0)),
+        soft in prop_oneof![Just(0.0f32), 0.0f32..0.99],
+        stretch in prop_oneof![Just(0.0f32), 0.0f32..2.0],
+        iterations in 1u32..30,
+    ) {
+        let mut goal = Goal::position(target);
+        if let Some(pole) = pole {
+            goal = goal.with_pole(pole, 1.min(chain.joints.len() - 1));
+        }
+        let settings = SolveSettings {
+            method: Method::TwoBone { soft, stretch },
+            max_iterations: iterations,
+            ..SolveSettings::default()
+        };
+        let mut solved = chain.clone();
+        match Solver::default().solve(&mut solved, &[goal], &settings) {
+            Ok(report) => {
+                for joint in &solved.joints {
+                    prop_assert!(joint.rotation.is_finite() && joint.rotation.is_normalized());
+                }
+                let reached = solved.effector_position(0).distance(target);
+                prop_assert!((reached - report.error).abs() <= 1e-4 * reached.max(1.0));
+                prop_assert!(report.iterations <= iterations);
+                if report.outcome == SolveOutcome::Converged && soft == 0.0 && stretch == 0.0 {
+                    prop_assert!(reached <= settings.tolerance * 1.001 + 1e-6, "{}", reached);
+                }
+                if stretch == 0.0 {
+                    for (joint, original) in solved.joints.iter().zip(&chain.joints) {
+                        prop_assert_eq!(joint.translation, original.translation);
+                    }
+                }
+            }
+            Err(error) => prop_assert_eq!(&solved, &chain, "{}", error),
         }
     }
 }
