@@ -90,6 +90,19 @@ impl IkDriven {
 }
 
 impl IkCache {
+    /// The input rotation of `joint` (see [`IkSettings::weight`]) when it holds `held`:
+    /// the one stored for it if it still holds what the last solve wrote, else `held`.
+    ///
+    /// [`IkSettings::weight`]: crate::IkSettings::weight
+    pub(crate) fn input_rotation(&self, joint: Entity, held: Quat) -> Quat {
+        match self.entities.iter().position(|entity| *entity == joint) {
+            Some(index) if self.stored && self.written.get(index) == Some(&held) => {
+                self.input[index]
+            }
+            _ => held.normalize(),
+        }
+    }
+
     /// The joint entities of the last solve, every parent before its children (root
     /// first for a chain).
     pub fn joints(&self) -> &[Entity] {

@@ -187,6 +187,10 @@ fn pose(
         cache.stored = true;
     }
     cache.held.clear();
+    // The closed-form limb solves from the input pose too: the same target and pole
+    // then give the same pose, whatever the last frame did.
+    let from_input = settings.repeatable
+        || matches!(settings.method, crate::components::IkMethod::TwoBone { .. });
     for (index, &entity) in cache.entities.iter().enumerate() {
         let (transform, parent, driver) = hierarchy
             .local_driven(entity)
@@ -225,7 +229,7 @@ fn pose(
         if !kept {
             cache.input[index] = joint.rotation;
         }
-        if settings.repeatable {
+        if from_input {
             joint.rotation = cache.input[index];
         } else if kept {
             joint.rotation = cache.solved[index];

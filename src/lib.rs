@@ -81,6 +81,7 @@ mod debug;
 mod events;
 pub mod fk;
 mod gather;
+mod ground;
 mod hierarchy;
 pub mod kyle;
 mod named;
@@ -97,6 +98,10 @@ pub use components::{
 pub use debug::{KinematicsDebugPlugin, KinematicsGizmos};
 pub use events::IkStateChanged;
 pub use fk::{FkController, FkJoint};
+#[cfg(feature = "mesh-ground")]
+#[cfg_attr(docsrs, doc(cfg(feature = "mesh-ground")))]
+pub use ground::MeshGround;
+pub use ground::{GroundCast, GroundHit, IkFoot, IkGrounding, IkGroundingPlugin};
 pub use hierarchy::IkHierarchy;
 /// The engine-independent solver this plugin runs.
 pub use jacobian_ik;

@@ -1,0 +1,474 @@
+//! Feet on uneven ground, headless: a ground of known heights and normals (a ray cast
+//! written for the test, as a physics engine's would be plugged in), the robot's legs as
+//! chains reaching for the targets the grounding moves.
+
+mod common;
+
+use std::time::Duration;
+
+use bevy::ecs::system::SystemParam;
+use bevy::prelude::*;
+use bevy::time::TimeUpdateStrategy;
+use bevy_jacobian_ik::jacobian_ik::rigs;
+use bevy_jacobian_ik::kyle::KyleSkeleton;
+use bevy_jacobian_ik::prelude::*;
+use bevy_jacobian_ik::{GroundCast, GroundHit, IkFoot, IkGrounding, IkGroundingPlugin};
+
+/// The ground: `height` under each point, with the plane's `normal` (a step is two
+/// levels, a slope one tilted plane through the origin).
+#[derive(Resource, Clone, Copy)]
+enum Terrain {
+    /// Ground at `right` under x < 0 (the robot's right foot), at `left` elsewhere.
+    Step { right: f32, left: f32 },
+    /// The plane through (0, `height`, 0) with this normal.
+    Slope { height: f32, normal: Vec3 },
+}
+
+impl Terrain {
+    /// The ground under `origin` along `direction` (straight down here), within `max`.
+    fn hit(&self, origin: Vec3, direction: Dir3, max: f32) -> Option<GroundHit> {
+        let (point_on, normal) = match *self {
+            Terrain::Step { right, left } => {
+                let height = if origin.x < 0.0 { right } else { left };
+                (Vec3::new(0.0, height, 0.0), Vec3::Y)
+            }
+            Terrain::Slope { height, normal } => (Vec3::new(0.0, height, 0.0), normal.normalize()),
+        };
+        let along = direction.dot(normal);
+        if along.abs() < 1e-6 {
+            return None;
+        }
+        let distance = (point_on - origin).dot(normal) / along;
+        (0.0..=max).contains(&distance).then(|| GroundHit {
+            point: origin + direction * distance,
+            normal,
+        })
+    }
+
+    /// The height of the ground under (x, z).
+    fn height(&self, x: f32, z: f32) -> f32 {
+        self.hit(Vec3::new(x, 100.0, z), Dir3::NEG_Y, 1000.0)
+            .unwrap()
+            .point
+            .y
+    }
+}
+
+#[derive(SystemParam)]
+struct TestGround<'w> {
+    terrain: Res<'w, Terrain>,
+}
+
+impl GroundCast for TestGround<'static> {
+    fn cast(
+        caster: &mut TestGround<'_>,
+        _character: Entity,
+        origin: Vec3,
+        direction: Dir3,
+        max_distance: f32,
+    ) -> Option<GroundHit> {
+        caster.terrain.hit(origin, direction, max_distance)
+    }
+}
+
+/// The ankle's height above the sole in the rest pose (the skeleton table's).
+const ANKLE: f32 = 0.11;
+
+struct Standing {
+    app: App,
+    skeleton: KyleSkeleton,
+    robot: Entity,
+    legs: [Entity; 2],
+}
+
+impl Standing {
+    fn joint(&self, name: &str) -> Entity {
+        self.skeleton.joint(name).unwrap()
+    }
+
+    fn grounding(&self) -> &IkGrounding {
+        self.app.world().get::<IkGrounding>(self.robot).unwrap()
+    }
+
+    fn world(&self, entity: Entity) -> GlobalTransform {
+        *self.app.world().get::<GlobalTransform>(entity).unwrap()
+    }
+
+    /// The sole of each foot (right, left) and the sole's normal, rendered.
+    fn soles(&self) -> [(Vec3, Vec3); 2] {
+        ["Right_Ankle_Joint_01", "Left_Ankle_Joint_01"].map(|name| {
+            let ankle = self.world(self.joint(name));
+            (
+                ankle.transform_point(Vec3::new(0.0, -ANKLE, 0.0)),
+                ankle.rotation() * Vec3::Y,
+            )
+        })
+    }
+
+    fn run(&mut self, frames: u32) {
+        for _ in 0..frames {
+            self.app.update();
+        }
+    }
+}
+
+/// The robot standing on `terrain`, its legs as chains (thigh, knee, ankle; the sole
+/// reaching for a target with the ground's tilt; the knee a hinge that bends forward) and its
+/// `Root` grounded, set up by `grounding`; 60 frames a second.
+fn standing(terrain: Terrain, grounding: impl FnOnce(&mut IkGrounding)) -> Standing {
+    let mut app = common::app();
+    app.add_plugins(IkGroundingPlugin::<TestGround>::default())
+        .insert_resource(terrain)
+        .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f32(
+            1.0 / 60.0,
+        )));
+    let world = app.world_mut();
+    let (robot, skeleton) = common::spawn_robot(world, Transform::default());
+    let mut feet = Vec::new();
+    let mut legs = [Entity::PLACEHOLDER; 2];
+    for (index, side) in ["Right", "Left"].into_iter().enumerate() {
+        let joint = |part: &str| skeleton.joint(&format!("{side}_{part}_Joint_01")).unwrap();
+        let (thigh, knee, ankle) = (joint("Thigh"), joint("Knee"), joint("Ankle"));
+        let target = world.spawn(Transform::default()).id();
+        // The knee bends forward only, about its X axis.
+        world.entity_mut(knee).insert((
+            IkJoint::new(IkJointModel::Hinge { axis: Vec3::X }),
+            IkJointLimits::hinge(0.0, 2.4),
+        ));
+        let sole = Vec3::new(0.0, -ANKLE, 0.0);
+        let leg = world
+            .spawn(
+                IkChain::new(vec![thigh, knee, ankle], ankle, target)
+                    .with_effector_offset(sole)
+                    .with_orientation(IkOrientation::MatchTarget { weight: 0.5 })
+                    .with_method(IkMethod::LevenbergMarquardt { bias: 0.01 })
+                    .with_iterations(60)
+                    .with_joint_model(IkJointModel::Ball),
+            )
+            .id();
+        legs[index] = leg;
+        feet.push(IkFoot {
+            leg,
+            ankle,
+            target,
+            sole,
+        });
+    }
+    let mut ground = IkGrounding::new(skeleton.joint("Root").unwrap(), feet);
+    grounding(&mut ground);
+    world.entity_mut(robot).insert(ground);
+    Standing {
+        app,
+        skeleton,
+        robot,
+        legs,
+    }
+}
+
+/// The Root joint's rest translation (the skeleton table's).
+fn root_rest(standing: &Standing) -> Vec3 {
+    rigs::kyle_joint("Root").unwrap().rest_position + standing.world(standing.robot).translation()
+}
+
+#[test]
+fn feet_stand_on_a_step_and_the_pelvis_drops_for_the_lower_one() {
+    // The right foot's ground 8 cm lower than the left's, the left's 3 cm up.
+    let terrain = Terrain::Step {
+        right: -0.08,
+        left: 0.03,
+    };
+    let mut standing = standing(terrain, |_| {});
+    standing.run(90);
+    // By hand: the lowest foot needs the pelvis 8 cm down.
+    let root = standing.world(standing.joint("Root")).translation();
+    assert!(
+        (root - (root_rest(&standing) - Vec3::Y * 0.08)).length() < 1e-4,
+        "{root}"
+    );
+    assert!((standing.grounding().pelvis_offset() + 0.08).abs() < 1e-5);
+    for (sole, normal) in standing.soles() {
+        let ground = terrain.height(sole.x, sole.z);
+        assert!((sole.y - ground).abs() < 1e-3, "sole {sole} over {ground}");
+        assert!(normal.angle_between(Vec3::Y).to_degrees() < 2.0);
+    }
+    for leg in standing.legs {
+        let status = standing.app.world().get::<IkStatus>(leg).unwrap();
+        assert_eq!(status.state, IkState::Converged, "{status:?}");
+    }
+}
+
+#[test]
+fn feet_on_a_slope_turn_to_its_normal_and_stand_still() {
+    let normal = Vec3::new(0.0, 1.0, -0.2).normalize(); // rising towards +z, 11 degrees
+    let terrain = Terrain::Slope {
+        height: -0.02,
+        normal,
+    };
+    let mut standing = standing(terrain, |_| {});
+    standing.run(90);
+    for leg in standing.legs {
+        let status = standing.app.world().get::<IkStatus>(leg).unwrap();
+        assert_eq!(status.state, IkState::Converged, "{status:?}");
+    }
+    let soles = standing.soles();
+    for (sole, sole_normal) in soles {
+        let ground = terrain.height(sole.x, sole.z);
+        assert!((sole.y - ground).abs() < 1e-3, "sole {sole} over {ground}");
+        let off = sole_normal.angle_between(normal).to_degrees();
+        assert!(off < 2.0, "the sole is {off} degrees off the slope");
+    }
+    // By hand, from the skeleton table: each foot's ground under its rest sole, the
+    // ankle over the tilted sole, and the drop that brings that ankle as close to the
+    // thigh as the rest pose has it (or 0.98 of the bones' length, if that is more);
+    // the pelvis takes the lowest.
+    let at = |name: &str| rigs::kyle_joint(name).unwrap().rest_position;
+    let tilt = Quat::from_rotation_arc(Vec3::Y, normal);
+    let mut by_hand = 0.0f32;
+    for side in ["Right", "Left"] {
+        let [thigh, knee, ankle] =
+            ["Thigh", "Knee", "Ankle"].map(|part| at(&format!("{side}_{part}_Joint_01")));
+        let sole = ankle - Vec3::Y * ANKLE;
+        let ground = terrain.height(sole.x, sole.z);
+        let ankle_at = Vec3::new(sole.x, ground, sole.z) + tilt * (Vec3::Y * ANKLE);
+        let reach =
+            (0.98 * (thigh.distance(knee) + knee.distance(ankle))).max(thigh.distance(ankle));
+        // |ankle_at - thigh - y d| = reach, the larger root.
+        let v = ankle_at - thigh;
+        let d = v.y + (v.y * v.y - (v.length_squared() - reach * reach)).sqrt();
+        by_hand = by_hand.min(ground.min(d));
+    }
+    let offset = standing.grounding().pelvis_offset();
+    assert!((offset - by_hand).abs() < 1e-4, "{offset} vs {by_hand}");
+    let root = standing.world(standing.joint("Root")).translation();
+    assert!((root - (root_rest(&standing) + Vec3::Y * by_hand)).length() < 1e-4);
+
+    // 100 frames standing still: nothing moves.
+    let joints: Vec<Entity> = standing.skeleton.joints().map(|(_, e)| e).collect();
+    let pose = |standing: &Standing| -> Vec<Transform> {
+        joints
+            .iter()
+            .map(|e| *standing.app.world().get::<Transform>(*e).unwrap())
+            .collect()
+    };
+    let before = pose(&standing);
+    for frame in 0..100 {
+        standing.run(1);
+        let now = pose(&standing);
+        for (a, b) in before.iter().zip(&now) {
+            assert!(
+                a.translation.distance(b.translation) < 1e-6
+                    && a.rotation.angle_between(b.rotation) < 1e-5,
+                "frame {frame}: {a:?} became {b:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_steep_slope_tilts_the_feet_at_most_max_tilt() {
+    let normal = Vec3::new(0.6, 1.0, 0.0).normalize(); // 31 degrees
+    let terrain = Terrain::Slope {
+        height: 0.0,
+        normal,
+    };
+    let mut standing = standing(terrain, |grounding| grounding.max_tilt = 0.3);
+    standing.run(90);
+    for (_, sole_normal) in standing.soles() {
+        let tilt = sole_normal.angle_between(Vec3::Y);
+        assert!((tilt - 0.3).abs() < 0.035, "tilted {tilt} rad");
+        // Towards the slope's normal.
+        assert!(sole_normal.x > 0.0);
+    }
+}
+
+#[test]
+fn feet_over_nothing_follow_the_animation_and_the_pelvis_stays() {
+    // Ground 2 m down: beyond the rays (the character jumped off a ledge).
+    let terrain = Terrain::Step {
+        right: -2.0,
+        left: -2.0,
+    };
+    let mut standing = standing(terrain, |_| {});
+    let rest: Vec<Quat> = standing
+        .legs
+        .iter()
+        .flat_map(|_| ["Right", "Left"])
+        .take(2)
+        .flat_map(|side| {
+            ["Thigh", "Knee", "Ankle"].map(|part| {
+                let joint = standing.joint(&format!("{side}_{part}_Joint_01"));
+                standing
+                    .app
+                    .world()
+                    .get::<Transform>(joint)
+                    .unwrap()
+                    .rotation
+            })
+        })
+        .collect();
+    standing.run(30);
+    assert!(!standing.grounding().grounded(0) && !standing.grounding().grounded(1));
+    assert_eq!(standing.grounding().pelvis_offset(), 0.0);
+    let root = standing.world(standing.joint("Root")).translation();
+    assert!(root.distance(root_rest(&standing)) < 1e-6);
+    let now: Vec<Quat> = ["Right", "Left"]
+        .into_iter()
+        .flat_map(|side| {
+            ["Thigh", "Knee", "Ankle"].map(|part| {
+                let joint = standing.joint(&format!("{side}_{part}_Joint_01"));
+                standing
+                    .app
+                    .world()
+                    .get::<Transform>(joint)
+                    .unwrap()
+                    .rotation
+            })
+        })
+        .collect();
+    for (a, b) in rest.iter().zip(&now) {
+        assert!(a.angle_between(*b) < 1e-3, "{a:?} became {b:?}");
+    }
+}
+
+#[test]
+fn a_step_down_is_taken_smoothly() {
+    let mut standing = standing(
+        Terrain::Step {
+            right: 0.0,
+            left: 0.0,
+        },
+        |grounding| {
+            grounding.smoothing = 0.1;
+        },
+    );
+    standing.run(10);
+    assert_eq!(standing.grounding().pelvis_offset(), 0.0);
+    // The ground under the right foot drops 10 cm at once.
+    standing.app.insert_resource(Terrain::Step {
+        right: -0.1,
+        left: 0.0,
+    });
+    let mut last = 0.0;
+    for frame in 0..60 {
+        standing.run(1);
+        let offset = standing.grounding().pelvis_offset();
+        // Each frame a part of the way (1 - e^(-1/6) of what is left), never past.
+        let expected = -0.1 * (1.0 - (-(frame + 1) as f32 / 6.0).exp());
+        assert!(
+            (offset - expected).abs() < 1e-4,
+            "frame {frame}: {offset} vs {expected}"
+        );
+        assert!(offset <= last && offset >= -0.1);
+        last = offset;
+    }
+}
+
+#[test]
+fn disabled_grounding_puts_the_pelvis_back() {
+    let mut standing = standing(
+        Terrain::Step {
+            right: -0.1,
+            left: 0.0,
+        },
+        |_| {},
+    );
+    standing.run(30);
+    assert!(standing.grounding().pelvis_offset() < -0.09);
+    standing
+        .app
+        .world_mut()
+        .get_mut::<IkGrounding>(standing.robot)
+        .unwrap()
+        .enabled = false;
+    standing.run(1);
+    let root = standing.world(standing.joint("Root")).translation();
+    assert!(root.distance(root_rest(&standing)) < 1e-6);
+}
+
+#[test]
+fn mesh_ground_finds_the_floor_under_the_feet_and_not_the_robots_own_meshes() {
+    use bevy::camera::primitives::MeshAabb;
+    use bevy_jacobian_ik::MeshGround;
+
+    let mut app = common::app();
+    app.add_plugins((
+        bevy::asset::AssetPlugin::default(),
+        IkGroundingPlugin::<MeshGround>::default(),
+    ))
+    .init_asset::<Mesh>();
+    let world = app.world_mut();
+    // A floor whose top is 6 cm below the robot's feet, and a box on the right ankle
+    // (the robot's own mesh, which a ray from above would meet first).
+    let floor = Mesh::from(Cuboid::new(4.0, 0.1, 4.0));
+    let shoe = Mesh::from(Cuboid::new(0.1, 0.05, 0.2));
+    let aabbs = [floor.compute_aabb().unwrap(), shoe.compute_aabb().unwrap()];
+    let mut meshes = world.resource_mut::<Assets<Mesh>>();
+    let (floor, shoe) = (meshes.add(floor), meshes.add(shoe));
+    world.spawn((
+        Mesh3d(floor),
+        Transform::from_xyz(0.0, -0.11, 0.0),
+        aabbs[0],
+        // What a renderer adds to every mesh (the ray cast reads it).
+        Visibility::default(),
+    ));
+    let (robot, skeleton) = common::spawn_robot(world, Transform::default());
+    let ankle = skeleton.joint("Right_Ankle_Joint_01").unwrap();
+    world.spawn((
+        Mesh3d(shoe),
+        Transform::default(),
+        aabbs[1],
+        ChildOf(ankle),
+    ));
+    let mut feet = Vec::new();
+    for side in ["Right", "Left"] {
+        let joint = |part: &str| skeleton.joint(&format!("{side}_{part}_Joint_01")).unwrap();
+        let target = world.spawn(Transform::default()).id();
+        let sole = Vec3::new(0.0, -ANKLE, 0.0);
+        world.entity_mut(joint("Knee")).insert((
+            IkJoint::new(IkJointModel::Hinge { axis: Vec3::X }),
+            IkJointLimits::hinge(0.0, 2.4),
+        ));
+        let leg = world
+            .spawn(
+                IkChain::new(
+                    vec![joint("Thigh"), joint("Knee"), joint("Ankle")],
+                    joint("Ankle"),
+                    target,
+                )
+                .with_effector_offset(sole)
+                .with_orientation(IkOrientation::MatchTarget { weight: 0.5 })
+                .with_iterations(60)
+                .with_joint_model(IkJointModel::Ball),
+            )
+            .id();
+        feet.push(IkFoot {
+            leg,
+            ankle: joint("Ankle"),
+            target,
+            sole,
+        });
+    }
+    world
+        .entity_mut(robot)
+        .insert(IkGrounding::new(skeleton.joint("Root").unwrap(), feet).with_smoothing(0.0));
+    // Propagate once so the meshes' global transforms are where they stand.
+    for _ in 0..5 {
+        app.update();
+    }
+    let grounding = app.world().get::<IkGrounding>(robot).unwrap();
+    assert!(grounding.grounded(0) && grounding.grounded(1));
+    assert!(
+        (grounding.pelvis_offset() + 0.06).abs() < 1e-4,
+        "{}",
+        grounding.pelvis_offset()
+    );
+    for side in ["Right", "Left"] {
+        let ankle = skeleton.joint(&format!("{side}_Ankle_Joint_01")).unwrap();
+        let sole = app
+            .world()
+            .get::<GlobalTransform>(ankle)
+            .unwrap()
+            .transform_point(Vec3::new(0.0, -ANKLE, 0.0));
+        assert!((sole.y + 0.06).abs() < 1e-3, "{side} sole at {sole}");
+    }
+}
