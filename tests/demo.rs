@@ -21,7 +21,7 @@ use bevy::app::AppExit;
 
 /// Set in the child processes: which scripted session to run.
 const MODE: &str = "SCENE1_SMOKE_MODE";
-const MODES: [&str; 2] = ["coursework", "both-hands"];
+const MODES: [&str; 3] = ["coursework", "both-hands", "terrain"];
 
 fn main() -> ExitCode {
     // Test harness flags (`--nocapture`, filters) are accepted and ignored.
@@ -73,6 +73,7 @@ fn run(mode: &str) -> ExitCode {
         smoke_test: Some(screenshot.clone()),
         both_hands: mode == "both-hands",
         look: mode == "both-hands",
+        terrain: mode == "terrain",
         ..Default::default()
     })
     .run();

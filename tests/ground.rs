@@ -385,6 +385,7 @@ fn disabled_grounding_puts_the_pelvis_back() {
     assert!(root.distance(root_rest(&standing)) < 1e-6);
 }
 
+#[cfg(feature = "mesh-ground")]
 #[test]
 fn mesh_ground_finds_the_floor_under_the_feet_and_not_the_robots_own_meshes() {
     use bevy::camera::primitives::MeshAabb;
@@ -413,12 +414,7 @@ fn mesh_ground_finds_the_floor_under_the_feet_and_not_the_robots_own_meshes() {
     ));
     let (robot, skeleton) = common::spawn_robot(world, Transform::default());
     let ankle = skeleton.joint("Right_Ankle_Joint_01").unwrap();
-    world.spawn((
-        Mesh3d(shoe),
-        Transform::default(),
-        aabbs[1],
-        ChildOf(ankle),
-    ));
+    world.spawn((Mesh3d(shoe), Transform::default(), aabbs[1], ChildOf(ankle)));
     let mut feet = Vec::new();
     for side in ["Right", "Left"] {
         let joint = |part: &str| skeleton.joint(&format!("{side}_{part}_Joint_01")).unwrap();

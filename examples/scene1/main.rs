@@ -6,23 +6,26 @@
 //! gizmo, so the hand is on the sphere in the frame it moves).
 //!
 //! ```text
-//! cargo run --example scene1 --features debug-draw
-//! cargo run --example scene1 --features debug-draw -- --method dls --draw-all
-//! cargo run --example scene1 --features debug-draw -- --smoke-test docs/scene1.png
+//! cargo run --example scene1 --features debug-draw,mesh-ground
+//! cargo run --example scene1 --features debug-draw,mesh-ground -- --method dls --draw-all
+//! cargo run --example scene1 --features debug-draw,mesh-ground -- --smoke-test docs/scene1.png
 //! ```
 //!
 //! Flags: `--method NAME` starts with another method (`transpose`, `adaptive-transpose`,
 //! `pinv`, `dls`, `sdls` or `lm`, the default); `--draw-all` with every debug drawing
 //! on; `--goals` with joint limits, the orientation goal and the elbow pole on;
 //! `--both-hands` with the left hand reaching for the blue sphere too; `--look` with the
-//! head looking at the white sphere. `--smoke-test PATH` runs a scripted session (the
+//! head looking at the white sphere; `--terrain` with the steps and the slope shown, the
+//! feet planted on them and the arrow keys walking the robot. `--smoke-test PATH` runs a scripted session (the
 //! sphere moves along a path, with `--both-hands` the blue one too; FK angles are typed
 //! and Rotate is pressed; the wheel is turned beside and over the Kinematics window; the
 //! sphere is dragged with the gizmo), checks the result, saves a screenshot to PATH and
 //! exits; `tests/demo.rs` runs it in CI.
 //!
 //! The Kinematics window's "Both hands" switch gives the left hand its own target: both
-//! arms are then solved together by one `IkTree`, sharing the ribs when they lean. The
+//! arms are then solved together by one `IkTree`, sharing the ribs when they lean. Its
+//! "Terrain" switch shows two steps and a slope on the robot's right: the arrow keys walk
+//! the robot over them, and an `IkGrounding` keeps both feet on the ground. The
 //! window's switches are the `DemoMode` resource, which the inspector shows too.
 
 mod after_gizmo;
@@ -32,6 +35,7 @@ mod hands;
 mod mode;
 mod robot;
 mod smoke;
+mod terrain;
 mod ui;
 
 use std::path::PathBuf;
@@ -82,6 +86,8 @@ pub struct DemoOptions {
     pub both_hands: bool,
     /// Start with the head looking at the white sphere (`--look`).
     pub look: bool,
+    /// Start with the terrain on (`--terrain`).
+    pub terrain: bool,
 }
 
 impl DemoOptions {
@@ -113,6 +119,7 @@ impl DemoOptions {
             goals: args.iter().any(|a| a == "--goals"),
             both_hands: args.iter().any(|a| a == "--both-hands"),
             look: args.iter().any(|a| a == "--look"),
+            terrain: args.iter().any(|a| a == "--terrain"),
         }
     }
 
@@ -124,6 +131,7 @@ impl DemoOptions {
             pole: self.goals,
             both_hands: self.both_hands,
             look: self.look,
+            terrain: self.terrain,
             ..default()
         }
     }
@@ -147,6 +155,7 @@ pub fn build_app(options: DemoOptions) -> App {
         after_gizmo::KinematicsAfterGizmoPlugin,
         KinematicsDebugPlugin,
         camera::OrbitCameraPlugin,
+        terrain::TerrainPlugin,
         ui::UiPlugin,
     ))
     .insert_resource(GizmoOptions {
@@ -188,6 +197,7 @@ pub fn build_app(options: DemoOptions) -> App {
             screenshot,
             both_hands: options.both_hands,
             look: options.look,
+            terrain: options.terrain,
         });
     }
     app
@@ -197,6 +207,14 @@ pub fn build_app(options: DemoOptions) -> App {
 fn main() {
     build_app(DemoOptions::from_args()).run();
 }
+
+/// Where the camera starts: the robot's upper body, the sphere and the arms.
+pub const START_CAMERA: OrbitCamera = OrbitCamera {
+    focus: Vec3::new(-0.12, 1.05, 0.0),
+    radius: 2.4,
+    yaw: -0.35,
+    pitch: 0.12,
+};
 
 /// The method the chain starts with, from the command line.
 #[derive(Resource)]
@@ -208,12 +226,7 @@ fn setup_stage(
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<StandardMaterial>>,
 ) {
-    let orbit = OrbitCamera {
-        focus: Vec3::new(-0.12, 1.05, 0.0),
-        radius: 2.4,
-        yaw: -0.35,
-        pitch: 0.12,
-    };
+    let orbit = START_CAMERA;
     commands.spawn((
         Name::new("Camera"),
         Camera3d::default(),
@@ -250,7 +263,8 @@ fn setup_robot(
     mut materials: ResMut<Assets<StandardMaterial>>,
     start: Res<StartMethod>,
 ) {
-    let skeleton = robot::spawn_robot(&mut commands, &mut meshes, &mut materials);
+    let (robot, skeleton) = robot::spawn_robot(&mut commands, &mut meshes, &mut materials);
+    terrain::spawn_terrain(&mut commands, &mut meshes, &mut materials, &skeleton, robot);
     let mut sphere = |radius: f32, color: Color, emissive: LinearRgba| {
         (
             Mesh3d(meshes.add(Sphere::new(radius).mesh().uv(32, 18))),

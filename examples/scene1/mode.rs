@@ -32,6 +32,9 @@ pub struct DemoMode {
     pub lean: bool,
     /// The head looks at the white sphere (`--look`).
     pub look: bool,
+    /// The steps and the slope are shown, the feet planted on them, and the arrow keys
+    /// walk the robot (`--terrain`).
+    pub terrain: bool,
 }
 
 /// The scene as `setup` spawns it: every switch off, the ribs free to lean.
@@ -44,6 +47,7 @@ impl Default for DemoMode {
             both_hands: false,
             lean: true,
             look: false,
+            terrain: false,
         }
     }
 }

@@ -24,12 +24,13 @@ fn rest(name: &str) -> Vec3 {
     kyle_joint(name).expect("a Kyle joint").rest_position
 }
 
-/// Spawns the robot under a new entity at the origin and returns its skeleton.
+/// Spawns the robot under a new entity at the origin and returns that entity and the
+/// skeleton.
 pub fn spawn_robot(
     commands: &mut Commands,
     meshes: &mut Assets<Mesh>,
     materials: &mut Assets<StandardMaterial>,
-) -> KyleSkeleton {
+) -> (Entity, KyleSkeleton) {
     let robot = commands
         .spawn((
             Name::new("Robot"),
@@ -78,7 +79,7 @@ pub fn spawn_robot(
         dress.leg(side);
         dress.hand(side);
     }
-    skeleton
+    (robot, skeleton)
 }
 
 struct Dresser<'a, 'w, 's> {

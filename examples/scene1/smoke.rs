@@ -19,11 +19,12 @@ use bevy_jacobian_ik::fk::rotation_from_angles;
 use bevy_jacobian_ik::jacobian_ik::JointLimits;
 use bevy_jacobian_ik::jacobian_ik::rigs::KYLE_LEFT_ARM;
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::{IkCache, KinematicsGizmos};
+use bevy_jacobian_ik::{IkCache, IkGrounding, KinematicsGizmos};
 use transform_gizmo_bevy::GizmoTarget;
 
 use super::hands::{self, BothHands, LeftTarget};
 use super::mode::DemoMode;
+use super::terrain::{self, Leg, WalkTo};
 use super::ui::{self, UiState};
 use super::{FkArm, IkArm, TARGET_START, Target};
 
@@ -33,6 +34,7 @@ pub struct SmokeTestPlugin {
     pub screenshot: PathBuf,
     pub both_hands: bool,
     pub look: bool,
+    pub terrain: bool,
 }
 
 impl Plugin for SmokeTestPlugin {
@@ -42,6 +44,7 @@ impl Plugin for SmokeTestPlugin {
             frame: 0,
             both_hands: self.both_hands,
             look: self.look,
+            terrain: self.terrain,
             failures: Vec::new(),
         })
         .add_systems(
@@ -68,6 +71,7 @@ pub struct Script {
     pub frame: u32,
     both_hands: bool,
     look: bool,
+    terrain: bool,
     /// What the checks along the way found wrong, reported with the final checks.
     pub failures: Vec<String>,
 }
@@ -88,6 +92,9 @@ pub const WHEEL_FRAME: u32 = 250;
 /// stays where its path ended.
 pub const DRAG_FRAME: u32 = 270;
 const SCREENSHOT_FRAME: u32 = 320;
+/// Where the robot walks to on the terrain (x, z): its right foot on the first step, its
+/// left on the floor.
+const TERRAIN_STAND: Vec2 = Vec2::new(-0.32, 0.0);
 
 /// The blue sphere's scripted path: out to the robot's left and up, so that the ribs
 /// lean.
@@ -192,17 +199,21 @@ fn start_session(
     mut fk: Query<&mut FkController, With<FkArm>>,
     solvers: Solvers,
     mut gizmos: ResMut<GizmoConfigStore>,
+    mut walk_to: ResMut<WalkTo>,
 ) {
     if script.frame != 1 {
         return;
+    }
+    if script.terrain {
+        walk_to.0 = Some(TERRAIN_STAND);
     }
     if let Ok(target) = targets.single() {
         commands.entity(target).insert(GizmoTarget::default());
     }
     ui::open_kinematics(&mut state, &mut fk);
-    // With both hands the inspector would hide the blue sphere; the tree's bones (and
-    // the head's line of sight) are drawn instead.
-    state.inspector_open = !script.both_hands;
+    // With both hands the inspector would hide the blue sphere, on the terrain the
+    // robot; the tree's bones (and the head's line of sight) are drawn instead.
+    state.inspector_open = !script.both_hands && !script.terrain;
     gizmos.config_mut::<KinematicsGizmos>().1.chain |= script.both_hands;
     // The solver moving the right hand.
     state.inspected = solvers
@@ -282,6 +293,8 @@ struct Outcome<'w, 's> {
     transforms: Query<'w, 's, &'static Transform>,
     targets: Query<'w, 's, &'static GlobalTransform, With<Target>>,
     left_targets: Query<'w, 's, &'static GlobalTransform, With<LeftTarget>>,
+    legs: Query<'w, 's, &'static IkStatus, With<Leg>>,
+    groundings: Query<'w, 's, &'static IkGrounding>,
 }
 
 /// Checks the session's outcome once the screenshot is saved, then exits.
@@ -311,6 +324,9 @@ fn check_and_exit(
     }
     if script.look {
         outcome.check_look(&mut failures);
+    }
+    if script.terrain {
+        outcome.check_feet(&mut failures);
     }
     if failures.is_empty() {
         exit.write(AppExit::Success);
@@ -422,6 +438,45 @@ impl Outcome<'_, '_> {
             if !ok {
                 failures.push(format!("{name} is not at {angles}"));
             }
+        }
+    }
+
+    /// Both soles on the ground under them (the right on the first step, the left on
+    /// the floor), the legs converged, and the pelvis down by the step's height.
+    fn check_feet(&self, failures: &mut Vec<String>) {
+        for side in ["Right", "Left"] {
+            let ankle = self
+                .joint(&format!("{side}_Ankle_Joint_01"))
+                .and_then(|e| self.globals.get(e).ok());
+            let Some(ankle) = ankle else {
+                failures.push(format!("no {side} ankle"));
+                continue;
+            };
+            let sole = ankle.transform_point(Vec3::new(0.0, -terrain::ANKLE, 0.0));
+            let ground = terrain::ground_height(sole.x, sole.z);
+            println!(
+                "smoke test: the {side} sole {:.4} m above the ground at {sole}",
+                sole.y - ground
+            );
+            if (sole.y - ground).abs() > 0.005 {
+                failures.push(format!(
+                    "the {side} sole is {} m off the ground",
+                    sole.y - ground
+                ));
+            }
+        }
+        for status in &self.legs {
+            if status.state != IkState::Converged {
+                failures.push(format!("a leg did not converge: {status:?}"));
+            }
+        }
+        let drop = self
+            .groundings
+            .single()
+            .map_or(0.0, IkGrounding::pelvis_offset);
+        println!("smoke test: the pelvis dropped {drop:.4} m");
+        if (drop + terrain::STEP_HEIGHT).abs() > 0.005 {
+            failures.push(format!("the pelvis dropped {drop} m"));
         }
     }
 

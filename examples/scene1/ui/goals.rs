@@ -1,4 +1,5 @@
-//! The Kinematics window's "Goals" and "Both hands": the demo's switches, and weights.
+//! The Kinematics window's "Goals", "Both hands" and "Terrain": the demo's switches, and
+//! weights.
 //!
 //! The switches are `DemoMode`'s; the weights are the orientation goal's and each hand's.
 
@@ -70,4 +71,9 @@ pub fn section(
             }
         });
     }
+
+    ui.separator();
+    ui.heading("Terrain");
+    ui.checkbox(&mut mode.terrain, "feet on the steps and the slope")
+        .on_hover_text("arrow keys walk the robot; IkGrounding plants the feet (mesh ray casts)");
 }
