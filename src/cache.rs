@@ -103,6 +103,19 @@ impl IkCache {
         }
     }
 
+    /// Notes that `joint`, which held `held`, now holds `rotation` (set by another
+    /// system after the write, as the twist distribution does): if `held` is what this
+    /// solve wrote, the new value counts as written, so the input pose stays the stored
+    /// one.
+    pub(crate) fn note_rewrite(&mut self, joint: Entity, held: Quat, rotation: Quat) {
+        if let Some(index) = self.entities.iter().position(|entity| *entity == joint)
+            && self.stored
+            && self.written.get(index) == Some(&held)
+        {
+            self.written[index] = rotation;
+        }
+    }
+
     /// The joint entities of the last solve, every parent before its children (root
     /// first for a chain).
     pub fn joints(&self) -> &[Entity] {

@@ -87,6 +87,7 @@ pub mod kyle;
 mod named;
 mod plugin;
 mod systems;
+mod twist;
 
 pub use cache::{IkCache, IkDriven};
 pub use components::{
@@ -109,6 +110,7 @@ pub use named::{
     IkChainByName, IkNamedEffector, IkNamedLimits, IkTreeByName, NAME_WAIT_FRAMES, resolve_by_name,
 };
 pub use plugin::{KinematicsPlugin, KinematicsSystems};
+pub use twist::{IkTwist, IkTwistBone};
 
 /// The common imports.
 pub mod prelude {

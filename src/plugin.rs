@@ -19,6 +19,7 @@ use crate::systems::{
     IkFrame, announce_state_changes, claim_ik_joints, forget_removed, solve_dependent_ik, solve_ik,
     write_ik,
 };
+use crate::twist::{IkTwist, IkTwistBone, capture_twist_rests, distribute_twist};
 
 /// Adds forward and inverse kinematics: [`FkController`]s are applied, then every
 /// [`IkChain`] and [`IkTree`] is solved (in parallel) and written, by default in
@@ -67,7 +68,8 @@ pub enum KinematicsSystems {
     Solve,
     /// Writes the solved rotations to the joints' `Transform`s; then solves and writes,
     /// one after the other, the chains and trees that read a joint another one turns;
-    /// then triggers [`IkStateChanged`] for every state that changed.
+    /// spreads each [`IkTwist`]; then triggers [`IkStateChanged`] for every state that
+    /// changed.
     Write,
 }
 
@@ -78,6 +80,7 @@ impl Plugin for KinematicsPlugin {
             .init_resource::<IkFrame>()
             .add_observer(forget_removed::<IkChain>)
             .add_observer(forget_removed::<IkTree>)
+            .add_observer(capture_twist_rests)
             .register_type::<IkChain>()
             .register_type::<IkTree>()
             .register_type::<IkEffector>()
@@ -98,6 +101,8 @@ impl Plugin for KinematicsPlugin {
             .register_type::<IkState>()
             .register_type::<IkInvalid>()
             .register_type::<IkStateChanged>()
+            .register_type::<IkTwist>()
+            .register_type::<IkTwistBone>()
             .register_type::<FkController>()
             .register_type::<FkJoint>();
         let sets = (
@@ -125,6 +130,7 @@ impl Plugin for KinematicsPlugin {
                 (
                     write_ik,
                     solve_dependent_ik,
+                    distribute_twist,
                     claim_ik_joints,
                     announce_state_changes,
                 )

@@ -8,7 +8,9 @@ use bevy::prelude::*;
 use bevy_jacobian_ik::jacobian_ik::rigs;
 use bevy_jacobian_ik::kyle::Side;
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::{IkInvalid, IkNamedEffector, IkNamedLimits, IkStateChanged, IkTreeByName};
+use bevy_jacobian_ik::{
+    IkInvalid, IkNamedEffector, IkNamedLimits, IkStateChanged, IkTreeByName, IkTwist, IkTwistBone,
+};
 use common::Scene;
 
 const START: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
@@ -334,4 +336,190 @@ fn a_tree_by_name_gets_its_limits_measured_from_the_spawned_pose() {
     let (left_error, _) = cache.effector_errors().nth(1).unwrap();
     assert!(left_error < 1e-3, "{left_error}");
     assert!(common::fingertip(app.world(), &skeleton, Side::Left).distance(left_target) < 1e-3);
+}
+
+/// The right arm (ball joints, a hinge elbow) reaching for a target whose rotation turns
+/// the hand by 1.2 rad about the forearm, with the wrist's twist spread half onto the forearm when
+/// `spread`: the forearm's and the wrist's twists, the chain's status, and the hand's
+/// rendered rotation against the target's.
+fn twisted_reach(spread: bool) -> ((f32, f32), IkStatus, f32, Vec<Quat>) {
+    let mut scene = arm_scene(START, |chain| {
+        chain
+            .with_joint_model(IkJointModel::Ball)
+            .with_orientation(IkOrientation::MatchTarget { weight: 0.3 })
+            .with_iterations(100)
+    });
+    let [_, forearm, wrist] = rigs::KYLE_RIGHT_ARM.map(|name| scene.joint(name));
+    let axis = scene
+        .app
+        .world()
+        .get::<Transform>(wrist)
+        .unwrap()
+        .translation
+        .normalize();
+    // The elbow bends about an axis across the forearm only: the twist about the
+    // forearm is the wrist's.
+    let bend = axis.cross(Vec3::Z).normalize();
+    scene
+        .app
+        .world_mut()
+        .entity_mut(forearm)
+        .insert(IkJoint::new(IkJointModel::Hinge { axis: bend }));
+    // A hand pose the arm takes: its own, after turns of the shoulder and elbow and a
+    // twist of the wrist about the forearm.
+    let pose = [
+        Quat::from_rotation_z(-0.5),
+        Quat::from_axis_angle(bend, 0.6),
+        Quat::from_axis_angle(axis, 1.2),
+    ];
+    let joints = rigs::KYLE_RIGHT_ARM.map(|name| scene.joint(name));
+    for (joint, rotation) in joints.iter().zip(pose) {
+        scene.transform_mut(*joint).rotation = rotation;
+    }
+    scene.app.update();
+    let hand = scene
+        .app
+        .world()
+        .get::<GlobalTransform>(wrist)
+        .unwrap()
+        .compute_transform();
+    let tip = scene.fingertip(Side::Right);
+    for (joint, _) in joints.iter().zip(pose) {
+        scene.transform_mut(*joint).rotation = Quat::IDENTITY;
+    }
+    let target = scene.targets[0];
+    *scene.transform_mut(target) = Transform::from_translation(tip).with_rotation(hand.rotation);
+    if spread {
+        let twist = IkTwist::new(
+            wrist,
+            [IkTwistBone {
+                joint: forearm,
+                fraction: 0.5,
+            }],
+        );
+        scene.app.world_mut().spawn(twist);
+    }
+    scene.run(10);
+    let rendered = scene
+        .app
+        .world()
+        .get::<GlobalTransform>(wrist)
+        .unwrap()
+        .rotation();
+    let poses: Vec<Quat> = (0..30)
+        .map(|_| {
+            scene.run(1);
+            arm(&scene)[1]
+        })
+        .collect();
+    (
+        common::forearm_and_wrist_twist(scene.app.world(), forearm, wrist),
+        scene.status(),
+        rendered.angle_between(hand.rotation),
+        poses,
+    )
+}
+
+#[test]
+fn the_wrists_twist_is_spread_over_the_forearm_and_the_hand_stays_on_target() {
+    let ((forearm, wrist), status, off, poses) = twisted_reach(true);
+    println!(
+        "spread: forearm {forearm:.3} rad, wrist {wrist:.3} rad, {status:?}, hand {off} rad off"
+    );
+    assert_eq!(status.state, IkState::Converged, "{status:?}");
+    assert!(
+        off < 2e-3,
+        "the hand is {off} rad off the target's rotation"
+    );
+    let total = forearm + wrist;
+    assert!(total.abs() > 0.05, "the reach needs a twist: {total}");
+    assert!((forearm - 0.5 * total).abs() < 1e-3, "{forearm} of {total}");
+    // Frame after frame, nothing builds up.
+    for pose in &poses {
+        assert!(pose.angle_between(poses[0]) < 1e-5);
+    }
+    // Without the spread, the wrist carries the twist alone: the test above could fail.
+    let ((forearm, wrist), status, _, _) = twisted_reach(false);
+    println!("alone: forearm {forearm:.3} rad, wrist {wrist:.3} rad, {status:?}");
+    assert_eq!(status.state, IkState::Converged);
+    assert!(
+        forearm.abs() < 1e-4 && wrist.abs() > 0.05,
+        "{forearm} {wrist}"
+    );
+}
+
+/// Turns the right wrist by 1.2 rad about the forearm every frame, as an animation would.
+fn twist_the_wrist(mut joints: Query<(&Name, &mut Transform)>) {
+    for (name, mut transform) in &mut joints {
+        if name.as_str() == rigs::KYLE_RIGHT_ARM[2] {
+            let axis = transform.translation.normalize();
+            transform.rotation = Quat::from_axis_angle(axis, 1.2);
+        }
+    }
+}
+
+#[test]
+fn an_animated_twist_is_spread_by_fractions_over_in_line_and_side_bones() {
+    // The forearm takes 40% in line; a bone beside the wrist (a twist bone of a game rig,
+    // under the forearm too) 70%; the wrist keeps the rest, and the hand does not move.
+    let run = |spread: bool| {
+        let mut scene = arm_scene(START, |chain| {
+            let mut chain = chain;
+            chain.settings.enabled = false;
+            chain
+        });
+        scene.app.add_systems(
+            PostUpdate,
+            twist_the_wrist.in_set(bevy::app::AnimationSystems),
+        );
+        let [_, forearm, wrist] = rigs::KYLE_RIGHT_ARM.map(|name| scene.joint(name));
+        let wrist_at = scene
+            .app
+            .world()
+            .get::<Transform>(wrist)
+            .unwrap()
+            .translation;
+        let side = scene
+            .app
+            .world_mut()
+            .spawn((
+                Transform::from_translation(wrist_at * 0.5),
+                ChildOf(forearm),
+            ))
+            .id();
+        if spread {
+            scene.app.world_mut().spawn(IkTwist::new(
+                wrist,
+                [
+                    IkTwistBone {
+                        joint: forearm,
+                        fraction: 0.4,
+                    },
+                    IkTwistBone {
+                        joint: side,
+                        fraction: 0.7,
+                    },
+                ],
+            ));
+        }
+        scene.run(5);
+        let world = scene.app.world();
+        let hand = *world.get::<GlobalTransform>(wrist).unwrap();
+        let twists = common::forearm_and_wrist_twist(world, forearm, wrist);
+        let side_twist = {
+            let rotation = world.get::<Transform>(side).unwrap().rotation;
+            2.0 * Vec3::new(rotation.x, rotation.y, rotation.z)
+                .dot(wrist_at.normalize())
+                .atan2(rotation.w)
+        };
+        (hand, twists, side_twist, scene.fingertip(Side::Right))
+    };
+    let (hand, (forearm, wrist), side, tip) = run(true);
+    let (alone, (forearm_alone, wrist_alone), _, tip_alone) = run(false);
+    assert!(forearm_alone.abs() < 1e-6 && (wrist_alone - 1.2).abs() < 1e-5);
+    assert!((forearm - 0.48).abs() < 1e-4, "{forearm}");
+    assert!((wrist - 0.72).abs() < 1e-4, "{wrist}");
+    assert!((side - 0.84).abs() < 1e-4, "{side}");
+    assert!(hand.rotation().angle_between(alone.rotation()) < 1e-4);
+    assert!(tip.distance(tip_alone) < 1e-5);
 }

@@ -52,6 +52,7 @@ impl Plugin for SmokeTestPlugin {
             (
                 count_frame,
                 start_session,
+                walk_onto_the_step,
                 move_spheres,
                 type_angles,
                 wheel::turn_wheel,
@@ -199,13 +200,9 @@ fn start_session(
     mut fk: Query<&mut FkController, With<FkArm>>,
     solvers: Solvers,
     mut gizmos: ResMut<GizmoConfigStore>,
-    mut walk_to: ResMut<WalkTo>,
 ) {
     if script.frame != 1 {
         return;
-    }
-    if script.terrain {
-        walk_to.0 = Some(TERRAIN_STAND);
     }
     if let Ok(target) = targets.single() {
         commands.entity(target).insert(GizmoTarget::default());
@@ -220,6 +217,13 @@ fn start_session(
         .iter()
         .find(|(_, tree)| *tree == script.both_hands)
         .map(|(entity, _)| entity);
+}
+
+/// On the terrain, the robot walks onto the first step.
+fn walk_onto_the_step(script: Res<Script>, mut walk_to: ResMut<WalkTo>) {
+    if script.frame == 1 && script.terrain {
+        walk_to.0 = Some(TERRAIN_STAND);
+    }
 }
 
 /// The spheres follow their paths; once they stopped, they must still be where the paths

@@ -61,7 +61,7 @@ impl Plugin for TerrainPlugin {
 
 /// The ground's height under `x` (the terrain is the same along z).
 pub fn ground_height(x: f32, z: f32) -> f32 {
-    if z.abs() > DEPTH * 0.5 || x > STEP_X[0] || x < SLOPE_END {
+    if z.abs() > DEPTH * 0.5 || !(SLOPE_END..=STEP_X[0]).contains(&x) {
         0.0
     } else if x > STEP_X[1] {
         STEPS[0]
