@@ -1,7 +1,9 @@
 //! The glTF example's rig, headless (no window, no renderer): the chain is found by
 //! name once the scene spawns, the 0.01 armature and `Ribs`' non-uniform scale come
-//! through, and the hand reaches targets to 1 mm.
+//! through, the hand reaches targets to 1 mm, and the wrist's twist is spread over the
+//! forearm without moving the hand.
 
+mod common;
 #[path = "../examples/gltf_rig.rs"]
 #[allow(dead_code)]
 mod gltf_rig;
@@ -13,8 +15,9 @@ use bevy::render::RenderPlugin;
 use bevy::render::settings::{RenderCreation, WgpuSettings};
 use bevy::window::ExitCondition;
 use bevy::winit::WinitPlugin;
-use bevy_jacobian_ik::jacobian_ik::rigs::{KYLE_RIGHT_EFFECTOR, KYLE_SKELETON};
+use bevy_jacobian_ik::jacobian_ik::rigs::{KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR, KYLE_SKELETON};
 use bevy_jacobian_ik::prelude::*;
+use bevy_jacobian_ik::{IkTwist, IkTwistBone};
 
 #[derive(Resource)]
 struct Root(Entity);
@@ -77,6 +80,16 @@ fn the_gltf_rig_is_found_by_name_and_its_hand_reaches_targets() {
         app.update();
     }
     app.update();
+    // The wrist's twist spread half onto the forearm, from the rest the rig spawned in
+    // (the IK's input pose), while the IK reaches below.
+    let [_, forearm, wrist] = KYLE_RIGHT_ARM.map(|name| named(&mut app, name));
+    app.world_mut().spawn(IkTwist::new(
+        wrist,
+        [IkTwistBone {
+            joint: forearm,
+            fraction: 0.5,
+        }],
+    ));
 
     // The rig is Mixamo-like: a 0.01 armature and a non-uniform scale above the arm.
     let armature = named(&mut app, "Armature");
@@ -142,5 +155,41 @@ fn the_gltf_rig_is_found_by_name_and_its_hand_reaches_targets() {
             "step {step}: {} m",
             tip.distance(goal)
         );
+    }
+
+    // The twist is shared while the hand reaches (the split keeps the hand's pose).
+    let (f, w) = common::forearm_and_wrist_twist(app.world(), forearm, wrist);
+    assert!((f - w).abs() < 1e-3, "forearm {f} rad, wrist {w} rad");
+
+    // The IK off, the wrist turned by 1 rad about the forearm every frame (as an
+    // animation would): the forearm takes half of the whole twist, and the hand holds
+    // still from frame to frame, through the sheared frames below Ribs.
+    app.world_mut()
+        .get_mut::<IkChain>(root)
+        .unwrap()
+        .settings
+        .enabled = false;
+    let axis = app
+        .world()
+        .get::<Transform>(wrist)
+        .unwrap()
+        .translation
+        .normalize();
+    let mut hands = Vec::new();
+    for _ in 0..4 {
+        app.world_mut()
+            .get_mut::<Transform>(wrist)
+            .unwrap()
+            .rotation = Quat::from_axis_angle(axis, 1.0);
+        app.update();
+        hands.push(*app.world().get::<GlobalTransform>(wrist).unwrap());
+    }
+    let (f, w) = common::forearm_and_wrist_twist(app.world(), forearm, wrist);
+    assert!((f - w).abs() < 1e-3, "forearm {f} rad, wrist {w} rad");
+    assert!(f + w > 0.9, "the animated turn is shared: {}", f + w);
+    let last = hands[3];
+    for hand in &hands[1..] {
+        assert!(hand.rotation().angle_between(last.rotation()) < 1e-4);
+        assert!(hand.translation().distance(last.translation()) < 1e-6);
     }
 }
