@@ -3,9 +3,13 @@
 //! ([`IkTree`]), solved by Levenberg-Marquardt by default, or by damped or selectively
 //! damped least squares, the pseudo-inverse or the Jacobian transpose ([`IkMethod`]);
 //! with joint limits ([`IkJointLimits`]), orientation and look-at goals
-//! ([`IkOrientation`]), poles ([`IkPole`]), blending over animation
-//! ([`IkSettings::weight`]), chains found by name in glTF rigs ([`IkChainByName`]) and
-//! joints posed by typed angles ([`FkController`]). The solver is the engine-independent
+//! ([`IkOrientation`]), poles ([`IkPole`]), blending that keeps the input pose
+//! ([`IkSettings::weight`]), chains and trees found by name in glTF rigs
+//! ([`IkChainByName`], [`IkTreeByName`]) and joints posed by typed angles
+//! ([`FkController`]). For characters: the analytic two-bone limb
+//! ([`IkMethod::TwoBone`]), feet on uneven ground ([`IkGrounding`]), stiff joints
+//! ([`IkJoint::stiffness`]), twist spread over twist bones ([`IkTwist`]) and events when a
+//! solve's state changes ([`IkStateChanged`]). The solver is the engine-independent
 //! [`jacobian_ik`] crate, re-exported here.
 //!
 //! # Quick start
