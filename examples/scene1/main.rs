@@ -12,7 +12,7 @@
 //! ```
 //!
 //! Flags: `--method NAME` starts with another method (`transpose`, `adaptive-transpose`,
-//! `pinv`, `dls`, `sdls` or `lm`, the default); `--draw-all` with every debug drawing
+//! `pinv`, `dls`, `sdls`, `lm`, the default, or `two-bone`); `--draw-all` with every debug drawing
 //! on; `--goals` with joint limits, the orientation goal and the elbow pole on;
 //! `--both-hands` with the left hand reaching for the blue sphere too; `--look` with the
 //! head looking at the white sphere; `--terrain` with the steps and the slope shown, the
@@ -108,8 +108,12 @@ impl DemoOptions {
                 gamma_max: core::f32::consts::FRAC_PI_4,
             },
             "lm" => IkMethod::default(),
+            "two-bone" => IkMethod::TwoBone {
+                soft: 0.0,
+                stretch: 0.0,
+            },
             other => panic!(
-                "unknown method {other}: transpose, adaptive-transpose, pinv, dls, sdls or lm"
+                "unknown method {other}: transpose, adaptive-transpose, pinv, dls, sdls, lm or two-bone"
             ),
         });
         Self {

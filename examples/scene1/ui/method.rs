@@ -10,13 +10,14 @@ use bevy_jacobian_ik::prelude::*;
 use super::UiState;
 
 /// The methods the window offers, in order.
-const METHODS: [&str; 6] = [
+const METHODS: [&str; 7] = [
     "Transpose",
     "Adaptive transpose",
     "Pseudo inverse",
     "Damped least squares",
     "Levenberg-Marquardt",
     "Selectively damped (SDLS)",
+    "Two-bone (analytic: upper arm and forearm)",
 ];
 
 fn method_index(method: &IkMethod) -> usize {
@@ -27,8 +28,7 @@ fn method_index(method: &IkMethod) -> usize {
         IkMethod::DampedLeastSquares { .. } => 3,
         IkMethod::LevenbergMarquardt { .. } => 4,
         IkMethod::SelectivelyDamped { .. } => 5,
-        // Set in code only: no button is selected.
-        IkMethod::TwoBone { .. } => METHODS.len(),
+        IkMethod::TwoBone { .. } => 6,
     }
 }
 
@@ -40,6 +40,7 @@ pub struct MethodMemory {
     lambda: f32,
     bias: f32,
     gamma_max_degrees: f32,
+    soft: f32,
 }
 
 /// The coursework's values, and the plugin's defaults where it had none.
@@ -51,6 +52,7 @@ impl Default for MethodMemory {
             lambda: 0.1,
             bias: 0.01,
             gamma_max_degrees: 45.0,
+            soft: 0.0,
         }
     }
 }
@@ -70,6 +72,11 @@ impl MethodMemory {
                 lambda: self.lambda,
             },
             4 => IkMethod::LevenbergMarquardt { bias: self.bias },
+            // The plugin writes rotations only: no stretch.
+            6 => IkMethod::TwoBone {
+                soft: self.soft,
+                stretch: 0.0,
+            },
             _ => IkMethod::SelectivelyDamped {
                 gamma_max: self.gamma_max_degrees.to_radians(),
             },
@@ -86,7 +93,8 @@ impl MethodMemory {
             IkMethod::SelectivelyDamped { gamma_max } => {
                 self.gamma_max_degrees = gamma_max.to_degrees()
             }
-            IkMethod::AdaptiveTranspose | IkMethod::TwoBone { .. } => {}
+            IkMethod::TwoBone { soft, .. } => self.soft = soft,
+            IkMethod::AdaptiveTranspose => {}
         }
     }
 }
@@ -178,12 +186,12 @@ fn parameter(ui: &mut egui::Ui, method: &mut IkMethod) {
             ui.label("alpha");
             ui.label("adaptive (Buss)");
         }
-        IkMethod::TwoBone { soft, stretch } => {
+        IkMethod::TwoBone { soft, .. } => {
             ui.label("soft (of the reach)");
-            ui.add(egui::DragValue::new(soft).speed(0.005).range(0.0..=0.5));
-            ui.end_row();
-            ui.label("stretch (extra length)");
-            ui.add(egui::DragValue::new(stretch).speed(0.005).range(0.0..=1.0));
+            ui.add(egui::DragValue::new(soft).speed(0.005).range(0.0..=0.5))
+                .on_hover_text(
+                    "the last part of the reach where the arm slows into full extension",
+                );
         }
     }
     ui.end_row();
