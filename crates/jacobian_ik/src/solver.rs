@@ -8,7 +8,7 @@ use glam::{Quat, Vec3, Vec3A};
 use crate::goal::{EffectorError, Goal, Pole};
 use crate::jacobian::{Jacobian, Layout, Pose};
 use crate::skeleton::{JointModel, Skeleton};
-use crate::two_bone::{self, Limb, Original, Reach};
+use crate::two_bone::{self, Geometry, Limb, Original, Reach};
 use crate::{IkError, Method};
 
 /// Parameters of one solve.
@@ -200,9 +200,11 @@ pub struct Solver {
     largest_turn: f32,
     /// The largest reach of the effectors being solved (for the damping's scale).
     group_reach: f32,
-    /// With [`Method::TwoBone`]: each effector's limb, where the closed form put it, and
-    /// the translations a stretch changed (put back if the solve fails).
+    /// With [`Method::TwoBone`]: each effector's limb (those of `shape` when it is laid
+    /// out), its geometry, where the closed form put it, and the translations a stretch
+    /// changed (put back if the solve fails).
     limbs: Vec<Limb>,
+    geometries: Vec<Geometry>,
     reaches: Vec<Reach>,
     originals: Vec<Original>,
     /// The shape the layout was last worked out for.
@@ -384,7 +386,7 @@ impl Solver {
             _ => None,
         };
         if two_bone.is_some() {
-            if let Err(error) = self.find_limbs(skeleton, goals) {
+            if let Err(error) = self.find_limbs(skeleton, goals, same_shape) {
                 self.reset(skeleton);
                 return Err(error);
             }
@@ -427,6 +429,9 @@ impl Solver {
                     self.roots.push(root);
                 }
             }
+        }
+        if two_bone.is_some() && self.limbs_met(goals, settings) {
+            return Ok(self.closed_form_report(skeleton, goals, settings, same_shape));
         }
         let mut iterations = 0;
         let mut outcome = SolveOutcome::Converged;
@@ -830,10 +835,70 @@ impl Solver {
         })
     }
 
-    /// Finds every effector's two-bone limb (see [`Method::TwoBone`]) and holds every
-    /// other joint out of the Jacobian.
-    fn find_limbs(&mut self, skeleton: &Skeleton, goals: &[Goal]) -> Result<(), IkError> {
-        two_bone::limbs(skeleton, &self.layout, goals, &mut self.limbs)?;
+    /// Whether every effector is within tolerance of the point the closed form aimed at
+    /// (see [`Solver::aim_two_bone`]): then there is nothing to iterate on.
+    fn limbs_met(&self, goals: &[Goal], settings: &SolveSettings) -> bool {
+        goals
+            .iter()
+            .zip(&self.reaches)
+            .zip(&self.pose.effector)
+            .all(|((goal, reach), effector)| {
+                goal.position_weight == 0.0
+                    || crate::goal::length(reach.aimed - *effector) <= settings.tolerance
+            })
+    }
+
+    /// The report of a two-bone solve whose closed form met every point it aimed at (see
+    /// [`Solver::limbs_met`]): no iteration, the real targets' errors, and stalled where
+    /// a target is out of its limb's reach and not met.
+    fn closed_form_report(
+        &mut self,
+        skeleton: &Skeleton,
+        goals: &[Goal],
+        settings: &SolveSettings,
+        same_shape: bool,
+    ) -> SolveReport {
+        if !same_shape && self.roots.len() == 1 {
+            // Laid out as for iterating, so that a later solve of this shape which needs
+            // the iterations finds its rows and columns.
+            self.layout.active.clear();
+            self.layout.active.resize(skeleton.effectors.len(), true);
+            self.select(skeleton, goals);
+            self.shape.record(skeleton, goals, true);
+        }
+        self.measure_all(skeleton, goals);
+        let outcome = if self.limbs_reach(goals, settings) {
+            SolveOutcome::Converged
+        } else {
+            SolveOutcome::Stalled
+        };
+        let (error, angle_error) = self.largest_errors(goals);
+        SolveReport {
+            error,
+            angle_error,
+            iterations: 0,
+            outcome,
+        }
+    }
+
+    /// Finds every effector's two-bone limb (see [`Method::TwoBone`]; with `same_shape`,
+    /// those found for this shape before, checked against the goals and the values) and
+    /// holds every other joint out of the Jacobian.
+    fn find_limbs(
+        &mut self,
+        skeleton: &Skeleton,
+        goals: &[Goal],
+        same_shape: bool,
+    ) -> Result<(), IkError> {
+        two_bone::limbs(
+            skeleton,
+            &self.layout,
+            &self.pose,
+            goals,
+            same_shape,
+            &mut self.limbs,
+            &mut self.geometries,
+        )?;
         let held = &mut self.layout.held;
         held.clear();
         held.resize(skeleton.joints.len(), true);
@@ -870,6 +935,7 @@ impl Solver {
                 skeleton,
                 &parent,
                 limb,
+                &self.geometries[k],
                 goal,
                 soft,
                 stretch,

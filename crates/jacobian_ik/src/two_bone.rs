@@ -7,14 +7,12 @@
 //! scaled, mirrored), targets and poles map to it by an affine map (which keeps planes
 //! planes and sides sides), and a turn of the upper joint is its local rotation change.
 
-use core::f32::consts::PI;
-
 use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
 
 use crate::IkError;
 use crate::goal::{Goal, length};
-use crate::jacobian::Layout;
-use crate::skeleton::{JointModel, Skeleton};
+use crate::jacobian::{Layout, Pose};
+use crate::skeleton::{Joint, JointModel, Skeleton};
 
 /// What [`Method::TwoBone`](crate::Method::TwoBone) needs of each effector, for the
 /// error it reports otherwise.
@@ -87,21 +85,34 @@ pub(crate) fn limb(skeleton: &Skeleton, layout: &Layout, k: usize) -> Option<Lim
     found
 }
 
-/// Every effector's limb into `limbs`, checking that each goal is one the closed form
-/// solves: a position, and a pole (if any) on the lower joint.
+/// Every effector's limb into `limbs` and its geometry (in `pose`, evaluated for the
+/// skeleton) into `geometries`, checking that each goal is one the closed form solves: a
+/// position, a pole (if any) on the lower joint, and bones of non-zero length. With
+/// `known`, `limbs` holds the limbs of this skeleton's shape already (found by an
+/// earlier call) and only the checks that depend on the goals and the joints' values are
+/// made, in the same order.
 pub(crate) fn limbs(
     skeleton: &Skeleton,
     layout: &Layout,
+    pose: &Pose,
     goals: &[Goal],
+    known: bool,
     limbs: &mut Vec<Limb>,
+    geometries: &mut Vec<Geometry>,
 ) -> Result<(), IkError> {
     let requirement = IkError::InvalidParameter {
         name: "method",
         requirement: REQUIREMENT,
     };
-    limbs.clear();
+    if !known {
+        limbs.clear();
+    }
+    geometries.clear();
     for (k, goal) in goals.iter().enumerate() {
-        let limb = limb(skeleton, layout, k).ok_or(requirement)?;
+        let limb = match known {
+            true => limbs[k],
+            false => limb(skeleton, layout, k).ok_or(requirement)?,
+        };
         if goal.rotation.is_some() || goal.aim_from.is_some() {
             return Err(requirement);
         }
@@ -111,15 +122,21 @@ pub(crate) fn limbs(
                 requirement: "TwoBone: the limb's lower joint (the elbow or knee)",
             });
         }
-        let geometry = Geometry::of(skeleton, limb);
-        let (a, b) = (
-            geometry.lower.distance(geometry.upper),
-            geometry.effector.distance(geometry.lower),
-        );
+        // The upper joint's local transform (as the pose has it), then the bones to the
+        // lower joint's parent frame.
+        let mut to_upper = pose.local[limb.upper];
+        if pose.framed[limb.lower] {
+            to_upper *= skeleton.joints[limb.lower].frame;
+        }
+        let geometry = Geometry::of(skeleton, limb, to_upper);
+        let (a, b) = (geometry.upper_bone, geometry.lower_bone);
         if !(a > 1e-6 * b && b > 1e-6 * a) {
             return Err(requirement);
         }
-        limbs.push(limb);
+        if !known {
+            limbs.push(limb);
+        }
+        geometries.push(geometry);
     }
     Ok(())
 }
@@ -140,8 +157,15 @@ pub(crate) fn soft_reach(d: f32, reach: f32, soft: f32) -> f32 {
     }
 }
 
+/// `point` (in `joint`'s frame) in the joint's parent frame: `T R S point`, as its
+/// local matrix maps it.
+fn local_point(joint: &Joint, point: Vec3A) -> Vec3A {
+    Vec3A::from(joint.translation) + joint.rotation * (Vec3A::from(joint.scale) * point)
+}
+
 /// The limb in the upper joint's parent frame.
-struct Geometry {
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Geometry {
     /// From the lower joint's parent frame to the upper joint's parent frame.
     to_upper: Affine3A,
     /// The effector in the lower joint's frame (the joints below it held).
@@ -149,31 +173,91 @@ struct Geometry {
     upper: Vec3A,
     lower: Vec3A,
     effector: Vec3A,
+    /// The bones' lengths: upper to lower joint, lower joint to effector.
+    upper_bone: f32,
+    lower_bone: f32,
 }
 
 impl Geometry {
-    /// The limb, from the joints' local transforms.
-    fn of(skeleton: &Skeleton, limb: Limb) -> Self {
+    /// The limb, from the joints' local transforms (`to_upper` the map from the lower
+    /// joint's parent frame to the upper joint's).
+    fn of(skeleton: &Skeleton, limb: Limb, to_upper: Affine3A) -> Self {
         let effector = &skeleton.effectors[limb.effector];
         let mut below = Vec3A::from(effector.offset);
         let mut j = effector.joint;
         while j != limb.lower {
             let joint = &skeleton.joints[j];
-            below = joint
-                .frame
-                .transform_point3a(joint.local_matrix().transform_point3a(below));
+            below = joint.frame.transform_point3a(local_point(joint, below));
             let Some(parent) = joint.parent else { break };
             j = parent;
         }
-        let lower = &skeleton.joints[limb.lower];
-        let to_upper = skeleton.joints[limb.upper].local_matrix() * lower.frame;
+        let lower_joint = &skeleton.joints[limb.lower];
+        let upper = Vec3A::from(skeleton.joints[limb.upper].translation);
+        let lower = to_upper.transform_point3a(lower_joint.translation.into());
+        let effector = to_upper.transform_point3a(local_point(lower_joint, below));
         Self {
             to_upper,
             below,
-            upper: skeleton.joints[limb.upper].translation.into(),
-            lower: to_upper.transform_point3a(lower.translation.into()),
-            effector: (to_upper * lower.local_matrix()).transform_point3a(below),
+            upper,
+            lower,
+            effector,
+            upper_bone: lower.distance(upper),
+            lower_bone: effector.distance(lower),
         }
+    }
+
+    /// The line from the upper joint to the effector (to the lower joint if they
+    /// coincide).
+    fn line(&self) -> Vec3A {
+        let u = self.upper;
+        (self.effector - u)
+            .try_normalize()
+            .or_else(|| (self.lower - u).try_normalize())
+            .unwrap_or(Vec3A::X)
+    }
+
+    /// The normal of the plane through the joints and the effector, such that the
+    /// lower joint lies on the side `normal x line`; `None` for a straight limb.
+    fn bend_normal(&self) -> Option<Vec3A> {
+        let bent = (self.upper - self.lower).cross(self.effector - self.lower);
+        let length = bent.length();
+        (length > 1e-5 * self.upper_bone * self.lower_bone).then(|| bent / length)
+    }
+}
+
+/// The inverse of an affine map, as the adjugate of its linear part and the reciprocal
+/// of its determinant: mapping a point does not wait for the reciprocal.
+struct Inverse {
+    /// The adjugate's rows: the columns' cross products.
+    rows: [Vec3A; 3],
+    rcp_determinant: f32,
+    translation: Vec3A,
+}
+
+impl Inverse {
+    fn of(map: &Affine3A) -> Self {
+        let Mat3A {
+            x_axis,
+            y_axis,
+            z_axis,
+        } = map.matrix3;
+        let rows = [
+            y_axis.cross(z_axis),
+            z_axis.cross(x_axis),
+            x_axis.cross(y_axis),
+        ];
+        Self {
+            rcp_determinant: z_axis.dot(rows[2]).recip(),
+            rows,
+            translation: map.translation,
+        }
+    }
+
+    /// `point` mapped back.
+    fn point(&self, point: Vec3A) -> Vec3A {
+        let v = point - self.translation;
+        let [x, y, z] = self.rows.map(|row| row.dot(v));
+        Vec3A::new(x, y, z) * self.rcp_determinant
     }
 }
 
@@ -182,143 +266,227 @@ fn reject(v: Vec3A, axis: Vec3A) -> Vec3A {
     v - axis * axis.dot(v)
 }
 
-/// The signed angle from `from` to `to` (both perpendicular to the unit `axis`) about
-/// `axis`, in `(-pi, pi]`. Opposite directions (up to rounding) turn the positive way,
-/// so which way does not hang on the rounding of a cross product.
-fn signed_angle(from: Vec3A, to: Vec3A, axis: Vec3A) -> f32 {
+/// The turn from `from` to `to` (both perpendicular to the unit `axis`) about `axis`,
+/// as a unit complex number `(cos, sin)` of an angle in `(-pi, pi]`. Opposite
+/// directions (up to rounding) turn the positive way, so which way does not hang on the
+/// rounding of a cross product.
+fn turn_between(from: Vec3A, to: Vec3A, axis: Vec3A) -> (f32, f32) {
     let (y, x) = (axis.dot(from.cross(to)), from.dot(to));
     if x < 0.0 && y.abs() <= 1e-4 * -x {
-        PI
+        (-1.0, 0.0)
     } else {
-        y.atan2(x)
+        unit(x, y)
     }
 }
 
-/// `angle` wrapped into `(-pi, pi]`.
-fn wrap(angle: f32) -> f32 {
-    let wrapped = (angle + PI).rem_euclid(2.0 * PI) - PI;
-    if wrapped <= -PI {
-        wrapped + 2.0 * PI
+/// [`turn_between`] as an angle.
+fn signed_angle(from: Vec3A, to: Vec3A, axis: Vec3A) -> f32 {
+    let (cos, sin) = turn_between(from, to, axis);
+    sin.atan2(cos)
+}
+
+/// The angle `atan2(y, x)` as a unit complex number `(cos, sin)`; `(1, 0)` for the
+/// zero vector.
+fn unit(x: f32, y: f32) -> (f32, f32) {
+    let squared = x * x + y * y;
+    if squared.is_normal() && squared.is_finite() {
+        let rcp = squared.sqrt().recip();
+        return (x * rcp, y * rcp);
+    }
+    // Below or beyond the squares' range: scaled first.
+    let largest = x.abs().max(y.abs());
+    if !(largest > 0.0 && largest.is_finite()) {
+        return (1.0, 0.0);
+    }
+    let (x, y) = (x / largest, y / largest);
+    let length = (x * x + y * y).sqrt();
+    (x / length, y / length)
+}
+
+/// Half the angle `a` in `(-pi, pi]` of the unit complex number `(cos a, sin a)`, as
+/// `(cos a/2, sin a/2)` (the tangent half-angle formulas, `sin a / (1 + cos a)` and
+/// `(1 - cos a) / sin a`, each where it does not cancel): a rotation by `a` without
+/// trigonometry. Half of pi is taken the positive way.
+fn half_angle(cos: f32, sin: f32) -> (f32, f32) {
+    let (c, s) = if cos >= 0.0 {
+        (1.0 + cos, sin)
+    } else if sin < 0.0 {
+        (-sin, cos - 1.0)
     } else {
-        wrapped
+        (sin, 1.0 - cos)
+    };
+    // At least 1 long: no underflow.
+    let rcp = (c * c + s * s).sqrt().recip();
+    (c * rcp, s * rcp)
+}
+
+/// The rotation about the unit `axis` by the angle whose half is `(cos, sin)`.
+fn turn_about(axis: Vec3A, (cos, sin): (f32, f32)) -> Quat {
+    let v = axis * sin;
+    Quat::from_xyzw(v.x, v.y, v.z, cos)
+}
+
+/// The rotation taking the orthonormal pair `from` (and its cross product) onto the
+/// orthonormal pair `to` (and its), unnormalised. Up to a turn of 120 degrees it is
+/// `(sum of from_i x to_i, 1 + trace)`, which is `4 cos(angle / 2)` (at least 2) times
+/// the unit quaternion (the axial vector of `R - R^T` is `2 sin(angle) axis`); beyond,
+/// where that factor vanishes, it is read from the matrix.
+fn frame_rotation(from: [Vec3A; 2], to: [Vec3A; 2]) -> Quat {
+    let (a, b, c) = (from[0], from[1], from[0].cross(from[1]));
+    let (p, q, r) = (to[0], to[1], to[0].cross(to[1]));
+    let trace = a.dot(p) + b.dot(q) + c.dot(r);
+    if trace >= 0.0 {
+        let axis = a.cross(p) + b.cross(q) + c.cross(r);
+        Quat::from_xyzw(axis.x, axis.y, axis.z, 1.0 + trace)
+    } else {
+        Quat::from_mat3a(&(Mat3A::from_cols(p, q, r) * Mat3A::from_cols(a, b, c).transpose()))
     }
 }
 
 /// How the lower joint bends: about `axis` (the upper joint's parent frame, through
 /// the lower joint), with the effector's component along it (`height`, relative to the
 /// upper joint's) fixed and the rest circling at `radius` about the axis, `offset` from
-/// the upper joint's foot on it.
+/// the upper joint's foot on it; `current` is the angle between the effector's and the
+/// upper joint's directions from the axis now, as `(cos, sin)`.
 #[derive(Clone, Copy)]
 struct Bend {
     height: f32,
     radius: f32,
     offset: f32,
+    current: (f32, f32),
 }
 
 impl Bend {
-    fn new(axis: Vec3A, geometry: &Geometry) -> Self {
+    /// About a hinge's `axis`, at any angle to the limb's plane.
+    fn across(axis: Vec3A, geometry: &Geometry) -> Self {
+        let to_upper = geometry.upper - geometry.lower;
+        let to_effector = geometry.effector - geometry.lower;
+        let (across_upper, across_effector) = (reject(to_upper, axis), reject(to_effector, axis));
+        Self {
+            height: axis.dot(to_effector - to_upper),
+            radius: across_effector.length(),
+            offset: across_upper.length(),
+            current: unit(
+                across_upper.dot(across_effector),
+                axis.dot(across_upper.cross(across_effector)),
+            ),
+        }
+    }
+
+    /// About the normal `axis` of the limb's plane (a ball or adaptive joint's): the
+    /// bones themselves circle about it.
+    fn in_plane(axis: Vec3A, geometry: &Geometry) -> Self {
         let to_upper = geometry.upper - geometry.lower;
         let to_effector = geometry.effector - geometry.lower;
         Self {
-            height: axis.dot(to_effector - to_upper),
-            radius: reject(to_effector, axis).length(),
-            offset: reject(to_upper, axis).length(),
+            height: 0.0,
+            radius: geometry.lower_bone,
+            offset: geometry.upper_bone,
+            current: unit(
+                to_upper.dot(to_effector),
+                axis.dot(to_upper.cross(to_effector)),
+            ),
         }
     }
 
     /// The nearest and farthest the effector gets from the upper joint.
     fn range(&self) -> (f32, f32) {
+        let (r, q) = (self.radius, self.offset);
+        if self.height == 0.0 {
+            return ((r - q).abs(), r + q);
+        }
         let h2 = self.height * self.height;
-        (
-            (h2 + (self.radius - self.offset).powi(2)).sqrt(),
-            (h2 + (self.radius + self.offset).powi(2)).sqrt(),
-        )
+        ((h2 + (r - q).powi(2)).sqrt(), (h2 + (r + q).powi(2)).sqrt())
     }
 
-    /// The angle between the effector's and the upper joint's directions from the
-    /// axis for which the effector is `d` from the upper joint (law of cosines:
-    /// `d^2 = h^2 + r^2 + q^2 - 2 r q cos phi`), `d` clamped to the range.
-    fn angle(&self, d: f32) -> f32 {
+    /// The cosine of the angle between the effector's and the upper joint's directions
+    /// from the axis for which the effector is `d` from the upper joint (law of
+    /// cosines: `d^2 = h^2 + r^2 + q^2 - 2 r q cos phi`), `d` clamped to the range.
+    fn cosine(&self, d: f32) -> f32 {
         let (h, r, q) = (self.height, self.radius, self.offset);
         let cos = (h * h + r * r + q * q - d * d) / (2.0 * r * q);
-        cos.clamp(-1.0, 1.0).acos()
+        cos.clamp(-1.0, 1.0)
+    }
+
+    /// [`Bend::cosine`] as an angle.
+    #[cfg(test)]
+    fn angle(&self, d: f32) -> f32 {
+        self.cosine(d).acos()
     }
 }
 
-/// Poses `limb` for its effector's `goal` (in the pose's coordinates; `parent` is the
-/// upper joint's parent frame there): stretches it if allowed and needed (noting the
-/// translations it changes in `originals`), bends the lower joint to the distance,
-/// turns the upper joint onto the target with the elbow in the bend plane. Returns the
-/// point aimed at.
+/// Poses `limb` (whose `geometry` is its current one) for its effector's `goal` (in the
+/// pose's coordinates; `parent` is the upper joint's parent frame there): stretches it
+/// if allowed and needed (noting the translations it changes in `originals`), bends the
+/// lower joint to the distance, turns the upper joint onto the target with the elbow in
+/// the bend plane. Returns the point aimed at.
+///
+/// Angles are unit complex numbers `(cos, sin)` throughout: a turn from one to another
+/// is the one times the other's conjugate, and a rotation by it is built from its half
+/// angle, so no trigonometric function is called (but to fade a pole in).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn pose(
     skeleton: &mut Skeleton,
     parent: &Affine3A,
     limb: Limb,
+    geometry: &Geometry,
     goal: &Goal,
     soft: f32,
     stretch: f32,
     originals: &mut Vec<Original>,
 ) -> Reach {
-    let to_local = parent.inverse();
-    let target = to_local.transform_point3a(goal.position.into());
-    let pole = goal
-        .pole
-        .map(|pole| to_local.transform_point3a(pole.position.into()));
-    let mut geometry = Geometry::of(skeleton, limb);
+    let to_local = Inverse::of(parent);
+    let target = to_local.point(goal.position.into());
+    let pole = goal.pole.map(|pole| to_local.point(pole.position.into()));
+    let mut geometry = *geometry;
     let u = geometry.upper;
-    let line = (geometry.effector - u)
-        .try_normalize()
-        .or_else(|| (geometry.lower - u).try_normalize())
-        .unwrap_or(Vec3A::X);
     let offset = target - u;
     // Robust to a target 1e20 m away, whose squared distance overflows.
     let d = length(offset);
     let direction = match offset.abs().max_element() {
         largest if largest > 0.0 => (offset / largest).normalize(),
-        _ => line,
+        _ => geometry.line(),
     };
 
     // The lower joint's bend axis, and the pose's bend plane (its normal, such that the
     // elbow lies on the side `normal x line`).
     let lower = skeleton.joints[limb.lower];
     let to_lower_parent = geometry.to_upper.matrix3;
-    let bent = (geometry.upper - geometry.lower).cross(geometry.effector - geometry.lower);
-    let is_bent = |bent: Vec3A, geometry: &Geometry| {
-        bent.length()
-            > 1e-5
-                * geometry.lower.distance(geometry.upper)
-                * geometry.effector.distance(geometry.lower)
-    };
-    let straight_normal = || {
+    let straight_normal = |geometry: &Geometry| {
         // Towards the pole, or any way across the line.
+        let line = geometry.line();
         pole.and_then(|pole| line.cross(reject(pole - u, line)).try_normalize())
             .unwrap_or_else(|| line.any_orthonormal_vector())
     };
-    let (mut axis, normal) = match lower.model {
-        JointModel::Hinge { axis } => {
-            let hinge = (to_lower_parent * Vec3A::from(lower.rotation * axis.normalize()))
+    let hinge = match lower.model {
+        JointModel::Hinge { axis } => Some(axis.normalize()),
+        JointModel::Ball | JointModel::Adaptive => None,
+    };
+    let (mut axis, normal) = match hinge {
+        Some(hinge) => {
+            let axis = (to_lower_parent * Vec3A::from(lower.rotation * hinge))
                 .try_normalize()
-                .unwrap_or_else(|| line.any_orthonormal_vector());
-            let normal = if is_bent(bent, &geometry) {
-                bent.normalize()
-            } else {
-                reject(hinge, line)
+                .unwrap_or_else(|| geometry.line().any_orthonormal_vector());
+            let normal = geometry.bend_normal().unwrap_or_else(|| {
+                reject(axis, geometry.line())
                     .try_normalize()
-                    .unwrap_or_else(straight_normal)
-            };
-            (hinge, normal)
+                    .unwrap_or_else(|| straight_normal(&geometry))
+            });
+            (axis, normal)
         }
-        JointModel::Ball | JointModel::Adaptive => {
-            let normal = if is_bent(bent, &geometry) {
-                bent.normalize()
-            } else {
-                straight_normal()
-            };
+        None => {
+            let normal = geometry
+                .bend_normal()
+                .unwrap_or_else(|| straight_normal(&geometry));
             (normal, normal)
         }
     };
-    let mut bend = Bend::new(axis, &geometry);
-    let (low, high) = bend.range();
+    let bend_of = |axis: Vec3A, geometry: &Geometry| match hinge {
+        Some(_) => Bend::across(axis, geometry),
+        None => Bend::in_plane(axis, geometry),
+    };
+    let mut bend = bend_of(axis, &geometry);
+    let (mut low, mut high) = bend.range();
 
     // Soft reach, then the stretch that keeps the effector on the target.
     let reached = soft_reach(d, high, soft);
@@ -332,37 +500,32 @@ pub(crate) fn pose(
         d >= low * (1.0 - REACH_SLACK) && d <= high * (1.0 + stretch) * (1.0 + REACH_SLACK);
     if factor > 1.0 {
         scale_limb(skeleton, limb, factor, originals);
-        geometry = Geometry::of(skeleton, limb);
-        let bent = (geometry.upper - geometry.lower).cross(geometry.effector - geometry.lower);
-        if !matches!(lower.model, JointModel::Hinge { .. }) && is_bent(bent, &geometry) {
-            axis = bent.normalize();
+        geometry = Geometry::of(skeleton, limb, geometry.to_upper);
+        if hinge.is_none()
+            && let Some(normal) = geometry.bend_normal()
+        {
+            axis = normal;
         }
-        bend = Bend::new(axis, &geometry);
+        bend = bend_of(axis, &geometry);
+        (low, high) = bend.range();
     }
-    let (low, high) = bend.range();
     let distance = (reached * factor).clamp(low, high);
 
     // The lower joint: from its current angle to the one for the distance, on the side
     // it bends to now (a straight hinge: whichever side its limits allow, the positive
     // one if both).
-    let to_upper = geometry.upper - geometry.lower;
-    let to_effector = geometry.effector - geometry.lower;
-    let (across_upper, across_effector) = (reject(to_upper, axis), reject(to_effector, axis));
     let mut sense = 1.0;
-    if matches!(lower.model, JointModel::Hinge { .. }) {
-        let turned = axis.dot(across_upper.cross(across_effector));
-        if turned.abs() > 1e-5 * bend.radius * bend.offset && turned < 0.0 {
-            sense = -1.0;
-        }
+    if hinge.is_some() && bend.current.1 < -1e-5 {
+        sense = -1.0;
     }
-    let current = across_upper
-        .cross(across_effector)
-        .dot(axis)
-        .atan2(across_upper.dot(across_effector));
+    // Half angles from here: the turn's is the wanted angle's less the current one's.
+    let current = half_angle(bend.current.0, bend.current.1);
     let wanted = if bend.radius * bend.offset > 0.0 {
-        bend.angle(distance)
+        // An angle in [0, pi] from its cosine: both halves' are non-negative.
+        let cos = bend.cosine(distance);
+        (((1.0 + cos) * 0.5).sqrt(), ((1.0 - cos) * 0.5).sqrt())
     } else {
-        current.abs()
+        (current.0, current.1.abs())
     };
     // A mirrored frame turns the other way about the mapped axis.
     let handedness = if to_lower_parent.determinant() < 0.0 {
@@ -370,74 +533,109 @@ pub(crate) fn pose(
     } else {
         1.0
     };
-    let local_axis = (to_lower_parent.inverse() * axis)
-        .try_normalize()
-        .unwrap_or(Vec3A::X);
-    let bent_to = |sense: f32| {
-        let turn = wrap(sense * wanted - current) * handedness;
-        match lower.model {
-            JointModel::Hinge { axis } => {
-                (lower.rotation * Quat::from_axis_angle(axis.normalize(), turn)).normalize()
-            }
-            _ => (Quat::from_axis_angle(local_axis.into(), turn) * lower.rotation).normalize(),
-        }
+    let local_axis = match hinge {
+        Some(hinge) => hinge.into(),
+        None => (to_lower_parent.inverse() * axis)
+            .try_normalize()
+            .unwrap_or(Vec3A::X),
     };
-    let mut rotation = bent_to(sense);
+    // The turn of the lower joint in its own frame for a sense, and its rotation then.
+    let turn_to = |sense: f32| {
+        let (cos, sin) = (wanted.0, sense * wanted.1);
+        let half = (
+            cos * current.0 + sin * current.1,
+            (sin * current.0 - cos * current.1) * handedness,
+        );
+        // A half angle beyond a quarter turn is the same rotation as its opposite: the
+        // turn is kept within half a turn.
+        let half = if half.0 < 0.0 {
+            (-half.0, -half.1)
+        } else {
+            half
+        };
+        turn_about(local_axis, half)
+    };
+    let turned = |turn: Quat| match hinge {
+        Some(_) => (lower.rotation * turn).normalize(),
+        None => (turn * lower.rotation).normalize(),
+    };
+    let mut turn = turn_to(sense);
+    let mut rotation = turned(turn);
     if let Some(limits) = lower.limits
         && !limits.contains(lower.model, rotation)
     {
-        let other = bent_to(-sense);
-        if limits.contains(lower.model, other) {
+        let other = turn_to(-sense);
+        let other_rotation = turned(other);
+        if limits.contains(lower.model, other_rotation) {
             sense = -sense;
-            rotation = other;
+            turn = other;
+            rotation = other_rotation;
         }
     }
     skeleton.joints[limb.lower].rotation = rotation;
+    // The effector after the turn (a ball joint's turn comes after its rotation, a
+    // hinge's before), from the turn itself rather than the rotation it was normalised
+    // into: the same to rounding, and not waiting for that.
+    let scaled = Vec3A::from(lower.scale) * geometry.below;
+    let from_lower = match hinge {
+        Some(_) => lower.rotation * (turn * scaled),
+        None => turn * (lower.rotation * scaled),
+    };
+    let effector = geometry.lower + to_lower_parent * from_lower;
 
-    // The bend plane's side for the target: the pose's plane turned onto the target
-    // line, turned towards the pole's side as far as the pole is off that line.
-    let mut side = reject(normal, direction)
-        .cross(direction)
-        .try_normalize()
-        .or_else(|| reject(geometry.lower - u, direction).try_normalize())
-        .unwrap_or_else(|| direction.any_orthonormal_vector());
+    // The bend plane's side for the target: towards the pole where it is well off the
+    // target line; otherwise the pose's plane turned onto the line, turned towards the
+    // pole's side as far as the pole is off the line.
+    let pose_side = || {
+        reject(normal, direction)
+            .cross(direction)
+            .try_normalize()
+            .or_else(|| reject(geometry.lower - u, direction).try_normalize())
+            .unwrap_or_else(|| direction.any_orthonormal_vector())
+    };
+    let mut side = None;
     if let Some(pole) = pole {
         let to_pole = pole - u;
         let across = reject(to_pole, direction);
-        if let Some(towards) = across.try_normalize() {
+        let length = across.length();
+        let rcp = length.recip();
+        if rcp.is_finite() && rcp > 0.0 {
+            let towards = across * rcp;
             // Full strength once the pole is POLE_FADE radians off the line, fading
             // quadratically towards it (as the iterative methods' pole).
-            let sine = across.length() / to_pole.length();
-            let strength = (sine / crate::solver::POLE_FADE.sin()).min(1.0).powi(2);
-            let angle = signed_angle(side, towards, direction) * strength;
-            side = Quat::from_axis_angle(direction.into(), angle) * side;
+            let ratio = length / to_pole.length() / crate::solver::POLE_FADE.sin();
+            side = Some(if ratio >= 1.0 {
+                towards
+            } else {
+                let side = pose_side();
+                let angle = signed_angle(side, towards, direction) * ratio * ratio;
+                Quat::from_axis_angle(direction.into(), angle) * side
+            });
         }
     }
+    let side = side.unwrap_or_else(pose_side);
 
     // The upper joint: the bent limb turned onto the target line, the elbow to `side`.
-    let effector = (geometry.to_upper * skeleton.joints[limb.lower].local_matrix())
-        .transform_point3a(geometry.below);
     let upper = skeleton.joints[limb.upper];
-    if let Some(from) = (effector - u).try_normalize() {
+    let reaching = effector - u;
+    if let Some(from) = reaching.try_normalize() {
         let rotation = match upper.model {
             JointModel::Ball | JointModel::Adaptive => {
-                let elbow = (axis.cross(from) * sense)
+                let elbow = (axis.cross(reaching) * sense)
                     .try_normalize()
                     .unwrap_or_else(|| from.any_orthonormal_vector());
-                let source = Mat3A::from_cols(from, elbow, from.cross(elbow));
-                let target = Mat3A::from_cols(direction, side, direction.cross(side));
-                Quat::from_mat3a(&(target * source.transpose())) * upper.rotation
+                frame_rotation([from, elbow], [direction, side]) * upper.rotation
             }
             JointModel::Hinge { axis } => {
                 // Only about its axis: as far towards the target line as it turns.
                 let axis = axis.normalize();
                 let hinge = Vec3A::from(upper.rotation * axis);
-                let angle = signed_angle(
+                let (cos, sin) = turn_between(
                     reject(from, hinge).normalize_or_zero(),
                     reject(direction, hinge).normalize_or_zero(),
                     hinge,
                 );
-                upper.rotation * Quat::from_axis_angle(axis, angle)
+                upper.rotation * turn_about(axis.into(), half_angle(cos, sin))
             }
         };
         skeleton.joints[limb.upper].rotation = rotation.normalize();
@@ -470,6 +668,8 @@ fn scale_limb(skeleton: &mut Skeleton, limb: Limb, factor: f32, originals: &mut 
 
 #[cfg(test)]
 mod tests {
+    use core::f32::consts::PI;
+
     use super::*;
 
     #[test]
@@ -505,12 +705,76 @@ mod tests {
     }
 
     #[test]
+    fn half_angles_without_trigonometry() {
+        for i in -999..=999 {
+            let angle = i as f32 * PI / 1000.0;
+            let (cos, sin) = unit(angle.cos(), angle.sin());
+            let (c, s) = half_angle(cos, sin);
+            let half = angle / 2.0;
+            assert!(
+                (c - half.cos()).abs() < 2e-7 && (s - half.sin()).abs() < 2e-7,
+                "{angle}: {c} {s}"
+            );
+            assert!(c >= 0.0 && (c * c + s * s - 1.0).abs() < 3e-7);
+        }
+        // Half a turn is taken the positive way.
+        assert_eq!(half_angle(-1.0, 0.0), (0.0, 1.0));
+        assert_eq!(half_angle(-1.0, -0.0), (0.0, 1.0));
+        // Small angles keep their precision.
+        assert_eq!(half_angle(1.0, 1e-20), (1.0, 5e-21));
+        // Scaled, tiny and huge vectors give the same unit direction; zero gives (1, 0).
+        for scale in [1e-30, 1.0, 3e25] {
+            let (cos, sin) = unit(3.0 * scale, -4.0 * scale);
+            assert!(
+                (cos - 0.6).abs() < 1e-7 && (sin + 0.8).abs() < 1e-7,
+                "{scale}"
+            );
+        }
+        assert_eq!(unit(0.0, 0.0), (1.0, 0.0));
+    }
+
+    #[test]
+    fn points_map_back_through_the_inverse() {
+        let map = Affine3A::from_scale_rotation_translation(
+            Vec3::new(0.5, -1.7, 1.1),
+            Quat::from_rotation_y(0.7),
+            Vec3::new(1.0, -2.0, 3.0),
+        );
+        let point = Vec3A::new(0.3, 0.4, -2.0);
+        let back = Inverse::of(&map).point(map.transform_point3a(point));
+        assert!(back.distance(point) < 1e-6, "{back}");
+        assert!(
+            back.distance(
+                map.inverse()
+                    .transform_point3a(map.transform_point3a(point))
+            ) < 1e-6
+        );
+    }
+
+    #[test]
+    fn frames_turn_onto_frames_near_and_beyond_a_third_of_a_turn() {
+        let from = [Vec3A::new(0.6, 0.8, 0.0), Vec3A::new(-0.8, 0.6, 0.0)];
+        for angle in [0.0, 0.3, 2.0, 2.1, 3.0, PI] {
+            for axis in [Vec3::X, Vec3::new(1.0, -2.0, 0.5).normalize()] {
+                let rotation = Quat::from_axis_angle(axis, angle);
+                let to = from.map(|v| rotation * v);
+                let found = frame_rotation(from, to).normalize();
+                assert!(
+                    found.dot(rotation).abs() > 1.0 - 1e-6,
+                    "{angle} about {axis}: {found} for {rotation}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn the_law_of_cosines_for_a_bend_across_the_bones() {
         // Bones of 3 and 2 across the axis: the textbook triangle.
         let bend = Bend {
             height: 0.0,
             radius: 2.0,
             offset: 3.0,
+            current: (0.0, 1.0),
         };
         assert_eq!(bend.range(), (1.0, 5.0));
         // d^2 = 13 = 3^2 + 2^2: a right angle between the bones; 19 = 13 + 3 * 2 for
