@@ -415,11 +415,16 @@ impl Solver {
             }
         }
 
-        if let Some((soft, stretch)) = two_bone
-            && let Err(error) = self.pose_limbs(skeleton, goals, soft, stretch, limited)
-        {
-            self.reset(skeleton);
-            return Err(error);
+        // Whether the pose is evaluated for the skeleton as it is now.
+        let mut evaluated = true;
+        if let Some((soft, stretch)) = two_bone {
+            match self.pose_limbs(skeleton, goals, soft, stretch, limited) {
+                Ok(posed) => evaluated = posed,
+                Err(error) => {
+                    self.reset(skeleton);
+                    return Err(error);
+                }
+            }
         }
 
         if !same_shape {
@@ -432,6 +437,10 @@ impl Solver {
         }
         if two_bone.is_some() && self.limbs_met(goals, settings) {
             return Ok(self.closed_form_report(skeleton, goals, settings, same_shape));
+        }
+        if !evaluated {
+            // The iterations need every joint's world transform.
+            self.pose.evaluate(skeleton);
         }
         let mut iterations = 0;
         let mut outcome = SolveOutcome::Converged;
@@ -850,7 +859,9 @@ impl Solver {
 
     /// The report of a two-bone solve whose closed form met every point it aimed at (see
     /// [`Solver::limbs_met`]): no iteration, the real targets' errors, and stalled where
-    /// a target is out of its limb's reach and not met.
+    /// a target is out of its limb's reach and not met. Position goals are measured from
+    /// the effectors' positions only, which are up to date (the joints' world transforms
+    /// may not be: see [`Solver::pose_limbs`]).
     fn closed_form_report(
         &mut self,
         skeleton: &Skeleton,
@@ -909,8 +920,10 @@ impl Solver {
         Ok(())
     }
 
-    /// Poses every limb in closed form, clamps the limits and evaluates the pose. A
-    /// stretched limb reaches further: the reaches are measured again.
+    /// Poses every limb in closed form and clamps the limits. With limits or a stretch
+    /// the pose is evaluated (and a stretched limb's reach measured again); otherwise
+    /// only the effectors' positions are updated, from the closed form, and the joints'
+    /// world transforms are those of the pose before. Returns whether it evaluated.
     fn pose_limbs(
         &mut self,
         skeleton: &mut Skeleton,
@@ -918,7 +931,7 @@ impl Solver {
         soft: f32,
         stretch: f32,
         limited: bool,
-    ) -> Result<(), IkError> {
+    ) -> Result<bool, IkError> {
         self.reaches.clear();
         for (k, goal) in goals.iter().enumerate() {
             let limb = self.limbs[k];
@@ -927,6 +940,7 @@ impl Solver {
                 self.reaches.push(Reach {
                     aimed: goal.position.into(),
                     reachable: true,
+                    effector: self.pose.effector[k],
                 });
                 continue;
             }
@@ -943,14 +957,21 @@ impl Solver {
             );
             self.reaches.push(reach);
         }
+        let stretched = !self.originals.is_empty();
         if limited {
             clamp_all(skeleton);
         }
-        self.pose.evaluate(skeleton);
-        if !self.originals.is_empty() {
-            self.check_bones(skeleton)?;
+        if limited || stretched {
+            self.pose.evaluate(skeleton);
+            if stretched {
+                self.check_bones(skeleton)?;
+            }
+            return Ok(true);
         }
-        Ok(())
+        for (position, reach) in self.pose.effector.iter_mut().zip(&self.reaches) {
+            *position = reach.effector;
+        }
+        Ok(false)
     }
 
     /// Bends the limb of some effector that is short of a target within its reach out

@@ -22,6 +22,12 @@ const REQUIREMENT: &str = "TwoBone: each effector's path has two joints that mov
 /// differ by some units in the last place depending on how they were summed.
 const REACH_SLACK: f32 = 1e-6;
 
+/// A limb bent by more than this (the sine of its bend) has its plane's normal from a
+/// cross product to within about 1e-4 radians, so a ball joint's bones can be taken to
+/// circle in that plane; less bent, the bend is worked out across its axis (the bones'
+/// heights along it kept).
+const PLANAR: f32 = 1e-3;
+
 /// One effector's limb: the joints the closed form turns.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct Limb {
@@ -41,6 +47,8 @@ pub(crate) struct Reach {
     pub aimed: Vec3A,
     /// Whether the target is within the limb's reach (stretched as far as allowed).
     pub reachable: bool,
+    /// Where the effector is then, in the pose's coordinates.
+    pub effector: Vec3A,
 }
 
 /// A translation as it was before a stretch, to put back if the solve fails.
@@ -217,11 +225,13 @@ impl Geometry {
     }
 
     /// The normal of the plane through the joints and the effector, such that the
-    /// lower joint lies on the side `normal x line`; `None` for a straight limb.
-    fn bend_normal(&self) -> Option<Vec3A> {
+    /// lower joint lies on the side `normal x line`, and the sine of the bend; `None`
+    /// for a straight limb.
+    fn bend_normal(&self) -> Option<(Vec3A, f32)> {
         let bent = (self.upper - self.lower).cross(self.effector - self.lower);
         let length = bent.length();
-        (length > 1e-5 * self.upper_bone * self.lower_bone).then(|| bent / length)
+        let bones = self.upper_bone * self.lower_bone;
+        (length > 1e-5 * bones).then(|| (bent / length, length / bones))
     }
 }
 
@@ -357,7 +367,16 @@ struct Bend {
 }
 
 impl Bend {
-    /// About a hinge's `axis`, at any angle to the limb's plane.
+    /// About `axis`: in the limb's plane ([`Bend::in_plane`]) or across it.
+    fn of(axis: Vec3A, geometry: &Geometry, planar: bool) -> Self {
+        if planar {
+            Self::in_plane(axis, geometry)
+        } else {
+            Self::across(axis, geometry)
+        }
+    }
+
+    /// About any `axis` (a hinge's, at any angle to the limb's plane).
     fn across(axis: Vec3A, geometry: &Geometry) -> Self {
         let to_upper = geometry.upper - geometry.lower;
         let to_effector = geometry.effector - geometry.lower;
@@ -373,8 +392,8 @@ impl Bend {
         }
     }
 
-    /// About the normal `axis` of the limb's plane (a ball or adaptive joint's): the
-    /// bones themselves circle about it.
+    /// About the normal `axis` of the limb's plane (a ball or adaptive joint's, the limb
+    /// bent by more than [`PLANAR`]): the bones themselves circle about it.
     fn in_plane(axis: Vec3A, geometry: &Geometry) -> Self {
         let to_upper = geometry.upper - geometry.lower;
         let to_effector = geometry.effector - geometry.lower;
@@ -438,7 +457,9 @@ pub(crate) fn pose(
     let to_local = Inverse::of(parent);
     let target = to_local.point(goal.position.into());
     let pole = goal.pole.map(|pole| to_local.point(pole.position.into()));
-    let mut geometry = *geometry;
+    // The limb's geometry; stretched, the stretched limb's.
+    let stretched;
+    let mut geometry = geometry;
     let u = geometry.upper;
     let offset = target - u;
     // Robust to a target 1e20 m away, whose squared distance overflows.
@@ -450,7 +471,14 @@ pub(crate) fn pose(
 
     // The lower joint's bend axis, and the pose's bend plane (its normal, such that the
     // elbow lies on the side `normal x line`).
-    let lower = skeleton.joints[limb.lower];
+    // The lower joint as it is (only its rotation is set below).
+    let Joint {
+        rotation: lower_rotation,
+        scale: lower_scale,
+        model: lower_model,
+        limits: lower_limits,
+        ..
+    } = skeleton.joints[limb.lower];
     let to_lower_parent = geometry.to_upper.matrix3;
     let straight_normal = |geometry: &Geometry| {
         // Towards the pole, or any way across the line.
@@ -458,34 +486,34 @@ pub(crate) fn pose(
         pole.and_then(|pole| line.cross(reject(pole - u, line)).try_normalize())
             .unwrap_or_else(|| line.any_orthonormal_vector())
     };
-    let hinge = match lower.model {
+    let hinge = match lower_model {
         JointModel::Hinge { axis } => Some(axis.normalize()),
         JointModel::Ball | JointModel::Adaptive => None,
     };
+    let plane = geometry.bend_normal();
     let (mut axis, normal) = match hinge {
         Some(hinge) => {
-            let axis = (to_lower_parent * Vec3A::from(lower.rotation * hinge))
+            let axis = (to_lower_parent * Vec3A::from(lower_rotation * hinge))
                 .try_normalize()
                 .unwrap_or_else(|| geometry.line().any_orthonormal_vector());
-            let normal = geometry.bend_normal().unwrap_or_else(|| {
+            let normal = plane.map(|(normal, _)| normal).unwrap_or_else(|| {
                 reject(axis, geometry.line())
                     .try_normalize()
-                    .unwrap_or_else(|| straight_normal(&geometry))
+                    .unwrap_or_else(|| straight_normal(geometry))
             });
             (axis, normal)
         }
         None => {
-            let normal = geometry
-                .bend_normal()
-                .unwrap_or_else(|| straight_normal(&geometry));
+            let normal = plane
+                .map(|(normal, _)| normal)
+                .unwrap_or_else(|| straight_normal(geometry));
             (normal, normal)
         }
     };
-    let bend_of = |axis: Vec3A, geometry: &Geometry| match hinge {
-        Some(_) => Bend::across(axis, geometry),
-        None => Bend::in_plane(axis, geometry),
+    let planar = |plane: Option<(Vec3A, f32)>| {
+        hinge.is_none() && plane.is_some_and(|(_, sine)| sine > PLANAR)
     };
-    let mut bend = bend_of(axis, &geometry);
+    let mut bend = Bend::of(axis, geometry, planar(plane));
     let (mut low, mut high) = bend.range();
 
     // Soft reach, then the stretch that keeps the effector on the target.
@@ -500,13 +528,15 @@ pub(crate) fn pose(
         d >= low * (1.0 - REACH_SLACK) && d <= high * (1.0 + stretch) * (1.0 + REACH_SLACK);
     if factor > 1.0 {
         scale_limb(skeleton, limb, factor, originals);
-        geometry = Geometry::of(skeleton, limb, geometry.to_upper);
+        stretched = Geometry::of(skeleton, limb, geometry.to_upper);
+        geometry = &stretched;
+        let plane = geometry.bend_normal();
         if hinge.is_none()
-            && let Some(normal) = geometry.bend_normal()
+            && let Some((normal, _)) = plane
         {
             axis = normal;
         }
-        bend = bend_of(axis, &geometry);
+        bend = Bend::of(axis, geometry, planar(plane));
         (low, high) = bend.range();
     }
     let distance = (reached * factor).clamp(low, high);
@@ -556,17 +586,17 @@ pub(crate) fn pose(
         turn_about(local_axis, half)
     };
     let turned = |turn: Quat| match hinge {
-        Some(_) => (lower.rotation * turn).normalize(),
-        None => (turn * lower.rotation).normalize(),
+        Some(_) => (lower_rotation * turn).normalize(),
+        None => (turn * lower_rotation).normalize(),
     };
     let mut turn = turn_to(sense);
     let mut rotation = turned(turn);
-    if let Some(limits) = lower.limits
-        && !limits.contains(lower.model, rotation)
+    if let Some(limits) = lower_limits
+        && !limits.contains(lower_model, rotation)
     {
         let other = turn_to(-sense);
         let other_rotation = turned(other);
-        if limits.contains(lower.model, other_rotation) {
+        if limits.contains(lower_model, other_rotation) {
             sense = -sense;
             turn = other;
             rotation = other_rotation;
@@ -576,10 +606,10 @@ pub(crate) fn pose(
     // The effector after the turn (a ball joint's turn comes after its rotation, a
     // hinge's before), from the turn itself rather than the rotation it was normalised
     // into: the same to rounding, and not waiting for that.
-    let scaled = Vec3A::from(lower.scale) * geometry.below;
+    let scaled = Vec3A::from(lower_scale) * geometry.below;
     let from_lower = match hinge {
-        Some(_) => lower.rotation * (turn * scaled),
-        None => turn * (lower.rotation * scaled),
+        Some(_) => lower_rotation * (turn * scaled),
+        None => turn * (lower_rotation * scaled),
     };
     let effector = geometry.lower + to_lower_parent * from_lower;
 
@@ -616,33 +646,44 @@ pub(crate) fn pose(
     let side = side.unwrap_or_else(pose_side);
 
     // The upper joint: the bent limb turned onto the target line, the elbow to `side`.
-    let upper = skeleton.joints[limb.upper];
+    let (upper_model, upper_rotation) = {
+        let upper = &skeleton.joints[limb.upper];
+        (upper.model, upper.rotation)
+    };
     let reaching = effector - u;
     if let Some(from) = reaching.try_normalize() {
-        let rotation = match upper.model {
+        let rotation = match upper_model {
             JointModel::Ball | JointModel::Adaptive => {
                 let elbow = (axis.cross(reaching) * sense)
                     .try_normalize()
                     .unwrap_or_else(|| from.any_orthonormal_vector());
-                frame_rotation([from, elbow], [direction, side]) * upper.rotation
+                frame_rotation([from, elbow], [direction, side]) * upper_rotation
             }
             JointModel::Hinge { axis } => {
                 // Only about its axis: as far towards the target line as it turns.
                 let axis = axis.normalize();
-                let hinge = Vec3A::from(upper.rotation * axis);
+                let hinge = Vec3A::from(upper_rotation * axis);
                 let (cos, sin) = turn_between(
                     reject(from, hinge).normalize_or_zero(),
                     reject(direction, hinge).normalize_or_zero(),
                     hinge,
                 );
-                upper.rotation * turn_about(axis.into(), half_angle(cos, sin))
+                upper_rotation * turn_about(axis.into(), half_angle(cos, sin))
             }
         };
         skeleton.joints[limb.upper].rotation = rotation.normalize();
     }
+    // The effector through the posed joints' local transforms (as the pose's evaluation
+    // finds it, to rounding).
+    let lower = &skeleton.joints[limb.lower];
+    let effector = lower
+        .frame
+        .transform_point3a(local_point(lower, geometry.below));
+    let effector = local_point(&skeleton.joints[limb.upper], effector);
     Reach {
         aimed: parent.transform_point3a(u + direction * distance),
         reachable,
+        effector: parent.transform_point3a(effector),
     }
 }
 

@@ -201,6 +201,27 @@ fn a_straight_limb_bends_about_its_hinge_or_deterministically() {
 }
 
 #[test]
+fn a_barely_bent_limb_is_exact_in_one_step() {
+    // Knees bent by a few times the straight threshold (a sine of 1e-5), whose bend
+    // plane is known only roughly from the bones' cross product, turned every way.
+    let mut random = SplitMix64::new(17);
+    for angle in [1.2e-5, 3e-5, 1e-4, 3e-4, 1e-3] {
+        for _ in 0..20 {
+            let mut rest = ball_leg();
+            rest.joints[0].rotation = random.rotation();
+            rest.joints[1].rotation = Quat::from_axis_angle(random.rotation() * Vec3::X, angle);
+            for target in reachable_targets(&rest, 20, 6) {
+                let mut limb = rest.clone();
+                let report = solve(&mut limb, &[Goal::position(target)], Method::TWO_BONE);
+                let error = limb.effector_position(0).distance(target);
+                assert!(error < 2e-6, "bent by {angle}: {error} m");
+                assert_eq!(report.iterations, 0, "bent by {angle}");
+            }
+        }
+    }
+}
+
+#[test]
 fn the_same_input_gives_bit_identical_rotations() {
     let rest = ball_leg();
     let hip = rest.joint_positions()[0];
