@@ -271,6 +271,20 @@ impl Inverse {
     }
 }
 
+/// Whether `m` keeps angles (a rotation, mirrored or not, times a uniform scale) to
+/// within rounding: then a turn about an axis in its source frame is a turn about the
+/// mapped axis in its image.
+fn conformal(m: &Mat3A) -> bool {
+    let (x, y, z) = (m.x_axis, m.y_axis, m.z_axis);
+    let xx = x.length_squared();
+    let tolerance = 1e-6 * xx;
+    (y.length_squared() - xx).abs() <= tolerance
+        && (z.length_squared() - xx).abs() <= tolerance
+        && x.dot(y).abs() <= tolerance
+        && x.dot(z).abs() <= tolerance
+        && y.dot(z).abs() <= tolerance
+}
+
 /// `v` without its component along the unit `axis`.
 fn reject(v: Vec3A, axis: Vec3A) -> Vec3A {
     v - axis * axis.dot(v)
@@ -550,9 +564,10 @@ pub(crate) fn pose(
     }
     // Half angles from here: the turn's is the wanted angle's less the current one's.
     let current = half_angle(bend.current.0, bend.current.1);
-    let wanted = if bend.radius * bend.offset > 0.0 {
+    let bends = bend.radius * bend.offset > 0.0;
+    let cos = bend.cosine(distance);
+    let wanted = if bends {
         // An angle in [0, pi] from its cosine: both halves' are non-negative.
-        let cos = bend.cosine(distance);
         (((1.0 + cos) * 0.5).sqrt(), ((1.0 - cos) * 0.5).sqrt())
     } else {
         (current.0, current.1.abs())
@@ -603,15 +618,26 @@ pub(crate) fn pose(
         }
     }
     skeleton.joints[limb.lower].rotation = rotation;
-    // The effector after the turn (a ball joint's turn comes after its rotation, a
-    // hinge's before), from the turn itself rather than the rotation it was normalised
-    // into: the same to rounding, and not waiting for that.
-    let scaled = Vec3A::from(lower_scale) * geometry.below;
-    let from_lower = match hinge {
-        Some(_) => lower_rotation * (turn * scaled),
-        None => turn * (lower_rotation * scaled),
+    // The bent limb from the upper joint. Where the lower joint's parent frame keeps
+    // angles, the turn is one about the axis there too: the effector keeps its height
+    // along the axis and circles at the wanted angle from the upper joint's direction
+    // (the law of cosines' triangle). Otherwise it is where the turn takes it (a ball
+    // joint's turn comes after its rotation, a hinge's before).
+    let reaching = if bends && conformal(&to_lower_parent) {
+        let to_upper = geometry.upper - geometry.lower;
+        let across = reject(to_upper, axis);
+        let height = axis.dot(geometry.effector - geometry.lower);
+        let sin = sense * 2.0 * wanted.0 * wanted.1;
+        let circled = (across * cos + axis.cross(across) * sin) * (bend.radius / bend.offset);
+        axis * height + circled - to_upper
+    } else {
+        let scaled = Vec3A::from(lower_scale) * geometry.below;
+        let from_lower = match hinge {
+            Some(_) => lower_rotation * (turn * scaled),
+            None => turn * (lower_rotation * scaled),
+        };
+        geometry.lower + to_lower_parent * from_lower - u
     };
-    let effector = geometry.lower + to_lower_parent * from_lower;
 
     // The bend plane's side for the target: towards the pole where it is well off the
     // target line; otherwise the pose's plane turned onto the line, turned towards the
@@ -650,13 +676,18 @@ pub(crate) fn pose(
         let upper = &skeleton.joints[limb.upper];
         (upper.model, upper.rotation)
     };
-    let reaching = effector - u;
-    if let Some(from) = reaching.try_normalize() {
+    let length = reaching.length();
+    let rcp = length.recip();
+    // Where the effector is then: a ball joint turns it onto the target line.
+    let mut effector = None;
+    if rcp.is_finite() && rcp > 0.0 {
+        let from = reaching * rcp;
         let rotation = match upper_model {
             JointModel::Ball | JointModel::Adaptive => {
                 let elbow = (axis.cross(reaching) * sense)
                     .try_normalize()
                     .unwrap_or_else(|| from.any_orthonormal_vector());
+                effector = Some(u + direction * length);
                 frame_rotation([from, elbow], [direction, side]) * upper_rotation
             }
             JointModel::Hinge { axis } => {
@@ -673,13 +704,15 @@ pub(crate) fn pose(
         };
         skeleton.joints[limb.upper].rotation = rotation.normalize();
     }
-    // The effector through the posed joints' local transforms (as the pose's evaluation
+    // Otherwise through the posed joints' local transforms (as the pose's evaluation
     // finds it, to rounding).
-    let lower = &skeleton.joints[limb.lower];
-    let effector = lower
-        .frame
-        .transform_point3a(local_point(lower, geometry.below));
-    let effector = local_point(&skeleton.joints[limb.upper], effector);
+    let effector = effector.unwrap_or_else(|| {
+        let lower = &skeleton.joints[limb.lower];
+        let effector = lower
+            .frame
+            .transform_point3a(local_point(lower, geometry.below));
+        local_point(&skeleton.joints[limb.upper], effector)
+    });
     Reach {
         aimed: parent.transform_point3a(u + direction * distance),
         reachable,
