@@ -910,12 +910,15 @@ impl Solver {
             &mut self.limbs,
             &mut self.geometries,
         )?;
-        let held = &mut self.layout.held;
-        held.clear();
-        held.resize(skeleton.joints.len(), true);
-        for limb in &self.limbs {
-            held[limb.upper] = false;
-            held[limb.lower] = false;
+        if !same_shape {
+            // (With the same shape, the limbs and the joints held are those laid out.)
+            let held = &mut self.layout.held;
+            held.clear();
+            held.resize(skeleton.joints.len(), true);
+            for limb in &self.limbs {
+                held[limb.upper] = false;
+                held[limb.lower] = false;
+            }
         }
         Ok(())
     }
@@ -1300,11 +1303,14 @@ impl Solver {
     /// Every effector's errors in the evaluated pose, into `errors` (all made active).
     fn measure_all(&mut self, skeleton: &Skeleton, goals: &[Goal]) {
         // A single root's layout has every effector active already.
-        if self.layout.active.len() != skeleton.effectors.len() {
+        let active = &mut self.layout.active;
+        if active.len() == skeleton.effectors.len() {
+            active.fill(true);
+        } else {
             self.shape.laid_out = false;
+            active.clear();
+            active.resize(skeleton.effectors.len(), true);
         }
-        self.layout.active.clear();
-        self.layout.active.resize(skeleton.effectors.len(), true);
         measure(
             skeleton,
             goals,

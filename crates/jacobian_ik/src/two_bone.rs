@@ -578,11 +578,16 @@ pub(crate) fn pose(
     } else {
         1.0
     };
+    // A frame that keeps angles is its transpose's inverse, up to a scale.
+    let keeps_angles = conformal(&to_lower_parent);
     let local_axis = match hinge {
         Some(hinge) => hinge.into(),
-        None => (to_lower_parent.inverse() * axis)
-            .try_normalize()
-            .unwrap_or(Vec3A::X),
+        None => match keeps_angles {
+            true => to_lower_parent.transpose() * axis,
+            false => to_lower_parent.inverse() * axis,
+        }
+        .try_normalize()
+        .unwrap_or(Vec3A::X),
     };
     // The turn of the lower joint in its own frame for a sense, and its rotation then.
     let turn_to = |sense: f32| {
@@ -623,11 +628,12 @@ pub(crate) fn pose(
     // along the axis and circles at the wanted angle from the upper joint's direction
     // (the law of cosines' triangle). Otherwise it is where the turn takes it (a ball
     // joint's turn comes after its rotation, a hinge's before).
-    let reaching = if bends && conformal(&to_lower_parent) {
+    let reaching = if bends && keeps_angles {
         let to_upper = geometry.upper - geometry.lower;
         let across = reject(to_upper, axis);
         let height = axis.dot(geometry.effector - geometry.lower);
-        let sin = sense * 2.0 * wanted.0 * wanted.1;
+        // sin = sqrt(1 - cos^2), factored to keep its precision near straight and folded.
+        let sin = sense * ((1.0 - cos) * (1.0 + cos)).sqrt();
         let circled = (across * cos + axis.cross(across) * sin) * (bend.radius / bend.offset);
         axis * height + circled - to_upper
     } else {
