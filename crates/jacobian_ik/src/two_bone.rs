@@ -452,7 +452,7 @@ impl Bend {
 /// pose's coordinates; `parent` is the upper joint's parent frame there): stretches it
 /// if allowed and needed (noting the translations it changes in `originals`), bends the
 /// lower joint to the distance, turns the upper joint onto the target with the elbow in
-/// the bend plane. Returns the point aimed at.
+/// the bend plane. Returns the point aimed at and where the effector is.
 ///
 /// Angles are unit complex numbers `(cos, sin)` throughout: a turn from one to another
 /// is the one times the other's conjugate, and a rotation by it is built from its half
@@ -483,8 +483,6 @@ pub(crate) fn pose(
         _ => geometry.line(),
     };
 
-    // The lower joint's bend axis, and the pose's bend plane (its normal, such that the
-    // elbow lies on the side `normal x line`).
     // The lower joint as it is (only its rotation is set below).
     let Joint {
         rotation: lower_rotation,
@@ -494,6 +492,9 @@ pub(crate) fn pose(
         ..
     } = skeleton.joints[limb.lower];
     let to_lower_parent = geometry.to_upper.matrix3;
+
+    // The lower joint's bend axis, and the pose's bend plane (its normal, such that the
+    // elbow lies on the side `normal x line`).
     let straight_normal = |geometry: &Geometry| {
         // Towards the pole, or any way across the line.
         let line = geometry.line();
