@@ -8,7 +8,7 @@ use glam::{Quat, Vec3, Vec3A};
 use crate::goal::{EffectorError, Goal, Pole};
 use crate::jacobian::{Jacobian, Layout, Pose};
 use crate::skeleton::{JointModel, Skeleton};
-use crate::two_bone::{self, Limb, Original, Reach};
+use crate::two_bone::{self, Geometry, Limb, Original, Reach};
 use crate::{IkError, Method};
 
 /// Parameters of one solve.
@@ -200,9 +200,11 @@ pub struct Solver {
     largest_turn: f32,
     /// The largest reach of the effectors being solved (for the damping's scale).
     group_reach: f32,
-    /// With [`Method::TwoBone`]: each effector's limb, where the closed form put it, and
-    /// the translations a stretch changed (put back if the solve fails).
+    /// With [`Method::TwoBone`]: each effector's limb (those of `shape` when it is laid
+    /// out), its geometry, where the closed form put it, and the translations a stretch
+    /// changed (put back if the solve fails).
     limbs: Vec<Limb>,
+    geometries: Vec<Geometry>,
     reaches: Vec<Reach>,
     originals: Vec<Original>,
     /// The shape the layout was last worked out for.
@@ -384,7 +386,7 @@ impl Solver {
             _ => None,
         };
         if two_bone.is_some() {
-            if let Err(error) = self.find_limbs(skeleton, goals) {
+            if let Err(error) = self.find_limbs(skeleton, goals, same_shape) {
                 self.reset(skeleton);
                 return Err(error);
             }
@@ -413,11 +415,16 @@ impl Solver {
             }
         }
 
-        if let Some((soft, stretch)) = two_bone
-            && let Err(error) = self.pose_limbs(skeleton, goals, soft, stretch, limited)
-        {
-            self.reset(skeleton);
-            return Err(error);
+        // Whether the pose is evaluated for the skeleton as it is now.
+        let mut evaluated = true;
+        if let Some((soft, stretch)) = two_bone {
+            match self.pose_limbs(skeleton, goals, soft, stretch, limited) {
+                Ok(posed) => evaluated = posed,
+                Err(error) => {
+                    self.reset(skeleton);
+                    return Err(error);
+                }
+            }
         }
 
         if !same_shape {
@@ -427,6 +434,13 @@ impl Solver {
                     self.roots.push(root);
                 }
             }
+        }
+        if two_bone.is_some() && self.limbs_met(goals, settings) {
+            return Ok(self.closed_form_report(skeleton, goals, settings, same_shape));
+        }
+        if !evaluated {
+            // The iterations need every joint's world transform.
+            self.pose.evaluate(skeleton);
         }
         let mut iterations = 0;
         let mut outcome = SolveOutcome::Converged;
@@ -830,22 +844,89 @@ impl Solver {
         })
     }
 
-    /// Finds every effector's two-bone limb (see [`Method::TwoBone`]) and holds every
-    /// other joint out of the Jacobian.
-    fn find_limbs(&mut self, skeleton: &Skeleton, goals: &[Goal]) -> Result<(), IkError> {
-        two_bone::limbs(skeleton, &self.layout, goals, &mut self.limbs)?;
-        let held = &mut self.layout.held;
-        held.clear();
-        held.resize(skeleton.joints.len(), true);
-        for limb in &self.limbs {
-            held[limb.upper] = false;
-            held[limb.lower] = false;
+    /// Whether every effector is within tolerance of the point the closed form aimed at
+    /// (see [`Solver::aim_two_bone`]): then there is nothing to iterate on.
+    fn limbs_met(&self, goals: &[Goal], settings: &SolveSettings) -> bool {
+        goals
+            .iter()
+            .zip(&self.reaches)
+            .zip(&self.pose.effector)
+            .all(|((goal, reach), effector)| {
+                goal.position_weight == 0.0
+                    || crate::goal::length(reach.aimed - *effector) <= settings.tolerance
+            })
+    }
+
+    /// The report of a two-bone solve whose closed form met every point it aimed at (see
+    /// [`Solver::limbs_met`]): no iteration, the real targets' errors, and stalled where
+    /// a target is out of its limb's reach and not met. Position goals are measured from
+    /// the effectors' positions only, which are up to date (the joints' world transforms
+    /// may not be: see [`Solver::pose_limbs`]).
+    fn closed_form_report(
+        &mut self,
+        skeleton: &Skeleton,
+        goals: &[Goal],
+        settings: &SolveSettings,
+        same_shape: bool,
+    ) -> SolveReport {
+        if !same_shape && self.roots.len() == 1 {
+            // Laid out as for iterating, so that a later solve of this shape which needs
+            // the iterations finds its rows and columns.
+            self.layout.active.clear();
+            self.layout.active.resize(skeleton.effectors.len(), true);
+            self.select(skeleton, goals);
+            self.shape.record(skeleton, goals, true);
+        }
+        self.measure_all(skeleton, goals);
+        let outcome = if self.limbs_reach(goals, settings) {
+            SolveOutcome::Converged
+        } else {
+            SolveOutcome::Stalled
+        };
+        let (error, angle_error) = self.largest_errors(goals);
+        SolveReport {
+            error,
+            angle_error,
+            iterations: 0,
+            outcome,
+        }
+    }
+
+    /// Finds every effector's two-bone limb (see [`Method::TwoBone`]; with `same_shape`,
+    /// those found for this shape before, checked against the goals and the values) and
+    /// holds every other joint out of the Jacobian.
+    fn find_limbs(
+        &mut self,
+        skeleton: &Skeleton,
+        goals: &[Goal],
+        same_shape: bool,
+    ) -> Result<(), IkError> {
+        two_bone::limbs(
+            skeleton,
+            &self.layout,
+            &self.pose,
+            goals,
+            same_shape,
+            &mut self.limbs,
+            &mut self.geometries,
+        )?;
+        if !same_shape {
+            // (With the same shape, the limbs and the joints held are those laid out.)
+            let held = &mut self.layout.held;
+            held.clear();
+            held.resize(skeleton.joints.len(), true);
+            for limb in &self.limbs {
+                held[limb.upper] = false;
+                held[limb.lower] = false;
+            }
         }
         Ok(())
     }
 
-    /// Poses every limb in closed form, clamps the limits and evaluates the pose. A
-    /// stretched limb reaches further: the reaches are measured again.
+    /// Poses every limb in closed form and clamps the limits. With limits or a stretch
+    /// the pose is evaluated (and a stretched limb's reach measured again); otherwise
+    /// only the effectors' positions are updated, from the closed form, and the joints'
+    /// world transforms are those of the pose before. Returns whether it evaluated.
     fn pose_limbs(
         &mut self,
         skeleton: &mut Skeleton,
@@ -853,7 +934,7 @@ impl Solver {
         soft: f32,
         stretch: f32,
         limited: bool,
-    ) -> Result<(), IkError> {
+    ) -> Result<bool, IkError> {
         self.reaches.clear();
         for (k, goal) in goals.iter().enumerate() {
             let limb = self.limbs[k];
@@ -862,6 +943,7 @@ impl Solver {
                 self.reaches.push(Reach {
                     aimed: goal.position.into(),
                     reachable: true,
+                    effector: self.pose.effector[k],
                 });
                 continue;
             }
@@ -870,6 +952,7 @@ impl Solver {
                 skeleton,
                 &parent,
                 limb,
+                &self.geometries[k],
                 goal,
                 soft,
                 stretch,
@@ -877,14 +960,21 @@ impl Solver {
             );
             self.reaches.push(reach);
         }
+        let stretched = !self.originals.is_empty();
         if limited {
             clamp_all(skeleton);
         }
-        self.pose.evaluate(skeleton);
-        if !self.originals.is_empty() {
-            self.check_bones(skeleton)?;
+        if limited || stretched {
+            self.pose.evaluate(skeleton);
+            if stretched {
+                self.check_bones(skeleton)?;
+            }
+            return Ok(true);
         }
-        Ok(())
+        for (position, reach) in self.pose.effector.iter_mut().zip(&self.reaches) {
+            *position = reach.effector;
+        }
+        Ok(false)
     }
 
     /// Bends the limb of some effector that is short of a target within its reach out
@@ -1213,11 +1303,14 @@ impl Solver {
     /// Every effector's errors in the evaluated pose, into `errors` (all made active).
     fn measure_all(&mut self, skeleton: &Skeleton, goals: &[Goal]) {
         // A single root's layout has every effector active already.
-        if self.layout.active.len() != skeleton.effectors.len() {
+        let active = &mut self.layout.active;
+        if active.len() == skeleton.effectors.len() {
+            active.fill(true);
+        } else {
             self.shape.laid_out = false;
+            active.clear();
+            active.resize(skeleton.effectors.len(), true);
         }
-        self.layout.active.clear();
-        self.layout.active.resize(skeleton.effectors.len(), true);
         measure(
             skeleton,
             goals,
