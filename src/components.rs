@@ -38,7 +38,8 @@ pub struct IkSettings {
     /// last write, the pose it held before IK wrote it (kept by the plugin), so 0.5 stays
     /// the halfway pose frame after frame without animation too. The blend is a slerp
     /// between the two poses, so it respects joint limits only as far as the input pose
-    /// does.
+    /// does. The status's state is the IK pose's (`Converged` once it reaches), its
+    /// errors the blended pose's.
     pub weight: f32,
     /// Solve from the input pose every frame (see `weight`) instead of from the last
     /// frame's result: the same target and input give the same pose whatever happened

@@ -178,7 +178,9 @@ fn pose(
     cache.skeleton.joints.clear();
     cache.skeleton.effectors.clear();
     cache.goals.clear();
-    if !cache.stored {
+    // A resolve that failed part-way may leave a joint list the stored pose is not
+    // for: stored only while the lengths agree.
+    if !cache.stored || cache.written.len() != cache.entities.len() {
         let joints = cache.entities.len();
         for rotations in [&mut cache.input, &mut cache.solved, &mut cache.written] {
             rotations.clear();

@@ -250,6 +250,8 @@ pub(crate) struct Footing {
     ground: Option<(f32, Quat)>,
     /// The pelvis drop this foot needs to reach its grounded target (0 or less).
     needs: f32,
+    /// The target entity and its new local transform.
+    target: Option<(Entity, Affine3A)>,
 }
 
 /// Moves every [`IkGrounding`]'s pelvis and foot targets for this frame's solve.
@@ -289,6 +291,23 @@ pub(crate) fn ground_feet<C: GroundCast>(
             }
             grounding.state.pelvis_written = None;
             grounding.state.started = false;
+            continue;
+        }
+        let ranges = [
+            grounding.step_height,
+            grounding.max_drop,
+            grounding.max_tilt,
+            grounding.smoothing,
+        ];
+        if !ranges
+            .iter()
+            .all(|value| value.is_finite() && *value >= 0.0)
+        {
+            report(
+                grounding,
+                character,
+                "step_height, max_drop, max_tilt and smoothing must be finite and at least 0",
+            );
             continue;
         }
         let pelvis_world = parent_world
@@ -350,6 +369,7 @@ pub(crate) fn ground_feet<C: GroundCast>(
                 ankle: ankle_rotation.normalize(),
                 ground: ground.map(|(offset, tilt, _)| (offset, tilt)),
                 needs: ground.map_or(0.0, |(_, _, needs)| needs),
+                target: None,
             });
         }
         if let Some(reason) = bad {
@@ -398,36 +418,48 @@ pub(crate) fn ground_feet<C: GroundCast>(
                 .matrix3
                 .inverse()
                 .mul_vec3(*up * state.pelvis_offset);
-        let targets: Vec<(Entity, Affine3A)> = grounding
+        for ((foot, smoothed), footing) in grounding
             .feet
             .iter()
-            .zip(state.feet.iter().zip(footings.iter()))
-            .map(|(foot, (smoothed, footing))| {
-                let world = Affine3A::from_rotation_translation(
-                    smoothed.tilt * footing.ankle,
-                    footing.sole + *up * smoothed.offset,
-                );
-                // The target in its parent's frame.
-                let parent = hierarchy
-                    .local(foot.target)
-                    .and_then(|(_, parent)| parent)
-                    .and_then(|parent| hierarchy.world(parent))
-                    .unwrap_or(Affine3A::IDENTITY);
-                (foot.target, parent.inverse() * world)
-            })
-            .collect();
+            .zip(&state.feet)
+            .zip(footings.iter_mut())
+        {
+            let world = Affine3A::from_rotation_translation(
+                smoothed.tilt * footing.ankle,
+                footing.sole + *up * smoothed.offset,
+            );
+            // The target in its parent's frame.
+            let parent = hierarchy
+                .local(foot.target)
+                .and_then(|(_, parent)| parent)
+                .and_then(|parent| hierarchy.world(parent))
+                .unwrap_or(Affine3A::IDENTITY);
+            footing.target = Some((foot.target, parent.inverse() * world));
+        }
         let mut writes = transforms.p1();
-        if let Ok(mut transform) = writes.get_mut(grounding.pelvis) {
-            transform.translation = pelvis_translation;
+        // Only finite values, and only changes (so change detection and propagation see
+        // a character standing still as still).
+        if pelvis_translation.is_finite()
+            && let Ok(mut transform) = writes.get_mut(grounding.pelvis)
+        {
+            if transform.translation != pelvis_translation {
+                transform.translation = pelvis_translation;
+            }
             state.pelvis_written = Some(pelvis_translation);
         }
-        for (target, local) in targets {
-            if let Ok(mut transform) = writes.get_mut(target) {
-                let (_, rotation, translation) = local.to_scale_rotation_translation();
-                if rotation.is_finite() && translation.is_finite() {
-                    transform.translation = translation;
-                    transform.rotation = rotation.normalize();
-                }
+        for footing in footings.iter() {
+            let Some((target, local)) = footing.target else {
+                continue;
+            };
+            let (_, rotation, translation) = local.to_scale_rotation_translation();
+            let rotation = rotation.normalize();
+            if rotation.is_finite()
+                && translation.is_finite()
+                && let Ok(mut transform) = writes.get_mut(target)
+                && (transform.translation != translation || transform.rotation != rotation)
+            {
+                transform.translation = translation;
+                transform.rotation = rotation;
             }
         }
     }

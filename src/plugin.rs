@@ -17,7 +17,7 @@ use crate::fk::{FkController, FkJoint, apply_fk_controllers};
 use crate::named::{IkChainByName, IkNamedEffector, IkNamedLimits, IkTreeByName, resolve_by_name};
 use crate::systems::{
     IkFrame, announce_state_changes, claim_ik_joints, forget_removed, solve_dependent_ik, solve_ik,
-    write_ik,
+    state_changed, write_ik,
 };
 use crate::twist::{IkTwist, IkTwistBone, capture_twist_rests, distribute_twist};
 
@@ -130,9 +130,10 @@ impl Plugin for KinematicsPlugin {
                 (
                     write_ik,
                     solve_dependent_ik,
-                    distribute_twist,
                     claim_ik_joints,
-                    announce_state_changes,
+                    // After the claims, so a solve's first frame is told of the split.
+                    distribute_twist.run_if(any_with_component::<IkTwist>),
+                    announce_state_changes.run_if(state_changed),
                 )
                     .chain()
                     .in_set(KinematicsSystems::Write),

@@ -11,7 +11,9 @@ use bevy_utils::Parallel;
 use jacobian_ik::{SolveOutcome, Solver};
 
 use crate::cache::{IkCache, IkDriven};
-use crate::components::{IkChain, IkEffector, IkInvalid, IkSettings, IkState, IkStatus, IkTree};
+use crate::components::{
+    IkChain, IkEffector, IkInvalid, IkMethod, IkSettings, IkState, IkStatus, IkTree,
+};
 use crate::events::IkStateChanged;
 use crate::gather::{gather, invalid};
 use crate::hierarchy::{Hierarchy, IkHierarchy};
@@ -226,6 +228,15 @@ fn prepare(
             requirement: "between 0 and 1",
         });
     }
+    if let IkMethod::TwoBone { stretch, .. } = settings.method
+        && stretch != 0.0
+    {
+        // The plugin writes rotations only: a stretched limb would be reported, not shown.
+        return Err(IkInvalid::InvalidParameter {
+            name: "stretch",
+            requirement: "0 in the plugin (it writes rotations only)",
+        });
+    }
     gather(entity, effectors, settings, changed, cache, hierarchy)
 }
 
@@ -247,7 +258,7 @@ fn solve(
     let report = solver
         .solve(&mut cache.skeleton, &cache.goals, &solve_settings)
         .map_err(|e| invalid(e, &cache.entities))?;
-    let mut outcome = report.outcome;
+    let outcome = report.outcome;
     let (mut error, mut angle_error) = (report.error, report.angle_error);
     cache.solved.clear();
     cache
@@ -261,12 +272,8 @@ fn solve(
         (error, angle_error) = solver
             .measure(&cache.skeleton, &cache.goals)
             .map_err(|e| invalid(e, &cache.entities))?;
-        let within = error <= settings.tolerance && angle_error <= settings.angular_tolerance;
-        if outcome == SolveOutcome::Converged && !within {
-            // Converged as IK, but the blend holds the effector off the target: still
-            // moving towards it over the next frames.
-            outcome = SolveOutcome::Moving;
-        }
+        // The state stays the IK pose's: the blend holds the effector off the target by
+        // design (the errors say how far), frame after frame.
     }
     record_write(cache);
     cache.errors.clear();
@@ -497,8 +504,13 @@ pub(crate) fn forget_removed<C: Component>(
     commands.entity(entity).try_remove::<(IkStatus, IkCache)>();
 }
 
-/// Triggers [`IkStateChanged`] for every solve whose state changed this frame, in the
-/// order of the solves.
+/// Whether a solve's state changed this frame.
+pub(crate) fn state_changed(frame: Res<IkFrame>) -> bool {
+    !frame.changes.is_empty()
+}
+
+/// Triggers [`IkStateChanged`] for every solve whose state changed this frame (in no
+/// particular order between solves).
 pub(crate) fn announce_state_changes(mut commands: Commands, mut frame: ResMut<IkFrame>) {
     for (entity, previous, state) in frame.changes.drain(..) {
         commands.trigger(IkStateChanged {

@@ -39,7 +39,8 @@ impl MapEntities for IkTwistBone {
 ///   twists go down by as much), so the joints stay where they are and the source's world
 ///   rotation, and the hand, do not change: the IK's result stands;
 /// - **beside the source** (under the same parent, as the twist bones of many game rigs
-///   are): it turns by its `fraction` of the twist from its rest, and nothing else moves.
+///   are): it turns by its `fraction` of the twist from its rest (in the world: less its
+///   parent's share when the parent is in line too), and nothing else moves.
 ///
 /// The split is recomputed from the whole twist each frame, so it does not build up
 /// whatever wrote the joints (animation, IK, the split itself). Twist bones in line
@@ -61,9 +62,15 @@ pub struct IkTwist {
     inputs: Vec<Quat>,
     #[reflect(ignore)]
     written: Vec<Quat>,
+    /// The joints the rests are for (the source, then each bone).
+    #[reflect(ignore)]
+    rested: Vec<Entity>,
     #[reflect(ignore)]
     warned: bool,
 }
+
+/// How far up from the source a twist bone in line may be.
+const LINE_DEPTH: usize = 16;
 
 impl Default for IkTwist {
     fn default() -> Self {
@@ -72,6 +79,11 @@ impl Default for IkTwist {
 }
 
 impl IkTwist {
+    /// The source, then each bone's joint.
+    fn joints(&self) -> impl Iterator<Item = Entity> + '_ {
+        core::iter::once(self.source).chain(self.bones.iter().map(|bone| bone.joint))
+    }
+
     /// The twist of `source` spread over `bones`.
     pub fn new(source: Entity, bones: impl IntoIterator<Item = IkTwistBone>) -> Self {
         Self {
@@ -80,6 +92,7 @@ impl IkTwist {
             rests: Vec::new(),
             inputs: Vec::new(),
             written: Vec::new(),
+            rested: Vec::new(),
             warned: false,
         }
     }
@@ -129,15 +142,27 @@ pub(crate) fn distribute_twist(
                     });
                 Some(input.normalize())
             };
-        if twist.rests.len() != twist.bones.len() + 1 {
-            // Bones added since the component was (see `capture_twist_rests`): their
-            // rests from now, the pose before IK wrote it.
-            let rests: Option<Vec<Quat>> = core::iter::once(twist.source)
-                .chain(twist.bones.iter().map(|bone| bone.joint))
+        let same_joints = twist.rested.len() == twist.bones.len() + 1
+            && twist.rested[0] == twist.source
+            && twist
+                .rested
+                .iter()
+                .skip(1)
+                .zip(&twist.bones)
+                .all(|(rested, bone)| *rested == bone.joint);
+        if !same_joints {
+            // Joints edited since the component was added (see `capture_twist_rests`):
+            // the rests from now, the pose before IK wrote it, and nothing kept of what
+            // the split wrote to other joints.
+            let rests: Option<Vec<Quat>> = twist
+                .joints()
                 .map(|entity| current(&transforms, &caches, entity))
                 .collect();
             let Some(rests) = rests else { continue };
             twist.rests = rests;
+            twist.rested = twist.joints().collect();
+            twist.inputs.clear();
+            twist.written.clear();
         }
 
         // Each joint's input: what it holds, or, if that is what this split wrote, what
@@ -170,7 +195,7 @@ pub(crate) fn distribute_twist(
         let mut joint = parent;
         let mut line: SmallVec<[(Entity, Entity); 4]> = SmallVec::new();
         while let Some(j) = joint
-            && line.len() < twist.bones.len()
+            && line.len() < LINE_DEPTH
         {
             line.push((j, child));
             child = j;
@@ -240,10 +265,16 @@ pub(crate) fn distribute_twist(
         let source_rotation =
             Quat::from_axis_angle(axis, (total - above) - source_twist) * source_input;
         writes.push((0, twist.source, source_rotation.normalize()));
+        // A bone beside the source hangs under its parent, which turns by its own
+        // share when it is in line: the bone turns by the rest of its fraction.
+        let parent_share = in_line
+            .iter()
+            .find(|(index, _, _)| Some(twist.bones[*index].joint) == parent)
+            .map_or(0.0, |(index, _, _)| twist.bones[*index].fraction * total);
         for &index in &beside {
             let bone = twist.bones[index];
-            let rotation =
-                Quat::from_axis_angle(axis, bone.fraction * total) * twist.rests[index + 1];
+            let rotation = Quat::from_axis_angle(axis, bone.fraction * total - parent_share)
+                * twist.rests[index + 1];
             writes.push((index + 1, bone.joint, rotation.normalize()));
         }
         for (slot, entity, rotation) in writes {
@@ -275,7 +306,7 @@ pub(crate) fn distribute_twist(
 /// IK wrote them, for joints an IK turns): add it with the rig, before animation moves
 /// the joints.
 pub(crate) fn capture_twist_rests(
-    added: On<Add, IkTwist>,
+    added: On<Insert, IkTwist>,
     mut twists: Query<&mut IkTwist>,
     transforms: Query<(&Transform, Option<&IkDriven>)>,
     caches: Query<&IkCache>,
@@ -283,8 +314,8 @@ pub(crate) fn capture_twist_rests(
     let Ok(mut twist) = twists.get_mut(added.entity) else {
         return;
     };
-    let rests: Option<Vec<Quat>> = core::iter::once(twist.source)
-        .chain(twist.bones.iter().map(|bone| bone.joint))
+    let rests: Option<Vec<Quat>> = twist
+        .joints()
         .map(|entity| {
             let (transform, driven) = transforms.get(entity).ok()?;
             let cache = driven.and_then(|driven| caches.get(driven.owner()).ok());
@@ -294,7 +325,11 @@ pub(crate) fn capture_twist_rests(
         })
         .collect();
     if let Some(rests) = rests {
-        twist.bypass_change_detection().rests = rests;
+        let twist = twist.bypass_change_detection();
+        twist.rests = rests;
+        twist.rested = twist.joints().collect();
+        twist.inputs.clear();
+        twist.written.clear();
     }
 }
 

@@ -63,7 +63,9 @@ fn half_weight_stays_the_halfway_pose_frame_after_frame_without_animation() {
         assert!(same_rotation(*h, r.slerp(*s, 0.5), 1e-4), "{h:?}");
     }
     let status = half.status();
-    assert_eq!(status.state, IkState::Moving);
+    // The IK pose reached: the state says so, the error says how far the blend holds
+    // the hand.
+    assert_eq!(status.state, IkState::Converged);
     // Held halfway, the hand stays well off the target, and the status says how far.
     let error = half.fingertip(Side::Right).distance(START);
     assert!(error > 0.05, "{error}");
@@ -94,6 +96,7 @@ fn weight_zero_gives_the_input_pose_back_and_weight_one_goes_on_from_the_ik_pose
 fn a_joint_the_game_turns_is_the_new_input_of_the_blend() {
     let mut scene = arm_scene(START, |chain| chain.with_weight(0.5));
     scene.run(5);
+    let before = arm(&scene);
     // Another system turns the elbow (a game's own code, or the inspector).
     let elbow = scene.joint(rigs::KYLE_RIGHT_ARM[1]);
     let turned = Quat::from_rotation_x(0.6);
@@ -108,6 +111,11 @@ fn a_joint_the_game_turns_is_the_new_input_of_the_blend() {
         "IK still blends over it"
     );
     assert_eq!(after[1], ik_elbow);
+    // And not the blend over the old input: the turn counts.
+    assert!(
+        !same_rotation(after[1], before[1], 1e-3),
+        "the turn was ignored"
+    );
     for _ in 0..20 {
         scene.run(1);
     }
@@ -519,7 +527,9 @@ fn an_animated_twist_is_spread_by_fractions_over_in_line_and_side_bones() {
     assert!(forearm_alone.abs() < 1e-6 && (wrist_alone - 1.2).abs() < 1e-5);
     assert!((forearm - 0.48).abs() < 1e-4, "{forearm}");
     assert!((wrist - 0.72).abs() < 1e-4, "{wrist}");
-    assert!((side - 0.84).abs() < 1e-4, "{side}");
+    // 70% of the twist in the world is 0.84 rad, of which the forearm under it turned
+    // 0.48.
+    assert!((side - (0.84 - 0.48)).abs() < 1e-4, "{side}");
     assert!(hand.rotation().angle_between(alone.rotation()) < 1e-4);
     assert!(tip.distance(tip_alone) < 1e-5);
 }

@@ -903,7 +903,8 @@ fn weight_blends_the_ik_pose_over_the_animated_pose() {
         blended.error > 1e-2,
         "the blended effector is off the target"
     );
-    assert_eq!(blended.state, IkState::Moving);
+    // The state is the IK pose's (converged); the error is the blended pose's.
+    assert_eq!(blended.state, IkState::Converged);
 }
 
 #[test]

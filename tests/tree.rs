@@ -539,7 +539,8 @@ fn a_tree_can_be_disabled_and_blended() {
     let settled = rotation(&scene);
     scene.run(3);
     assert_eq!(rotation(&scene), settled);
-    assert_eq!(scene.status().state, IkState::Moving);
+    // The IK pose converged; the blend holds the hands off their targets by design.
+    assert_eq!(scene.status().state, IkState::Converged);
     scene.tree_mut().settings.weight = 1.5;
     scene.app.update();
     assert!(matches!(

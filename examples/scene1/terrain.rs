@@ -185,8 +185,11 @@ fn apply_terrain_mode(mode: Res<DemoMode>, mut applied: Local<bool>, mut switch:
             Visibility::Hidden
         };
     }
+    // Off, the legs go back to their input pose (weight 0) rather than holding the
+    // grounded one.
     for mut leg in &mut switch.legs {
-        leg.settings.enabled = on;
+        leg.settings.enabled = true;
+        leg.settings.weight = if on { 1.0 } else { 0.0 };
     }
     for (mut grounding, mut transform) in &mut switch.groundings {
         grounding.enabled = on;

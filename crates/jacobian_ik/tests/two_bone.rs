@@ -949,8 +949,13 @@ proptest! {
         let towards = reject(pole - hip, axis);
         // Well off the line: more than 0.8 rad in the world, more than the fade in the
         // base's frame (which squeezes angles by at most 1.6 / 0.6).
-        if with_pole && towards.length() > 0.8f32.sin() * (pole - hip).length() {
-            let elbow = reject(solved.joint_positions()[1] - hip, axis);
+        // And the limb bent: a target at full reach (a random pose within 1e-7 of
+        // straight) leaves the elbow on the line, on no side.
+        let elbow = reject(solved.joint_positions()[1] - hip, axis);
+        if with_pole
+            && towards.length() > 0.8f32.sin() * (pole - hip).length()
+            && elbow.length() > 1e-3 * reach
+        {
             prop_assert!(elbow.dot(towards) > 0.0, "elbow {} vs pole {}", elbow, towards);
         }
     }
