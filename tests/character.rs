@@ -533,3 +533,57 @@ fn an_animated_twist_is_spread_by_fractions_over_in_line_and_side_bones() {
     assert!(hand.rotation().angle_between(alone.rotation()) < 1e-4);
     assert!(tip.distance(tip_alone) < 1e-5);
 }
+
+#[test]
+fn a_tree_edited_into_an_error_and_mended_solves_on() {
+    use bevy_jacobian_ik::kyle::WRIST_TO_RIBS;
+    let right = Vec3::new(-0.5, 1.0, 0.45);
+    let left = Vec3::new(0.55, 1.25, 0.35);
+    let mut scene = Scene::new(&[right, left], |skeleton, targets| {
+        IkTree::new([
+            skeleton.hand_effector(Side::Right, 2, targets[0]),
+            skeleton.hand_effector(Side::Left, 2, targets[1]),
+        ])
+    });
+    scene.run(3);
+    let pole = scene
+        .app
+        .world_mut()
+        .spawn(Transform::from_xyz(-0.4, 1.0, 1.0))
+        .id();
+    // More joints (down from the ribs) and a pole on a joint the effector does not have:
+    // the joints resolve, then the pole fails.
+    let wrist = scene.joint(rigs::KYLE_RIGHT_ARM[2]);
+    {
+        let mut tree = scene.ik_mut::<IkTree>();
+        tree.effectors[0].joints = IkJoints::TipAndAncestors {
+            tip: wrist,
+            ancestors: WRIST_TO_RIBS,
+        };
+        tree.effectors[0].pole = Some(IkPole {
+            entity: pole,
+            joint: 99,
+        });
+    }
+    scene.run(2);
+    assert!(matches!(
+        scene.status().state,
+        IkState::Invalid(IkInvalid::InvalidParameter {
+            name: "pole joint",
+            ..
+        })
+    ));
+    // Mended: the same joints, a pole on the elbow.
+    scene.ik_mut::<IkTree>().effectors[0].pole = Some(IkPole {
+        entity: pole,
+        joint: 3,
+    });
+    scene.run(20);
+    assert_eq!(
+        scene.status().state,
+        IkState::Converged,
+        "{:?}",
+        scene.status()
+    );
+    assert!(scene.all_transforms_finite());
+}
