@@ -188,6 +188,9 @@ impl IkTreeByName {
     }
 }
 
+/// Limits found by name, each with its joint.
+type JointsLimits = Vec<(Entity, IkJointLimits)>;
+
 /// The entities below a root, found by name.
 struct Named<'a, 'w, 's> {
     root: Entity,
@@ -222,13 +225,32 @@ impl Named<'_, '_, '_> {
         Ok(effector)
     }
 
+    /// The `wanted` effectors (tip, ancestors, end effector, template) and `limits`
+    /// found, or the first name missing.
+    fn find_all<'n>(
+        &self,
+        wanted: impl IntoIterator<Item = (&'n str, u32, &'n str, &'n IkEffector)>,
+        limits: &'n [IkNamedLimits],
+        transforms: &Query<&Transform>,
+    ) -> Result<(Vec<IkEffector>, JointsLimits), String> {
+        let effectors = wanted
+            .into_iter()
+            .map(|(tip, ancestors, end_effector, template)| {
+                self.effector(tip, ancestors, end_effector, template)
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(str::to_owned)?;
+        let limits = self.limits(limits, transforms).map_err(str::to_owned)?;
+        Ok((effectors, limits))
+    }
+
     /// Each of `limits` with its joint, the rest from the joint's spawned pose, or the
     /// first name missing.
     fn limits<'n>(
         &self,
         limits: &'n [IkNamedLimits],
         transforms: &Query<&Transform>,
-    ) -> Result<Vec<(Entity, IkJointLimits)>, &'n str> {
+    ) -> Result<JointsLimits, &'n str> {
         limits
             .iter()
             .map(|named| {
@@ -269,27 +291,21 @@ pub fn resolve_by_name(
             children: &children,
             names: &names,
         };
-        let found = by_name
-            .effector(
-                &named.tip,
-                named.ancestors,
-                &named.end_effector,
-                &named.chain.effector,
-            )
-            .and_then(|effector| Ok((effector, by_name.limits(&named.limits, &transforms)?)));
-        let (effector, limits) = match found {
-            Ok(found) => found,
-            Err(missing) => {
-                let missing = missing.to_owned();
-                let named = named.bypass_change_detection();
-                wait(&mut named.frames_waited, root, "IkChainByName", &missing);
-                continue;
-            }
-        };
-        let mut chain = named.chain.clone();
-        chain.effector = effector;
-        insert_limits(&mut commands, limits);
-        commands.entity(root).insert(chain);
+        let wanted = (
+            named.tip.as_str(),
+            named.ancestors,
+            named.end_effector.as_str(),
+            &named.chain.effector,
+        );
+        let found = by_name.find_all([wanted], &named.limits, &transforms).map(
+            |(mut effectors, limits)| {
+                let mut chain = named.chain.clone();
+                chain.effector = effectors.pop().unwrap_or_default();
+                (chain, limits)
+            },
+        );
+        let frames_waited = &mut named.bypass_change_detection().frames_waited;
+        settle(&mut commands, root, found, frames_waited, "IkChainByName");
     }
     for (root, mut named) in &mut trees {
         let by_name = Named {
@@ -297,37 +313,43 @@ pub fn resolve_by_name(
             children: &children,
             names: &names,
         };
-        let found = named
-            .effectors
-            .iter()
-            .map(|named| {
-                by_name.effector(
-                    &named.tip,
-                    named.ancestors,
-                    &named.end_effector,
-                    &named.effector,
-                )
-            })
-            .collect::<Result<Vec<_>, _>>()
-            .and_then(|effectors| Ok((effectors, by_name.limits(&named.limits, &transforms)?)));
-        let (effectors, limits) = match found {
-            Ok(found) => found,
-            Err(missing) => {
-                let missing = missing.to_owned();
-                let named = named.bypass_change_detection();
-                wait(&mut named.frames_waited, root, "IkTreeByName", &missing);
-                continue;
-            }
-        };
-        let mut tree = named.tree.clone();
-        tree.effectors = effectors;
-        insert_limits(&mut commands, limits);
-        commands.entity(root).insert(tree);
+        let wanted = named.effectors.iter().map(|effector| {
+            (
+                effector.tip.as_str(),
+                effector.ancestors,
+                effector.end_effector.as_str(),
+                &effector.effector,
+            )
+        });
+        let found =
+            by_name
+                .find_all(wanted, &named.limits, &transforms)
+                .map(|(effectors, limits)| {
+                    let mut tree = named.tree.clone();
+                    tree.effectors = effectors;
+                    (tree, limits)
+                });
+        let frames_waited = &mut named.bypass_change_detection().frames_waited;
+        settle(&mut commands, root, found, frames_waited, "IkTreeByName");
     }
 }
 
-fn insert_limits(commands: &mut Commands, limits: Vec<(Entity, IkJointLimits)>) {
-    for (joint, limits) in limits {
-        commands.entity(joint).insert(limits);
+/// Inserts a `found` chain or tree on `root` and its limits on their joints, or counts a
+/// frame of waiting for the name missing.
+fn settle<C: Component>(
+    commands: &mut Commands,
+    root: Entity,
+    found: Result<(C, JointsLimits), String>,
+    frames_waited: &mut u32,
+    kind: &str,
+) {
+    match found {
+        Ok((component, limits)) => {
+            for (joint, limits) in limits {
+                commands.entity(joint).insert(limits);
+            }
+            commands.entity(root).insert(component);
+        }
+        Err(missing) => wait(frames_waited, root, kind, &missing),
     }
 }

@@ -108,14 +108,8 @@ pub(crate) fn solve_ik(
         } else if claims_change(cache, next) {
             lists.scope(|lists| lists.unclaimed.push(entity));
         }
-        // Only touch the status when it changes, so change detection stays useful.
-        if let Some(next) = next
-            && *status != next
-        {
-            if status.state != next.state {
-                lists.scope(|lists| lists.changes.push((entity, status.state, next.state)));
-            }
-            *status = next;
+        if let Some((before, now)) = update_status(&mut status, next) {
+            lists.scope(|lists| lists.changes.push((entity, before, now)));
         }
     };
     // `par_iter` needs the compute pool (a headless app may have none).
@@ -133,6 +127,15 @@ pub(crate) fn solve_ik(
         frame.unclaimed.append(&mut lists.unclaimed);
         frame.changes.append(&mut lists.changes);
     }
+}
+
+/// Sets `status` to `next` (only when it differs, so change detection stays useful), and
+/// returns the state it changed from and to, if it did.
+fn update_status(status: &mut Mut<IkStatus>, next: Option<IkStatus>) -> Option<(IkState, IkState)> {
+    let next = next.filter(|next| **status != *next)?;
+    let change = (status.state != next.state).then_some((status.state, next.state));
+    **status = next;
+    change
 }
 
 /// Whether the joints `cache`'s solve should mark as its own differ from the ones it has
@@ -414,13 +417,8 @@ pub(crate) fn solve_dependent_ik(
                 &mut solver,
                 true,
             );
-            if let Some(next) = next
-                && *status != next
-            {
-                if status.state != next.state {
-                    frame.changes.push((entity, status.state, next.state));
-                }
-                *status = next;
+            if let Some((before, now)) = update_status(&mut status, next) {
+                frame.changes.push((entity, before, now));
             }
             if claims_change(cache, next) {
                 frame.unclaimed.push(entity);

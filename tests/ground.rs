@@ -281,37 +281,9 @@ fn a_steep_slope_tilts_the_feet_at_most_max_tilt() {
     }
 }
 
-#[test]
-fn feet_over_nothing_follow_the_animation_and_the_pelvis_stays() {
-    // Ground 2 m down: beyond the rays (the character jumped off a ledge).
-    let terrain = Terrain::Step {
-        right: -2.0,
-        left: -2.0,
-    };
-    let mut standing = standing(terrain, |_| {});
-    let rest: Vec<Quat> = standing
-        .legs
-        .iter()
-        .flat_map(|_| ["Right", "Left"])
-        .take(2)
-        .flat_map(|side| {
-            ["Thigh", "Knee", "Ankle"].map(|part| {
-                let joint = standing.joint(&format!("{side}_{part}_Joint_01"));
-                standing
-                    .app
-                    .world()
-                    .get::<Transform>(joint)
-                    .unwrap()
-                    .rotation
-            })
-        })
-        .collect();
-    standing.run(30);
-    assert!(!standing.grounding().grounded(0) && !standing.grounding().grounded(1));
-    assert_eq!(standing.grounding().pelvis_offset(), 0.0);
-    let root = standing.world(standing.joint("Root")).translation();
-    assert!(root.distance(root_rest(&standing)) < 1e-6);
-    let now: Vec<Quat> = ["Right", "Left"]
+/// Both legs' thigh, knee and ankle rotations.
+fn leg_rotations(standing: &Standing) -> Vec<Quat> {
+    ["Right", "Left"]
         .into_iter()
         .flat_map(|side| {
             ["Thigh", "Knee", "Ankle"].map(|part| {
@@ -324,7 +296,24 @@ fn feet_over_nothing_follow_the_animation_and_the_pelvis_stays() {
                     .rotation
             })
         })
-        .collect();
+        .collect()
+}
+
+#[test]
+fn feet_over_nothing_follow_the_animation_and_the_pelvis_stays() {
+    // Ground 2 m down: beyond the rays (the character jumped off a ledge).
+    let terrain = Terrain::Step {
+        right: -2.0,
+        left: -2.0,
+    };
+    let mut standing = standing(terrain, |_| {});
+    let rest = leg_rotations(&standing);
+    standing.run(30);
+    assert!(!standing.grounding().grounded(0) && !standing.grounding().grounded(1));
+    assert_eq!(standing.grounding().pelvis_offset(), 0.0);
+    let root = standing.world(standing.joint("Root")).translation();
+    assert!(root.distance(root_rest(&standing)) < 1e-6);
+    let now = leg_rotations(&standing);
     for (a, b) in rest.iter().zip(&now) {
         assert!(a.angle_between(*b) < 1e-3, "{a:?} became {b:?}");
     }
