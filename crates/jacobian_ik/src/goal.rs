@@ -44,6 +44,18 @@ pub struct Pole {
     pub joint: usize,
 }
 
+/// Below this angle between the pole and the root-to-effector line the pole fades out.
+const POLE_FADE: f32 = 0.25;
+
+impl Pole {
+    /// How strongly a pole bends the limb when it is off the line from the limb's root to
+    /// the effector by an angle of this `sine`: fully once it is `POLE_FADE` radians off,
+    /// fading quadratically towards the line, where its direction is undefined.
+    pub(crate) fn strength(sine: f32) -> f32 {
+        (sine / POLE_FADE.sin()).min(1.0).powi(2)
+    }
+}
+
 impl Goal {
     /// A position goal.
     pub fn position(position: Vec3) -> Self {

@@ -132,8 +132,6 @@ const SINGULAR: f32 = 0.05;
 /// far along the same line: the closest pose is the same, and the error stays in the
 /// range where `f32` distances still change as the limb turns.
 const FAR: f32 = 1.1;
-/// Below this angle between the pole and the root-to-effector line the pole fades out.
-pub(crate) const POLE_FADE: f32 = 0.25;
 /// Largest turn towards the pole in one solve, in radians: when the target crosses the
 /// line through the limb's first joint and the pole, the elbow swings over to the pole's
 /// new side in about 20 frames instead of flipping in one.
@@ -1262,10 +1260,7 @@ impl Solver {
         if elbow_length <= 1e-4 * effector.distance(root) || towards_length <= 0.0 {
             return false;
         }
-        // Full strength once the pole is more than POLE_FADE radians off the line,
-        // fading quadratically towards it.
-        let sine = towards_length / to_pole.length();
-        let strength = (sine / POLE_FADE.sin()).min(1.0).powi(2);
+        let strength = Pole::strength(towards_length / to_pole.length());
         let angle = axis.dot(elbow.cross(towards)).atan2(elbow.dot(towards));
         let max_turn = max_turn.min(POLE_MAX_TURN);
         let turn = (angle * strength).clamp(-max_turn, max_turn);

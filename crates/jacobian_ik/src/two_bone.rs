@@ -10,7 +10,7 @@
 use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
 
 use crate::IkError;
-use crate::goal::{Goal, length};
+use crate::goal::{Goal, Pole, length};
 use crate::jacobian::{Layout, Pose};
 use crate::skeleton::{Joint, JointModel, Skeleton};
 
@@ -664,14 +664,13 @@ pub(crate) fn pose(
         let rcp = length.recip();
         if rcp.is_finite() && rcp > 0.0 {
             let towards = across * rcp;
-            // Full strength once the pole is POLE_FADE radians off the line, fading
-            // quadratically towards it (as the iterative methods' pole).
-            let ratio = length / to_pole.length() / crate::solver::POLE_FADE.sin();
-            side = Some(if ratio >= 1.0 {
+            // The iterative methods' fade towards the line.
+            let strength = Pole::strength(length / to_pole.length());
+            side = Some(if strength >= 1.0 {
                 towards
             } else {
                 let side = pose_side();
-                let angle = signed_angle(side, towards, direction) * ratio * ratio;
+                let angle = signed_angle(side, towards, direction) * strength;
                 Quat::from_axis_angle(direction.into(), angle) * side
             });
         }
