@@ -50,6 +50,12 @@ pub struct IkCache {
     pub(crate) held: PerJoint<Quat>,
     /// Whether `input`, `solved` and `written` hold a solve's rotations for `entities`.
     pub(crate) stored: bool,
+    /// With a stretching two-bone method (the only solve that changes translations),
+    /// each joint's input translation, the one written, and the one it held when
+    /// gathered, as for the rotations; empty otherwise.
+    pub(crate) input_translation: PerJoint<Vec3>,
+    pub(crate) written_translation: PerJoint<Vec3>,
+    pub(crate) held_translation: PerJoint<Vec3>,
     /// Whether this frame's solve has rotations to write.
     pub(crate) pending_write: bool,
     /// Whether the gather read a transform another chain or tree turns: then this one is
@@ -100,6 +106,17 @@ impl IkCache {
                 self.input[index]
             }
             _ => held.normalize(),
+        }
+    }
+
+    /// The input translation of `joint` when it holds `held`: the one stored for it if
+    /// a stretch wrote it and it still holds what was written, else `held`.
+    pub(crate) fn input_translation(&self, joint: Entity, held: Vec3) -> Vec3 {
+        match self.entities.iter().position(|entity| *entity == joint) {
+            Some(index) if self.written_translation.get(index) == Some(&held) => {
+                self.input_translation[index]
+            }
+            _ => held,
         }
     }
 

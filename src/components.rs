@@ -594,8 +594,11 @@ pub enum IkMethod {
     TwoBone {
         /// Soft reach, a fraction of the limb's reach in [0, 1), 0 for none.
         soft: f32,
-        /// Largest extra bone length, a fraction in [0, 10], 0 for none. The plugin
-        /// writes rotations only, so a stretched limb is not shown stretched yet: keep 0.
+        /// Largest extra bone length, a fraction in [0, 10], 0 for none. A target beyond
+        /// the limb's reach lengthens both bones by the same factor: the plugin writes
+        /// the translations of the lower joint and of the next joint on the path (put
+        /// the wrist or ankle in the chain), and puts them back when the target comes
+        /// within reach. What hangs below (the hand, the foot) keeps its size.
         stretch: f32,
     },
 }

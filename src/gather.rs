@@ -3,7 +3,7 @@
 //! each effector's frame, target, eye and pole.
 
 use bevy_ecs::prelude::*;
-use bevy_math::Quat;
+use bevy_math::{Quat, Vec3};
 use jacobian_ik::{Effector, IkError, Joint};
 
 use crate::cache::IkCache;
@@ -180,14 +180,30 @@ fn pose(
     cache.goals.clear();
     // A resolve that failed part-way may leave a joint list the stored pose is not
     // for: stored only while the lengths agree.
-    if !cache.stored || cache.written.len() != cache.entities.len() {
-        let joints = cache.entities.len();
+    let joints = cache.entities.len();
+    if !cache.stored || cache.written.len() != joints {
         for rotations in [&mut cache.input, &mut cache.solved, &mut cache.written] {
             rotations.clear();
             rotations.resize(joints, Quat::NAN);
         }
+        cache.written_translation.clear();
         cache.stored = true;
     }
+    // Only a stretch changes translations: then they are kept as the rotations are.
+    let stretches = matches!(
+        settings.method,
+        crate::components::IkMethod::TwoBone { stretch, .. } if stretch > 0.0
+    );
+    if !stretches {
+        cache.input_translation.clear();
+        cache.written_translation.clear();
+    } else if cache.written_translation.len() != joints {
+        for translations in [&mut cache.input_translation, &mut cache.written_translation] {
+            translations.clear();
+            translations.resize(joints, Vec3::NAN);
+        }
+    }
+    cache.held_translation.clear();
     cache.held.clear();
     // The closed-form limb solves from the input pose too: the same target and pole
     // then give the same pose, whatever the last frame did.
@@ -237,6 +253,14 @@ fn pose(
             joint.rotation = cache.solved[index];
         }
         cache.held.push(held);
+        if stretches {
+            let held = transform.translation;
+            if held != cache.written_translation[index] {
+                cache.input_translation[index] = held;
+            }
+            joint.translation = cache.input_translation[index];
+            cache.held_translation.push(held);
+        }
         cache.skeleton.joints.push(joint);
     }
 

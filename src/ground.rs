@@ -503,14 +503,15 @@ fn input_leg(
         }
         let (transform, parent) = hierarchy.local(current)?;
         let solved = cache.is_some_and(|cache| cache.joints().contains(&current));
-        let rotation = cache.map_or(transform.rotation, |cache| {
-            cache.input_rotation(current, transform.rotation)
-        });
-        let local = Affine3A::from_scale_rotation_translation(
-            transform.scale,
-            rotation,
-            transform.translation,
-        );
+        let (rotation, translation) =
+            cache.map_or((transform.rotation, transform.translation), |cache| {
+                (
+                    cache.input_rotation(current, transform.rotation),
+                    cache.input_translation(current, transform.translation),
+                )
+            });
+        let local =
+            Affine3A::from_scale_rotation_translation(transform.scale, rotation, translation);
         locals.push((local, solved));
         current = parent?;
     }

@@ -231,16 +231,26 @@ fn prepare(
             requirement: "between 0 and 1",
         });
     }
+    gather(entity, effectors, settings, changed, cache, hierarchy)?;
     if let IkMethod::TwoBone { stretch, .. } = settings.method
-        && stretch != 0.0
+        && stretch > 0.0
     {
-        // The plugin writes rotations only: a stretched limb would be reported, not shown.
-        return Err(IkInvalid::InvalidParameter {
-            name: "stretch",
-            requirement: "0 in the plugin (it writes rotations only)",
+        // The stretch writes the bones' translations; an effector hanging on its limb's
+        // lower joint would need its offset (a point, not a joint) lengthened instead.
+        let skeleton = &cache.skeleton;
+        let on_lower = (0..skeleton.effectors.len()).any(|k| {
+            skeleton
+                .two_bone_limb(k)
+                .is_some_and(|(_, lower)| skeleton.effectors[k].joint == lower)
         });
+        if on_lower {
+            return Err(IkInvalid::InvalidParameter {
+                name: "stretch",
+                requirement: "a joint below the limb's lower joint in the chain (the wrist, the ankle), whose translation the stretch lengthens",
+            });
+        }
     }
-    gather(entity, effectors, settings, changed, cache, hierarchy)
+    Ok(())
 }
 
 /// Solves the gathered pose and blends the result over it; the status it ends in
@@ -271,6 +281,14 @@ fn solve(
         // Over the input pose, not over what the joints hold (the last blend).
         for (joint, input) in cache.skeleton.joints.iter_mut().zip(&cache.input) {
             joint.rotation = input.slerp(joint.rotation, settings.weight).normalize();
+        }
+        for (joint, input) in cache
+            .skeleton
+            .joints
+            .iter_mut()
+            .zip(&cache.input_translation)
+        {
+            joint.translation = input.lerp(joint.translation, settings.weight);
         }
         (error, angle_error) = solver
             .measure(&cache.skeleton, &cache.goals)
@@ -305,6 +323,17 @@ fn record_write(cache: &mut IkCache) {
         .iter()
         .zip(&cache.held)
         .any(|(written, held)| written != held);
+    if !cache.input_translation.is_empty() {
+        cache.written_translation.clear();
+        cache
+            .written_translation
+            .extend(cache.skeleton.joints.iter().map(|joint| joint.translation));
+        cache.pending_write |= cache
+            .written_translation
+            .iter()
+            .zip(&cache.held_translation)
+            .any(|(written, held)| written != held);
+    }
 }
 
 /// The status of a solve with nothing to do: the joints go back to their input pose,
@@ -317,6 +346,14 @@ fn idle_status(cache: &mut IkCache, solver: &mut Solver) -> Result<IkStatus, IkI
         .extend(cache.skeleton.joints.iter().map(|joint| joint.rotation));
     for (joint, input) in cache.skeleton.joints.iter_mut().zip(&cache.input) {
         joint.rotation = *input;
+    }
+    for (joint, input) in cache
+        .skeleton
+        .joints
+        .iter_mut()
+        .zip(&cache.input_translation)
+    {
+        joint.translation = *input;
     }
     solver
         .measure(&cache.skeleton, &cache.goals)
@@ -350,11 +387,7 @@ pub(crate) fn write_ik(mut transforms: Writes, caches: Query<&IkCache>, frame: R
         if !cache.pending_write || cache.entities.get(driven.index) != Some(&entity) {
             return;
         }
-        let rotation = cache.skeleton.joints[driven.index].rotation;
-        // The solver never produces a non-finite rotation; this is the last guard.
-        if rotation.is_finite() && transform.rotation != rotation {
-            transform.rotation = rotation;
-        }
+        write_joint(cache, driven.index, &mut transform);
     };
     let mut driven = transforms.p0();
     if ComputeTaskPool::try_get().is_some() && !caches.is_empty() {
@@ -375,13 +408,26 @@ fn write_cache(cache: &IkCache, transforms: &mut Query<&mut Transform>) {
     if !cache.pending_write {
         return;
     }
-    for (entity, joint) in cache.entities.iter().zip(&cache.skeleton.joints) {
-        if joint.rotation.is_finite()
-            && let Ok(mut transform) = transforms.get_mut(*entity)
-            && transform.rotation != joint.rotation
-        {
-            transform.rotation = joint.rotation;
+    for (index, entity) in cache.entities.iter().enumerate() {
+        if let Ok(mut transform) = transforms.get_mut(*entity) {
+            write_joint(cache, index, &mut transform);
         }
+    }
+}
+
+/// Writes joint `index` of `cache`'s solved pose to its `transform`: the rotation, and
+/// the translation where a stretch keeps them. Only what differs is written.
+fn write_joint(cache: &IkCache, index: usize, transform: &mut Mut<Transform>) {
+    let joint = &cache.skeleton.joints[index];
+    // The solver never produces a non-finite pose; this is the last guard.
+    if joint.rotation.is_finite() && transform.rotation != joint.rotation {
+        transform.rotation = joint.rotation;
+    }
+    if !cache.input_translation.is_empty()
+        && joint.translation.is_finite()
+        && transform.translation != joint.translation
+    {
+        transform.translation = joint.translation;
     }
 }
 

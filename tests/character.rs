@@ -587,3 +587,144 @@ fn a_tree_edited_into_an_error_and_mended_solves_on() {
     );
     assert!(scene.all_transforms_finite());
 }
+
+/// The right arm's joint translations (shoulder, elbow, wrist).
+fn arm_translations(scene: &Scene) -> [Vec3; 3] {
+    rigs::KYLE_RIGHT_ARM.map(|name| {
+        scene
+            .app
+            .world()
+            .get::<Transform>(scene.joint(name))
+            .unwrap()
+            .translation
+    })
+}
+
+/// The world position of a Kyle joint.
+fn joint_position(scene: &Scene, name: &str) -> Vec3 {
+    scene
+        .app
+        .world()
+        .get::<GlobalTransform>(scene.joint(name))
+        .unwrap()
+        .translation()
+}
+
+#[test]
+fn a_stretching_two_bone_arm_writes_longer_bones_and_gives_them_back() {
+    let stretch = IkMethod::TwoBone {
+        soft: 0.0,
+        stretch: 0.15,
+    };
+    // Where the straight arm reaches: a target far away, without stretch.
+    let far = Vec3::new(-4.0, 1.6, 1.5);
+    let mut straight = arm_scene(far, |chain| {
+        chain.with_method(IkMethod::TwoBone {
+            soft: 0.0,
+            stretch: 0.0,
+        })
+    });
+    straight.run(3);
+    let shoulder = joint_position(&straight, rigs::KYLE_RIGHT_ARM[0]);
+    let reach = straight.fingertip(Side::Right).distance(shoulder);
+    let direction = (straight.fingertip(Side::Right) - shoulder).normalize();
+    let finger = rigs::KYLE_RIGHT_EFFECTOR;
+    let finger_rest = straight
+        .app
+        .world()
+        .get::<Transform>(straight.joint(finger))
+        .copied();
+
+    let beyond = shoulder + direction * reach * 1.06;
+    let mut scene = arm_scene(beyond, |chain| chain.with_method(stretch));
+    let rest = arm_translations(&scene);
+    scene.run(3);
+    assert_eq!(scene.status().state, IkState::Converged);
+    let missed = scene.fingertip(Side::Right).distance(beyond);
+    assert!(missed < 1e-4, "{missed}");
+    // The upper arm (the elbow's translation) and the forearm (the wrist's) by the same
+    // factor, more than the 6% the reach grew (the hand keeps its size); the shoulder
+    // and the fingers as they were.
+    let stretched = arm_translations(&scene);
+    let upper = stretched[1].length() / rest[1].length();
+    let lower = stretched[2].length() / rest[2].length();
+    assert!((upper - lower).abs() < 1e-5, "{upper} {lower}");
+    assert!(upper > 1.06 && upper < 1.15, "{upper}");
+    assert_eq!(stretched[0], rest[0]);
+    let finger_now = scene
+        .app
+        .world()
+        .get::<Transform>(scene.joint(finger))
+        .copied();
+    assert_eq!(finger_now, finger_rest);
+    // Held there, the stretch does not build up frame after frame.
+    scene.run(50);
+    assert_eq!(arm_translations(&scene), stretched);
+    assert_eq!(scene.status().state, IkState::Converged);
+
+    // Within reach again, the bones are the input's, exactly.
+    scene.transform_mut(scene.targets[0]).translation = START;
+    scene.run(3);
+    assert_eq!(arm_translations(&scene), rest);
+    assert!(scene.fingertip(Side::Right).distance(START) < 1e-4);
+
+    // Too far even stretched: the bones stop at 1.15 and the status says so.
+    scene.transform_mut(scene.targets[0]).translation = shoulder + direction * reach * 1.5;
+    scene.run(3);
+    assert_eq!(scene.status().state, IkState::Unreachable);
+    let upper = arm_translations(&scene)[1].length() / rest[1].length();
+    assert!((upper - 1.15).abs() < 1e-5, "{upper}");
+
+    // Half weight: halfway between the input's bones and the stretched ones, and so it
+    // stays.
+    scene.transform_mut(scene.targets[0]).translation = beyond;
+    scene.ik_mut::<IkChain>().settings.weight = 0.5;
+    scene.run(3);
+    let half = arm_translations(&scene);
+    scene.run(20);
+    assert_eq!(arm_translations(&scene), half);
+    for ((h, r), s) in half.iter().zip(&rest).zip(&stretched) {
+        assert!(h.distance(r.lerp(*s, 0.5)) < 1e-6, "{h} {r} {s}");
+    }
+}
+
+#[test]
+fn a_stretch_needs_the_joint_that_ends_the_lower_bone() {
+    // Shoulder and elbow only, the wrist the end effector: the forearm is the effector's
+    // offset, which the plugin cannot lengthen.
+    let mut scene = Scene::new(&[START], |skeleton, targets| {
+        IkChain::new(
+            IkJoints::TipAndAncestors {
+                tip: skeleton.joint(rigs::KYLE_RIGHT_ARM[1]).unwrap(),
+                ancestors: 1,
+            },
+            skeleton.joint(rigs::KYLE_RIGHT_ARM[2]).unwrap(),
+            targets[0],
+        )
+        .with_method(IkMethod::TwoBone {
+            soft: 0.0,
+            stretch: 0.1,
+        })
+    });
+    let before = (arm(&scene), arm_translations(&scene));
+    scene.run(3);
+    assert!(
+        matches!(
+            scene.status().state,
+            IkState::Invalid(IkInvalid::InvalidParameter {
+                name: "stretch",
+                ..
+            })
+        ),
+        "{:?}",
+        scene.status()
+    );
+    assert_eq!((arm(&scene), arm_translations(&scene)), before);
+    // Without the stretch the same chain solves.
+    scene.ik_mut::<IkChain>().settings.method = IkMethod::TwoBone {
+        soft: 0.0,
+        stretch: 0.0,
+    };
+    scene.run(3);
+    assert_eq!(scene.status().state, IkState::Converged);
+}

@@ -123,14 +123,17 @@ pub enum Method {
         soft: f32,
         /// The largest extra bone length, a fraction in `[0, 10]`, 0 for none: a target
         /// beyond what the limb reaches lengthens both bones by the same factor, up to
-        /// `1 + stretch`, so that the effector reaches it; with `soft`, the bones
-        /// lengthen from the start of the soft zone by `d / soft(d)`, so the effector
-        /// stays on the target until the stretch runs out. The solver then changes
-        /// translations: the lower joint's [`crate::Joint::translation`], those of the
-        /// joints below it on the effector's path, and the [`crate::Effector::offset`]
-        /// are scaled (exactly the world bone lengths when no fixed bones with a
-        /// translation, [`crate::Joint::frame`], lie between them). Pass the unstretched
-        /// lengths to every solve: stretched ones would stretch again.
+        /// `1 + stretch`, so that the effector reaches it; with `soft`, the limb's reach
+        /// grows from the start of the soft zone by `d / soft(d)`, so the effector stays
+        /// on the target until the stretch runs out. The solver then changes two
+        /// translations: the lower joint's [`crate::Joint::translation`] (the upper
+        /// bone) and that of the next joint on the effector's path (the lower bone), or
+        /// the [`crate::Effector::offset`] when the effector hangs on the lower joint.
+        /// What hangs below the lower bone (a hand, a foot, the effector's offset from
+        /// the wrist or ankle) keeps its size. The bones' world lengths scale exactly
+        /// when no fixed bones with a translation ([`crate::Joint::frame`]) lie between
+        /// the joints. Pass the unstretched lengths to every solve: stretched ones would
+        /// stretch again.
         stretch: f32,
     },
 }

@@ -28,6 +28,11 @@ const REACH_SLACK: f32 = 1e-6;
 /// heights along it kept).
 const PLANAR: f32 = 1e-3;
 
+/// The secant steps that find the stretch for a reach (each one evaluates the limb):
+/// the reach is affine in the factor but for a rigid hand's or foot's angle to its
+/// bone, so two or three meet the slack.
+const STRETCH_STEPS: usize = 6;
+
 /// One effector's limb: the joints the closed form turns.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct Limb {
@@ -73,7 +78,33 @@ impl Original {
 /// Effector `k`'s limb: the highest joint on its path that moves it only, and the next
 /// one down; `None` when fewer than two joints move it only.
 pub(crate) fn limb(skeleton: &Skeleton, layout: &Layout, k: usize) -> Option<Limb> {
-    let only_this = |j: usize| (0..skeleton.effectors.len()).all(|o| o == k || !layout.moves(o, j));
+    limb_where(skeleton, k, |o, j| layout.moves(o, j))
+}
+
+impl Skeleton {
+    /// The joints [`Method::TwoBone`](crate::Method::TwoBone) poses for effector `index`,
+    /// as `(upper, lower)`: the highest joint on its path that moves this effector only,
+    /// and the next one down; `None` when fewer than two joints move it only (or there
+    /// is no such effector).
+    ///
+    /// ```
+    /// use jacobian_ik::rigs::seven_joint_arm;
+    ///
+    /// let arm = seven_joint_arm();
+    /// assert_eq!(arm.two_bone_limb(0), Some((0, 1)));
+    /// ```
+    pub fn two_bone_limb(&self, index: usize) -> Option<(usize, usize)> {
+        if index >= self.effectors.len() {
+            return None;
+        }
+        let limb = limb_where(self, index, |o, j| self.path(o).any(|p| p == j))?;
+        Some((limb.upper, limb.lower))
+    }
+}
+
+/// [`limb`], with `moves(o, j)` saying whether joint `j` moves effector `o`.
+fn limb_where(skeleton: &Skeleton, k: usize, moves: impl Fn(usize, usize) -> bool) -> Option<Limb> {
+    let only_this = |j: usize| (0..skeleton.effectors.len()).all(|o| o == k || !moves(o, j));
     let mut found = None;
     let mut below = None;
     let mut joint = Some(skeleton.effectors[k].joint);
@@ -190,19 +221,35 @@ impl Geometry {
     /// The limb, from the joints' local transforms (`to_upper` the map from the lower
     /// joint's parent frame to the upper joint's).
     fn of(skeleton: &Skeleton, limb: Limb, to_upper: Affine3A) -> Self {
+        Self::stretched(skeleton, limb, to_upper, 1.0)
+    }
+
+    /// The limb with its bones' translations (see [`scale_limb`]) scaled by `factor`.
+    fn stretched(skeleton: &Skeleton, limb: Limb, to_upper: Affine3A, factor: f32) -> Self {
         let effector = &skeleton.effectors[limb.effector];
         let mut below = Vec3A::from(effector.offset);
+        if effector.joint == limb.lower {
+            below *= factor;
+        }
         let mut j = effector.joint;
         while j != limb.lower {
             let joint = &skeleton.joints[j];
-            below = joint.frame.transform_point3a(local_point(joint, below));
             let Some(parent) = joint.parent else { break };
+            let mut translation = Vec3A::from(joint.translation);
+            if parent == limb.lower {
+                translation *= factor;
+            }
+            let local = translation + joint.rotation * (Vec3A::from(joint.scale) * below);
+            below = joint.frame.transform_point3a(local);
             j = parent;
         }
         let lower_joint = &skeleton.joints[limb.lower];
         let upper = Vec3A::from(skeleton.joints[limb.upper].translation);
-        let lower = to_upper.transform_point3a(lower_joint.translation.into());
-        let effector = to_upper.transform_point3a(local_point(lower_joint, below));
+        let lower_translation = Vec3A::from(lower_joint.translation) * factor;
+        let lower = to_upper.transform_point3a(lower_translation);
+        let effector = to_upper.transform_point3a(
+            lower_translation + lower_joint.rotation * (Vec3A::from(lower_joint.scale) * below),
+        );
         Self {
             to_upper,
             below,
@@ -531,30 +578,64 @@ pub(crate) fn pose(
     let mut bend = Bend::of(axis, geometry, planar(plane));
     let (mut low, mut high) = bend.range();
 
-    // Soft reach, then the stretch that keeps the effector on the target.
+    // Soft reach, then the stretch that keeps the effector on the target: the bones
+    // lengthen until the limb reaches as far as `d / reached` times its reach (the
+    // effector then at the target), at most by `1 + stretch`.
     let reached = soft_reach(d, high, soft);
-    let factor = if stretch > 0.0 && reached > 0.0 {
-        (d / reached).clamp(1.0, 1.0 + stretch)
-    } else {
-        1.0
-    };
-    // A target at the reach is within it, whatever the rounding of the lengths.
-    let reachable =
-        d >= low * (1.0 - REACH_SLACK) && d <= high * (1.0 + stretch) * (1.0 + REACH_SLACK);
-    if factor > 1.0 {
-        scale_limb(skeleton, limb, factor, originals);
-        stretched = Geometry::of(skeleton, limb, geometry.to_upper);
-        geometry = &stretched;
-        let plane = geometry.bend_normal();
-        if hinge.is_none()
-            && let Some((normal, _)) = plane
-        {
-            axis = normal;
+    let mut distance = reached.clamp(low, high);
+    let mut reachable = d >= low * (1.0 - REACH_SLACK) && d <= high * (1.0 + REACH_SLACK);
+    if stretch > 0.0 && reached > 0.0 && d > reached && high > 0.0 {
+        // The limb, its bend and its reach with the bones scaled by `factor`.
+        let stretch_by = |factor: f32| {
+            let geometry = Geometry::stretched(skeleton, limb, geometry.to_upper, factor);
+            let plane = geometry.bend_normal();
+            let axis = match (hinge, plane) {
+                (None, Some((normal, _))) => normal,
+                _ => axis,
+            };
+            let bend = Bend::of(axis, &geometry, planar(plane));
+            (geometry, axis, bend, bend.range())
+        };
+        let wanted = high * (d / reached);
+        let longest = 1.0 + stretch;
+        let mut at = stretch_by(longest);
+        let mut factor = longest;
+        if at.3.1 > wanted {
+            // The reach is affine in the translations scaled, and nearly so in the
+            // factor (a rigid hand or foot bends its bone's line): the secant finds it.
+            let (mut a, mut reach_a) = (1.0f32, high);
+            let (mut b, mut reach_b) = (longest, at.3.1);
+            for _ in 0..STRETCH_STEPS {
+                let slope = (reach_b - reach_a) / (b - a);
+                if !(slope > 0.0) {
+                    break;
+                }
+                let next = (b + (wanted - reach_b) / slope).clamp(1.0, longest);
+                let trial = stretch_by(next);
+                (a, reach_a) = (b, reach_b);
+                (b, reach_b) = (next, trial.3.1);
+                at = trial;
+                factor = next;
+                if (reach_b - wanted).abs() <= REACH_SLACK * wanted {
+                    break;
+                }
+            }
         }
-        bend = Bend::of(axis, geometry, planar(plane));
-        (low, high) = bend.range();
+        reachable = d >= low * (1.0 - REACH_SLACK) && d <= at.3.1 * (1.0 + REACH_SLACK);
+        if factor > 1.0 {
+            scale_limb(skeleton, limb, factor, originals);
+            let unstretched = high;
+            let (stretched_geometry, stretched_axis, stretched_bend, range) = at;
+            stretched = stretched_geometry;
+            geometry = &stretched;
+            axis = stretched_axis;
+            bend = stretched_bend;
+            (low, high) = range;
+            // Soft reach scaled with the reach: the target itself where the stretch
+            // sufficed.
+            distance = (reached * (high / unstretched)).min(d).clamp(low, high);
+        }
     }
-    let distance = (reached * factor).clamp(low, high);
 
     // The lower joint: from its current angle to the one for the distance, on the side
     // it bends to now (a straight hinge: whichever side its limits allow, the positive
@@ -726,23 +807,31 @@ pub(crate) fn pose(
     }
 }
 
-/// Lengthens `limb` by `factor`: the lower joint's translation, those of the joints
-/// below it on the effector's path, and the effector's offset, each noted in
-/// `originals` first.
+/// Lengthens `limb`'s bones by `factor`: the lower joint's translation (the upper
+/// bone) and the translation of the next joint on the effector's path (the lower bone),
+/// or the effector's offset when the effector hangs on the lower joint, each noted in
+/// `originals` first. What hangs below the lower bone (a hand, a foot) keeps its size.
 fn scale_limb(skeleton: &mut Skeleton, limb: Limb, factor: f32, originals: &mut Vec<Original>) {
     let k = limb.effector;
-    let effector = &mut skeleton.effectors[k];
-    originals.push(Original::Offset(k, effector.offset));
-    effector.offset *= factor;
-    let mut joint = Some(skeleton.effectors[k].joint);
-    while let Some(j) = joint {
+    let mut scale_translation = |skeleton: &mut Skeleton, j: usize| {
         let translation = &mut skeleton.joints[j].translation;
         originals.push(Original::Translation(j, *translation));
         *translation *= factor;
-        if j == limb.lower {
-            break;
+    };
+    scale_translation(skeleton, limb.lower);
+    let mut joint = skeleton.effectors[k].joint;
+    if joint == limb.lower {
+        let effector = &mut skeleton.effectors[k];
+        originals.push(Original::Offset(k, effector.offset));
+        effector.offset *= factor;
+        return;
+    }
+    while let Some(parent) = skeleton.joints[joint].parent {
+        if parent == limb.lower {
+            scale_translation(skeleton, joint);
+            return;
         }
-        joint = skeleton.joints[j].parent;
+        joint = parent;
     }
 }
 

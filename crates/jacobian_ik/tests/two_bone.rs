@@ -417,6 +417,74 @@ fn stretch_lengthens_both_bones_up_to_its_limit() {
     assert_eq!(limb.effectors[0].offset, rest.effectors[0].offset);
 }
 
+/// A leg with its ankle as a joint (ball joints, the ankle turned 0.3 rad) and the
+/// effector at the toes, `FOOT` ahead of and below the ankle: the two-bone limb is the
+/// hip and the knee, the foot hangs rigid below the shin.
+fn leg_with_foot(hinge_knee: bool) -> Skeleton {
+    let knee = match hinge_knee {
+        true => JointModel::Hinge { axis: Vec3::X },
+        false => JointModel::Ball,
+    };
+    Chain::new(Affine3A::from_translation(Vec3::new(0.1, 1.0, 0.0)), FOOT)
+        .with_joint(Joint::new(Vec3::ZERO, JointModel::Ball))
+        .with_joint(Joint::new(Vec3::NEG_Y * THIGH, knee).with_rotation(Quat::from_rotation_x(0.4)))
+        .with_joint(
+            Joint::new(Vec3::NEG_Y * SHIN, JointModel::Ball)
+                .with_rotation(Quat::from_rotation_y(0.3)),
+        )
+        .build()
+}
+
+const FOOT: Vec3 = Vec3::new(0.02, -0.06, 0.15);
+
+#[test]
+fn stretch_lengthens_the_two_bones_and_keeps_the_foot() {
+    let method = Method::TwoBone {
+        soft: 0.0,
+        stretch: 0.1,
+    };
+    for hinge_knee in [false, true] {
+        let rest = leg_with_foot(hinge_knee);
+        let hip = rest.joint_positions()[0];
+        // How far the toes reach with the leg straight: past it the bones must grow.
+        let mut straight = rest.clone();
+        let far = hip + Vec3::new(0.3, -1.0, 0.2).normalize() * 5.0;
+        solve(&mut straight, &[Goal::position(far)], Method::TWO_BONE);
+        let reach = straight.effector_position(0).distance(hip);
+        let direction = (straight.effector_position(0) - hip).normalize();
+        for beyond in [1.01, 1.04, 1.07] {
+            let target = hip + direction * reach * beyond;
+            let mut limb = rest.clone();
+            let report = solve(&mut limb, &[Goal::position(target)], method);
+            assert_eq!(
+                report.outcome,
+                SolveOutcome::Converged,
+                "{beyond}: {report:?}"
+            );
+            let missed = limb.effector_position(0).distance(target);
+            assert!(missed < 1e-5, "{hinge_knee} {beyond}: {missed}");
+            assert_eq!(report.iterations, 0);
+            // Both bones by the same factor, more than the reach grew (the foot does not
+            // grow), within the limit; the foot, the ankle's turn and the offset as they were.
+            let thigh = limb.joints[1].translation.length() / THIGH;
+            let shin = limb.joints[2].translation.length() / SHIN;
+            assert!((thigh - shin).abs() < 1e-6, "{thigh} {shin}");
+            assert!(thigh > beyond && thigh <= 1.1 + 1e-6, "{beyond}: {thigh}");
+            assert_eq!(limb.effectors[0].offset, FOOT);
+            assert_eq!(limb.joints[2].rotation, rest.joints[2].rotation);
+        }
+        // Well beyond: the bones stop at 1.1 and the toes end short, honestly.
+        let target = hip + direction * reach * 1.3;
+        let mut limb = rest.clone();
+        let report = solve(&mut limb, &[Goal::position(target)], method);
+        assert_eq!(report.outcome, SolveOutcome::Stalled, "{report:?}");
+        let thigh = limb.joints[1].translation.length() / THIGH;
+        assert!((thigh - 1.1).abs() < 1e-5, "{thigh}");
+        let short = limb.effector_position(0).distance(target);
+        assert!((report.error - short).abs() < 1e-5 && short > 0.1 * reach);
+    }
+}
+
 #[test]
 fn soft_reach_with_stretch_keeps_the_effector_on_the_target() {
     let rest = ball_leg();
