@@ -607,7 +607,8 @@ pub(crate) fn pose(
             let (mut b, mut reach_b) = (longest, at.3.1);
             for _ in 0..STRETCH_STEPS {
                 let slope = (reach_b - reach_a) / (b - a);
-                if !(slope > 0.0) {
+                // A reach that does not grow with the bones (or NaN): the longest stays.
+                if slope.is_nan() || slope <= 0.0 {
                     break;
                 }
                 let next = (b + (wanted - reach_b) / slope).clamp(1.0, longest);

@@ -41,6 +41,7 @@ pub struct MethodMemory {
     bias: f32,
     gamma_max_degrees: f32,
     soft: f32,
+    stretch: f32,
 }
 
 /// The coursework's values, and the plugin's defaults where it had none.
@@ -53,6 +54,7 @@ impl Default for MethodMemory {
             bias: 0.01,
             gamma_max_degrees: 45.0,
             soft: 0.0,
+            stretch: 0.0,
         }
     }
 }
@@ -72,10 +74,9 @@ impl MethodMemory {
                 lambda: self.lambda,
             },
             4 => IkMethod::LevenbergMarquardt { bias: self.bias },
-            // The plugin writes rotations only: no stretch.
             6 => IkMethod::TwoBone {
                 soft: self.soft,
-                stretch: 0.0,
+                stretch: self.stretch,
             },
             _ => IkMethod::SelectivelyDamped {
                 gamma_max: self.gamma_max_degrees.to_radians(),
@@ -93,7 +94,10 @@ impl MethodMemory {
             IkMethod::SelectivelyDamped { gamma_max } => {
                 self.gamma_max_degrees = gamma_max.to_degrees()
             }
-            IkMethod::TwoBone { soft, .. } => self.soft = soft,
+            IkMethod::TwoBone { soft, stretch } => {
+                self.soft = soft;
+                self.stretch = stretch;
+            }
             IkMethod::AdaptiveTranspose => {}
         }
     }
@@ -186,11 +190,17 @@ fn parameter(ui: &mut egui::Ui, method: &mut IkMethod) {
             ui.label("alpha");
             ui.label("adaptive (Buss)");
         }
-        IkMethod::TwoBone { soft, .. } => {
+        IkMethod::TwoBone { soft, stretch } => {
             ui.label("soft (of the reach)");
             ui.add(egui::DragValue::new(soft).speed(0.005).range(0.0..=0.5))
                 .on_hover_text(
                     "the last part of the reach where the arm slows into full extension",
+                );
+            ui.end_row();
+            ui.label("stretch (of the bones)");
+            ui.add(egui::DragValue::new(stretch).speed(0.005).range(0.0..=0.5))
+                .on_hover_text(
+                    "how much longer the upper arm and forearm may get to reach a sphere beyond the arm's reach",
                 );
         }
     }
