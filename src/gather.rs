@@ -186,18 +186,17 @@ fn pose(
             rotations.clear();
             rotations.resize(joints, Quat::NAN);
         }
+        cache.input_translation.clear();
         cache.written_translation.clear();
         cache.stored = true;
     }
-    // Only a stretch changes translations: then they are kept as the rotations are.
+    // Only a stretch changes translations: then they are kept as the rotations are, and
+    // after it (another method, no stretch) the bones go back to the input's.
     let stretches = matches!(
         settings.method,
         crate::components::IkMethod::TwoBone { stretch, .. } if stretch > 0.0
-    );
-    if !stretches {
-        cache.input_translation.clear();
-        cache.written_translation.clear();
-    } else if cache.written_translation.len() != joints {
+    ) || !cache.input_translation.is_empty();
+    if stretches && cache.written_translation.len() != joints {
         for translations in [&mut cache.input_translation, &mut cache.written_translation] {
             translations.clear();
             translations.resize(joints, Vec3::NAN);

@@ -686,6 +686,14 @@ fn a_stretching_two_bone_arm_writes_longer_bones_and_gives_them_back() {
     for ((h, r), s) in half.iter().zip(&rest).zip(&stretched) {
         assert!(h.distance(r.lerp(*s, 0.5)) < 1e-6, "{h} {r} {s}");
     }
+
+    // Another method stretches nothing: the bones go back to the input's.
+    scene.ik_mut::<IkChain>().settings.weight = 1.0;
+    scene.run(2);
+    assert_eq!(arm_translations(&scene), stretched);
+    scene.ik_mut::<IkChain>().settings.method = IkMethod::default();
+    scene.run(2);
+    assert_eq!(arm_translations(&scene), rest);
 }
 
 #[test]

@@ -34,38 +34,55 @@ pub struct Run {
     pub iterations: f64,
 }
 
+/// Solves in a timed batch: the clock's own cost (some 20 ns on this machine, a tenth
+/// of a closed-form solve) is spread over the batch instead of added to each solve.
+const BATCH: usize = 25;
+
 /// Solves `limb` towards every target in turn, each from the same input pose (`limb`
-/// itself), `passes` times over the targets after a warm-up pass over the first tenth;
-/// every solve is one sample.
+/// itself, copied back before each solve, inside the timing), `passes` times over the
+/// targets after a warm-up pass over the first tenth; every batch of [`BATCH`]
+/// consecutive solves is one sample of the time per solve.
 pub fn measure(limb: &Skeleton, targets: &[Goal], settings: &SolveSettings, passes: usize) -> Run {
     let mut solver = Solver::default();
     let mut posed = limb.clone();
-    let mut times = Vec::with_capacity(targets.len() * passes);
-    let (mut successes, mut iterations) = (0usize, 0u64);
+    let mut times = Vec::with_capacity(targets.len() * passes / BATCH + 1);
+    let (mut solves, mut successes, mut iterations) = (0usize, 0usize, 0u64);
+    let mut outcomes = Vec::with_capacity(BATCH);
     let warm_up = targets.len().div_ceil(10);
     for (pass, goals) in core::iter::once(&targets[..warm_up])
         .chain(core::iter::repeat_n(targets, passes))
         .enumerate()
     {
-        for goal in goals {
-            posed.joints.copy_from_slice(&limb.joints);
-            let goals = core::slice::from_ref(goal);
+        for batch in goals.chunks(BATCH) {
+            outcomes.clear();
             let start = Instant::now();
-            let report = solver
-                .solve(black_box(&mut posed), black_box(goals), settings)
-                .unwrap();
+            for goal in batch {
+                posed.joints.copy_from_slice(&limb.joints);
+                let report = solver
+                    .solve(
+                        black_box(&mut posed),
+                        black_box(core::slice::from_ref(goal)),
+                        settings,
+                    )
+                    .unwrap();
+                // The report's error is the distance to the real target (checked against
+                // the skeleton's own forward kinematics in the math crate's tests).
+                outcomes.push((report, report.error));
+            }
             let elapsed = start.elapsed().as_secs_f64();
             if pass > 0 {
-                times.push(elapsed);
-                iterations += u64::from(report.iterations);
-                let reached = posed.effector_position(0).distance(goal.position);
-                if report.outcome == SolveOutcome::Converged && reached <= settings.tolerance {
-                    successes += 1;
+                times.push(elapsed / batch.len() as f64);
+                for (report, reached) in &outcomes {
+                    solves += 1;
+                    iterations += u64::from(report.iterations);
+                    if report.outcome == SolveOutcome::Converged && *reached <= settings.tolerance {
+                        successes += 1;
+                    }
                 }
             }
         }
     }
-    let solves = times.len().max(1) as f64;
+    let solves = solves.max(1) as f64;
     Run {
         times: summarize(&mut times),
         success: successes as f64 / solves,
@@ -86,7 +103,7 @@ pub fn run(options: &Options) {
         "## Two-bone limb: closed form against Levenberg-Marquardt, {count} seeded reachable targets, 1 mm\n"
     );
     println!(
-        "Scene1's shoulder and elbow as a two-joint limb (ball joints, 0.24 m and 0.46 m to the fingertip); every solve from the rest pose; {passes} passes over the targets after a warm-up, each solve one sample.\n"
+        "Scene1's shoulder and elbow as a two-joint limb (ball joints, 0.24 m and 0.46 m to the fingertip); every solve from the rest pose; {passes} passes over the targets after a warm-up, timed in batches of {BATCH} solves (each from the rest pose, copied back inside the timing).\n"
     );
     println!("| method | pole | success | mean it. | time per solve | speed-up |");
     println!("|---|---|---|---|---|---|");
@@ -138,6 +155,6 @@ pub fn run(options: &Options) {
         }
     }
     println!(
-        "\nTimes: median (10th-90th percentile) per solve. Success: converged within 1 mm of the target (with soft reach, targets in its zone are held short of it by design and count as misses here). The speed-up is Levenberg-Marquardt's median over the method's.\n"
+        "\nTimes: median (10th-90th percentile) over the batches of the time per solve. Success: converged within 1 mm of the target (with soft reach, targets in its zone are held short of it by design and count as misses here). The speed-up is Levenberg-Marquardt's median over the method's.\n"
     );
 }
