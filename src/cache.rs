@@ -51,11 +51,12 @@ pub struct IkCache {
     /// Whether `input`, `solved` and `written` hold a solve's rotations for `entities`.
     pub(crate) stored: bool,
     /// With a stretching two-bone method (the only solve that changes translations),
-    /// each joint's input translation, the one written, and the one it held when
-    /// gathered, as for the rotations; empty otherwise.
-    pub(crate) input_translation: PerJoint<Vec3>,
-    pub(crate) written_translation: PerJoint<Vec3>,
-    pub(crate) held_translation: PerJoint<Vec3>,
+    /// each joint's translations, kept as the rotations are; empty otherwise (and on the
+    /// heap: the chains that never stretch carry one empty `Vec`).
+    pub(crate) translations: Vec<Translations>,
+    /// Whether `translations` are kept (a flag beside the others the hot loops read, so
+    /// the chains that never stretch do not load the `Vec`).
+    pub(crate) tracks_translations: bool,
     /// Whether this frame's solve has rotations to write.
     pub(crate) pending_write: bool,
     /// Whether the gather read a transform another chain or tree turns: then this one is
@@ -71,6 +72,15 @@ pub struct IkCache {
     /// A joint whose parent changed so that the component now names other joints: the
     /// solve waits for the component to be edited.
     pub(crate) moved_joint: Option<Entity>,
+}
+
+/// One joint's translations while a stretch may change them: its input (what it held
+/// before IK wrote it), the one written, and the one it held when gathered.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Translations {
+    pub input: Vec3,
+    pub written: Vec3,
+    pub held: Vec3,
 }
 
 /// On a joint entity that an [`IkChain`] or [`IkTree`] turns: which one. The plugin keeps
@@ -112,12 +122,12 @@ impl IkCache {
     /// The input translation of `joint` when it holds `held`: the one stored for it if
     /// a stretch wrote it and it still holds what was written, else `held`.
     pub(crate) fn input_translation(&self, joint: Entity, held: Vec3) -> Vec3 {
-        match self.entities.iter().position(|entity| *entity == joint) {
-            Some(index) if self.written_translation.get(index) == Some(&held) => {
-                self.input_translation[index]
-            }
-            _ => held,
-        }
+        self.entities
+            .iter()
+            .position(|entity| *entity == joint)
+            .and_then(|index| self.translations.get(index))
+            .filter(|translations| translations.written == held)
+            .map_or(held, |translations| translations.input)
     }
 
     /// Notes that `joint`, which held `held`, now holds `rotation` (set by another

@@ -6,7 +6,7 @@ use bevy_ecs::prelude::*;
 use bevy_math::{Quat, Vec3};
 use jacobian_ik::{Effector, IkError, Joint};
 
-use crate::cache::IkCache;
+use crate::cache::{IkCache, Translations};
 use crate::components::{IkEffector, IkInvalid, IkOrientation, IkSettings};
 use crate::hierarchy::{Hierarchy, MAX_DEPTH, Reads};
 
@@ -186,8 +186,8 @@ fn pose(
             rotations.clear();
             rotations.resize(joints, Quat::NAN);
         }
-        cache.input_translation.clear();
-        cache.written_translation.clear();
+        cache.translations.clear();
+        cache.tracks_translations = false;
         cache.stored = true;
     }
     // Only a stretch changes translations: then they are kept as the rotations are, and
@@ -195,14 +195,19 @@ fn pose(
     let stretches = matches!(
         settings.method,
         crate::components::IkMethod::TwoBone { stretch, .. } if stretch > 0.0
-    ) || !cache.input_translation.is_empty();
-    if stretches && cache.written_translation.len() != joints {
-        for translations in [&mut cache.input_translation, &mut cache.written_translation] {
-            translations.clear();
-            translations.resize(joints, Vec3::NAN);
-        }
+    ) || cache.tracks_translations;
+    cache.tracks_translations = stretches;
+    if stretches && cache.translations.len() != joints {
+        cache.translations.clear();
+        cache.translations.resize(
+            joints,
+            Translations {
+                input: Vec3::NAN,
+                written: Vec3::NAN,
+                held: Vec3::NAN,
+            },
+        );
     }
-    cache.held_translation.clear();
     cache.held.clear();
     // The closed-form limb solves from the input pose too: the same target and pole
     // then give the same pose, whatever the last frame did.
@@ -253,12 +258,12 @@ fn pose(
         }
         cache.held.push(held);
         if stretches {
-            let held = transform.translation;
-            if held != cache.written_translation[index] {
-                cache.input_translation[index] = held;
+            let translations = &mut cache.translations[index];
+            translations.held = transform.translation;
+            if translations.held != translations.written {
+                translations.input = translations.held;
             }
-            joint.translation = cache.input_translation[index];
-            cache.held_translation.push(held);
+            joint.translation = translations.input;
         }
         cache.skeleton.joints.push(joint);
     }

@@ -282,13 +282,8 @@ fn solve(
         for (joint, input) in cache.skeleton.joints.iter_mut().zip(&cache.input) {
             joint.rotation = input.slerp(joint.rotation, settings.weight).normalize();
         }
-        for (joint, input) in cache
-            .skeleton
-            .joints
-            .iter_mut()
-            .zip(&cache.input_translation)
-        {
-            joint.translation = input.lerp(joint.translation, settings.weight);
+        for (joint, translations) in cache.skeleton.joints.iter_mut().zip(&cache.translations) {
+            joint.translation = translations.input.lerp(joint.translation, settings.weight);
         }
         (error, angle_error) = solver
             .measure(&cache.skeleton, &cache.goals)
@@ -323,16 +318,11 @@ fn record_write(cache: &mut IkCache) {
         .iter()
         .zip(&cache.held)
         .any(|(written, held)| written != held);
-    if !cache.input_translation.is_empty() {
-        cache.written_translation.clear();
-        cache
-            .written_translation
-            .extend(cache.skeleton.joints.iter().map(|joint| joint.translation));
-        cache.pending_write |= cache
-            .written_translation
-            .iter()
-            .zip(&cache.held_translation)
-            .any(|(written, held)| written != held);
+    if cache.tracks_translations {
+        for (translations, joint) in cache.translations.iter_mut().zip(&cache.skeleton.joints) {
+            translations.written = joint.translation;
+            cache.pending_write |= translations.written != translations.held;
+        }
     }
 }
 
@@ -347,13 +337,8 @@ fn idle_status(cache: &mut IkCache, solver: &mut Solver) -> Result<IkStatus, IkI
     for (joint, input) in cache.skeleton.joints.iter_mut().zip(&cache.input) {
         joint.rotation = *input;
     }
-    for (joint, input) in cache
-        .skeleton
-        .joints
-        .iter_mut()
-        .zip(&cache.input_translation)
-    {
-        joint.translation = *input;
+    for (joint, translations) in cache.skeleton.joints.iter_mut().zip(&cache.translations) {
+        joint.translation = translations.input;
     }
     solver
         .measure(&cache.skeleton, &cache.goals)
@@ -423,7 +408,7 @@ fn write_joint(cache: &IkCache, index: usize, transform: &mut Mut<Transform>) {
     if joint.rotation.is_finite() && transform.rotation != joint.rotation {
         transform.rotation = joint.rotation;
     }
-    if !cache.input_translation.is_empty()
+    if cache.tracks_translations
         && joint.translation.is_finite()
         && transform.translation != joint.translation
     {
