@@ -104,7 +104,10 @@ pub enum Method {
     /// iterates on the upper and lower joints, up to `max_iterations`, towards the point
     /// the closed form aimed at. The same happens where the closed form is not exact: a
     /// hinge upper joint (it only turns about its axis), non-uniform scale on the upper
-    /// joint or between the two joints.
+    /// joint or between the two joints. A limb with a locked joint
+    /// ([`crate::Joint::stiffness`] 1) has no closed form: the iterations take it, the
+    /// locked joint held still. A stiffness below 1 changes nothing here: the limb's pose
+    /// in its bend plane is the only one that reaches, so there is no share to weigh.
     ///
     /// With `soft`, the limb straightens smoothly instead of snapping straight as the
     /// target nears its reach; with `stretch`, its bones lengthen to reach further.

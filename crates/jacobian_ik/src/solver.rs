@@ -936,11 +936,15 @@ impl Solver {
         self.reaches.clear();
         for (k, goal) in goals.iter().enumerate() {
             let limb = self.limbs[k];
-            if goal.position_weight == 0.0 {
-                // No position to reach: the limb stays as it is.
+            let locked = |j: usize| skeleton.joints[j].stiffness >= 1.0;
+            if goal.position_weight == 0.0 || locked(limb.upper) || locked(limb.lower) {
+                // No position to reach: the limb stays as it is. A joint that may not
+                // turn leaves no closed form: the iterations take the limb, the locked
+                // joint's columns zero, and a target the other joint cannot bring the
+                // effector to is out of reach.
                 self.reaches.push(Reach {
                     aimed: goal.position.into(),
-                    reachable: true,
+                    reachable: goal.position_weight == 0.0,
                     effector: self.pose.effector[k],
                 });
                 continue;

@@ -486,6 +486,48 @@ fn stretch_lengthens_the_two_bones_and_keeps_the_foot() {
 }
 
 #[test]
+fn a_locked_joint_stays_still_and_the_other_one_reaches_what_it_can() {
+    let rest = ball_leg();
+    let hip = rest.joint_positions()[0];
+    let method = Method::TWO_BONE;
+    for locked in [0, 1] {
+        let mut stiff = rest.clone();
+        stiff.joints[locked].stiffness = 1.0;
+        let other = 1 - locked;
+        // A target the free joint alone can bring the ankle to: turned by it, from the rest.
+        let mut posed = rest.clone();
+        posed.joints[other].rotation *= Quat::from_rotation_x(0.3) * Quat::from_rotation_z(0.2);
+        let target = posed.effector_position(0);
+        let mut limb = stiff.clone();
+        let report = solve(&mut limb, &[Goal::position(target)], method);
+        assert_eq!(
+            report.outcome,
+            SolveOutcome::Converged,
+            "{locked}: {report:?}"
+        );
+        assert!(limb.effector_position(0).distance(target) < 1e-5);
+        assert_eq!(limb.joints[locked].rotation, rest.joints[locked].rotation);
+        // One the free joint cannot reach (nearer the hip than a knee bent as it is
+        // allows, or off the circle the knee sweeps): out of reach, the locked joint
+        // still, and no farther than the closed form of a free limb got.
+        let target = hip + Vec3::new(0.1, -0.5, 0.2);
+        let mut limb = stiff.clone();
+        let report = solve(&mut limb, &[Goal::position(target)], method);
+        assert_eq!(
+            report.outcome,
+            SolveOutcome::Stalled,
+            "{locked}: {report:?}"
+        );
+        assert_eq!(limb.joints[locked].rotation, rest.joints[locked].rotation);
+        let missed = limb.effector_position(0).distance(target);
+        assert!(
+            missed > 1e-3 && (report.error - missed).abs() < 1e-5,
+            "{missed}"
+        );
+    }
+}
+
+#[test]
 fn soft_reach_with_stretch_keeps_the_effector_on_the_target() {
     let rest = ball_leg();
     let hip = rest.joint_positions()[0];
