@@ -23,16 +23,20 @@ fn arm_scene(target: Vec3, settings: impl FnOnce(IkChain) -> IkChain) -> Scene {
     })
 }
 
-/// The right arm's joint rotations.
-fn arm(scene: &Scene) -> [Quat; 3] {
+/// The right arm's joints' local transforms (shoulder, elbow, wrist).
+fn arm_transforms(scene: &Scene) -> [Transform; 3] {
     rigs::KYLE_RIGHT_ARM.map(|name| {
-        scene
+        *scene
             .app
             .world()
             .get::<Transform>(scene.joint(name))
             .unwrap()
-            .rotation
     })
+}
+
+/// The right arm's joint rotations.
+fn arm(scene: &Scene) -> [Quat; 3] {
+    arm_transforms(scene).map(|transform| transform.rotation)
 }
 
 /// Rotations that move every unit vector by less than `tolerance`.
@@ -588,16 +592,9 @@ fn a_tree_edited_into_an_error_and_mended_solves_on() {
     assert!(scene.all_transforms_finite());
 }
 
-/// The right arm's joint translations (shoulder, elbow, wrist).
+/// The right arm's joint translations.
 fn arm_translations(scene: &Scene) -> [Vec3; 3] {
-    rigs::KYLE_RIGHT_ARM.map(|name| {
-        scene
-            .app
-            .world()
-            .get::<Transform>(scene.joint(name))
-            .unwrap()
-            .translation
-    })
+    arm_transforms(scene).map(|transform| transform.translation)
 }
 
 /// The world position of a Kyle joint.
