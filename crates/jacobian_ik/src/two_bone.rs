@@ -414,6 +414,16 @@ fn frame_rotation(from: [Vec3A; 2], to: [Vec3A; 2]) -> Quat {
     }
 }
 
+/// A limb with its bones scaled by some factor: its geometry, the lower joint's bend
+/// axis and bend, and the nearest and farthest its effector gets from the upper joint.
+struct Stretched {
+    geometry: Geometry,
+    axis: Vec3A,
+    bend: Bend,
+    low: f32,
+    high: f32,
+}
+
 /// How the lower joint bends: about `axis` (the upper joint's parent frame, through
 /// the lower joint), with the effector's component along it (`height`, relative to the
 /// upper joint's) fixed and the rest circling at `radius` about the axis, `offset` from
@@ -594,17 +604,24 @@ pub(crate) fn pose(
                 _ => axis,
             };
             let bend = Bend::of(axis, &geometry, planar(plane));
-            (geometry, axis, bend, bend.range())
+            let (low, high) = bend.range();
+            Stretched {
+                geometry,
+                axis,
+                bend,
+                low,
+                high,
+            }
         };
         let wanted = high * (d / reached);
         let longest = 1.0 + stretch;
         let mut at = stretch_by(longest);
         let mut factor = longest;
-        if at.3.1 > wanted {
+        if at.high > wanted {
             // The reach is affine in the translations scaled, and nearly so in the
             // factor (a rigid hand or foot bends its bone's line): the secant finds it.
             let (mut a, mut reach_a) = (1.0f32, high);
-            let (mut b, mut reach_b) = (longest, at.3.1);
+            let (mut b, mut reach_b) = (longest, at.high);
             for _ in 0..STRETCH_STEPS {
                 let slope = (reach_b - reach_a) / (b - a);
                 // A reach that does not grow with the bones (or NaN): the longest stays.
@@ -614,7 +631,7 @@ pub(crate) fn pose(
                 let next = (b + (wanted - reach_b) / slope).clamp(1.0, longest);
                 let trial = stretch_by(next);
                 (a, reach_a) = (b, reach_b);
-                (b, reach_b) = (next, trial.3.1);
+                (b, reach_b) = (next, trial.high);
                 at = trial;
                 factor = next;
                 if (reach_b - wanted).abs() <= REACH_SLACK * wanted {
@@ -622,16 +639,13 @@ pub(crate) fn pose(
                 }
             }
         }
-        reachable = d >= low * (1.0 - REACH_SLACK) && d <= at.3.1 * (1.0 + REACH_SLACK);
+        reachable = d >= low * (1.0 - REACH_SLACK) && d <= at.high * (1.0 + REACH_SLACK);
         if factor > 1.0 {
             scale_limb(skeleton, limb, factor, originals);
             let unstretched = high;
-            let (stretched_geometry, stretched_axis, stretched_bend, range) = at;
-            stretched = stretched_geometry;
+            stretched = at.geometry;
             geometry = &stretched;
-            axis = stretched_axis;
-            bend = stretched_bend;
-            (low, high) = range;
+            (axis, bend, low, high) = (at.axis, at.bend, at.low, at.high);
             // Soft reach scaled with the reach: the target itself where the stretch
             // sufficed.
             distance = (reached * (high / unstretched)).min(d).clamp(low, high);
