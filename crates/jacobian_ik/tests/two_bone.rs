@@ -1168,3 +1168,45 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn both_legs_of_a_pelvis_stretch_each_by_its_own_factor() {
+    let rest = legs();
+    let method = Method::TwoBone {
+        soft: 0.0,
+        stretch: 0.1,
+    };
+    // Where each straight leg reaches, towards a far target below and ahead of its hip.
+    let hips = [1usize, 4].map(|hip| rest.joint_positions()[hip]);
+    let far = hips.map(|hip| Goal::position(hip + Vec3::new(0.1, -1.0, 0.3).normalize() * 5.0));
+    let mut straight = rest.clone();
+    solve(&mut straight, &far, Method::TWO_BONE);
+    let targets = [(0, 1.03), (1, 1.06)].map(|(k, beyond)| {
+        let toes = straight.effector_position(k);
+        hips[k] + (toes - hips[k]) * beyond
+    });
+    let mut limb = rest.clone();
+    let goals = targets.map(Goal::position);
+    let report = solve(&mut limb, &goals, method);
+    assert_eq!(report.outcome, SolveOutcome::Converged, "{report:?}");
+    assert_eq!(report.iterations, 0);
+    let mut factors = [0.0; 2];
+    for (k, (knee, ankle)) in [(2usize, 3usize), (5, 6)].into_iter().enumerate() {
+        let missed = limb.effector_position(k).distance(targets[k]);
+        assert!(missed < 1e-5, "{k}: {missed}");
+        let thigh = limb.joints[knee].translation.length() / THIGH;
+        let shin = limb.joints[ankle].translation.length() / SHIN;
+        assert!(
+            (thigh - shin).abs() < 1e-6 && thigh <= 1.1 + 1e-6,
+            "{thigh} {shin}"
+        );
+        factors[k] = thigh;
+        assert_eq!(limb.effectors[k].offset, rest.effectors[k].offset);
+    }
+    // The farther target stretched its leg more; the pelvis and the hips' places held.
+    assert!(
+        factors[1] > factors[0] + 0.02 && factors[0] > 1.03,
+        "{factors:?}"
+    );
+    assert_eq!(limb.joints[0], rest.joints[0]);
+}
