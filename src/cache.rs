@@ -75,9 +75,12 @@ pub struct IkCache {
 }
 
 /// One joint's translations while a stretch may change them: its input (what it held
-/// before IK wrote it), the one written, and the one it held when gathered.
+/// before IK wrote it), the one written, and the one it held when gathered. Each is
+/// kept with its joint entity, so a change of the joint list keeps the stretched
+/// joints' inputs (their stretched lengths never become the input).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Translations {
+    pub joint: Entity,
     pub input: Vec3,
     pub written: Vec3,
     pub held: Vec3,
@@ -126,7 +129,7 @@ impl IkCache {
             .iter()
             .position(|entity| *entity == joint)
             .and_then(|index| self.translations.get(index))
-            .filter(|translations| translations.written == held)
+            .filter(|translations| translations.joint == joint && translations.written == held)
             .map_or(held, |translations| translations.input)
     }
 

@@ -186,8 +186,6 @@ fn pose(
             rotations.clear();
             rotations.resize(joints, Quat::NAN);
         }
-        cache.translations.clear();
-        cache.tracks_translations = false;
         cache.stored = true;
     }
     // Only a stretch changes translations: then they are kept as the rotations are, and
@@ -197,16 +195,30 @@ fn pose(
         crate::components::IkMethod::TwoBone { stretch, .. } if stretch > 0.0
     ) || cache.tracks_translations;
     cache.tracks_translations = stretches;
-    if stretches && cache.translations.len() != joints {
-        cache.translations.clear();
-        cache.translations.resize(
-            joints,
-            Translations {
-                input: Vec3::NAN,
-                written: Vec3::NAN,
-                held: Vec3::NAN,
-            },
-        );
+    if stretches
+        && (cache.translations.len() != joints
+            || cache
+                .translations
+                .iter()
+                .zip(&cache.entities)
+                .any(|(translations, entity)| translations.joint != *entity))
+    {
+        // Another joint list: each joint keeps what was kept for it (a stretched bone
+        // must not become the input), a new one starts from what it holds.
+        let kept = core::mem::take(&mut cache.translations);
+        cache
+            .translations
+            .extend(cache.entities.iter().map(|&joint| {
+                kept.iter()
+                    .find(|translations| translations.joint == joint)
+                    .copied()
+                    .unwrap_or(Translations {
+                        joint,
+                        input: Vec3::NAN,
+                        written: Vec3::NAN,
+                        held: Vec3::NAN,
+                    })
+            }));
     }
     cache.held.clear();
     // The closed-form limb solves from the input pose too: the same target and pole

@@ -691,6 +691,28 @@ fn a_stretching_two_bone_arm_writes_longer_bones_and_gives_them_back() {
     scene.ik_mut::<IkChain>().settings.method = IkMethod::default();
     scene.run(2);
     assert_eq!(arm_translations(&scene), rest);
+
+    // Another joint list while stretched (the clavicle added, then taken out again):
+    // the stretched bones do not become the input, and within reach they come back.
+    scene.ik_mut::<IkChain>().settings.method = stretch;
+    scene.run(2);
+    assert_eq!(arm_translations(&scene), stretched);
+    let wrist = scene.joint(rigs::KYLE_RIGHT_ARM[2]);
+    for ancestors in [3, 2] {
+        scene.ik_mut::<IkChain>().effector.joints = IkJoints::TipAndAncestors {
+            tip: wrist,
+            ancestors,
+        };
+        scene.run(2);
+    }
+    scene.transform_mut(scene.targets[0]).translation = START;
+    scene.run(3);
+    assert_eq!(arm_translations(&scene), rest);
+    // (The clavicle keeps the turn it took while in the list, as any joint a solve
+    // leaves does: the same target is now another stretch away.)
+    scene.transform_mut(scene.targets[0]).translation = beyond;
+    scene.run(3);
+    assert_eq!(scene.status().state, IkState::Converged);
 }
 
 #[test]
