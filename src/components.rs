@@ -590,7 +590,10 @@ pub enum IkMethod {
     },
     /// The analytic two-bone limb ([`jacobian_ik::Method::TwoBone`]): each effector's
     /// upper and lower joint posed by the law of cosines in one step, for position goals
-    /// (orientation and aim goals are rejected as invalid).
+    /// (orientation and aim goals are rejected as invalid). With an [`IkPole`], its
+    /// joint is the lower joint (the elbow) and the joint listed before it the upper
+    /// one; without, the first of the effector's joints that moves it only, and the
+    /// next (in a tree whose arms start at the clavicles, put a pole on each elbow).
     TwoBone {
         /// Soft reach, a fraction of the limb's reach in [0, 1), 0 for none.
         soft: f32,

@@ -238,9 +238,9 @@ fn prepare(
         // The stretch writes the bones' translations; an effector hanging on its limb's
         // lower joint would need its offset (a point, not a joint) lengthened instead.
         let skeleton = &cache.skeleton;
-        let on_lower = (0..skeleton.effectors.len()).any(|k| {
+        let on_lower = cache.goals.iter().enumerate().any(|(k, goal)| {
             skeleton
-                .two_bone_limb(k)
+                .two_bone_limb(k, goal.pole.map(|pole| pole.joint))
                 .is_some_and(|(_, lower)| skeleton.effectors[k].joint == lower)
         });
         if on_lower {

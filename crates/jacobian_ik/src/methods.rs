@@ -75,16 +75,21 @@ pub enum Method {
         gamma_max: f32,
     },
     /// The analytic two-bone limb (law of cosines), for arms and legs: each effector's
-    /// `upper` joint is the highest joint on its path that moves it only (a chain's
-    /// first joint, a hip below a shared pelvis), its `lower` joint the next one down
-    /// (the knee). The lower joint bends so that the effector is as far from the upper
+    /// `lower` joint is its pole's joint (the elbow, the knee) and its `upper` joint the
+    /// one that joint hangs under; without a pole, the `upper` joint is the highest
+    /// joint on the path that moves this effector only (a chain's first joint, a hip
+    /// below a shared pelvis) and the `lower` joint the next one down
+    /// ([`crate::Skeleton::two_bone_limb`]). Both must move this effector only. In a
+    /// tree whose arms start at a clavicle, the pole on the elbow makes the limb the
+    /// upper arm and the forearm (without it, the clavicle and the upper arm). The lower joint bends so that the effector is as far from the upper
     /// joint as the target, `cos C = (a^2 + b^2 - d^2) / (2ab)` with the bone lengths
     /// `a`, `b` measured in the pose (scaled and mirrored frames included), the distance
     /// clamped to `[|a - b|, a + b]`; the upper joint then turns the limb onto the
     /// target. Joints below the lower one on the path (a wrist, a foot) keep their
     /// rotations; joints above the upper one do not move. Every goal needs a position
-    /// only (no rotation, no aim), and a pole, if any, on the lower joint: the
-    /// [`IkError::InvalidParameter`] `"method"` or `"pole joint"` says which is missing.
+    /// only (no rotation, no aim), and a pole, if any, on a joint whose parent moves the
+    /// effector only too: the [`IkError::InvalidParameter`] `"method"` or `"pole joint"`
+    /// says which is missing.
     ///
     /// The bend plane: with a [`crate::Pole`], the plane through the upper joint, the
     /// target and the pole, the elbow on the pole's side; as the pole nears the line

@@ -1,7 +1,7 @@
 //! Skeletons: joints with parent indices and end effectors fixed to them, and their
 //! forward kinematics. A [`Chain`] builds the skeleton of a single path.
 
-use glam::{Affine3A, Mat3A, Quat, Vec3};
+use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A, Vec4};
 use smallvec::SmallVec;
 
 use crate::{IkError, JointLimits};
@@ -122,6 +122,25 @@ impl Joint {
     #[inline]
     pub fn local_matrix(&self) -> Affine3A {
         Affine3A::from_scale_rotation_translation(self.scale, self.rotation, self.translation)
+    }
+
+    /// Whether every value [`Joint::check`] looks at without `structure` passes (false
+    /// for some values that pass it: a sum that overflows).
+    fn values_pass(&self) -> bool {
+        let frame = &self.frame;
+        let finite = Vec3A::from(self.translation).is_finite()
+            & Vec4::from(self.rotation).is_finite()
+            & Vec3A::from(self.scale).is_finite()
+            & frame.matrix3.x_axis.is_finite()
+            & frame.matrix3.y_axis.is_finite()
+            & frame.matrix3.z_axis.is_finite()
+            & frame.translation.is_finite();
+        finite
+            & (self.rotation.length_squared() > 1e-12)
+            & (self.scale.abs().min_element() >= 1e-12)
+            & (frame.matrix3.determinant().abs() >= 1e-24)
+            & (0.0..=1.0).contains(&self.stiffness)
+            & self.limits.is_none_or(|limits| limits.validate().is_ok())
     }
 
     /// Finite transform, non-zero scale, valid limits, and with `structure` a non-zero
@@ -324,6 +343,20 @@ impl Skeleton {
     /// parents, joint models, effector joints) is that of one that passed it: the
     /// values only, in the same order, so the same error is reported.
     pub(crate) fn validate_values(&self) -> Result<(), IkError> {
+        // Every value at once, without early exits; a failure is then named by the
+        // checks in order.
+        let joints = self
+            .joints
+            .iter()
+            .fold(true, |ok, joint| ok & joint.values_pass());
+        let effectors = self.effectors.iter().fold(true, |ok, effector| {
+            ok & Vec3A::from(effector.offset).is_finite()
+                & Vec4::from(effector.rotation).is_finite()
+                & (effector.rotation.length_squared() > 1e-12)
+        });
+        if joints & effectors & !self.joints.is_empty() & !self.effectors.is_empty() {
+            return Ok(());
+        }
         self.check(false)
     }
 
@@ -456,6 +489,37 @@ mod tests {
         .with_joint(Joint::new(Vec3::ZERO, JointModel::Ball))
         .with_joint(Joint::new(Vec3::X * 2.0, JointModel::Ball))
         .build()
+    }
+
+    #[test]
+    fn the_values_check_gives_the_full_checks_error_for_every_bad_value() {
+        let bad: [fn(&mut Skeleton); 12] = [
+            |s| s.joints[1].translation.y = f32::NAN,
+            |s| s.joints[0].rotation = Quat::from_xyzw(0.0, f32::INFINITY, 0.0, 1.0),
+            |s| s.joints[1].rotation = Quat::from_xyzw(0.0, 0.0, 0.0, 0.0),
+            |s| s.joints[1].scale.z = f32::NEG_INFINITY,
+            |s| s.joints[1].scale = Vec3::new(1.0, 0.0, 1.0),
+            |s| s.joints[0].frame.translation.x = f32::NAN,
+            |s| s.joints[1].frame.matrix3.y_axis = glam::Vec3A::ZERO,
+            |s| s.joints[1].stiffness = 1.5,
+            |s| s.joints[1].stiffness = f32::NAN,
+            |s| s.joints[0].limits = Some(JointLimits::hinge(1.0, -1.0)),
+            |s| s.effectors[0].offset.x = f32::INFINITY,
+            |s| s.effectors[0].rotation = Quat::from_xyzw(f32::NAN, 0.0, 0.0, 1.0),
+        ];
+        for (case, spoil) in bad.iter().enumerate() {
+            let mut skeleton = two_link();
+            spoil(&mut skeleton);
+            let full = skeleton.validate();
+            assert!(full.is_err(), "case {case}");
+            assert_eq!(skeleton.validate_values(), full, "case {case}");
+        }
+        // Huge finite values pass both.
+        let mut skeleton = two_link();
+        skeleton.joints[1].translation = Vec3::splat(f32::MAX);
+        skeleton.joints[1].frame.translation = glam::Vec3A::splat(f32::MAX);
+        assert_eq!(skeleton.validate(), Ok(()));
+        assert_eq!(skeleton.validate_values(), Ok(()));
     }
 
     #[test]

@@ -221,8 +221,9 @@ struct Shape {
     laid_out: bool,
     joints: Vec<(Option<usize>, JointModel)>,
     effectors: Vec<usize>,
-    /// Each goal's orientation rows (whether it has them) and weights.
-    goals: Vec<(bool, f32, f32)>,
+    /// Each goal's orientation rows (whether it has them), weights and pole joint (which
+    /// names a two-bone limb).
+    goals: Vec<(bool, f32, f32, Option<usize>)>,
     /// Whether the method is [`Method::TwoBone`] (which holds the joints outside the
     /// limbs).
     two_bone: bool,
@@ -250,10 +251,11 @@ impl Shape {
                 .goals
                 .iter()
                 .zip(goals)
-                .all(|(&(rotation, wp, wr), goal)| {
+                .all(|(&(rotation, wp, wr, pole), goal)| {
                     rotation == goal.rotation.is_some()
                         && wp == goal.position_weight
                         && wr == goal.rotation_weight
+                        && pole == goal.pole.map(|pole| pole.joint)
                 })
     }
 
@@ -266,11 +268,15 @@ impl Shape {
         self.effectors
             .extend(skeleton.effectors.iter().map(|e| e.joint));
         self.goals.clear();
-        self.goals.extend(
-            goals
-                .iter()
-                .map(|g| (g.rotation.is_some(), g.position_weight, g.rotation_weight)),
-        );
+        self.goals.extend(goals.iter().map(|g| {
+            let pole = g.pole.map(|pole| pole.joint);
+            (
+                g.rotation.is_some(),
+                g.position_weight,
+                g.rotation_weight,
+                pole,
+            )
+        }));
         self.two_bone = two_bone;
         self.laid_out = true;
     }

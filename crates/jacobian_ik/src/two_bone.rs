@@ -75,36 +75,59 @@ impl Original {
     }
 }
 
-/// Effector `k`'s limb: the highest joint on its path that moves it only, and the next
-/// one down; `None` when fewer than two joints move it only.
-pub(crate) fn limb(skeleton: &Skeleton, layout: &Layout, k: usize) -> Option<Limb> {
-    limb_where(skeleton, k, |o, j| layout.moves(o, j))
+/// Effector `k`'s limb (see [`Skeleton::two_bone_limb`]), the pole's joint `pole` naming
+/// its lower joint when there is one.
+pub(crate) fn limb(
+    skeleton: &Skeleton,
+    layout: &Layout,
+    k: usize,
+    pole: Option<usize>,
+) -> Option<Limb> {
+    limb_where(skeleton, k, pole, |o, j| layout.moves(o, j))
 }
 
 impl Skeleton {
     /// The joints [`Method::TwoBone`](crate::Method::TwoBone) poses for effector `index`,
-    /// as `(upper, lower)`: the highest joint on its path that moves this effector only,
-    /// and the next one down; `None` when fewer than two joints move it only (or there
-    /// is no such effector).
+    /// as `(upper, lower)`, for a goal whose pole (if any) is on joint `pole`: with a
+    /// pole, the pole's joint (the elbow, the knee) and the joint it hangs under (the
+    /// shoulder, the hip); without one, the highest joint on the effector's path that
+    /// moves this effector only, and the next one down. `None` when those joints are not
+    /// on the path or move another effector too (or there is no such effector).
     ///
     /// ```
     /// use jacobian_ik::rigs::seven_joint_arm;
     ///
     /// let arm = seven_joint_arm();
-    /// assert_eq!(arm.two_bone_limb(0), Some((0, 1)));
+    /// assert_eq!(arm.two_bone_limb(0, None), Some((0, 1)));
+    /// // A pole on joint 4 makes joints 3 and 4 the limb.
+    /// assert_eq!(arm.two_bone_limb(0, Some(4)), Some((3, 4)));
     /// ```
-    pub fn two_bone_limb(&self, index: usize) -> Option<(usize, usize)> {
-        if index >= self.effectors.len() {
+    pub fn two_bone_limb(&self, index: usize, pole: Option<usize>) -> Option<(usize, usize)> {
+        if index >= self.effectors.len() || pole.is_some_and(|joint| joint >= self.joints.len()) {
             return None;
         }
-        let limb = limb_where(self, index, |o, j| self.path(o).any(|p| p == j))?;
+        let limb = limb_where(self, index, pole, |o, j| self.path(o).any(|p| p == j))?;
         Some((limb.upper, limb.lower))
     }
 }
 
 /// [`limb`], with `moves(o, j)` saying whether joint `j` moves effector `o`.
-fn limb_where(skeleton: &Skeleton, k: usize, moves: impl Fn(usize, usize) -> bool) -> Option<Limb> {
-    let only_this = |j: usize| (0..skeleton.effectors.len()).all(|o| o == k || !moves(o, j));
+fn limb_where(
+    skeleton: &Skeleton,
+    k: usize,
+    pole: Option<usize>,
+    moves: impl Fn(usize, usize) -> bool,
+) -> Option<Limb> {
+    let only_this =
+        |j: usize| moves(k, j) && (0..skeleton.effectors.len()).all(|o| o == k || !moves(o, j));
+    if let Some(lower) = pole {
+        let upper = skeleton.joints[lower].parent?;
+        return (only_this(lower) && only_this(upper)).then_some(Limb {
+            effector: k,
+            upper,
+            lower,
+        });
+    }
     let mut found = None;
     let mut below = None;
     let mut joint = Some(skeleton.effectors[k].joint);
@@ -126,7 +149,7 @@ fn limb_where(skeleton: &Skeleton, k: usize, moves: impl Fn(usize, usize) -> boo
 
 /// Every effector's limb into `limbs` and its geometry (in `pose`, evaluated for the
 /// skeleton) into `geometries`, checking that each goal is one the closed form solves: a
-/// position, a pole (if any) on the lower joint, and bones of non-zero length. With
+/// position, a pole (if any) on a joint that makes a limb, and bones of non-zero length. With
 /// `known`, `limbs` holds the limbs of this skeleton's shape already (found by an
 /// earlier call) and only the checks that depend on the goals and the joints' values are
 /// made, in the same order.
@@ -148,18 +171,17 @@ pub(crate) fn limbs(
     }
     geometries.clear();
     for (k, goal) in goals.iter().enumerate() {
+        let pole = goal.pole.map(|pole| pole.joint);
         let limb = match known {
             true => limbs[k],
-            false => limb(skeleton, layout, k).ok_or(requirement)?,
+            false if pole.is_some() => limb(skeleton, layout, k, pole).ok_or(IkError::InvalidParameter {
+                name: "pole joint",
+                requirement: "TwoBone: a joint on the effector's path (the elbow or knee) whose parent moves this effector only too",
+            })?,
+            false => limb(skeleton, layout, k, None).ok_or(requirement)?,
         };
         if goal.rotation.is_some() || goal.aim_from.is_some() {
             return Err(requirement);
-        }
-        if goal.pole.is_some_and(|pole| pole.joint != limb.lower) {
-            return Err(IkError::InvalidParameter {
-                name: "pole joint",
-                requirement: "TwoBone: the limb's lower joint (the elbow or knee)",
-            });
         }
         // The upper joint's local transform (as the pose has it), then the bones to the
         // lower joint's parent frame.

@@ -1210,3 +1210,125 @@ fn both_legs_of_a_pelvis_stretch_each_by_its_own_factor() {
     );
     assert_eq!(limb.joints[0], rest.joints[0]);
 }
+
+/// Both arms on a spine, each with a clavicle above the shoulder and a wrist below the
+/// elbow, the effector at a fingertip in the wrist's frame: joints `[spine, then per side
+/// clavicle, shoulder, elbow, wrist]`, effector `k` on joint `4 + 4k`.
+fn arms_with_clavicles() -> Skeleton {
+    let mut skeleton = Skeleton::default();
+    let spine = skeleton.add_root(
+        Affine3A::from_translation(Vec3::new(0.0, 1.2, 0.0)),
+        Joint::new(Vec3::ZERO, JointModel::Ball),
+    );
+    for side in [-1.0, 1.0] {
+        let clavicle = skeleton.add_joint(
+            spine,
+            Joint::new(Vec3::new(0.05 * side, 0.25, 0.0), JointModel::Ball),
+        );
+        let shoulder = skeleton.add_joint(
+            clavicle,
+            Joint::new(Vec3::new(0.15 * side, 0.0, 0.0), JointModel::Ball),
+        );
+        let elbow = skeleton.add_joint(
+            shoulder,
+            Joint::new(Vec3::new(0.0, -0.28, 0.0), JointModel::Ball)
+                .with_rotation(Quat::from_rotation_x(0.5)),
+        );
+        let wrist = skeleton.add_joint(
+            elbow,
+            Joint::new(Vec3::new(0.0, -0.25, 0.0), JointModel::Ball)
+                .with_rotation(Quat::from_rotation_z(0.2)),
+        );
+        skeleton.add_effector(wrist, Vec3::new(0.0, -0.15, 0.02));
+    }
+    skeleton
+}
+
+#[test]
+fn a_pole_on_the_elbow_makes_the_limb_below_a_clavicle() {
+    let rest = arms_with_clavicles();
+    // Without poles each limb starts at the highest joint that moves its hand only.
+    assert_eq!(rest.two_bone_limb(0, None), Some((1, 2)));
+    assert_eq!(rest.two_bone_limb(1, None), Some((5, 6)));
+    // The pole's joint names the lower joint; the joint above it is the upper one.
+    assert_eq!(rest.two_bone_limb(0, Some(3)), Some((2, 3)));
+    assert_eq!(rest.two_bone_limb(1, Some(7)), Some((6, 7)));
+    // A pole on a joint whose parent moves the other hand too names no limb.
+    assert_eq!(rest.two_bone_limb(0, Some(1)), None);
+    // Nor does one off the effector's path.
+    assert_eq!(rest.two_bone_limb(0, Some(7)), None);
+    let mut random = SplitMix64::new(12);
+    let mut solved = 0;
+    for _ in 0..100 {
+        let shoulders = [2usize, 6].map(|j| rest.joint_positions()[j]);
+        let targets = shoulders.map(|shoulder| {
+            shoulder
+                + Vec3::new(
+                    random.range(-0.4, 0.4),
+                    random.range(-0.55, 0.2),
+                    random.range(-0.1, 0.5),
+                )
+        });
+        let poles = shoulders.map(|shoulder| shoulder + Vec3::new(0.0, -0.3, -0.5));
+        let goals = [0, 1].map(|k| Goal::position(targets[k]).with_pole(poles[k], 3 + 4 * k));
+        let mut arms = rest.clone();
+        let report = Solver::default()
+            .solve(&mut arms, &goals, &settings(Method::TWO_BONE))
+            .unwrap();
+        // A target the forearm and hand cannot reach from the shoulder is pointed at.
+        let reachable = (0..2).all(|k| {
+            let (a, b) = (
+                rest.joint_positions()[3 + 4 * k].distance(shoulders[k]),
+                rest.effector_position(k)
+                    .distance(rest.joint_positions()[3 + 4 * k]),
+            );
+            let d = targets[k].distance(shoulders[k]);
+            d < (a + b) * 0.999 && d > (a - b).abs() * 1.001
+        });
+        if !reachable {
+            continue;
+        }
+        solved += 1;
+        assert_eq!(report.outcome, SolveOutcome::Converged, "{report:?}");
+        assert_eq!(report.iterations, 0);
+        for k in 0..2 {
+            assert!(arms.effector_position(k).distance(targets[k]) < 1e-5);
+            // The elbow on the pole's side of the shoulder-target line.
+            let side = elbow_side(&arms, 2 + 4 * k, 3 + 4 * k, targets[k]);
+            let axis = (targets[k] - shoulders[k]).normalize();
+            assert!(side.dot(reject(poles[k] - shoulders[k], axis)) > 0.0);
+        }
+        // The spine, the clavicles and the wrists hold; the shoulders and elbows move.
+        for j in [0, 1, 4, 5, 8] {
+            assert_eq!(
+                arms.joints[j].rotation, rest.joints[j].rotation,
+                "joint {j}"
+            );
+        }
+        for j in [2, 3, 6, 7] {
+            assert_ne!(
+                arms.joints[j].rotation, rest.joints[j].rotation,
+                "joint {j}"
+            );
+        }
+    }
+    assert!(solved > 50, "{solved} of 100 pairs within reach");
+    // A pole on the clavicle, which hangs under the shared spine, is rejected.
+    let mut arms = rest.clone();
+    let goals = [
+        Goal::position(rest.effector_position(0)).with_pole(Vec3::Z, 1),
+        Goal::position(rest.effector_position(1)),
+    ];
+    let result = Solver::default().solve(&mut arms, &goals, &settings(Method::TWO_BONE));
+    assert!(
+        matches!(
+            result,
+            Err(IkError::InvalidParameter {
+                name: "pole joint",
+                ..
+            })
+        ),
+        "{result:?}"
+    );
+    assert_eq!(arms, rest);
+}
