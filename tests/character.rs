@@ -755,3 +755,97 @@ fn a_stretch_needs_the_joint_that_ends_the_lower_bone() {
     scene.run(3);
     assert_eq!(scene.status().state, IkState::Converged);
 }
+
+#[test]
+fn a_pole_on_each_elbow_gives_the_both_hands_tree_its_arms_as_two_bone_limbs() {
+    let upper_arms = [rigs::KYLE_RIGHT_ARM[0], rigs::KYLE_LEFT_ARM[0]];
+    let clavicles = upper_arms.map(|name| rigs::kyle_joint(name).unwrap().parent.unwrap());
+    // Placeholders: the targets go where the arms reach once the scene stands.
+    let mut scene = Scene::new(&[Vec3::ZERO, Vec3::ZERO], |skeleton, targets| {
+        skeleton
+            .both_hands_tree(targets[0], targets[1])
+            .with_method(IkMethod::TwoBone {
+                soft: 0.0,
+                stretch: 0.0,
+            })
+    });
+    scene.run(1);
+    let shoulders = upper_arms.map(|name| joint_position(&scene, name));
+    let targets = [
+        shoulders[0] + Vec3::new(-0.2, -0.3, 0.25),
+        shoulders[1] + Vec3::new(0.15, -0.2, 0.3),
+    ];
+    for (target, position) in scene.targets.clone().into_iter().zip(targets) {
+        scene.transform_mut(target).translation = position;
+    }
+    let rest: Vec<Quat> = [clavicles[0], clavicles[1], "Ribs"]
+        .into_iter()
+        .chain(upper_arms)
+        .chain([rigs::KYLE_RIGHT_ARM[1], rigs::KYLE_LEFT_ARM[1]])
+        .chain([rigs::KYLE_RIGHT_ARM[2], rigs::KYLE_LEFT_ARM[2]])
+        .map(|name| rotation_of(&scene, name))
+        .collect();
+    let poles = shoulders.map(|shoulder| {
+        scene
+            .app
+            .world_mut()
+            .spawn(Transform::from_translation(
+                shoulder + Vec3::new(0.0, -0.3, -0.5),
+            ))
+            .id()
+    });
+    {
+        let mut tree = scene.ik_mut::<IkTree>();
+        for (effector, pole) in tree.effectors.iter_mut().zip(poles) {
+            // Joint 3 of ribs, clavicle, upper arm, forearm, wrist: the elbow.
+            effector.pole = Some(IkPole {
+                entity: pole,
+                joint: 3,
+            });
+        }
+    }
+    scene.run(2);
+    assert_eq!(
+        scene.status().state,
+        IkState::Converged,
+        "{:?}",
+        scene.status()
+    );
+    for (side, target) in [Side::Right, Side::Left].into_iter().zip(targets) {
+        let reached = scene.fingertip(side).distance(target);
+        assert!(reached < 1e-3, "{side:?}: {reached}");
+    }
+    let now: Vec<Quat> = [clavicles[0], clavicles[1], "Ribs"]
+        .into_iter()
+        .chain(upper_arms)
+        .chain([rigs::KYLE_RIGHT_ARM[1], rigs::KYLE_LEFT_ARM[1]])
+        .chain([rigs::KYLE_RIGHT_ARM[2], rigs::KYLE_LEFT_ARM[2]])
+        .map(|name| rotation_of(&scene, name))
+        .collect();
+    // The clavicles, the ribs and the wrists hold; the upper arms and forearms moved.
+    for i in [0, 1, 2, 7, 8] {
+        assert!(now[i].angle_between(rest[i]) < 1e-6, "joint {i}");
+    }
+    for i in 3..7 {
+        assert!(now[i].angle_between(rest[i]) > 1e-2, "joint {i}");
+    }
+    // Each elbow on its pole's side of the line from its shoulder to its target.
+    let elbows =
+        [rigs::KYLE_RIGHT_ARM[1], rigs::KYLE_LEFT_ARM[1]].map(|name| joint_position(&scene, name));
+    for k in 0..2 {
+        let axis = (targets[k] - shoulders[k]).normalize();
+        let across = |v: Vec3| v - axis * axis.dot(v);
+        let pole = shoulders[k] + Vec3::new(0.0, -0.3, -0.5);
+        assert!(across(elbows[k] - shoulders[k]).dot(across(pole - shoulders[k])) > 0.0);
+    }
+}
+
+/// The local rotation of a Kyle joint.
+fn rotation_of(scene: &Scene, name: &str) -> Quat {
+    scene
+        .app
+        .world()
+        .get::<Transform>(scene.joint(name))
+        .unwrap()
+        .rotation
+}

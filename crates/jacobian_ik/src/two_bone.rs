@@ -92,7 +92,8 @@ impl Skeleton {
     /// pole, the pole's joint (the elbow, the knee) and the joint it hangs under (the
     /// shoulder, the hip); without one, the highest joint on the effector's path that
     /// moves this effector only, and the next one down. `None` when those joints are not
-    /// on the path or move another effector too (or there is no such effector).
+    /// on the path or move another effector too, for a skeleton that does not pass
+    /// [`Skeleton::validate`], and for an effector or joint it does not have.
     ///
     /// ```
     /// use jacobian_ik::rigs::seven_joint_arm;
@@ -103,7 +104,10 @@ impl Skeleton {
     /// assert_eq!(arm.two_bone_limb(0, Some(4)), Some((3, 4)));
     /// ```
     pub fn two_bone_limb(&self, index: usize, pole: Option<usize>) -> Option<(usize, usize)> {
-        if index >= self.effectors.len() || pole.is_some_and(|joint| joint >= self.joints.len()) {
+        if index >= self.effectors.len()
+            || pole.is_some_and(|joint| joint >= self.joints.len())
+            || self.validate().is_err()
+        {
             return None;
         }
         let limb = limb_where(self, index, pole, |o, j| self.path(o).any(|p| p == j))?;

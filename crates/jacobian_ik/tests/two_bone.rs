@@ -1255,8 +1255,14 @@ fn a_pole_on_the_elbow_makes_the_limb_below_a_clavicle() {
     assert_eq!(rest.two_bone_limb(1, Some(7)), Some((6, 7)));
     // A pole on a joint whose parent moves the other hand too names no limb.
     assert_eq!(rest.two_bone_limb(0, Some(1)), None);
-    // Nor does one off the effector's path.
+    // Nor does one off the effector's path, nor one the skeleton does not have.
     assert_eq!(rest.two_bone_limb(0, Some(7)), None);
+    assert_eq!(rest.two_bone_limb(0, Some(9)), None);
+    assert_eq!(rest.two_bone_limb(2, None), None);
+    // A skeleton that does not validate has no limbs (and does not panic).
+    let mut broken = rest.clone();
+    broken.effectors[0].joint = 20;
+    assert_eq!(broken.two_bone_limb(0, None), None);
     let mut random = SplitMix64::new(12);
     let mut solved = 0;
     for _ in 0..100 {
