@@ -390,9 +390,10 @@ impl IkOrientation {
     };
 }
 
-/// A pole (hint) target: at the start of each solve the limb turns about the line from
-/// its first joint to its effector so that `joint` points towards `entity`; the
-/// iterations then restore whatever else the goal asks for.
+/// A pole (hint) target: at the start of each solve the joint listed before `joint` (the
+/// shoulder above the elbow) turns about the line from it to the effector so that `joint`
+/// points towards `entity`; the iterations then restore whatever else the goal asks for.
+/// With [`IkMethod::TwoBone`], those two joints are the limb.
 #[derive(Reflect, Clone, Copy, Debug, PartialEq)]
 pub struct IkPole {
     /// The entity whose world position is the pole.

@@ -29,18 +29,16 @@ pub struct Goal {
     pub aim_from: Option<Vec3>,
 }
 
-/// A pole (hint) target: at the start of each solve the limb above `joint` turns about
-/// the line from its first joint to its effector, so that `joint` lies on the pole's
-/// side; the iterations then restore whatever else the goal asks for.
-///
-/// The limb's first joint is the highest joint above `joint` that moves this effector
-/// only: the first joint of a chain, the shoulder of an arm on a shared spine.
+/// A pole (hint) target: at the start of each solve the joint `joint` hangs under (the
+/// shoulder above an elbow) turns about the line from it to the effector, so that `joint`
+/// lies on the pole's side; the iterations then restore whatever else the goal asks for.
+/// With [`crate::Method::TwoBone`], those two joints are the limb the closed form poses.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pole {
     /// Pole position, world space.
     pub position: Vec3,
     /// Index in the skeleton of the joint that points at the pole (the elbow): on the
-    /// effector's path, below a joint that moves this effector only.
+    /// effector's path, under a joint that moves this effector only.
     pub joint: usize,
 }
 

@@ -1222,24 +1222,18 @@ impl Solver {
         Ok(())
     }
 
-    /// The first joint of the limb that a pole on `elbow` swivels for effector `k`: the
-    /// highest joint above `elbow` that moves effector `k` only.
+    /// The joint that a pole on `elbow` swivels for effector `k`: the joint `elbow`
+    /// hangs under (the shoulder, the hip), as [`Method::TwoBone`] takes it for the
+    /// limb's upper joint, if it moves effector `k` only.
     fn limb_root(&self, skeleton: &Skeleton, k: usize, elbow: usize) -> Option<usize> {
         let layout = &self.layout;
         if elbow >= skeleton.joints.len() || !layout.moves(k, elbow) {
             return None;
         }
-        let only_this =
-            |j: usize| (0..skeleton.effectors.len()).all(|o| o == k || !layout.moves(o, j));
-        let mut limb = None;
-        let mut joint = skeleton.joints[elbow].parent;
-        while let Some(j) = joint
-            && only_this(j)
-        {
-            limb = Some(j);
-            joint = skeleton.joints[j].parent;
-        }
-        limb
+        let parent = skeleton.joints[elbow].parent?;
+        (0..skeleton.effectors.len())
+            .all(|o| o == k || !layout.moves(o, parent))
+            .then_some(parent)
     }
 
     /// Turns joint `limb` about the line from it to effector `k` (which keeps the
