@@ -92,8 +92,9 @@ impl Skeleton {
     /// pole, the pole's joint (the elbow, the knee) and the joint it hangs under (the
     /// shoulder, the hip); without one, the highest joint on the effector's path that
     /// moves this effector only, and the next one down. `None` when those joints are not
-    /// on the path or move another effector too, for a skeleton that does not pass
-    /// [`Skeleton::validate`], and for an effector or joint it does not have.
+    /// on the path or move another effector too, for a skeleton whose parents or
+    /// effector joints are out of order or range (see [`Skeleton::validate`]), and for an
+    /// effector or joint it does not have.
     ///
     /// ```
     /// use jacobian_ik::rigs::seven_joint_arm;
@@ -106,7 +107,15 @@ impl Skeleton {
     pub fn two_bone_limb(&self, index: usize, pole: Option<usize>) -> Option<(usize, usize)> {
         if index >= self.effectors.len()
             || pole.is_some_and(|joint| joint >= self.joints.len())
-            || self.validate().is_err()
+            || !self
+                .joints
+                .iter()
+                .enumerate()
+                .all(|(j, joint)| joint.parent.is_none_or(|p| p < j))
+            || !self
+                .effectors
+                .iter()
+                .all(|effector| effector.joint < self.joints.len())
         {
             return None;
         }

@@ -1259,10 +1259,13 @@ fn a_pole_on_the_elbow_makes_the_limb_below_a_clavicle() {
     assert_eq!(rest.two_bone_limb(0, Some(7)), None);
     assert_eq!(rest.two_bone_limb(0, Some(9)), None);
     assert_eq!(rest.two_bone_limb(2, None), None);
-    // A skeleton that does not validate has no limbs (and does not panic).
+    // A skeleton whose indices are out of range has no limbs (and does not panic).
     let mut broken = rest.clone();
     broken.effectors[0].joint = 20;
     assert_eq!(broken.two_bone_limb(0, None), None);
+    let mut broken = rest.clone();
+    broken.joints[3].parent = Some(30);
+    assert_eq!(broken.two_bone_limb(0, Some(3)), None);
     let mut random = SplitMix64::new(12);
     let mut solved = 0;
     for _ in 0..100 {
