@@ -760,14 +760,17 @@ fn a_stretch_needs_the_joint_that_ends_the_lower_bone() {
 fn a_pole_on_each_elbow_gives_the_both_hands_tree_its_arms_as_two_bone_limbs() {
     let upper_arms = [rigs::KYLE_RIGHT_ARM[0], rigs::KYLE_LEFT_ARM[0]];
     let clavicles = upper_arms.map(|name| rigs::kyle_joint(name).unwrap().parent.unwrap());
-    // Placeholders: the targets go where the arms reach once the scene stands.
+    // Placeholders: the targets go where the arms reach once the scene stands (a frame
+    // with the tree off, for the joints' world positions).
     let mut scene = Scene::new(&[Vec3::ZERO, Vec3::ZERO], |skeleton, targets| {
-        skeleton
+        let mut tree = skeleton
             .both_hands_tree(targets[0], targets[1])
             .with_method(IkMethod::TwoBone {
                 soft: 0.0,
                 stretch: 0.0,
-            })
+            });
+        tree.settings.enabled = false;
+        tree
     });
     scene.run(1);
     let shoulders = upper_arms.map(|name| joint_position(&scene, name));
@@ -796,6 +799,7 @@ fn a_pole_on_each_elbow_gives_the_both_hands_tree_its_arms_as_two_bone_limbs() {
     });
     {
         let mut tree = scene.ik_mut::<IkTree>();
+        tree.settings.enabled = true;
         for (effector, pole) in tree.effectors.iter_mut().zip(poles) {
             // Joint 3 of ribs, clavicle, upper arm, forearm, wrist: the elbow.
             effector.pole = Some(IkPole {
