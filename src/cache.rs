@@ -59,6 +59,10 @@ pub struct IkCache {
     pub(crate) tracks_translations: bool,
     /// Whether this frame's solve has rotations to write.
     pub(crate) pending_write: bool,
+    /// Whether this frame gives a stretch's translations back: the solve was just
+    /// disabled or went invalid, so its joints get their input translations (those that
+    /// still hold what it wrote), and nothing else.
+    pub(crate) give_back: bool,
     /// Whether the gather read a transform another chain or tree turns: then this one is
     /// solved after the parallel ones, from their result.
     pub(crate) dependent: bool,

@@ -86,6 +86,7 @@ pub(crate) fn solve_ik(
         // Scratch space: writing it is not a change anyone needs to see.
         let cache = cache.bypass_change_detection();
         cache.pending_write = false;
+        cache.give_back = false;
         if cache.dependent {
             lists.scope(|lists| lists.dependents.push((cache.depth, entity)));
             return;
@@ -182,6 +183,7 @@ fn next_status(
         }
     };
     if !settings.enabled {
+        give_back_stretch(cache);
         return Some(IkStatus {
             state: IkState::Disabled,
             iterations: 0,
@@ -196,8 +198,19 @@ fn next_status(
     });
     match result {
         Ok(next) => next,
-        Err(reason) => Some(invalid_status(entity, status, reason)),
+        Err(reason) => {
+            give_back_stretch(cache);
+            Some(invalid_status(entity, status, reason))
+        }
     }
+}
+
+/// A solve that stops turning its joints (disabled, or invalid) gives back the bones a
+/// stretch lengthened: animation seldom keys translations, so nothing else would.
+fn give_back_stretch(cache: &mut IkCache) {
+    cache.give_back = cache.active
+        && cache.tracks_translations
+        && cache.translations.iter().any(|t| t.written != t.input);
 }
 
 /// The status of an entity that cannot be solved, warning once per new reason.
@@ -388,8 +401,18 @@ pub(crate) fn write_ik(mut transforms: Writes, caches: Query<&IkCache>, frame: R
     }
 }
 
-/// Writes `cache`'s solved rotations to its joints.
+/// Writes `cache`'s solved rotations to its joints, after giving a stretch's
+/// translations back if the solve just stopped (see `IkCache::give_back`).
 fn write_cache(cache: &IkCache, transforms: &mut Query<&mut Transform>) {
+    if cache.give_back {
+        for translations in &cache.translations {
+            if let Ok(mut transform) = transforms.get_mut(translations.joint)
+                && transform.translation == translations.written
+            {
+                transform.translation = translations.input;
+            }
+        }
+    }
     if !cache.pending_write {
         return;
     }

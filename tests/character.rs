@@ -713,6 +713,28 @@ fn a_stretching_two_bone_arm_writes_longer_bones_and_gives_them_back() {
     scene.transform_mut(scene.targets[0]).translation = beyond;
     scene.run(3);
     assert_eq!(scene.status().state, IkState::Converged);
+
+    // Switched off while stretched, or gone invalid: the bones are given back (nothing
+    // else would: animation seldom keys translations), the rotations left as they are.
+    let long = arm_translations(&scene);
+    assert!(long[1].length() > rest[1].length() * 1.01);
+    let rotations = arm_transforms(&scene).map(|transform| transform.rotation);
+    scene.ik_mut::<IkChain>().settings.enabled = false;
+    scene.run(2);
+    assert_eq!(scene.status().state, IkState::Disabled);
+    assert_eq!(arm_translations(&scene), rest);
+    assert_eq!(
+        arm_transforms(&scene).map(|transform| transform.rotation),
+        rotations
+    );
+    scene.ik_mut::<IkChain>().settings.enabled = true;
+    scene.run(3);
+    assert_eq!(arm_translations(&scene), long);
+    scene.ik_mut::<IkChain>().settings.tolerance = -1.0;
+    scene.run(2);
+    assert!(matches!(scene.status().state, IkState::Invalid(_)));
+    assert_eq!(arm_translations(&scene), rest);
+    assert!(scene.all_transforms_finite());
 }
 
 #[test]
