@@ -602,8 +602,8 @@ pub enum IkMethod {
         /// the limb's reach lengthens both bones by the same factor: the plugin writes
         /// the translations of the lower joint and of the next joint on the path (put
         /// the wrist or ankle in the chain), and puts them back when the target comes
-        /// within reach, when another method takes over, and when the solve is disabled
-        /// or goes invalid. What hangs below (the hand, the foot) keeps its size. The bones
+        /// within reach, when another method takes over, and when the solve is disabled,
+        /// goes invalid or is removed. What hangs below (the hand, the foot) keeps its size. The bones
         /// lengthened are the listed joints' own translations: with an unlisted joint
         /// between the lower joint and the next listed one (a twist bone, an ankle left
         /// out of a chain that ends at the toes), only the part below it lengthens.

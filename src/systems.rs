@@ -405,13 +405,7 @@ pub(crate) fn write_ik(mut transforms: Writes, caches: Query<&IkCache>, frame: R
 /// translations back if the solve just stopped (see `IkCache::give_back`).
 fn write_cache(cache: &IkCache, transforms: &mut Query<&mut Transform>) {
     if cache.give_back {
-        for translations in &cache.translations {
-            if let Ok(mut transform) = transforms.get_mut(translations.joint)
-                && transform.translation == translations.written
-            {
-                transform.translation = translations.input;
-            }
-        }
+        give_back_translations(cache, transforms);
     }
     if !cache.pending_write {
         return;
@@ -419,6 +413,18 @@ fn write_cache(cache: &IkCache, transforms: &mut Query<&mut Transform>) {
     for (index, entity) in cache.entities.iter().enumerate() {
         if let Ok(mut transform) = transforms.get_mut(*entity) {
             write_joint(cache, index, &mut transform);
+        }
+    }
+}
+
+/// Gives each joint whose translation `cache`'s stretch wrote, and which still holds it,
+/// its input translation back.
+fn give_back_translations(cache: &IkCache, transforms: &mut Query<&mut Transform>) {
+    for translations in &cache.translations {
+        if let Ok(mut transform) = transforms.get_mut(translations.joint)
+            && transform.translation == translations.written
+        {
+            transform.translation = translations.input;
         }
     }
 }
@@ -530,12 +536,14 @@ pub(crate) fn claim_ik_joints(
     }
 }
 
-/// When a chain or tree goes, so do its status, its cache and its marks on the joints.
+/// When a chain or tree goes, so do its status, its cache and its marks on the joints;
+/// the bones a stretch lengthened are given back (as when it is disabled).
 pub(crate) fn forget_removed<C: Component>(
     removed: On<Remove, C>,
     caches: Query<&IkCache>,
     both: Query<(Has<IkChain>, Has<IkTree>)>,
     drivers: Query<&IkDriven>,
+    mut transforms: Query<&mut Transform>,
     mut commands: Commands,
 ) {
     let entity = removed.entity;
@@ -544,6 +552,9 @@ pub(crate) fn forget_removed<C: Component>(
         return;
     }
     if let Ok(cache) = caches.get(entity) {
+        if cache.tracks_translations {
+            give_back_translations(cache, &mut transforms);
+        }
         for &joint in &cache.claimed {
             if drivers
                 .get(joint)

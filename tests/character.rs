@@ -735,6 +735,14 @@ fn a_stretching_two_bone_arm_writes_longer_bones_and_gives_them_back() {
     assert!(matches!(scene.status().state, IkState::Invalid(_)));
     assert_eq!(arm_translations(&scene), rest);
     assert!(scene.all_transforms_finite());
+    // And when the chain is removed.
+    scene.ik_mut::<IkChain>().settings.tolerance = 1e-3;
+    scene.run(3);
+    assert_eq!(arm_translations(&scene), long);
+    let ik = scene.ik;
+    scene.app.world_mut().entity_mut(ik).remove::<IkChain>();
+    scene.run(1);
+    assert_eq!(arm_translations(&scene), rest);
 }
 
 #[test]
