@@ -811,13 +811,24 @@ fn a_pole_on_each_elbow_gives_the_both_hands_tree_its_arms_as_two_bone_limbs() {
     for (target, position) in scene.targets.clone().into_iter().zip(targets) {
         scene.transform_mut(target).translation = position;
     }
-    let rest: Vec<Quat> = [clavicles[0], clavicles[1], "Ribs"]
-        .into_iter()
-        .chain(upper_arms)
-        .chain([rigs::KYLE_RIGHT_ARM[1], rigs::KYLE_LEFT_ARM[1]])
-        .chain([rigs::KYLE_RIGHT_ARM[2], rigs::KYLE_LEFT_ARM[2]])
-        .map(|name| rotation_of(&scene, name))
-        .collect();
+    // Clavicles, ribs, upper arms, forearms, wrists.
+    let joints = [
+        clavicles[0],
+        clavicles[1],
+        "Ribs",
+        upper_arms[0],
+        upper_arms[1],
+    ]
+    .into_iter()
+    .chain([rigs::KYLE_RIGHT_ARM[1], rigs::KYLE_LEFT_ARM[1]])
+    .chain([rigs::KYLE_RIGHT_ARM[2], rigs::KYLE_LEFT_ARM[2]]);
+    let rotations = |scene: &Scene| -> Vec<Quat> {
+        joints
+            .clone()
+            .map(|name| rotation_of(scene, name))
+            .collect()
+    };
+    let rest = rotations(&scene);
     let poles = shoulders.map(|shoulder| {
         scene
             .app
@@ -849,13 +860,7 @@ fn a_pole_on_each_elbow_gives_the_both_hands_tree_its_arms_as_two_bone_limbs() {
         let reached = scene.fingertip(side).distance(target);
         assert!(reached < 1e-3, "{side:?}: {reached}");
     }
-    let now: Vec<Quat> = [clavicles[0], clavicles[1], "Ribs"]
-        .into_iter()
-        .chain(upper_arms)
-        .chain([rigs::KYLE_RIGHT_ARM[1], rigs::KYLE_LEFT_ARM[1]])
-        .chain([rigs::KYLE_RIGHT_ARM[2], rigs::KYLE_LEFT_ARM[2]])
-        .map(|name| rotation_of(&scene, name))
-        .collect();
+    let now = rotations(&scene);
     // The clavicles, the ribs and the wrists hold; the upper arms and forearms moved.
     for i in [0, 1, 2, 7, 8] {
         assert!(now[i].angle_between(rest[i]) < 1e-6, "joint {i}");
