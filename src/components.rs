@@ -329,8 +329,8 @@ impl IkEffector {
     }
 
     /// The same effector with a pole: the joint at index `joint` of its joint list (the
-    /// elbow) bends towards the entity `pole`. In a tree, the limb that turns is the part
-    /// of the list above that joint that moves this effector only.
+    /// elbow) bends towards the entity `pole`. The joint listed before it turns (see
+    /// [`IkPole`]), and must move this effector only.
     pub fn with_pole(mut self, pole: Entity, joint: u32) -> Self {
         self.pole = Some(IkPole {
             entity: pole,
@@ -391,8 +391,9 @@ impl IkOrientation {
 }
 
 /// A pole (hint) target: at the start of each solve the joint listed before `joint` (the
-/// shoulder above the elbow) turns about the line from it to the effector so that `joint`
-/// points towards `entity`; the iterations then restore whatever else the goal asks for.
+/// shoulder above the elbow; when that one is locked, the nearest one above it that may
+/// turn) turns about the line from it to the effector so that `joint` points towards
+/// `entity`; the iterations then restore whatever else the goal asks for.
 /// With [`IkMethod::TwoBone`], those two joints are the limb.
 #[derive(Reflect, Clone, Copy, Debug, PartialEq)]
 pub struct IkPole {
@@ -603,7 +604,8 @@ pub enum IkMethod {
         /// the translations of the lower joint and of the next joint on the path (put
         /// the wrist or ankle in the chain), and puts them back when the target comes
         /// within reach, when another method takes over, and when the solve is disabled,
-        /// goes invalid or is removed. What hangs below (the hand, the foot) keeps its size. The bones
+        /// goes invalid or is removed (to the joints still in its list, and which hold
+        /// what it wrote). What hangs below (the hand, the foot) keeps its size. The bones
         /// lengthened are the listed joints' own translations: with an unlisted joint
         /// between the lower joint and the next listed one (a twist bone, an ankle left
         /// out of a chain that ends at the toes), only the part below it lengthens.

@@ -179,6 +179,7 @@ fn next_status(
                 name: "IkTree",
                 requirement: "not on the same entity as an IkChain",
             };
+            give_back_stretch(cache);
             return Some(invalid_status(entity, status, reason));
         }
     };

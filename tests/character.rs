@@ -730,6 +730,17 @@ fn a_stretching_two_bone_arm_writes_longer_bones_and_gives_them_back() {
     scene.ik_mut::<IkChain>().settings.enabled = true;
     scene.run(3);
     assert_eq!(arm_translations(&scene), long);
+    // A bone something else set since (a game's own stretch) is left as it set it.
+    let wrist = scene.joint(rigs::KYLE_RIGHT_ARM[2]);
+    let set = long[2] * 1.01;
+    scene.transform_mut(wrist).translation = set;
+    scene.ik_mut::<IkChain>().settings.enabled = false;
+    scene.run(2);
+    assert_eq!(arm_translations(&scene), [rest[0], rest[1], set]);
+    scene.transform_mut(wrist).translation = rest[2];
+    scene.ik_mut::<IkChain>().settings.enabled = true;
+    scene.run(3);
+    assert_eq!(arm_translations(&scene), long);
     scene.ik_mut::<IkChain>().settings.tolerance = -1.0;
     scene.run(2);
     assert!(matches!(scene.status().state, IkState::Invalid(_)));

@@ -30,7 +30,8 @@ pub struct Goal {
 }
 
 /// A pole (hint) target: at the start of each solve the joint `joint` hangs under (the
-/// shoulder above an elbow) turns about the line from it to the effector, so that `joint`
+/// shoulder above an elbow; when that one is locked, the nearest one above it that may
+/// turn and moves this effector only) turns about the line from it to the effector, so that `joint`
 /// lies on the pole's side; the iterations then restore whatever else the goal asks for.
 /// With [`crate::Method::TwoBone`], those two joints are the limb the closed form poses.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -133,7 +133,7 @@ const SINGULAR: f32 = 0.05;
 /// range where `f32` distances still change as the limb turns.
 const FAR: f32 = 1.1;
 /// Largest turn towards the pole in one solve, in radians: when the target crosses the
-/// line through the limb's first joint and the pole, the elbow swings over to the pole's
+/// line through the joint above the elbow and the pole, the elbow swings over to the pole's
 /// new side in about 20 frames instead of flipping in one.
 const POLE_MAX_TURN: f32 = 0.15;
 
@@ -408,7 +408,7 @@ impl Solver {
                 self.reset(skeleton);
                 return Err(IkError::InvalidParameter {
                     name: "pole joint",
-                    requirement: "a joint on the effector's path below a joint that moves this effector only",
+                    requirement: "a joint on the effector's path whose parent moves this effector only",
                 });
             };
             if self.swivel(skeleton, k, limb, pole, settings.max_joint_step) {
@@ -1224,16 +1224,26 @@ impl Solver {
 
     /// The joint that a pole on `elbow` swivels for effector `k`: the joint `elbow`
     /// hangs under (the shoulder, the hip), as [`Method::TwoBone`] takes it for the
-    /// limb's upper joint, if it moves effector `k` only.
+    /// limb's upper joint, if it moves effector `k` only. When that one is locked
+    /// (stiffness 1: a twist bone held still), the nearest joint above it that may turn
+    /// and moves effector `k` only.
     fn limb_root(&self, skeleton: &Skeleton, k: usize, elbow: usize) -> Option<usize> {
         let layout = &self.layout;
         if elbow >= skeleton.joints.len() || !layout.moves(k, elbow) {
             return None;
         }
-        let parent = skeleton.joints[elbow].parent?;
-        (0..skeleton.effectors.len())
-            .all(|o| o == k || !layout.moves(o, parent))
-            .then_some(parent)
+        let only_this =
+            |j: usize| (0..skeleton.effectors.len()).all(|o| o == k || !layout.moves(o, j));
+        let parent = skeleton.joints[elbow].parent.filter(|&j| only_this(j))?;
+        let mut joint = parent;
+        while skeleton.joints[joint].mobility() <= 0.0 {
+            match skeleton.joints[joint].parent {
+                Some(above) if only_this(above) => joint = above,
+                // Nothing above may swivel: the locked joint holds (and the pole with it).
+                _ => return Some(parent),
+            }
+        }
+        Some(joint)
     }
 
     /// Turns joint `limb` about the line from it to effector `k` (which keeps the

@@ -38,7 +38,8 @@ const STRETCH_STEPS: usize = 6;
 pub(crate) struct Limb {
     /// The effector.
     pub effector: usize,
-    /// The highest joint on the effector's path that moves this effector only.
+    /// The pole joint's parent, or without a pole the highest joint on the effector's
+    /// path that moves this effector only.
     pub upper: usize,
     /// The next joint on the path below `upper` (the elbow, the knee).
     pub lower: usize,
@@ -101,8 +102,8 @@ impl Skeleton {
     ///
     /// let arm = seven_joint_arm();
     /// assert_eq!(arm.two_bone_limb(0, None), Some((0, 1)));
-    /// // A pole on joint 4 makes joints 3 and 4 the limb.
-    /// assert_eq!(arm.two_bone_limb(0, Some(4)), Some((3, 4)));
+    /// // A pole on joint 3 (the elbow) makes joints 2 and 3 the limb.
+    /// assert_eq!(arm.two_bone_limb(0, Some(3)), Some((2, 3)));
     /// ```
     pub fn two_bone_limb(&self, index: usize, pole: Option<usize>) -> Option<(usize, usize)> {
         if index >= self.effectors.len()

@@ -1345,56 +1345,61 @@ fn a_pole_on_the_elbow_makes_the_limb_below_a_clavicle() {
 #[test]
 fn every_method_swivels_the_joint_above_the_poles_elbow() {
     // A locked spine and locked clavicles: only the shoulders below them can swivel the
-    // arms to the poles.
-    let mut rest = arms_with_clavicles();
-    for locked in [0, 1, 5] {
-        rest.joints[locked].stiffness = 1.0;
-    }
+    // arms to the poles. Then locked shoulders (twist bones held still, say): the
+    // clavicles above them swivel instead.
     let mut random = SplitMix64::new(31);
-    for method in [
-        Method::LEVENBERG_MARQUARDT,
-        Method::DampedLeastSquares { lambda: 0.05 },
-    ] {
-        for _ in 0..20 {
-            let shoulders = [2usize, 6].map(|j| rest.joint_positions()[j]);
-            let targets = shoulders.map(|shoulder| {
-                shoulder
-                    + Vec3::new(
-                        random.range(-0.3, 0.3),
-                        random.range(-0.45, -0.25),
-                        random.range(0.1, 0.35),
-                    )
-            });
-            // Behind the arms, against the way the rest pose bends them.
-            let poles = shoulders.map(|shoulder| shoulder + Vec3::new(0.0, -0.2, -0.6));
-            let goals = [0, 1].map(|k| Goal::position(targets[k]).with_pole(poles[k], 3 + 4 * k));
-            let mut arms = rest.clone();
-            let mut solver = Solver::default();
-            let settings = SolveSettings {
-                method,
-                max_iterations: 50,
-                ..settings(method)
-            };
-            // Frame after frame, as the plugin solves: each solve swivels a little more.
-            for _ in 0..30 {
-                solver.solve(&mut arms, &goals, &settings).unwrap();
-            }
-            for k in 0..2 {
-                assert!(arms.effector_position(k).distance(targets[k]) < 1e-4);
-                let axis = (targets[k] - shoulders[k]).normalize();
-                let side = elbow_side(&arms, 2 + 4 * k, 3 + 4 * k, targets[k]);
-                let towards = reject(poles[k] - shoulders[k], axis).normalize();
-                assert!(
-                    side.dot(towards) > 0.9,
-                    "{method:?}, arm {k}: {}",
-                    side.dot(towards)
-                );
-            }
-            for j in [0, 1, 5] {
-                assert_eq!(
-                    arms.joints[j].rotation, rest.joints[j].rotation,
-                    "joint {j}"
-                );
+    for locked in [[0, 1, 5], [0, 2, 6]] {
+        let mut rest = arms_with_clavicles();
+        for j in locked {
+            rest.joints[j].stiffness = 1.0;
+        }
+        for method in [
+            Method::LEVENBERG_MARQUARDT,
+            Method::DampedLeastSquares { lambda: 0.05 },
+        ] {
+            for _ in 0..20 {
+                let shoulders = [2usize, 6].map(|j| rest.joint_positions()[j]);
+                let targets = shoulders.map(|shoulder| {
+                    shoulder
+                        + Vec3::new(
+                            random.range(-0.3, 0.3),
+                            random.range(-0.45, -0.25),
+                            random.range(0.1, 0.35),
+                        )
+                });
+                // Behind the arms, against the way the rest pose bends them.
+                let poles = shoulders.map(|shoulder| shoulder + Vec3::new(0.0, -0.2, -0.6));
+                let goals =
+                    [0, 1].map(|k| Goal::position(targets[k]).with_pole(poles[k], 3 + 4 * k));
+                let mut arms = rest.clone();
+                let mut solver = Solver::default();
+                let settings = SolveSettings {
+                    method,
+                    max_iterations: 50,
+                    ..settings(method)
+                };
+                // Frame after frame, as the plugin solves: each solve swivels a little more.
+                for _ in 0..30 {
+                    solver.solve(&mut arms, &goals, &settings).unwrap();
+                }
+                for k in 0..2 {
+                    let reached = arms.effector_position(k).distance(targets[k]);
+                    assert!(reached < 1e-4, "{locked:?} {method:?}, arm {k}: {reached}");
+                    // The elbow's side of the line from the shoulder (where the arm
+                    // hangs) to the target.
+                    let shoulder = arms.joint_positions()[2 + 4 * k];
+                    let axis = (targets[k] - shoulder).normalize();
+                    let side = elbow_side(&arms, 2 + 4 * k, 3 + 4 * k, targets[k]);
+                    let towards = reject(poles[k] - shoulder, axis).normalize();
+                    let cos = side.dot(towards);
+                    assert!(cos > 0.9, "{locked:?} {method:?}, arm {k}: {cos}");
+                }
+                for j in locked {
+                    assert_eq!(
+                        arms.joints[j].rotation, rest.joints[j].rotation,
+                        "joint {j}"
+                    );
+                }
             }
         }
     }
