@@ -985,12 +985,12 @@ impl Solver {
         Ok(false)
     }
 
-    /// Bends the limb of some effector that is short of a target within its reach out
-    /// of a straight (singular) pose, where no step helps: its first joint that moves
-    /// that effector only turns by `KICK` and the next one by twice that back, in the
-    /// plane of the pole when the goal has one. With `singular_only`, only a limb whose
-    /// joints all lie (nearly) on the line of its error is bent. Returns whether a joint
-    /// moved.
+    /// Bends the limb of every effector that is short of a target within its reach out
+    /// of a straight (singular) pose, where no step helps: with a pole, the joint above
+    /// the pole's joint turns by `KICK` and the pole's joint by twice that back, in the
+    /// pole's plane; without, the first joint that moves that effector only and the
+    /// next one. With `singular_only`, only a limb whose joints all lie (nearly) on the
+    /// line of its error is bent. Returns whether a joint moved.
     fn kick(
         &self,
         skeleton: &mut Skeleton,
@@ -1000,6 +1000,7 @@ impl Solver {
     ) -> bool {
         let layout = &self.layout;
         let world = &self.pose.world;
+        let mut moved = false;
         for (k, goal) in goals.iter().enumerate() {
             let error = &self.errors[k];
             if !layout.active[k]
@@ -1016,12 +1017,18 @@ impl Solver {
             if singular_only && !self.on_error_line(skeleton, k) {
                 continue;
             }
-            // The limb: the highest joints on the path that move this effector only
-            // (the whole path when every joint is shared).
+            // The limb: with a pole, its joint and the one above it (the limb the pole
+            // swivels); otherwise the highest joints on the path that move this effector
+            // only (the whole path when every joint is shared).
             let only_this =
                 |j: usize| (0..skeleton.effectors.len()).all(|o| o == k || !layout.moves(o, j));
+            let pole_limb = goal.pole.and_then(|pole| {
+                let upper = skeleton.joints.get(pole.joint)?.parent?;
+                (only_this(upper) && only_this(pole.joint))
+                    .then_some([Some(upper), Some(pole.joint)])
+            });
             let mut path = [None; 2];
-            let mut joint = Some(skeleton.effectors[k].joint);
+            let mut joint = Some(skeleton.effectors[k].joint).filter(|_| pole_limb.is_none());
             while let Some(j) = joint {
                 if !(only_this(j) || path[0].is_none()) {
                     break;
@@ -1029,6 +1036,7 @@ impl Solver {
                 path = [Some(j), path[0]];
                 joint = skeleton.joints[j].parent;
             }
+            let path = pole_limb.unwrap_or(path);
             let Some(first) = path[0] else { continue };
             let start = world[first].translation;
             let line = self.pose.effector[k] - start;
@@ -1043,16 +1051,12 @@ impl Solver {
             let Some(axis) = line.cross(across).try_normalize() else {
                 continue;
             };
-            let mut moved = false;
             for (j, angle) in path.iter().zip([KICK, -2.0 * KICK]) {
                 let Some(j) = *j else { continue };
                 moved |= bend(skeleton, j, &self.pose.parent_world[j].matrix3, axis, angle);
             }
-            if moved {
-                return true;
-            }
         }
-        false
+        moved
     }
 
     /// Whether every joint on effector `k`'s path lies within `SINGULAR` (as a sine) of

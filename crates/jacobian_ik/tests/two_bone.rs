@@ -1404,3 +1404,55 @@ fn every_method_swivels_the_joint_above_the_poles_elbow() {
         }
     }
 }
+
+#[test]
+fn a_straight_arm_below_a_locked_clavicle_bends_at_its_elbow_towards_the_pole() {
+    let mut rest = arms_with_clavicles();
+    for locked in [0, 1, 5] {
+        rest.joints[locked].stiffness = 1.0;
+    }
+    // Straight arms, hanging down.
+    for elbow in [3, 7] {
+        rest.joints[elbow].rotation = Quat::IDENTITY;
+    }
+    for wrist in [4, 8] {
+        rest.joints[wrist].rotation = Quat::IDENTITY;
+    }
+    for effector in &mut rest.effectors {
+        effector.offset = Vec3::new(0.0, -0.15, 0.0);
+    }
+    let points = rest.joint_positions();
+    for method in [
+        Method::LEVENBERG_MARQUARDT,
+        Method::DampedLeastSquares { lambda: 0.05 },
+    ] {
+        let goals = [0, 1].map(|k| {
+            let shoulder = points[2 + 4 * k];
+            // On the straight arm's line, at 80% of its reach: singular there.
+            let target = shoulder.lerp(rest.effector_position(k), 0.8);
+            Goal::position(target).with_pole(shoulder + Vec3::new(0.0, -0.2, 0.6), 3 + 4 * k)
+        });
+        let mut arms = rest.clone();
+        let mut solver = Solver::default();
+        let settings = SolveSettings {
+            max_iterations: 100,
+            ..settings(method)
+        };
+        // Both straight limbs are bent in the one solve.
+        let report = solver.solve(&mut arms, &goals, &settings).unwrap();
+        assert_eq!(
+            report.outcome,
+            SolveOutcome::Converged,
+            "{method:?}: {report:?}"
+        );
+        for (k, goal) in goals.iter().enumerate() {
+            assert!(arms.effector_position(k).distance(goal.position) < 1e-5);
+            // Bent at the elbow, towards the pole (in front).
+            let elbow = arms.joint_positions()[3 + 4 * k] - points[2 + 4 * k];
+            assert!(elbow.z > 0.02, "{method:?}, arm {k}: {elbow}");
+        }
+        for j in [0, 1, 5] {
+            assert_eq!(arms.joints[j].rotation, rest.joints[j].rotation);
+        }
+    }
+}
