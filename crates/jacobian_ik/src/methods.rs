@@ -81,8 +81,10 @@ pub enum Method {
     /// below a shared pelvis) and the `lower` joint the next one down
     /// ([`crate::Skeleton::two_bone_limb`]). Both must move this effector only. In a
     /// tree whose arms start at a clavicle, the pole on the elbow makes the limb the
-    /// upper arm and the forearm (without it, the clavicle and the upper arm). The lower joint bends so that the effector is as far from the upper
-    /// joint as the target, `cos C = (a^2 + b^2 - d^2) / (2ab)` with the bone lengths
+    /// upper arm and the forearm (without it, the clavicle and the upper arm).
+    ///
+    /// The lower joint bends so that the effector is as far from the upper joint as the
+    /// target, `cos C = (a^2 + b^2 - d^2) / (2ab)` with the bone lengths
     /// `a`, `b` measured in the pose (scaled and mirrored frames included), the distance
     /// clamped to `[|a - b|, a + b]`; the upper joint then turns the limb onto the
     /// target. Joints below the lower one on the path (a wrist, a foot) keep their

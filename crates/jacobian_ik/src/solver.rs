@@ -986,11 +986,11 @@ impl Solver {
     }
 
     /// Bends the limb of every effector that is short of a target within its reach out
-    /// of a straight (singular) pose, where no step helps: with a pole, the joint above
-    /// the pole's joint turns by `KICK` and the pole's joint by twice that back, in the
-    /// pole's plane; without, the first joint that moves that effector only and the
-    /// next one. With `singular_only`, only a limb whose joints all lie (nearly) on the
-    /// line of its error is bent. Returns whether a joint moved.
+    /// of a straight (singular) pose, where no step helps: with a pole, the joint the
+    /// pole swivels (see [`Solver::limb_root`]) turns by `KICK` and the pole's joint by
+    /// twice that back, in the pole's plane; without, the first joint that moves that
+    /// effector only and the next one. With `singular_only`, only a limb whose joints all
+    /// lie (nearly) on the line of its error is bent. Returns whether a joint moved.
     fn kick(
         &self,
         skeleton: &mut Skeleton,
@@ -1017,15 +1017,14 @@ impl Solver {
             if singular_only && !self.on_error_line(skeleton, k) {
                 continue;
             }
-            // The limb: with a pole, its joint and the one above it (the limb the pole
-            // swivels); otherwise the highest joints on the path that move this effector
-            // only (the whole path when every joint is shared).
+            // The limb: with a pole, its joint and the one the pole swivels; otherwise the
+            // highest joints on the path that move this effector only (the whole path
+            // when every joint is shared).
             let only_this =
                 |j: usize| (0..skeleton.effectors.len()).all(|o| o == k || !layout.moves(o, j));
             let pole_limb = goal.pole.and_then(|pole| {
-                let upper = skeleton.joints.get(pole.joint)?.parent?;
-                (only_this(upper) && only_this(pole.joint))
-                    .then_some([Some(upper), Some(pole.joint)])
+                let upper = self.limb_root(skeleton, k, pole.joint)?;
+                Some([Some(upper), Some(pole.joint)])
             });
             let mut path = [None; 2];
             let mut joint = Some(skeleton.effectors[k].joint).filter(|_| pole_limb.is_none());
