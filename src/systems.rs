@@ -141,10 +141,18 @@ fn update_status(status: &mut Mut<IkStatus>, next: Option<IkStatus>) -> Option<(
 
 /// Whether the joints `cache`'s solve should mark as its own differ from the ones it has
 /// marked, after a frame that ended in `next`: a solve that turns its joints claims them;
-/// a disabled or invalid one lets them go, so that another chain or tree may take them.
+/// a disabled or invalid one lets them go, so that another chain or tree may take them
+/// (and one that just stopped gives a stretch's translations back, see `IkCache::give_back`).
 fn claims_change(cache: &mut IkCache, next: Option<IkStatus>) -> bool {
-    cache.active =
+    let active =
         next.is_some_and(|next| !matches!(next.state, IkState::Invalid(_) | IkState::Disabled));
+    // A solve that stops turning its joints gives back the bones a stretch lengthened:
+    // animation seldom keys translations, so nothing else would.
+    cache.give_back = cache.active
+        && !active
+        && cache.tracks_translations
+        && cache.translations.iter().any(|t| t.written != t.input);
+    cache.active = active;
     if cache.active {
         cache.claimed != cache.entities
     } else {
@@ -179,12 +187,10 @@ fn next_status(
                 name: "IkTree",
                 requirement: "not on the same entity as an IkChain",
             };
-            give_back_stretch(cache);
             return Some(invalid_status(entity, status, reason));
         }
     };
     if !settings.enabled {
-        give_back_stretch(cache);
         return Some(IkStatus {
             state: IkState::Disabled,
             iterations: 0,
@@ -199,19 +205,8 @@ fn next_status(
     });
     match result {
         Ok(next) => next,
-        Err(reason) => {
-            give_back_stretch(cache);
-            Some(invalid_status(entity, status, reason))
-        }
+        Err(reason) => Some(invalid_status(entity, status, reason)),
     }
-}
-
-/// A solve that stops turning its joints (disabled, or invalid) gives back the bones a
-/// stretch lengthened: animation seldom keys translations, so nothing else would.
-fn give_back_stretch(cache: &mut IkCache) {
-    cache.give_back = cache.active
-        && cache.tracks_translations
-        && cache.translations.iter().any(|t| t.written != t.input);
 }
 
 /// The status of an entity that cannot be solved, warning once per new reason.
