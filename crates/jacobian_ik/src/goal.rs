@@ -30,8 +30,9 @@ pub struct Goal {
 }
 
 /// A pole (hint) target: at the start of each solve the joint `joint` hangs under (the
-/// shoulder above an elbow; when that one is locked, the nearest one above it that may
-/// turn and moves this effector only) turns about the line from it to the effector, so
+/// shoulder above an elbow; when that one is locked or a hinge, which cannot turn about
+/// that line, the nearest one above it that may and moves this effector only) turns
+/// about the line from it to the effector, so
 /// that `joint` lies on the pole's side; the iterations then restore whatever else the
 /// goal asks for. With [`crate::Method::TwoBone`], the pole's joint and the one it hangs
 /// under are the limb the closed form poses.

@@ -12,7 +12,7 @@
 use glam::{Affine3A, Mat3A, Vec3A};
 
 use crate::goal::{EffectorError, Goal};
-use crate::skeleton::{JointModel, Skeleton};
+use crate::skeleton::{Joint, JointModel, Skeleton};
 
 /// Cross products below this (relative to the lengths involved) count as zero.
 const DEGENERATE: f32 = 1e-6;
@@ -41,26 +41,34 @@ impl Pose {
     /// Notes which joints of `skeleton` have a frame other than the identity below their
     /// parent, and sizes the buffers (no allocation once they have grown).
     pub fn prepare(&mut self, skeleton: &Skeleton) {
+        self.size(skeleton);
+        for (framed, joint) in self.framed.iter_mut().zip(&skeleton.joints) {
+            *framed = Self::is_framed(joint);
+        }
+    }
+
+    /// Sizes the buffers for `skeleton` and notes its origin, leaving `framed` to the
+    /// caller (see [`Pose::is_framed`]).
+    pub fn size(&mut self, skeleton: &Skeleton) {
         let n = skeleton.joints.len();
         self.origin = skeleton
             .joints
             .first()
             .map_or(Vec3A::ZERO, |joint| joint.frame.translation);
-        self.framed.clear();
-        self.framed.extend(
-            skeleton
-                .joints
-                .iter()
-                .map(|j| j.parent.is_some() && j.frame != Affine3A::IDENTITY),
-        );
         if self.world.len() != n {
             for buffer in [&mut self.local, &mut self.parent_world, &mut self.world] {
                 buffer.resize(n, Affine3A::IDENTITY);
             }
+            self.framed.resize(n, false);
         }
         if self.effector.len() != skeleton.effectors.len() {
             self.effector.resize(skeleton.effectors.len(), Vec3A::ZERO);
         }
+    }
+
+    /// Whether `joint` has a frame other than the identity below its parent.
+    pub fn is_framed(joint: &Joint) -> bool {
+        joint.parent.is_some() && joint.frame != Affine3A::IDENTITY
     }
 
     /// Forward kinematics of `skeleton` (as last prepared) into the buffers.

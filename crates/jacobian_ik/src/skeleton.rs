@@ -126,7 +126,7 @@ impl Joint {
 
     /// Whether every value [`Joint::check`] looks at without `structure` passes (false
     /// for some values that pass it: a sum that overflows).
-    fn values_pass(&self) -> bool {
+    pub(crate) fn values_pass(&self) -> bool {
         let frame = &self.frame;
         let finite = Vec3A::from(self.translation).is_finite()
             & Vec4::from(self.rotation).is_finite()
@@ -341,7 +341,9 @@ impl Skeleton {
 
     /// [`Skeleton::validate`] for a skeleton whose structure (joint and effector counts,
     /// parents, joint models, effector joints) is that of one that passed it: the
-    /// values only, in the same order, so the same error is reported.
+    /// values only, in the same order, so the same error is reported. (The solver makes
+    /// the joints' pass in its own pass over them.)
+    #[cfg(test)]
     pub(crate) fn validate_values(&self) -> Result<(), IkError> {
         // Every value at once, without early exits; a failure is then named by the
         // checks in order.
@@ -349,6 +351,14 @@ impl Skeleton {
             .joints
             .iter()
             .fold(true, |ok, joint| ok & joint.values_pass());
+        self.validate_values_with(joints)
+    }
+
+    /// [`Skeleton::validate`] for a skeleton whose structure is that of one that passed
+    /// it, once every joint went through [`Joint::values_pass`] (`joints`: whether all
+    /// passed): the effectors' values are checked the same way, and a failure is named
+    /// by the full checks in order, so the same error is reported.
+    pub(crate) fn validate_values_with(&self, joints: bool) -> Result<(), IkError> {
         let effectors = self.effectors.iter().fold(true, |ok, effector| {
             ok & Vec3A::from(effector.offset).is_finite()
                 & Vec4::from(effector.rotation).is_finite()

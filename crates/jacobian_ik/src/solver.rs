@@ -7,7 +7,7 @@ use glam::{Quat, Vec3, Vec3A};
 
 use crate::goal::{EffectorError, Goal, Pole};
 use crate::jacobian::{Jacobian, Layout, Pose};
-use crate::skeleton::{JointModel, Skeleton};
+use crate::skeleton::{Joint, JointModel, Skeleton};
 use crate::two_bone::{self, Geometry, Limb, Original, Reach};
 use crate::{IkError, Method};
 
@@ -324,40 +324,18 @@ impl Solver {
         self.originals.clear();
         let two_bone = matches!(settings.method, Method::TwoBone { .. });
         let same_shape = self.shape.matches(skeleton, goals, two_bone);
-        if same_shape {
-            // The structure was validated with this shape: only the values may be bad.
-            skeleton.validate_values()?;
-        } else {
+        if !same_shape {
             self.shape.laid_out = false;
             check_goals(skeleton, goals)?;
         }
-        for goal in goals {
-            goal.validate()?;
-        }
-        self.initial.clear();
-        self.initial
-            .extend(skeleton.joints.iter().map(|j| j.rotation));
+        // (With the same shape the structure was validated: only the values may be bad.)
+        let limited = self.take_in(skeleton, goals, same_shape)?;
         // Room for the poses a kick or a far target may keep, so neither allocates
         // mid-solve.
         for buffer in [&mut self.best, &mut self.group_start] {
             buffer.clear();
             buffer.reserve(skeleton.joints.len());
         }
-        // A rotation left slightly off unit length (by a user or an importer) means the
-        // rotation: unnormalised it would scale its joint, and the first step's
-        // normalised rotations would jump.
-        for joint in &mut skeleton.joints {
-            if (joint.rotation.length_squared() - 1.0).abs() > 1e-6 {
-                joint.rotation = joint.rotation.normalize();
-            }
-        }
-        // A pose outside the limits (animation, or limits just added) is brought inside
-        // them first.
-        let limited = skeleton.joints.iter().any(|j| j.limits.is_some());
-        if limited {
-            clamp_all(skeleton);
-        }
-        self.pose.prepare(skeleton);
         // Everything from here on is relative to the skeleton's first root, so a limb
         // 10 km from the origin solves as precisely as one at it.
         let relative = self.relative_goals(goals);
@@ -404,7 +382,7 @@ impl Solver {
             let Some(pole) = goal.pole.filter(|_| two_bone.is_none()) else {
                 continue;
             };
-            let Some(limb) = self.limb_root(skeleton, k, pole.joint) else {
+            let Some(limb) = self.limb_root(skeleton, k, pole.joint, true) else {
                 self.reset(skeleton);
                 return Err(IkError::InvalidParameter {
                     name: "pole joint",
@@ -1023,7 +1001,7 @@ impl Solver {
             let only_this =
                 |j: usize| (0..skeleton.effectors.len()).all(|o| o == k || !layout.moves(o, j));
             let pole_limb = goal.pole.and_then(|pole| {
-                let upper = self.limb_root(skeleton, k, pole.joint)?;
+                let upper = self.limb_root(skeleton, k, pole.joint, false)?;
                 Some([Some(upper), Some(pole.joint)])
             });
             let mut path = [None; 2];
@@ -1198,6 +1176,59 @@ impl Solver {
         }
     }
 
+    /// Takes `skeleton` in for a solve, in one pass over its joints: with
+    /// `check_values` every joint's and effector's values are checked (see
+    /// [`Skeleton::validate_values`]), and each joint's rotation is noted (to reset to,
+    /// and to blend over) and its frame (see [`Pose::prepare`]). Then the goals are
+    /// checked, and only then (the skeleton untouched on any error) a pose outside the
+    /// limits (animation, or limits just added) is brought inside them. Returns whether
+    /// any joint has limits.
+    fn take_in(
+        &mut self,
+        skeleton: &mut Skeleton,
+        goals: &[Goal],
+        check_values: bool,
+    ) -> Result<bool, IkError> {
+        let n = skeleton.joints.len();
+        self.pose.size(skeleton);
+        self.initial.resize(n, Quat::IDENTITY);
+        let (mut valid, mut unnormalised, mut limited) = (true, false, false);
+        for ((joint, initial), framed) in skeleton
+            .joints
+            .iter()
+            .zip(&mut self.initial)
+            .zip(&mut self.pose.framed)
+        {
+            if check_values {
+                valid &= joint.values_pass();
+            }
+            *initial = joint.rotation;
+            *framed = Pose::is_framed(joint);
+            unnormalised |= (joint.rotation.length_squared() - 1.0).abs() > 1e-6;
+            limited |= joint.limits.is_some();
+        }
+        if check_values {
+            skeleton.validate_values_with(valid)?;
+        }
+        for goal in goals {
+            goal.validate()?;
+        }
+        if unnormalised {
+            // A rotation left slightly off unit length (by a user or an importer) means
+            // the rotation: unnormalised it would scale its joint, and the first step's
+            // normalised rotations would jump.
+            for joint in &mut skeleton.joints {
+                if (joint.rotation.length_squared() - 1.0).abs() > 1e-6 {
+                    joint.rotation = joint.rotation.normalize();
+                }
+            }
+        }
+        if limited {
+            clamp_all(skeleton);
+        }
+        Ok(limited)
+    }
+
     /// Rejects an effector on its own joint (which could not move it), and records each
     /// effector's reach and root.
     fn check_bones(&mut self, skeleton: &Skeleton) -> Result<(), IkError> {
@@ -1227,10 +1258,13 @@ impl Solver {
 
     /// The joint that a pole on `elbow` swivels for effector `k`: the joint `elbow`
     /// hangs under (the shoulder, the hip), as [`Method::TwoBone`] takes it for the
-    /// limb's upper joint, if it moves effector `k` only. When that one is locked
-    /// (stiffness 1: a twist bone held still), the nearest joint above it that may turn
-    /// and moves effector `k` only.
-    fn limb_root(&self, skeleton: &Skeleton, k: usize, elbow: usize) -> Option<usize> {
+    /// limb's upper joint, if it moves effector `k` only. When that one cannot swivel,
+    /// the nearest joint above it that can and moves effector `k` only. A joint can
+    /// swivel when it may turn (its stiffness is below 1: not a twist bone held still)
+    /// and, with `free`, turns about any axis (not a hinge, which turns about its own
+    /// only, while a swivel turns about the line to the effector). When none can, the
+    /// joint `elbow` hangs under (which then holds, and the pole with it).
+    fn limb_root(&self, skeleton: &Skeleton, k: usize, elbow: usize, free: bool) -> Option<usize> {
         let layout = &self.layout;
         if elbow >= skeleton.joints.len() || !layout.moves(k, elbow) {
             return None;
@@ -1239,10 +1273,9 @@ impl Solver {
             |j: usize| (0..skeleton.effectors.len()).all(|o| o == k || !layout.moves(o, j));
         let parent = skeleton.joints[elbow].parent.filter(|&j| only_this(j))?;
         let mut joint = parent;
-        while skeleton.joints[joint].mobility() <= 0.0 {
+        while !swivels(&skeleton.joints[joint], free) {
             match skeleton.joints[joint].parent {
                 Some(above) if only_this(above) => joint = above,
-                // Nothing above may swivel: the locked joint holds (and the pole with it).
                 _ => return Some(parent),
             }
         }
@@ -1291,7 +1324,7 @@ impl Solver {
             return false;
         }
         let joint = &mut skeleton.joints[limb];
-        if joint.mobility() <= 0.0 {
+        if !swivels(joint, true) {
             return false;
         }
         joint.rotation =
@@ -1410,6 +1443,11 @@ impl Solver {
             (j, axis.into(), column.into())
         }))
     }
+}
+
+/// Whether `joint` may turn (see [`Solver::limb_root`]) and, with `free`, about any axis.
+fn swivels(joint: &Joint, free: bool) -> bool {
+    joint.mobility() > 0.0 && !(free && matches!(joint.model, JointModel::Hinge { .. }))
 }
 
 /// Sets every joint's rotation from `rotations` (in the skeleton's order).

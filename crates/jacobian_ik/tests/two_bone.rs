@@ -1456,3 +1456,58 @@ fn a_straight_arm_below_a_locked_clavicle_bends_at_its_elbow_towards_the_pole() 
         }
     }
 }
+
+#[test]
+fn a_hinge_above_the_elbow_keeps_its_axis_and_the_joint_above_it_swivels() {
+    // Hinged shoulders (a robot's, swinging forward and back about X) below free
+    // clavicles, on a locked spine: a swivel about the line to the hand is no turn a
+    // hinge can make, so the clavicle above it swivels the arm to the pole.
+    let mut rest = arms_with_clavicles();
+    rest.joints[0].stiffness = 1.0;
+    for shoulder in [2, 6] {
+        rest.joints[shoulder].model = JointModel::Hinge { axis: Vec3::X };
+    }
+    let mut random = SplitMix64::new(47);
+    for method in [
+        Method::LEVENBERG_MARQUARDT,
+        Method::DampedLeastSquares { lambda: 0.05 },
+    ] {
+        for _ in 0..20 {
+            let shoulders = [2usize, 6].map(|j| rest.joint_positions()[j]);
+            let targets = shoulders.map(|shoulder| {
+                shoulder
+                    + Vec3::new(
+                        random.range(-0.2, 0.2),
+                        random.range(-0.45, -0.25),
+                        random.range(0.1, 0.3),
+                    )
+            });
+            let poles = shoulders.map(|shoulder| shoulder + Vec3::new(0.0, -0.2, -0.6));
+            let goals = [0, 1].map(|k| Goal::position(targets[k]).with_pole(poles[k], 3 + 4 * k));
+            let mut arms = rest.clone();
+            let mut solver = Solver::default();
+            let settings = SolveSettings {
+                method,
+                max_iterations: 50,
+                ..settings(method)
+            };
+            for _ in 0..30 {
+                solver.solve(&mut arms, &goals, &settings).unwrap();
+            }
+            for k in 0..2 {
+                let reached = arms.effector_position(k).distance(targets[k]);
+                assert!(reached < 1e-4, "{method:?}, arm {k}: {reached}");
+                // A hinge's rotation from its rest one (the identity) is about its axis.
+                let turn = arms.joints[2 + 4 * k].rotation;
+                let off_axis = Vec3::new(turn.x, turn.y, turn.z).cross(Vec3::X).length();
+                assert!(off_axis < 1e-5, "{method:?}, arm {k}: {off_axis}");
+                let clavicle = arms.joint_positions()[1 + 4 * k];
+                let axis = (targets[k] - clavicle).normalize();
+                let side = reject(arms.joint_positions()[3 + 4 * k] - clavicle, axis).normalize();
+                let towards = reject(poles[k] - clavicle, axis).normalize();
+                let cos = side.dot(towards);
+                assert!(cos > 0.9, "{method:?}, arm {k}: {cos}");
+            }
+        }
+    }
+}
