@@ -964,9 +964,10 @@ impl Solver {
     }
 
     /// Bends the limb of every effector that is short of a target within its reach out
-    /// of a straight (singular) pose, where no step helps: with a pole, the joint the
-    /// pole swivels (see [`Solver::limb_root`]) turns by `KICK` and the pole's joint by
-    /// twice that back, in the pole's plane; without, the first joint that moves that
+    /// of a straight (singular) pose, where no step helps: with a pole, the joint above
+    /// the pole's joint (see [`Solver::limb_root`]: a locked one skipped; a hinge bends
+    /// about its own axis, so unlike the swivel it is not) turns by `KICK` and the pole's
+    /// joint by twice that back, in the pole's plane; without, the first joint that moves that
     /// effector only and the next one. With `singular_only`, only a limb whose joints all
     /// lie (nearly) on the line of its error is bent. Returns whether a joint moved.
     fn kick(
@@ -995,7 +996,7 @@ impl Solver {
             if singular_only && !self.on_error_line(skeleton, k) {
                 continue;
             }
-            // The limb: with a pole, its joint and the one the pole swivels; otherwise the
+            // The limb: with a pole, its joint and the one above it; otherwise the
             // highest joints on the path that move this effector only (the whole path
             // when every joint is shared).
             let only_this =
