@@ -54,6 +54,10 @@ pub struct IkCache {
     /// each joint's translations, kept as the rotations are; empty otherwise (and on the
     /// heap: the chains that never stretch carry one empty `Vec`).
     pub(crate) translations: Vec<Translations>,
+    /// The translations of joints a stretch lengthened that the joint list no longer
+    /// has (the component was edited): given back at this frame's write, as a stopped
+    /// solve's are.
+    pub(crate) dropped: Vec<Translations>,
     /// Whether `translations` are kept (a flag beside the others the hot loops read, so
     /// the chains that never stretch do not load the `Vec`).
     pub(crate) tracks_translations: bool,

@@ -219,6 +219,15 @@ fn pose(
                         held: Vec3::NAN,
                     })
             }));
+        // A joint the list no longer has keeps no bone a stretch lengthened.
+        let entities = &cache.entities;
+        cache
+            .dropped
+            .extend(kept.into_iter().filter(|translations| {
+                translations.written.is_finite()
+                    && translations.written != translations.input
+                    && !entities.contains(&translations.joint)
+            }));
     }
     cache.held.clear();
     // The closed-form limb solves from the input pose too: the same target and pole

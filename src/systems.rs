@@ -10,7 +10,7 @@ use bevy_transform::components::Transform;
 use bevy_utils::Parallel;
 use jacobian_ik::{SolveOutcome, Solver};
 
-use crate::cache::{IkCache, IkDriven};
+use crate::cache::{IkCache, IkDriven, Translations};
 use crate::components::{
     IkChain, IkEffector, IkInvalid, IkMethod, IkSettings, IkState, IkStatus, IkTree,
 };
@@ -87,6 +87,9 @@ pub(crate) fn solve_ik(
         let cache = cache.bypass_change_detection();
         cache.pending_write = false;
         cache.give_back = false;
+        if !cache.dropped.is_empty() {
+            cache.dropped.clear();
+        }
         if cache.dependent {
             lists.scope(|lists| lists.dependents.push((cache.depth, entity)));
             return;
@@ -106,7 +109,8 @@ pub(crate) fn solve_ik(
         });
         if cache.dependent {
             lists.scope(|lists| lists.dependents.push((cache.depth, entity)));
-        } else if claims_change(cache, next) {
+        } else if claims_change(cache, next) || !cache.dropped.is_empty() {
+            // (Written one solve after the other, as are the bones it dropped.)
             lists.scope(|lists| lists.unclaimed.push(entity));
         }
         if let Some((before, now)) = update_status(&mut status, next) {
@@ -398,11 +402,13 @@ pub(crate) fn write_ik(mut transforms: Writes, caches: Query<&IkCache>, frame: R
 }
 
 /// Writes `cache`'s solved rotations to its joints, after giving a stretch's
-/// translations back if the solve just stopped (see `IkCache::give_back`).
+/// translations back if the solve just stopped (see `IkCache::give_back`) and to the
+/// joints it no longer lists (see `IkCache::dropped`).
 fn write_cache(cache: &IkCache, transforms: &mut Query<&mut Transform>) {
     if cache.give_back {
-        give_back_translations(cache, transforms);
+        give_back_translations(&cache.translations, transforms);
     }
+    give_back_translations(&cache.dropped, transforms);
     if !cache.pending_write {
         return;
     }
@@ -413,10 +419,10 @@ fn write_cache(cache: &IkCache, transforms: &mut Query<&mut Transform>) {
     }
 }
 
-/// Gives each joint whose translation `cache`'s stretch wrote, and which still holds it,
-/// its input translation back.
-fn give_back_translations(cache: &IkCache, transforms: &mut Query<&mut Transform>) {
-    for translations in &cache.translations {
+/// Gives each joint of `kept` whose translation a stretch wrote, and which still holds
+/// it, its input translation back.
+fn give_back_translations(kept: &[Translations], transforms: &mut Query<&mut Transform>) {
+    for translations in kept {
         if let Ok(mut transform) = transforms.get_mut(translations.joint)
             && transform.translation == translations.written
         {
@@ -482,6 +488,7 @@ pub(crate) fn solve_dependent_ik(
         }
         write_cache(cache, &mut transforms.p1());
         cache.pending_write = false;
+        cache.dropped.clear();
     }
 }
 
@@ -521,6 +528,8 @@ pub(crate) fn claim_ik_joints(
         }
         if let Ok(mut cache) = caches.get_mut(entity) {
             let cache = cache.bypass_change_detection();
+            // Given back by this frame's write.
+            cache.dropped.clear();
             cache.claimed.clear();
             if cache.active {
                 let IkCache {
@@ -549,7 +558,8 @@ pub(crate) fn forget_removed<C: Component>(
     }
     if let Ok(cache) = caches.get(entity) {
         if cache.tracks_translations {
-            give_back_translations(cache, &mut transforms);
+            give_back_translations(&cache.translations, &mut transforms);
+            give_back_translations(&cache.dropped, &mut transforms);
         }
         for &joint in &cache.claimed {
             if drivers

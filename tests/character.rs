@@ -757,6 +757,59 @@ fn a_stretching_two_bone_arm_writes_longer_bones_and_gives_them_back() {
 }
 
 #[test]
+fn a_joint_taken_out_of_a_stretched_limb_gets_its_bone_back() {
+    let stretch = IkMethod::TwoBone {
+        soft: 0.0,
+        stretch: 0.15,
+    };
+    // Where the straight arm reaches: a target far away, without stretch.
+    let mut straight = arm_scene(Vec3::new(-4.0, 1.6, 1.5), |chain| {
+        chain.with_method(IkMethod::TwoBone {
+            soft: 0.0,
+            stretch: 0.0,
+        })
+    });
+    straight.run(3);
+    let shoulder = joint_position(&straight, rigs::KYLE_RIGHT_ARM[0]);
+    let reach = straight.fingertip(Side::Right) - shoulder;
+    let beyond = shoulder + reach * 1.06;
+    // The wrist taken out of the list by a method that stretches nothing, or by one that
+    // cannot stretch the shorter list (the effector then hangs on the limb's lower
+    // joint: invalid).
+    for method in [IkMethod::default(), stretch] {
+        let mut scene = arm_scene(beyond, |chain| chain.with_method(stretch));
+        let rest = arm_translations(&scene);
+        scene.run(3);
+        assert_eq!(scene.status().state, IkState::Converged);
+        let stretched = arm_translations(&scene);
+        assert!(stretched[2].length() > rest[2].length() * 1.05);
+        let (forearm, wrist) = (
+            scene.joint(rigs::KYLE_RIGHT_ARM[1]),
+            scene.joint(rigs::KYLE_RIGHT_ARM[2]),
+        );
+        let mut chain = scene.ik_mut::<IkChain>();
+        chain.settings.method = method;
+        chain.effector.joints = IkJoints::TipAndAncestors {
+            tip: forearm,
+            ancestors: 1,
+        };
+        scene.run(2);
+        let now = arm_translations(&scene);
+        // The wrist (which held the stretched forearm's length) is given its bone back;
+        // the elbow, still listed, too where the stretch no longer runs.
+        assert_eq!(now[2], rest[2], "{method:?}");
+        assert_eq!(now[1], rest[1], "{method:?}");
+        assert_eq!(now[0], rest[0]);
+        assert!(scene.all_transforms_finite());
+        // Given back once: the wrist set to the stretched length again (by the game) keeps
+        // it.
+        scene.transform_mut(wrist).translation = stretched[2];
+        scene.run(2);
+        assert_eq!(arm_translations(&scene)[2], stretched[2], "{method:?}");
+    }
+}
+
+#[test]
 fn a_stretch_needs_the_joint_that_ends_the_lower_bone() {
     // Shoulder and elbow only, the wrist the end effector: the forearm is the effector's
     // offset, which the plugin cannot lengthen.
