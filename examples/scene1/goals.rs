@@ -1,4 +1,4 @@
-//! The goals beyond the coursework: joint limits, the sphere's rotation, the elbow pole.
+//! The goals beyond the coursework: joint limits, the sphere's rotation, the elbow poles.
 //!
 //! `DemoMode` switches them (from the Kinematics window, `--goals` or the inspector).
 
@@ -12,12 +12,19 @@ use transform_gizmo_bevy::{GizmoMode, GizmoOptions};
 
 use super::{IkArm, Target};
 
-/// The pole the right elbow bends towards (an orange sphere; drag it like the target).
+/// A pole an elbow bends towards (an orange sphere; drag it like the target): the right
+/// elbow's, or with both hands the left one's too.
 #[derive(Component)]
-pub struct Pole;
+pub struct Pole {
+    /// The left elbow's (shown with both hands only).
+    pub left: bool,
+}
 
-/// Where the pole starts: behind and below the right elbow.
+/// Where the right elbow's pole starts: behind and below the right elbow.
 pub const POLE_START: Vec3 = Vec3::new(-0.55, 0.95, -0.45);
+
+/// Where the left elbow's pole starts: the right one's mirror image.
+pub const LEFT_POLE_START: Vec3 = Vec3::new(0.55, 0.95, -0.45);
 
 /// The entities the goal switches act on.
 #[derive(Resource)]
@@ -26,6 +33,8 @@ pub struct GoalEntities {
     /// The left arm, limited too (it reaches by IK when both hands are on).
     pub left_arm: [Entity; 3],
     pub pole: Entity,
+    /// The left elbow's pole (with both hands).
+    pub left_pole: Entity,
 }
 
 /// Human-like limits for an arm (`joints` and the `effector` joint), each about the bone
@@ -50,7 +59,7 @@ pub struct GoalSwitches<'w, 's> {
     commands: Commands<'w, 's>,
     entities: Res<'w, GoalEntities>,
     gizmo: ResMut<'w, GizmoOptions>,
-    poles: Query<'w, 's, &'static mut Visibility, With<Pole>>,
+    poles: Query<'w, 's, (&'static Pole, &'static mut Visibility)>,
 }
 
 impl GoalSwitches<'_, '_> {
@@ -92,14 +101,17 @@ impl GoalSwitches<'_, '_> {
         };
     }
 
-    /// Bend the elbow (joint 1 of the chain) towards the pole, and show the pole.
-    pub fn set_pole(&mut self, chain: &mut IkChain, on: bool) {
+    /// Bend the right elbow (joint 1 of the chain) towards its pole, or not; the poles
+    /// in use are shown: the right one with `on`, the left one with both hands too (the
+    /// tree gives its hands the poles of [`GoalEntities`] while `DemoMode::pole` is on:
+    /// see `hands::sync_tree_settings`).
+    pub fn set_pole(&mut self, chain: &mut IkChain, on: bool, both_hands: bool) {
         chain.effector.pole = on.then_some(IkPole {
             entity: self.entities.pole,
             joint: 1,
         });
-        for mut visibility in &mut self.poles {
-            *visibility = if on {
+        for (pole, mut visibility) in &mut self.poles {
+            *visibility = if on && (both_hands || !pole.left) {
                 Visibility::Inherited
             } else {
                 Visibility::Hidden
@@ -109,10 +121,11 @@ impl GoalSwitches<'_, '_> {
 }
 
 /// With an orientation goal, axes at the sphere and at the fingertip (they coincide when
-/// the rotation is matched); with a pole, a line from the elbow to it.
+/// the rotation is matched); with the poles shown, a line from each elbow to its pole.
 pub fn draw_goals(
     mut gizmos: Gizmos,
     chains: Query<&IkChain, With<IkArm>>,
+    poles: Query<(&Pole, &Visibility)>,
     globals: Query<&GlobalTransform>,
     targets: Query<Entity, With<Target>>,
     entities: Res<GoalEntities>,
@@ -130,13 +143,20 @@ pub fn draw_goals(
             gizmos.axes(frame, 0.08);
         }
     }
-    if let Some(pole) = chain.effector.pole
-        && let (Ok(pole), Ok(elbow)) = (globals.get(pole.entity), globals.get(entities.arm[1]))
-    {
-        gizmos.line(
-            elbow.translation(),
-            pole.translation(),
-            Color::srgba(1.0, 0.55, 0.1, 0.8),
-        );
+    // A line from each elbow to the pole it bends towards, while that pole is shown.
+    for (pole_entity, elbow) in [
+        (entities.pole, entities.arm[1]),
+        (entities.left_pole, entities.left_arm[1]),
+    ] {
+        if let Ok((_, visibility)) = poles.get(pole_entity)
+            && *visibility != Visibility::Hidden
+            && let (Ok(pole), Ok(elbow)) = (globals.get(pole_entity), globals.get(elbow))
+        {
+            gizmos.line(
+                elbow.translation(),
+                pole.translation(),
+                Color::srgba(1.0, 0.55, 0.1, 0.8),
+            );
+        }
     }
 }

@@ -1,8 +1,9 @@
 //! Both hands: the left hand reaches for a blue sphere too, in one `IkTree` with the right.
 //!
-//! The tree shares the ribs between the hands when "lean with the ribs" is on, and takes
-//! the right arm's method and parameters from the Kinematics window, so the window's
-//! settings apply to both hands.
+//! The tree shares the ribs between the hands when "lean with the ribs" is on (for the
+//! Jacobian methods: the two-bone method's limbs are the arms), and takes the right arm's
+//! method and parameters from the Kinematics window, so the window's settings apply to
+//! both hands.
 
 use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;
@@ -10,7 +11,7 @@ use bevy_jacobian_ik::kyle::{KyleSkeleton, WRIST_TO_RIBS};
 use bevy_jacobian_ik::prelude::*;
 
 use super::IkArm;
-use super::goals::Pole;
+use super::goals::{GoalEntities, Pole};
 use super::mode::DemoMode;
 
 /// The blue sphere the left hand reaches for.
@@ -75,19 +76,16 @@ impl HandSwitches<'_, '_> {
             };
         }
     }
+}
 
-    /// The hands' paths up to the ribs (a joint both hands share), or the arms only.
-    pub fn set_lean(&mut self, on: bool) {
-        let Ok(mut tree) = self.trees.single_mut() else {
-            return;
-        };
-        // The hands only (a third effector is the head's look-at).
-        for effector in tree.effectors.iter_mut().take(2) {
-            if let IkJoints::TipAndAncestors { ancestors, .. } = &mut effector.joints {
-                *ancestors = if on { WRIST_TO_RIBS } else { ARM_ANCESTORS };
-            }
-        }
-    }
+/// A pole on `effector`'s elbow (the wrist's parent: the joint before the last of the
+/// hand's path, which ends at the wrist), or `None` for a path that names no elbow.
+fn elbow_pole(effector: &IkEffector, entity: Entity) -> Option<IkPole> {
+    let IkJoints::TipAndAncestors { ancestors, .. } = effector.joints else {
+        return None;
+    };
+    let joint = ancestors.checked_sub(1).filter(|&joint| joint >= 1)?;
+    Some(IkPole { entity, joint })
 }
 
 /// The head's look-at chain (neck and head, the face's +Z towards the white sphere).
@@ -119,23 +117,35 @@ pub fn head_look_chain(skeleton: &KyleSkeleton, target: Entity) -> IkChain {
 }
 
 /// Copies the right arm chain's method and parameters (as the Kinematics window sets
-/// them) to the tree, and its orientation goal to the right hand. With the head's
+/// them) to the tree, and its orientation goal to the right hand; with the pole on, each
+/// elbow bends towards its own pole (the right one the chain's). With the head's
 /// look-at on, it is the chain's job while the right arm's chain solves, and the tree's
 /// third effector while both hands are on (the neck hangs under the ribs the hands
-/// lean, so it is solved with them).
+/// lean, so it is solved with them), but for the two-bone method, which solves position
+/// goals only and holds the ribs: then the head's chain looks.
 pub fn sync_tree_settings(
     chains: Query<&IkChain, (With<IkArm>, Without<HeadLook>)>,
     mut heads: Query<&mut IkChain, With<HeadLook>>,
     mut trees: Query<&mut IkTree, With<BothHands>>,
     mode: Res<DemoMode>,
+    poles: Res<GoalEntities>,
 ) {
     let (Ok(chain), Ok(mut tree), Ok(mut head)) =
         (chains.single(), trees.single_mut(), heads.single_mut())
     else {
         return;
     };
-    let in_tree = mode.look && mode.both_hands && tree.settings.enabled;
-    let head_enabled = mode.look && !mode.both_hands && chain.settings.enabled;
+    let two_bone = matches!(chain.settings.method, IkMethod::TwoBone { .. });
+    let solving = match mode.both_hands {
+        true => tree.settings.enabled,
+        false => chain.settings.enabled,
+    };
+    // The head moves between the tree and its chain a frame apart: the one it leaves
+    // lets its joints go in the frame it leaves (see `IkDriven`), so the one it joins
+    // finds them free the frame after instead of reporting them shared.
+    let tree_looks = mode.look && mode.both_hands && solving && !two_bone;
+    let in_tree = tree_looks && !head.settings.enabled;
+    let head_enabled = mode.look && solving && !tree_looks && tree.effectors.len() <= 2;
     if head.settings.enabled != head_enabled {
         head.settings.enabled = head_enabled;
     }
@@ -148,6 +158,20 @@ pub fn sync_tree_settings(
     };
     wanted.effectors[0].orientation = chain.effector.orientation;
     wanted.effectors.truncate(2);
+    // The hands' paths up to the ribs (a joint both hands share), or the arms only: the
+    // two-bone method poses the two joints at the top of each path that move that hand
+    // only, which below the ribs would be the shoulder and the upper arm.
+    let lean = mode.lean && !two_bone;
+    for (effector, pole) in wanted
+        .effectors
+        .iter_mut()
+        .zip([poles.pole, poles.left_pole])
+    {
+        if let IkJoints::TipAndAncestors { ancestors, .. } = &mut effector.joints {
+            *ancestors = if lean { WRIST_TO_RIBS } else { ARM_ANCESTORS };
+        }
+        effector.pole = mode.pole.then(|| elbow_pole(effector, pole)).flatten();
+    }
     if in_tree {
         // The head's effector as its chain has it (joints, eye, look-at; weight 1).
         wanted.effectors.push(head.effector.clone());

@@ -259,7 +259,7 @@ fn setup_stage(
     ));
 }
 
-/// The robot, the spheres it reaches for (the blue one and the pole hidden, as every
+/// The robot, the spheres it reaches for (the blue one and the poles hidden, as every
 /// switch of `DemoMode` starts off) and its solvers.
 fn setup_robot(
     mut commands: Commands,
@@ -287,19 +287,25 @@ fn setup_robot(
             Transform::from_translation(TARGET_START),
         ))
         .id();
-    let pole = commands
-        .spawn((
-            Name::new("Pole"),
-            goals::Pole,
-            sphere(
-                0.03,
-                Color::srgb(1.0, 0.55, 0.1),
-                LinearRgba::rgb(0.3, 0.15, 0.0),
-            ),
-            Transform::from_translation(goals::POLE_START),
-            Visibility::Hidden,
-        ))
-        .id();
+    let mut pole = |name: &'static str, left: bool, start: Vec3| {
+        commands
+            .spawn((
+                Name::new(name),
+                goals::Pole { left },
+                sphere(
+                    0.03,
+                    Color::srgb(1.0, 0.55, 0.1),
+                    LinearRgba::rgb(0.3, 0.15, 0.0),
+                ),
+                Transform::from_translation(start),
+                Visibility::Hidden,
+            ))
+            .id()
+    };
+    let (pole, left_pole) = (
+        pole("Pole", false, goals::POLE_START),
+        pole("Left pole", true, goals::LEFT_POLE_START),
+    );
     let left_target = commands
         .spawn((
             Name::new("Left target"),
@@ -317,6 +323,7 @@ fn setup_robot(
         arm: KYLE_RIGHT_ARM.map(|name| skeleton.joint(name).expect("right arm")),
         left_arm: KYLE_LEFT_ARM.map(|name| skeleton.joint(name).expect("left arm")),
         pole,
+        left_pole,
     });
     spawn_solvers(&mut commands, &skeleton, [target, left_target], start.0);
 }
@@ -376,7 +383,7 @@ fn draw_floor_grid(mut gizmos: Gizmos) {
     );
 }
 
-/// The spheres the gizmo drags: the targets and the pole.
+/// The spheres the gizmo drags: the targets and the poles.
 type Draggable = Or<(With<Target>, With<hands::LeftTarget>, With<goals::Pole>)>;
 
 /// Left click: the sphere gets the translation gizmo; a robot part is shown in the
@@ -396,7 +403,7 @@ fn select_on_click(
     click.propagate(false);
     let entity = click.entity;
     if targets.contains(entity) {
-        // One dragged sphere at a time: a target or the pole.
+        // One dragged sphere at a time: a target or a pole.
         for other in &selected {
             if other != entity {
                 commands.entity(other).remove::<GizmoTarget>();

@@ -22,13 +22,14 @@ pub struct DemoMode {
     /// The right hand matches the white sphere's rotation, and the gizmo rotates the
     /// sphere too (`--goals`).
     pub orientation: bool,
-    /// The right elbow bends towards the orange pole, which is shown (`--goals`). Poles
-    /// are for single chains: off while `both_hands` is on.
+    /// The right elbow bends towards the orange pole, which is shown (`--goals`); with
+    /// `both_hands` the left elbow bends towards a pole of its own too.
     pub pole: bool,
     /// The left hand reaches for the blue sphere, which is shown; both arms are solved by
     /// one `IkTree` (`--both-hands`).
     pub both_hands: bool,
-    /// With both hands, the ribs lean with the arms (a joint both hands share).
+    /// With both hands, the ribs lean with the arms (a joint both hands share), but for
+    /// the two-bone method (whose limbs are the arms).
     pub lean: bool,
     /// The head looks at the white sphere (`--look`).
     pub look: bool,
@@ -49,13 +50,6 @@ impl Default for DemoMode {
             look: false,
             terrain: false,
         }
-    }
-}
-
-impl DemoMode {
-    /// Whether the pole is in use: asked for, and a single chain moves the right arm.
-    pub fn pole_on(&self) -> bool {
-        self.pole && !self.both_hands
     }
 }
 
@@ -85,11 +79,8 @@ pub fn apply_mode(
     if new.both_hands != old.both_hands {
         hands.set_active(&mut chain, new.both_hands);
     }
-    if new.pole_on() != old.pole_on() {
-        goals.set_pole(&mut chain, new.pole_on());
-    }
-    if new.lean != old.lean {
-        hands.set_lean(new.lean);
+    if (new.pole, new.both_hands) != (old.pole, old.both_hands) {
+        goals.set_pole(&mut chain, new.pole, new.both_hands);
     }
     *applied = new;
 }

@@ -404,11 +404,15 @@ impl Outcome<'_, '_> {
         );
     }
 
-    /// The ribs are shared by both hands: they turn with them, within their limits.
+    /// The ribs are shared by both hands: they turn with them, within their limits (but
+    /// for the two-bone method, whose limbs are the arms).
     fn check_ribs(&self, failures: &mut Vec<String>) {
         let Ok((tree, _)) = self.trees.single() else {
             return;
         };
+        if matches!(tree.settings.method, IkMethod::TwoBone { .. }) {
+            return;
+        }
         let ribs = self.joint("Ribs").and_then(|e| self.transforms.get(e).ok());
         let rotation = ribs.map_or(Quat::IDENTITY, |t| t.rotation);
         let lean = rotation.angle_between(Quat::IDENTITY);

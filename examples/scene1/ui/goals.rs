@@ -33,14 +33,15 @@ pub fn section(
             .on_hover_text("metres of position error one radian is worth");
         }
     });
-    let mut pole = mode.pole_on();
+    let label = if mode.both_hands {
+        "elbow poles (orange spheres)"
+    } else {
+        "elbow pole (orange sphere)"
+    };
+    let mut pole = mode.pole;
     if ui
-        .add_enabled(
-            !mode.both_hands,
-            egui::Checkbox::new(&mut pole, "elbow pole (orange sphere)"),
-        )
-        .on_hover_text("click the orange sphere to drag it")
-        .on_disabled_hover_text("poles are for single chains: off with both hands")
+        .checkbox(&mut pole, label)
+        .on_hover_text("click an orange sphere to drag it; with both hands each elbow has its own")
         .changed()
     {
         mode.pole = pole;
@@ -62,7 +63,7 @@ pub fn section(
             &mut mode.lean,
             "lean with the ribs (a joint both hands share)",
         )
-        .on_hover_text("the ribs lean at most 20° and twist at most 20°");
+        .on_hover_text("the ribs lean at most 20° and twist at most 20° (not with the two-bone method, whose limbs are the arms)");
         ui.horizontal(|ui| {
             for (label, weight) in ["right weight", "left weight"].iter().zip(weights) {
                 ui.label(*label);

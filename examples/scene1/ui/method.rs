@@ -17,7 +17,7 @@ const METHODS: [&str; 7] = [
     "Damped least squares",
     "Levenberg-Marquardt",
     "Selectively damped (SDLS)",
-    "Two-bone (analytic: upper arm and forearm)",
+    "Two-bone (analytic)",
 ];
 
 fn method_index(method: &IkMethod) -> usize {
@@ -109,7 +109,13 @@ pub fn section(ui: &mut egui::Ui, memory: &mut MethodMemory, settings: &mut IkSe
     ui.heading("Options IK");
     let selected = method_index(&settings.method);
     for (index, label) in METHODS.iter().enumerate() {
-        if ui.radio(selected == index, *label).clicked() && selected != index {
+        let mut radio = ui.radio(selected == index, *label);
+        if index == 6 {
+            radio = radio.on_hover_text(
+                "the law of cosines on two joints: an elbow with a pole and the joint above it (the upper arm and forearm), or without a pole the top two joints that move only that hand",
+            );
+        }
+        if radio.clicked() && selected != index {
             settings.method = memory.method(index);
         }
     }
@@ -200,7 +206,7 @@ fn parameter(ui: &mut egui::Ui, method: &mut IkMethod) {
             ui.label("stretch (of the bones)");
             ui.add(egui::DragValue::new(stretch).speed(0.005).range(0.0..=0.5))
                 .on_hover_text(
-                    "how much longer the upper arm and forearm may get to reach a sphere beyond the arm's reach",
+                    "how much longer the limb's two bones (the upper arm and forearm) may get to reach a sphere beyond the arm's reach",
                 );
         }
     }

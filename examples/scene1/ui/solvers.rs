@@ -101,12 +101,12 @@ impl Solvers<'_, '_> {
 }
 
 /// How far the head's line of sight passes the sphere: with both hands (`hands`, the
-/// tree's cache) the tree's third effector, else the head's own chain.
+/// tree's cache) the tree's third effector, else (or with the two-bone method, which
+/// leaves the look-at to it) the head's own chain.
 fn head_aim(heads: &Query<&IkStatus, With<HeadLook>>, hands: Option<&IkCache>) -> Option<f32> {
-    match hands {
-        Some(cache) => cache.effector_errors().nth(2).map(|(aim, _)| aim),
-        None => heads.single().ok().map(|status| status.error),
-    }
+    hands
+        .and_then(|cache| cache.effector_errors().nth(2).map(|(aim, _)| aim))
+        .or_else(|| heads.single().ok().map(|status| status.error))
 }
 
 /// The hands' weights in the tree, right then left.
