@@ -122,7 +122,8 @@ pub fn head_look_chain(skeleton: &KyleSkeleton, target: Entity) -> IkChain {
 /// look-at on, it is the chain's job while the right arm's chain solves, and the tree's
 /// third effector while both hands are on (the neck hangs under the ribs the hands
 /// lean, so it is solved with them), but for the two-bone method, which solves position
-/// goals only and holds the ribs: then the head's chain looks.
+/// goals only (and whose limbs are the arms: the ribs do not lean): then the head's
+/// chain looks.
 pub fn sync_tree_settings(
     chains: Query<&IkChain, (With<IkArm>, Without<HeadLook>)>,
     mut heads: Query<&mut IkChain, With<HeadLook>>,

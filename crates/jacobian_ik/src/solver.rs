@@ -966,10 +966,11 @@ impl Solver {
     /// Bends the limb of every effector that is short of a target within its reach out
     /// of a straight (singular) pose, where no step helps: with a pole, the joint above
     /// the pole's joint (see [`Solver::limb_root`]: a locked one skipped; a hinge bends
-    /// about its own axis, so unlike the swivel it is not) turns by `KICK` and the pole's
-    /// joint by twice that back, in the pole's plane; without, the first joint that moves that
-    /// effector only and the next one. With `singular_only`, only a limb whose joints all
-    /// lie (nearly) on the line of its error is bent. Returns whether a joint moved.
+    /// about its own axis, so unlike the swivel it is not) turns by `KICK` and the
+    /// pole's joint by twice that back, in the pole's plane; without, the first joint
+    /// that moves that effector only and the next one. With `singular_only`, only a limb
+    /// whose joints all lie (nearly) on the line of its error is bent. Returns whether a
+    /// joint moved.
     fn kick(
         &self,
         skeleton: &mut Skeleton,
@@ -1179,7 +1180,7 @@ impl Solver {
 
     /// Takes `skeleton` in for a solve, in one pass over its joints: with
     /// `check_values` every joint's and effector's values are checked (see
-    /// [`Skeleton::validate_values`]), and each joint's rotation is noted (to reset to,
+    /// [`Joint::values_pass`]), and each joint's rotation is noted (to reset to,
     /// and to blend over) and its frame (see [`Pose::prepare`]). Then the goals are
     /// checked, and only then (the skeleton untouched on any error) a pose outside the
     /// limits (animation, or limits just added) is brought inside them. Returns whether

@@ -1342,6 +1342,41 @@ fn a_pole_on_the_elbow_makes_the_limb_below_a_clavicle() {
     assert_eq!(arms, rest);
 }
 
+/// `rest` (the arms with clavicles) after 30 solves of `method` as 30 frames (each
+/// swivels a little more) towards a random target in front of and below each shoulder
+/// (up to `across` to either side, 0.1 to `forward` in front), with a pole behind each
+/// arm, against the way the rest pose bends it: the arms, the targets and the poles.
+fn swivelled_arms(
+    rest: &Skeleton,
+    method: Method,
+    random: &mut SplitMix64,
+    across: f32,
+    forward: f32,
+) -> (Skeleton, [Vec3; 2], [Vec3; 2]) {
+    let shoulders = [2usize, 6].map(|j| rest.joint_positions()[j]);
+    let targets = shoulders.map(|shoulder| {
+        shoulder
+            + Vec3::new(
+                random.range(-across, across),
+                random.range(-0.45, -0.25),
+                random.range(0.1, forward),
+            )
+    });
+    let poles = shoulders.map(|shoulder| shoulder + Vec3::new(0.0, -0.2, -0.6));
+    let goals = [0, 1].map(|k| Goal::position(targets[k]).with_pole(poles[k], 3 + 4 * k));
+    let mut arms = rest.clone();
+    let mut solver = Solver::default();
+    let settings = SolveSettings {
+        method,
+        max_iterations: 50,
+        ..settings(method)
+    };
+    for _ in 0..30 {
+        solver.solve(&mut arms, &goals, &settings).unwrap();
+    }
+    (arms, targets, poles)
+}
+
 #[test]
 fn every_method_swivels_the_joint_above_the_poles_elbow() {
     // A locked spine and locked clavicles: only the shoulders below them can swivel the
@@ -1358,30 +1393,7 @@ fn every_method_swivels_the_joint_above_the_poles_elbow() {
             Method::DampedLeastSquares { lambda: 0.05 },
         ] {
             for _ in 0..20 {
-                let shoulders = [2usize, 6].map(|j| rest.joint_positions()[j]);
-                let targets = shoulders.map(|shoulder| {
-                    shoulder
-                        + Vec3::new(
-                            random.range(-0.3, 0.3),
-                            random.range(-0.45, -0.25),
-                            random.range(0.1, 0.35),
-                        )
-                });
-                // Behind the arms, against the way the rest pose bends them.
-                let poles = shoulders.map(|shoulder| shoulder + Vec3::new(0.0, -0.2, -0.6));
-                let goals =
-                    [0, 1].map(|k| Goal::position(targets[k]).with_pole(poles[k], 3 + 4 * k));
-                let mut arms = rest.clone();
-                let mut solver = Solver::default();
-                let settings = SolveSettings {
-                    method,
-                    max_iterations: 50,
-                    ..settings(method)
-                };
-                // Frame after frame, as the plugin solves: each solve swivels a little more.
-                for _ in 0..30 {
-                    solver.solve(&mut arms, &goals, &settings).unwrap();
-                }
+                let (arms, targets, poles) = swivelled_arms(&rest, method, &mut random, 0.3, 0.35);
                 for k in 0..2 {
                     let reached = arms.effector_position(k).distance(targets[k]);
                     assert!(reached < 1e-4, "{locked:?} {method:?}, arm {k}: {reached}");
@@ -1473,27 +1485,7 @@ fn a_hinge_above_the_elbow_keeps_its_axis_and_the_joint_above_it_swivels() {
         Method::DampedLeastSquares { lambda: 0.05 },
     ] {
         for _ in 0..20 {
-            let shoulders = [2usize, 6].map(|j| rest.joint_positions()[j]);
-            let targets = shoulders.map(|shoulder| {
-                shoulder
-                    + Vec3::new(
-                        random.range(-0.2, 0.2),
-                        random.range(-0.45, -0.25),
-                        random.range(0.1, 0.3),
-                    )
-            });
-            let poles = shoulders.map(|shoulder| shoulder + Vec3::new(0.0, -0.2, -0.6));
-            let goals = [0, 1].map(|k| Goal::position(targets[k]).with_pole(poles[k], 3 + 4 * k));
-            let mut arms = rest.clone();
-            let mut solver = Solver::default();
-            let settings = SolveSettings {
-                method,
-                max_iterations: 50,
-                ..settings(method)
-            };
-            for _ in 0..30 {
-                solver.solve(&mut arms, &goals, &settings).unwrap();
-            }
+            let (arms, targets, poles) = swivelled_arms(&rest, method, &mut random, 0.2, 0.3);
             for k in 0..2 {
                 let reached = arms.effector_position(k).distance(targets[k]);
                 assert!(reached < 1e-4, "{method:?}, arm {k}: {reached}");
