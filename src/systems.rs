@@ -87,6 +87,8 @@ pub(crate) fn solve_ik(
         let cache = cache.bypass_change_detection();
         cache.pending_write = false;
         cache.give_back = false;
+        // (The write that gives them back clears them; this is the guard for a frame
+        // whose write never came, a despawned dependent, say.)
         if !cache.dropped.is_empty() {
             cache.dropped.clear();
         }
