@@ -1,106 +1,22 @@
 //! The solver: one iteration loop for every skeleton and goal (Jacobian, step, clamps,
-//! and a monotone acceptance rule).
+//! and a monotone acceptance rule). Straight limbs and poles are in `bend`, the
+//! two-bone limbs' part of a solve in `limbs`.
 
-use core::f32::consts::{FRAC_PI_4, PI};
+mod bend;
+mod limbs;
+mod settings;
+
+pub use settings::{SolveOutcome, SolveReport, SolveSettings};
+
+use core::f32::consts::PI;
 
 use glam::{Quat, Vec3, Vec3A};
 
-use crate::goal::{EffectorError, Goal, Pole};
+use crate::goal::{EffectorError, Goal};
 use crate::jacobian::{Jacobian, Layout, Pose};
-use crate::skeleton::{Joint, JointModel, Skeleton};
-use crate::two_bone::{self, Geometry, Limb, Original, Reach};
+use crate::skeleton::{JointModel, Skeleton};
+use crate::two_bone::{Geometry, Limb, Original, Reach};
 use crate::{IkError, Method};
-
-/// Parameters of one solve.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SolveSettings {
-    /// The step method and its parameters.
-    pub method: Method,
-    /// Largest number of iterations (Jacobian evaluations), >= 1.
-    pub max_iterations: u32,
-    /// Distance between effector and target at which the solve stops, in metres, > 0.
-    pub tolerance: f32,
-    /// With an orientation goal, the angle between effector and target frames at which
-    /// the solve may stop (with `tolerance` met too), in radians, > 0.
-    pub angular_tolerance: f32,
-    /// Largest change of any joint angle in one iteration, in radians, > 0. The whole
-    /// step is scaled down when it would exceed this (Buss uses 5 to 45 degrees).
-    pub max_joint_step: f32,
-    /// Largest error aimed at in one iteration, as a fraction of each effector's reach
-    /// (Buss & Kim's `D_max`); `None` uses the full error. Keeps the linearisation valid
-    /// when the target is far away.
-    pub error_clamp: Option<f32>,
-}
-
-impl Default for SolveSettings {
-    fn default() -> Self {
-        Self {
-            method: Method::default(),
-            max_iterations: 20,
-            tolerance: 1e-3,
-            angular_tolerance: 1e-3,
-            max_joint_step: FRAC_PI_4,
-            error_clamp: Some(0.5),
-        }
-    }
-}
-
-impl SolveSettings {
-    /// Checks every parameter, the method's included.
-    pub fn validate(&self) -> Result<(), IkError> {
-        self.method.validate()?;
-        if self.max_iterations == 0 {
-            return Err(IkError::InvalidParameter {
-                name: "max_iterations",
-                requirement: "at least 1",
-            });
-        }
-        crate::error::positive("tolerance", self.tolerance)?;
-        crate::error::positive("angular_tolerance", self.angular_tolerance)?;
-        crate::error::positive("max_joint_step", self.max_joint_step)?;
-        if self.max_joint_step < MIN_TURN {
-            return Err(IkError::InvalidParameter {
-                name: "max_joint_step",
-                requirement: "at least 1e-6 radians (a smaller turn does not move an f32 rotation)",
-            });
-        }
-        if let Some(clamp) = self.error_clamp {
-            crate::error::positive("error_clamp", clamp)?;
-        }
-        Ok(())
-    }
-}
-
-/// How a solve ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SolveOutcome {
-    /// The effector is within tolerance of the target (with [`Method::TwoBone`]'s soft
-    /// reach or stretch limit, of the point they hold it at, the target being within the
-    /// limb's reach).
-    Converged,
-    /// The iteration budget ran out while the error was still shrinking.
-    Moving,
-    /// The error stopped shrinking: the target is out of reach (no step gains more than
-    /// a sliver), or no pose nearby is better (limits, or a compromise between goals). A
-    /// straight limb short of a target within its reach, where no step helps, is bent
-    /// out of that singular pose first. The pose is the closest one found.
-    Stalled,
-}
-
-/// The result of a successful solve.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SolveReport {
-    /// Distance from the effector to the target after the solve, in metres.
-    pub error: f32,
-    /// Angle between the effector frame and the target rotation after the solve, in
-    /// radians (0 without an orientation goal).
-    pub angle_error: f32,
-    /// Iterations (Jacobian evaluations) used: 0 when [`Method::TwoBone`]'s closed form
-    /// met the goal.
-    pub iterations: u32,
-    /// How the solve ended.
-    pub outcome: SolveOutcome,
-}
 
 /// An aim goal's eye this close to its effector (in the joint's local units) is on it.
 const ON_EYE: f32 = 1e-6;
@@ -119,24 +35,13 @@ const MAX_HALVINGS: u32 = 40;
 const POSITION_RESOLUTION: f32 = 16.0 * f32::EPSILON;
 /// Angles below this (radians) are below what `f32` rotations resolve.
 const ANGULAR_RESOLUTION: f32 = 4e-6;
-/// How far a straight limb is bent (radians) to leave a singular pose when no step
-/// helps and the target is within reach: its first joint one way, the next twice back.
-const KICK: f32 = 0.1;
 /// A step that improves the error by less than this fraction is a crawl: near a singular
 /// pose, the limb is bent out of it (see `KICK`).
 const CRAWL: f32 = 1e-3;
-/// How close to its error's line (as a sine) every joint of a crawling limb must be for
-/// the pose to count as singular.
-const SINGULAR: f32 = 0.05;
 /// A target further than this times its limb's reach is aimed at through a point this
 /// far along the same line: the closest pose is the same, and the error stays in the
 /// range where `f32` distances still change as the limb turns.
 const FAR: f32 = 1.1;
-/// Largest turn towards the pole in one solve, in radians: when the target crosses the
-/// line through the joint above the elbow and the pole, the elbow swings over to the pole's
-/// new side in about 20 frames instead of flipping in one.
-const POLE_MAX_TURN: f32 = 0.15;
-
 /// Reusable solver state: the pose, the Jacobian and the step of a [`Skeleton`] with one
 /// or several effectors. Keep one per thread (or per skeleton) and call
 /// [`Solver::solve`] every frame: once its buffers have grown to the skeleton's size it
@@ -802,261 +707,6 @@ impl Solver {
         far
     }
 
-    /// Fills `aimed` with the active goals as a two-bone solve iterates on them: each
-    /// target replaced by the point the closed form aimed at (the target itself, unless
-    /// soft reach, the limb's reach or the stretch limit hold the effector short of it).
-    fn aim_two_bone(&mut self, goals: &[Goal]) {
-        self.aimed.clear();
-        self.aimed.extend_from_slice(goals);
-        self.group_reach = 0.0;
-        for (k, goal) in self.aimed.iter_mut().enumerate() {
-            if self.layout.active[k] {
-                self.group_reach = self.group_reach.max(self.reach[k]);
-                goal.position = self.reaches[k].aimed.into();
-            }
-        }
-    }
-
-    /// Whether every active effector's target is within its limb's reach, or met.
-    fn limbs_reach(&self, goals: &[Goal], settings: &SolveSettings) -> bool {
-        (0..goals.len()).all(|k| {
-            !self.layout.active[k]
-                || self.reaches[k].reachable
-                || self.errors[k].within(&goals[k], settings.tolerance, settings.angular_tolerance)
-        })
-    }
-
-    /// Whether every effector is within tolerance of the point the closed form aimed at
-    /// (see [`Solver::aim_two_bone`]): then there is nothing to iterate on.
-    fn limbs_met(&self, goals: &[Goal], settings: &SolveSettings) -> bool {
-        goals
-            .iter()
-            .zip(&self.reaches)
-            .zip(&self.pose.effector)
-            .all(|((goal, reach), effector)| {
-                goal.position_weight == 0.0
-                    || crate::goal::length(reach.aimed - *effector) <= settings.tolerance
-            })
-    }
-
-    /// The report of a two-bone solve whose closed form met every point it aimed at (see
-    /// [`Solver::limbs_met`]): no iteration, the real targets' errors, and stalled where
-    /// a target is out of its limb's reach and not met. Position goals are measured from
-    /// the effectors' positions only, which are up to date (the joints' world transforms
-    /// may not be: see [`Solver::pose_limbs`]).
-    fn closed_form_report(
-        &mut self,
-        skeleton: &Skeleton,
-        goals: &[Goal],
-        settings: &SolveSettings,
-        same_shape: bool,
-    ) -> SolveReport {
-        if !same_shape && self.roots.len() == 1 {
-            // Laid out as for iterating, so that a later solve of this shape which needs
-            // the iterations finds its rows and columns.
-            self.layout.active.clear();
-            self.layout.active.resize(skeleton.effectors.len(), true);
-            self.select(skeleton, goals);
-            self.shape.record(skeleton, goals, true);
-        }
-        self.measure_all(skeleton, goals);
-        let outcome = if self.limbs_reach(goals, settings) {
-            SolveOutcome::Converged
-        } else {
-            SolveOutcome::Stalled
-        };
-        let (error, angle_error) = self.largest_errors(goals);
-        SolveReport {
-            error,
-            angle_error,
-            iterations: 0,
-            outcome,
-        }
-    }
-
-    /// Finds every effector's two-bone limb (see [`Method::TwoBone`]; with `same_shape`,
-    /// those found for this shape before, checked against the goals and the values) and
-    /// holds every other joint out of the Jacobian.
-    fn find_limbs(
-        &mut self,
-        skeleton: &Skeleton,
-        goals: &[Goal],
-        same_shape: bool,
-    ) -> Result<(), IkError> {
-        two_bone::limbs(
-            skeleton,
-            &self.layout,
-            &self.pose,
-            goals,
-            same_shape,
-            &mut self.limbs,
-            &mut self.geometries,
-        )?;
-        if !same_shape {
-            // (With the same shape, the limbs and the joints held are those laid out.)
-            let held = &mut self.layout.held;
-            held.clear();
-            held.resize(skeleton.joints.len(), true);
-            for limb in &self.limbs {
-                held[limb.upper] = false;
-                held[limb.lower] = false;
-            }
-        }
-        Ok(())
-    }
-
-    /// Poses every limb in closed form and clamps the limits. With limits or a stretch
-    /// the pose is evaluated (and a stretched limb's reach measured again); otherwise
-    /// only the effectors' positions are updated, from the closed form, and the joints'
-    /// world transforms are those of the pose before. Returns whether it evaluated.
-    fn pose_limbs(
-        &mut self,
-        skeleton: &mut Skeleton,
-        goals: &[Goal],
-        soft: f32,
-        stretch: f32,
-        limited: bool,
-    ) -> Result<bool, IkError> {
-        self.reaches.clear();
-        for (k, goal) in goals.iter().enumerate() {
-            let limb = self.limbs[k];
-            let locked = |j: usize| skeleton.joints[j].stiffness >= 1.0;
-            if goal.position_weight == 0.0 || locked(limb.upper) || locked(limb.lower) {
-                // No position to reach: the limb stays as it is. A joint that may not
-                // turn leaves no closed form: the iterations take the limb, the locked
-                // joint's columns zero, and a target the other joint cannot bring the
-                // effector to is out of reach.
-                self.reaches.push(Reach {
-                    aimed: goal.position.into(),
-                    reachable: goal.position_weight == 0.0,
-                    effector: self.pose.effector[k],
-                });
-                continue;
-            }
-            let parent = self.pose.parent_world[limb.upper];
-            let reach = two_bone::pose(
-                skeleton,
-                &parent,
-                limb,
-                &self.geometries[k],
-                goal,
-                soft,
-                stretch,
-                &mut self.originals,
-            );
-            self.reaches.push(reach);
-        }
-        let stretched = !self.originals.is_empty();
-        if limited {
-            clamp_all(skeleton);
-        }
-        if limited || stretched {
-            self.pose.evaluate(skeleton);
-            if stretched {
-                self.check_bones(skeleton)?;
-            }
-            return Ok(true);
-        }
-        for (position, reach) in self.pose.effector.iter_mut().zip(&self.reaches) {
-            *position = reach.effector;
-        }
-        Ok(false)
-    }
-
-    /// Bends the limb of every effector that is short of a target within its reach out
-    /// of a straight (singular) pose, where no step helps: with a pole, the joint above
-    /// the pole's joint (see [`Solver::limb_root`]: a locked one skipped; a hinge bends
-    /// about its own axis, so unlike the swivel it is not) turns by `KICK` and the
-    /// pole's joint by twice that back, in the pole's plane; without, the first joint
-    /// that moves that effector only and the next one. With `singular_only`, only a limb
-    /// whose joints all lie (nearly) on the line of its error is bent. Returns whether a
-    /// joint moved.
-    fn kick(
-        &self,
-        skeleton: &mut Skeleton,
-        goals: &[Goal],
-        settings: &SolveSettings,
-        singular_only: bool,
-    ) -> bool {
-        let layout = &self.layout;
-        let world = &self.pose.world;
-        let mut moved = false;
-        for (k, goal) in goals.iter().enumerate() {
-            let error = &self.errors[k];
-            if !layout.active[k]
-                || goal.aim_from.is_some()
-                || goal.position_weight == 0.0
-                || error.distance <= settings.tolerance
-            {
-                continue;
-            }
-            let root = world[self.root[k]].translation;
-            if Vec3A::from(goal.position).distance(root) >= self.reach[k] {
-                continue;
-            }
-            if singular_only && !self.on_error_line(skeleton, k) {
-                continue;
-            }
-            // The limb: with a pole, its joint and the one above it; otherwise the
-            // highest joints on the path that move this effector only (the whole path
-            // when every joint is shared).
-            let only_this =
-                |j: usize| (0..skeleton.effectors.len()).all(|o| o == k || !layout.moves(o, j));
-            let pole_limb = goal.pole.and_then(|pole| {
-                let upper = self.limb_root(skeleton, k, pole.joint, false)?;
-                Some([Some(upper), Some(pole.joint)])
-            });
-            let mut path = [None; 2];
-            let mut joint = Some(skeleton.effectors[k].joint).filter(|_| pole_limb.is_none());
-            while let Some(j) = joint {
-                if !(only_this(j) || path[0].is_none()) {
-                    break;
-                }
-                path = [Some(j), path[0]];
-                joint = skeleton.joints[j].parent;
-            }
-            let path = pole_limb.unwrap_or(path);
-            let Some(first) = path[0] else { continue };
-            let start = world[first].translation;
-            let line = self.pose.effector[k] - start;
-            let across = goal
-                .pole
-                .map(|pole| {
-                    let to_pole = Vec3A::from(pole.position) - start;
-                    to_pole - line * (line.dot(to_pole) / line.length_squared().max(1e-30))
-                })
-                .and_then(Vec3A::try_normalize)
-                .unwrap_or_else(|| line.any_orthonormal_vector());
-            let Some(axis) = line.cross(across).try_normalize() else {
-                continue;
-            };
-            for (j, angle) in path.iter().zip([KICK, -2.0 * KICK]) {
-                let Some(j) = *j else { continue };
-                moved |= bend(skeleton, j, &self.pose.parent_world[j].matrix3, axis, angle);
-            }
-        }
-        moved
-    }
-
-    /// Whether every joint on effector `k`'s path lies within `SINGULAR` (as a sine) of
-    /// the line through the effector along its error: a limb stretched along the
-    /// direction it must move, whose columns cannot serve that direction.
-    fn on_error_line(&self, skeleton: &Skeleton, k: usize) -> bool {
-        let Some(direction) = self.errors[k].position.try_normalize() else {
-            return false;
-        };
-        let effector = self.pose.effector[k];
-        let mut joint = Some(skeleton.effectors[k].joint);
-        while let Some(j) = joint {
-            let arm = effector - self.pose.world[j].translation;
-            if arm.cross(direction).length() > SINGULAR * arm.length() {
-                return false;
-            }
-            joint = skeleton.joints[j].parent;
-        }
-        true
-    }
-
     /// Whether every active effector meets its goal in `errors`.
     fn within(&self, goals: &[Goal], settings: &SolveSettings, errors: &[EffectorError]) -> bool {
         errors
@@ -1258,82 +908,6 @@ impl Solver {
         Ok(())
     }
 
-    /// The joint that a pole on `elbow` swivels for effector `k`: the joint `elbow`
-    /// hangs under (the shoulder, the hip), as [`Method::TwoBone`] takes it for the
-    /// limb's upper joint, if it moves effector `k` only. When that one cannot swivel,
-    /// the nearest joint above it that can and moves effector `k` only. A joint can
-    /// swivel when it may turn (its stiffness is below 1: not a twist bone held still)
-    /// and, with `free`, turns about any axis (not a hinge, which turns about its own
-    /// only, while a swivel turns about the line to the effector). When none can, the
-    /// joint `elbow` hangs under (which then holds, and the pole with it).
-    fn limb_root(&self, skeleton: &Skeleton, k: usize, elbow: usize, free: bool) -> Option<usize> {
-        let layout = &self.layout;
-        if elbow >= skeleton.joints.len() || !layout.moves(k, elbow) {
-            return None;
-        }
-        let only_this =
-            |j: usize| (0..skeleton.effectors.len()).all(|o| o == k || !layout.moves(o, j));
-        let parent = skeleton.joints[elbow].parent.filter(|&j| only_this(j))?;
-        let mut joint = parent;
-        while !swivels(&skeleton.joints[joint], free) {
-            match skeleton.joints[joint].parent {
-                Some(above) if only_this(above) => joint = above,
-                _ => return Some(parent),
-            }
-        }
-        Some(joint)
-    }
-
-    /// Turns joint `limb` about the line from it to effector `k` (which keeps the
-    /// effector in place) so that `pole.joint` points towards `pole.position`. The turn
-    /// fades out as the pole nears that line, where its direction is undefined, and is
-    /// at most `POLE_MAX_TURN` (and `max_turn`), so the elbow never flips in one frame.
-    /// Returns whether the limb moved.
-    fn swivel(
-        &self,
-        skeleton: &mut Skeleton,
-        k: usize,
-        limb: usize,
-        pole: Pole,
-        max_turn: f32,
-    ) -> bool {
-        let world = &self.pose.world;
-        let root = world[limb].translation;
-        let effector = self.pose.effector[k];
-        let Some(axis) = (effector - root).try_normalize() else {
-            return false;
-        };
-        let reject = |v: Vec3A| v - axis * axis.dot(v);
-        let elbow = reject(world[pole.joint].translation - root);
-        let to_pole = Vec3A::from(pole.position) - root;
-        let towards = reject(to_pole);
-        let (elbow_length, towards_length) = (elbow.length(), towards.length());
-        // The elbow on the line (a straight limb) has no direction to turn.
-        if elbow_length <= 1e-4 * effector.distance(root) || towards_length <= 0.0 {
-            return false;
-        }
-        let strength = Pole::strength(towards_length / to_pole.length());
-        let angle = axis.dot(elbow.cross(towards)).atan2(elbow.dot(towards));
-        let max_turn = max_turn.min(POLE_MAX_TURN);
-        let turn = (angle * strength).clamp(-max_turn, max_turn);
-        if turn.abs() < 1e-6 {
-            return false;
-        }
-        // The world axis in the limb joint's parent frame.
-        let linear = self.pose.parent_world[limb].matrix3;
-        let local_axis = (linear.inverse() * axis).normalize_or_zero();
-        if local_axis == Vec3A::ZERO {
-            return false;
-        }
-        let joint = &mut skeleton.joints[limb];
-        if !swivels(joint, true) {
-            return false;
-        }
-        joint.rotation =
-            (Quat::from_axis_angle(local_axis.into(), turn) * joint.rotation).normalize();
-        true
-    }
-
     /// Measures `skeleton`'s current pose against `goals` (after a blend, say) without
     /// moving it: the largest position and angle errors of the effectors that count, as
     /// a solve reports them. [`Solver::effector_errors`] then gives each one's.
@@ -1447,11 +1021,6 @@ impl Solver {
     }
 }
 
-/// Whether `joint` may turn (see [`Solver::limb_root`]) and, with `free`, about any axis.
-fn swivels(joint: &Joint, free: bool) -> bool {
-    joint.mobility() > 0.0 && !(free && matches!(joint.model, JointModel::Hinge { .. }))
-}
-
 /// Sets every joint's rotation from `rotations` (in the skeleton's order).
 fn set_rotations(skeleton: &mut Skeleton, rotations: &[Quat]) {
     for (joint, rotation) in skeleton.joints.iter_mut().zip(rotations) {
@@ -1495,50 +1064,6 @@ fn measure(
         errors.push(error);
     }
     cost.sqrt()
-}
-
-/// Turns joint `j` by `angle` about the world `axis` (a hinge about its own axis, in
-/// the sense closest to it), given its parent frame's `linear` part; a turn its limits
-/// forbid is tried the other way. Returns whether the joint moved.
-fn bend(skeleton: &mut Skeleton, j: usize, linear: &glam::Mat3A, axis: Vec3A, angle: f32) -> bool {
-    let joint = &skeleton.joints[j];
-    if joint.mobility() <= 0.0 {
-        return false;
-    }
-    let (local, angle) = match joint.model {
-        crate::JointModel::Hinge { axis: hinge } => {
-            let hinge = Vec3A::from(joint.rotation * hinge.normalize());
-            let sense = if (*linear * hinge).dot(axis) < 0.0 {
-                -1.0
-            } else {
-                1.0
-            };
-            (hinge, angle * sense)
-        }
-        _ => {
-            // A mirrored parent turns the world the other way about the mapped axis.
-            let handedness = if linear.determinant() < 0.0 {
-                -1.0
-            } else {
-                1.0
-            };
-            let Some(local) = (linear.inverse() * axis).try_normalize() else {
-                return false;
-            };
-            (local, angle * handedness)
-        }
-    };
-    let turned =
-        |angle: f32| (Quat::from_axis_angle(local.into(), angle) * joint.rotation).normalize();
-    let mut rotation = turned(angle);
-    if let Some(limits) = joint.limits
-        && !limits.contains(joint.model, rotation)
-    {
-        rotation = turned(-angle);
-    }
-    let moved = rotation != joint.rotation;
-    skeleton.joints[j].rotation = rotation;
-    moved
 }
 
 /// Checks `skeleton`, and that `goals` has one goal per effector.
