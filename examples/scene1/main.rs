@@ -13,7 +13,7 @@
 //!
 //! Flags: `--method NAME` starts with another method (`transpose`, `adaptive-transpose`,
 //! `pinv`, `dls`, `sdls`, `lm`, the default, or `two-bone`); `--draw-all` with every debug drawing
-//! on; `--goals` with joint limits, the orientation goal and the elbow pole on;
+//! on; `--goals` with joint limits, the orientation goal (not with `two-bone`) and the elbow pole on;
 //! `--both-hands` with the left hand reaching for the blue sphere too; `--look` with the
 //! head looking at the white sphere; `--terrain` with the steps and the slope shown, the
 //! feet planted on them and the arrow keys walking the robot. `--smoke-test PATH` runs a scripted session (the
@@ -131,7 +131,8 @@ impl DemoOptions {
     pub fn mode(&self) -> DemoMode {
         DemoMode {
             limits: self.goals,
-            orientation: self.goals,
+            // The two-bone method takes no orientation goal (the window greys it out).
+            orientation: self.goals && !matches!(self.method, Some(IkMethod::TwoBone { .. })),
             pole: self.goals,
             both_hands: self.both_hands,
             look: self.look,

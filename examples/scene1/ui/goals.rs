@@ -10,19 +10,27 @@ use super::super::mode::DemoMode;
 
 /// The switches in `mode`, the orientation goal's weight in `orientation` while it
 /// matches the sphere's rotation, and the hands' weights (right, left) while both hands
-/// are on.
+/// are on. With the `two_bone` method the orientation switch is off and greyed: the
+/// closed form takes position goals only.
 pub fn section(
     ui: &mut egui::Ui,
     mode: &mut DemoMode,
     orientation: &mut IkOrientation,
     weights: &mut [f32; 2],
+    two_bone: bool,
 ) {
     ui.heading("Goals");
     ui.checkbox(&mut mode.limits, "joint limits")
         .on_hover_text("both arms: shoulder 100°, elbow 130°, wrist 70° cones, with twist ranges");
     ui.horizontal(|ui| {
-        ui.checkbox(&mut mode.orientation, "match the sphere's rotation")
-            .on_hover_text("the gizmo rotates the sphere too; switches the arm to ball joints");
+        ui.add_enabled(
+            !two_bone,
+            egui::Checkbox::new(&mut mode.orientation, "match the sphere's rotation"),
+        )
+        .on_hover_text("the gizmo rotates the sphere too; switches the arm to ball joints")
+        .on_disabled_hover_text(
+            "the two-bone method reaches for positions only: pick an iterative method for a rotation",
+        );
         if let IkOrientation::MatchTarget { weight } = orientation {
             ui.add(
                 egui::DragValue::new(weight)

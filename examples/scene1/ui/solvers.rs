@@ -52,6 +52,12 @@ impl Solvers<'_, '_> {
 
         let mut settings = chain.settings;
         method::section(ui, &mut state.methods, &mut settings);
+        // The closed form takes position goals only: choosing it ends the orientation
+        // goal (which would make every solve invalid), and its switch stays off.
+        let two_bone = matches!(settings.method, IkMethod::TwoBone { .. });
+        if two_bone {
+            mode.orientation = false;
+        }
         // "IK enabled" is the tree's while both hands are on.
         let (solver, mut enabled) = match &tree {
             Some((entity, tree, ..)) => (*entity, tree.settings.enabled),
@@ -74,7 +80,7 @@ impl Solvers<'_, '_> {
         let mut weights = tree
             .as_ref()
             .map_or([1.0; 2], |(_, tree, ..)| hand_weights(tree));
-        goals::section(ui, mode, &mut orientation, &mut weights);
+        goals::section(ui, mode, &mut orientation, &mut weights, two_bone);
         if orientation != chain.effector.orientation {
             chain.effector.orientation = orientation;
         }
