@@ -103,7 +103,10 @@ impl MapEntities for IkFoot {
 /// are smoothed over `smoothing` seconds, so steps and slopes do not jitter.
 ///
 /// The pelvis is moved by translating it, from its input position (this frame's
-/// animation, or the position it had before the grounding moved it).
+/// animation, or the position it had before the grounding moved it). The feet are found
+/// in the input pose too: a joint of the legs, the pelvis or above that a chain or tree
+/// turns (a hip sway, a tree from the pelvis up) counts at the rotation it had before
+/// that solve wrote it, so the feet stay where the animation puts them.
 #[derive(Component, Reflect, Clone, Debug, PartialEq)]
 #[reflect(Component, Default, Debug)]
 pub struct IkGrounding {
@@ -279,9 +282,6 @@ pub(crate) fn ground_feet<C: GroundCast>(
         if grounding.state.pelvis_written != Some(pelvis.translation) {
             grounding.state.pelvis_input = pelvis.translation;
         }
-        let parent_world = parent
-            .and_then(|parent| hierarchy.world(parent))
-            .unwrap_or(Affine3A::IDENTITY);
         if !grounding.enabled {
             if grounding.state.pelvis_written == Some(pelvis.translation) {
                 let input = grounding.state.pelvis_input;
@@ -310,10 +310,22 @@ pub(crate) fn ground_feet<C: GroundCast>(
             );
             continue;
         }
+        // The pelvis and what is above it in the input pose too: a solve that turns
+        // them (a hip sway, a tree from the pelvis up) does so after this, from there.
+        let input = InputPose {
+            hierarchy: &hierarchy,
+            caches: &caches,
+        };
+        let parent_world = parent
+            .and_then(|parent| input.world(parent))
+            .unwrap_or(Affine3A::IDENTITY);
+        let pelvis_rotation = input
+            .local(grounding.pelvis)
+            .map_or(pelvis.rotation, |(_, rotation, _)| rotation);
         let pelvis_world = parent_world
             * Affine3A::from_scale_rotation_translation(
                 pelvis.scale,
-                pelvis.rotation,
+                pelvis_rotation,
                 grounding.state.pelvis_input,
             );
         let Some(origin) = hierarchy
@@ -327,13 +339,12 @@ pub(crate) fn ground_feet<C: GroundCast>(
         footings.clear();
         let mut bad = None;
         for foot in &grounding.feet {
-            let cache = caches.get(foot.leg).ok();
             let Some(leg) = input_leg(
-                &hierarchy,
+                &input,
                 foot.ankle,
                 grounding.pelvis,
                 pelvis_world,
-                cache,
+                caches.get(foot.leg).ok(),
             ) else {
                 bad = Some("an ankle is not below the pelvis");
                 break;
@@ -483,15 +494,57 @@ struct Leg {
     reach: f32,
 }
 
-/// `ankle`'s leg below `pelvis` (whose world transform is `pelvis_world`) in the input
-/// pose: each joint of the leg's solve (`cache`) at its input rotation (what it held
-/// before IK wrote it), the other bones as they are.
+/// The pose before this frame's IK: each joint a chain or tree turns at its input
+/// rotation (and a stretched bone at its input translation), what it held before that
+/// solve wrote it, as long as it still holds what was written; every other transform
+/// as it is.
+struct InputPose<'a, 'w, 's, 'q> {
+    hierarchy: &'a IkHierarchy<'w, 's>,
+    caches: &'a Query<'w, 's, &'q IkCache>,
+}
+
+impl InputPose<'_, '_, '_, '_> {
+    /// `entity`'s local transform in the input pose, and its parent.
+    fn local(&self, entity: Entity) -> Option<(Affine3A, Quat, Option<Entity>)> {
+        let (transform, parent, owner) = self.hierarchy.local_driven(entity)?;
+        let (rotation, translation) = match owner.and_then(|owner| self.caches.get(owner).ok()) {
+            Some(cache) => (
+                cache.input_rotation(entity, transform.rotation),
+                cache.input_translation(entity, transform.translation),
+            ),
+            None => (transform.rotation, transform.translation),
+        };
+        let local =
+            Affine3A::from_scale_rotation_translation(transform.scale, rotation, translation);
+        Some((local, rotation, parent))
+    }
+
+    /// `entity`'s world transform in the input pose (see [`IkHierarchy::world`]).
+    fn world(&self, entity: Entity) -> Option<Affine3A> {
+        let (mut world, _, mut parent) = self.local(entity)?;
+        for _ in 0..MAX_DEPTH {
+            let Some(above) = parent else {
+                return Some(world);
+            };
+            let Some((local, _, next)) = self.local(above) else {
+                // The parent has no Transform: Bevy's propagation stops there too.
+                return Some(world);
+            };
+            world = local * world;
+            parent = next;
+        }
+        None
+    }
+}
+
+/// `ankle`'s leg below `pelvis` (whose world transform is `pelvis_world`) in the
+/// `input` pose, with the joints of the leg's solve (`leg`) noted to find its hip.
 fn input_leg(
-    hierarchy: &IkHierarchy,
+    input: &InputPose,
     ankle: Entity,
     pelvis: Entity,
     pelvis_world: Affine3A,
-    cache: Option<&IkCache>,
+    leg: Option<&IkCache>,
 ) -> Option<Leg> {
     // Up from the ankle to the pelvis: each joint's local transform, and whether the
     // leg's solve turns it.
@@ -501,17 +554,8 @@ fn input_leg(
         if locals.len() > MAX_DEPTH {
             return None;
         }
-        let (transform, parent) = hierarchy.local(current)?;
-        let solved = cache.is_some_and(|cache| cache.joints().contains(&current));
-        let (rotation, translation) =
-            cache.map_or((transform.rotation, transform.translation), |cache| {
-                (
-                    cache.input_rotation(current, transform.rotation),
-                    cache.input_translation(current, transform.translation),
-                )
-            });
-        let local =
-            Affine3A::from_scale_rotation_translation(transform.scale, rotation, translation);
+        let (local, _, parent) = input.local(current)?;
+        let solved = leg.is_some_and(|cache| cache.joints().contains(&current));
         locals.push((local, solved));
         current = parent?;
     }

@@ -121,7 +121,10 @@ impl<'w, 's> IkHierarchy<'w, 's> {
     }
 
     /// The local transform, the parent and the chain or tree that turns `entity`.
-    fn local_driven(&self, entity: Entity) -> Option<(&Transform, Option<Entity>, Option<Entity>)> {
+    pub(crate) fn local_driven(
+        &self,
+        entity: Entity,
+    ) -> Option<(&Transform, Option<Entity>, Option<Entity>)> {
         let (transform, parent, driven) = self.transforms.get(entity).ok()?;
         Some((
             transform,

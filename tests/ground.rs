@@ -374,6 +374,93 @@ fn disabled_grounding_puts_the_pelvis_back() {
     assert!(root.distance(root_rest(&standing)) < 1e-6);
 }
 
+/// The soles (right, left) after 90 frames on `terrain`, with `joint` (between the
+/// grounding's pelvis and the legs, or the pelvis itself) turned by a solve of its own:
+/// a one-joint chain whose effector, the joint `effector` below it, reaches for the
+/// point it would be at with `joint` turned `angle` radians about `axis` (a target in
+/// `joint`'s parent frame, so it moves as the grounding drops the pelvis). Also returns
+/// how far `joint` turned, and asserts that every solve converged.
+fn soles_with_turned(
+    terrain: Terrain,
+    turned: Option<(&str, &str, Vec3, f32)>,
+) -> ([(Vec3, Vec3); 2], f32) {
+    let mut standing = standing(terrain, |_| {});
+    let mut solves = standing.legs.to_vec();
+    let mut turn = None;
+    if let Some((name, below, axis, angle)) = turned {
+        let (joint, effector) = (standing.joint(name), standing.joint(below));
+        let world = standing.app.world_mut();
+        let local = *world.get::<Transform>(joint).unwrap();
+        let offset = world.get::<Transform>(effector).unwrap().translation;
+        let parent = world.get::<ChildOf>(joint).unwrap().parent();
+        let point =
+            local.translation + local.rotation * (Quat::from_axis_angle(axis, angle) * offset);
+        let target = world
+            .spawn((Transform::from_translation(point), ChildOf(parent)))
+            .id();
+        solves.push(
+            world
+                .spawn(IkChain::new(vec![joint], effector, target).with_iterations(30))
+                .id(),
+        );
+        turn = Some((joint, local.rotation));
+    }
+    standing.run(90);
+    for solve in solves {
+        let status = standing.app.world().get::<IkStatus>(solve).unwrap();
+        assert_eq!(status.state, IkState::Converged, "{status:?}");
+    }
+    let turned = turn.map_or(0.0, |(joint, rest)| {
+        let now = standing
+            .app
+            .world()
+            .get::<Transform>(joint)
+            .unwrap()
+            .rotation;
+        now.angle_between(rest)
+    });
+    (standing.soles(), turned)
+}
+
+#[test]
+fn a_joint_another_solve_turns_leaves_the_feet_where_the_animation_puts_them() {
+    // The hips swayed 5 degrees (the right thigh down) on a step, and the pelvis (the
+    // grounding's own joint) leaning 5 degrees forward on flat ground: each turned by a
+    // solve other than the legs'. The feet stay where they stand without the turn (the
+    // grounding reads the input pose, not last frame's result).
+    let step = Terrain::Step {
+        right: -0.08,
+        left: 0.03,
+    };
+    let flat = Terrain::Step {
+        right: 0.0,
+        left: 0.0,
+    };
+    let angle = 5f32.to_radians();
+    for (terrain, turned) in [
+        (step, ("Hip", "Right_Thigh_Joint_01", Vec3::Z, angle)),
+        (flat, ("Root", "Ribs", Vec3::X, angle)),
+    ] {
+        let (plain, _) = soles_with_turned(terrain, None);
+        let (soles, turn) = soles_with_turned(terrain, Some(turned));
+        assert!(
+            (turn - angle).abs() < 0.01,
+            "{} turned {turn} rad",
+            turned.0
+        );
+        for ((sole, normal), (plain, _)) in soles.iter().zip(&plain) {
+            let ground = terrain.height(sole.x, sole.z);
+            assert!((sole.y - ground).abs() < 1e-3, "sole {sole} over {ground}");
+            assert!(normal.angle_between(Vec3::Y).to_degrees() < 2.0);
+            assert!(
+                sole.distance(*plain) < 1e-3,
+                "{} turned: the sole at {sole}, without the turn at {plain}",
+                turned.0
+            );
+        }
+    }
+}
+
 #[cfg(feature = "mesh-ground")]
 #[test]
 fn mesh_ground_finds_the_floor_under_the_feet_and_not_the_robots_own_meshes() {
