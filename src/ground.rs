@@ -504,10 +504,21 @@ struct InputPose<'a, 'w, 's, 'q> {
 }
 
 impl InputPose<'_, '_, '_, '_> {
-    /// `entity`'s local transform in the input pose, and its parent.
+    /// `entity`'s local transform in the input pose, its rotation there and its parent.
     fn local(&self, entity: Entity) -> Option<(Affine3A, Quat, Option<Entity>)> {
+        self.local_or(entity, None)
+    }
+
+    /// [`InputPose::local`], with the input stored in `fallback` for a joint no solve
+    /// turns now (its solve switched off, say, after writing it).
+    fn local_or(
+        &self,
+        entity: Entity,
+        fallback: Option<&IkCache>,
+    ) -> Option<(Affine3A, Quat, Option<Entity>)> {
         let (transform, parent, owner) = self.hierarchy.local_driven(entity)?;
-        let (rotation, translation) = match owner.and_then(|owner| self.caches.get(owner).ok()) {
+        let cache = owner.and_then(|owner| self.caches.get(owner).ok());
+        let (rotation, translation) = match cache.or(fallback) {
             Some(cache) => (
                 cache.input_rotation(entity, transform.rotation),
                 cache.input_translation(entity, transform.translation),
@@ -554,7 +565,7 @@ fn input_leg(
         if locals.len() > MAX_DEPTH {
             return None;
         }
-        let (local, _, parent) = input.local(current)?;
+        let (local, _, parent) = input.local_or(current, leg)?;
         let solved = leg.is_some_and(|cache| cache.joints().contains(&current));
         locals.push((local, solved));
         current = parent?;
