@@ -10,7 +10,7 @@ use bevy_ecs::intern::Interned;
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ScheduleLabel;
 use bevy_ecs::system::{StaticSystemParam, SystemParam};
-use bevy_log::warn;
+use bevy_log::{error, warn};
 use bevy_math::{Affine3A, Dir3, Quat, Vec3};
 use bevy_reflect::prelude::*;
 use bevy_time::Time;
@@ -207,6 +207,9 @@ struct FootState {
 /// schedule, in [`KinematicsSystems::Prepare`], so the leg targets it moves are solved
 /// the same frame.
 ///
+/// One caster grounds every [`IkGrounding`]: a second `IkGroundingPlugin` (with another
+/// `C`) would ground each character twice, so it logs an error and adds nothing.
+///
 /// [`KinematicsPlugin`]: crate::KinematicsPlugin
 pub struct IkGroundingPlugin<C: GroundCast> {
     /// The schedule (the [`KinematicsPlugin`](crate::KinematicsPlugin)'s).
@@ -230,9 +233,22 @@ impl<C: GroundCast> IkGroundingPlugin<C> {
     }
 }
 
+/// The caster of the [`IkGroundingPlugin`] added first (its type's name).
+#[derive(Resource)]
+struct GroundCaster(&'static str);
+
 impl<C: GroundCast> Plugin for IkGroundingPlugin<C> {
     fn build(&self, app: &mut App) {
-        app.register_type::<IkGrounding>()
+        let caster = core::any::type_name::<C>();
+        if let Some(GroundCaster(first)) = app.world().get_resource::<GroundCaster>() {
+            error!(
+                "IkGroundingPlugin::<{caster}> is not added: IkGroundingPlugin::<{first}> \
+                 grounds every IkGrounding already (one caster for all of them)"
+            );
+            return;
+        }
+        app.insert_resource(GroundCaster(caster))
+            .register_type::<IkGrounding>()
             .register_type::<IkFoot>()
             .add_systems(
                 self.schedule,

@@ -116,12 +116,22 @@ impl Standing {
 /// reaching for a target with the ground's tilt; the knee a hinge that bends forward) and its
 /// `Root` grounded, set up by `grounding`; 60 frames a second.
 fn standing(terrain: Terrain, grounding: impl FnOnce(&mut IkGrounding)) -> Standing {
+    standing_with(terrain, |_| {}, grounding)
+}
+
+/// [`standing`], with `plugins` added to the app after the test's grounding plugin.
+fn standing_with(
+    terrain: Terrain,
+    plugins: impl FnOnce(&mut App),
+    grounding: impl FnOnce(&mut IkGrounding),
+) -> Standing {
     let mut app = common::app();
     app.add_plugins(IkGroundingPlugin::<TestGround>::default())
         .insert_resource(terrain)
         .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f32(
             1.0 / 60.0,
         )));
+    plugins(&mut app);
     let world = app.world_mut();
     let (robot, skeleton) = common::spawn_robot(world, Transform::default());
     let mut feet = Vec::new();
@@ -459,6 +469,49 @@ fn a_joint_another_solve_turns_leaves_the_feet_where_the_animation_puts_them() {
             );
         }
     }
+}
+
+/// A second ground, which counts its casts.
+#[derive(SystemParam)]
+struct CountingGround<'w> {
+    terrain: Res<'w, Terrain>,
+    casts: ResMut<'w, Casts>,
+}
+
+#[derive(Resource, Default)]
+struct Casts(u32);
+
+impl GroundCast for CountingGround<'static> {
+    fn cast(
+        caster: &mut CountingGround<'_>,
+        _character: Entity,
+        origin: Vec3,
+        direction: Dir3,
+        max_distance: f32,
+    ) -> Option<GroundHit> {
+        caster.casts.0 += 1;
+        caster.terrain.hit(origin, direction, max_distance)
+    }
+}
+
+#[test]
+fn a_second_grounding_plugin_adds_nothing() {
+    // The test's caster first, then one that counts its casts: the second plugin is
+    // refused, so no ray goes through it, and the feet are grounded once.
+    let mut standing = standing_with(
+        Terrain::Step {
+            right: -0.08,
+            left: 0.03,
+        },
+        |app| {
+            app.init_resource::<Casts>()
+                .add_plugins(IkGroundingPlugin::<CountingGround>::default());
+        },
+        |_| {},
+    );
+    standing.run(30);
+    assert_eq!(standing.app.world().resource::<Casts>().0, 0);
+    assert!((standing.grounding().pelvis_offset() + 0.08).abs() < 1e-5);
 }
 
 #[cfg(feature = "mesh-ground")]
