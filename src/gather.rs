@@ -171,9 +171,11 @@ fn pose(
     cache: &mut IkCache,
     hierarchy: &Hierarchy,
 ) -> Result<(), PoseError> {
+    cache.paths.begin();
     let mut reads = Reads {
         owner,
         depends: false,
+        paths: Some(&mut cache.paths),
     };
     cache.skeleton.joints.clear();
     cache.skeleton.effectors.clear();
@@ -358,6 +360,7 @@ fn pose(
         cache.goals.push(goal);
     }
     cache.dependent = reads.depends;
+    cache.paths.end();
     Ok(())
 }
 

@@ -105,6 +105,54 @@ fn right_arm_follows_a_target_moved_every_frame_in_the_same_frame() {
 }
 
 #[test]
+fn a_bone_put_in_above_the_arm_or_below_the_hand_is_read_the_frame_it_comes() {
+    // The walks up from the arm to the world and from the fingertip to the wrist look
+    // last frame's path up ahead; a hierarchy changed since is read as it is now.
+    let mut scene = kyle_scene();
+    scene.run(30);
+    assert_eq!(scene.status().state, IkState::Converged);
+    let tolerance = scene.chain().settings.tolerance;
+    let ribs = scene.joint("Ribs");
+    let root = scene.joint("Root");
+    let tip = scene.joint(rigs::KYLE_RIGHT_EFFECTOR);
+    let finger = scene
+        .app
+        .world()
+        .get::<ChildOf>(tip)
+        .map(ChildOf::parent)
+        .unwrap();
+    // A bone 4 cm aside between the root and the ribs (the arm's base moves), then one
+    // 1 cm long between the fingertip and the finger joint above it (the effector moves
+    // in the wrist's frame): each time the same frame's rendered fingertip is on the
+    // target.
+    for (parent, child, offset) in [
+        (root, ribs, Vec3::new(0.04, 0.0, 0.0)),
+        (finger, tip, Vec3::new(-0.01, 0.0, 0.0)),
+    ] {
+        let world = scene.app.world_mut();
+        let rest = world.get::<Transform>(child).unwrap().translation;
+        let bone = world
+            .spawn((Transform::from_translation(offset), ChildOf(parent)))
+            .id();
+        world
+            .entity_mut(child)
+            .insert((ChildOf(bone), Transform::from_translation(rest - offset)));
+        // Where the child's frame now is differs from before by the bone's frame only
+        // if something reads it: move the bone so that it does.
+        world.get_mut::<Transform>(bone).unwrap().translation = offset * 2.0;
+        scene.app.update();
+        let error = scene
+            .fingertip(Side::Right)
+            .distance(scene.target_position());
+        assert!(
+            error <= tolerance * 1.01,
+            "{error} m off after the bone went in"
+        );
+        assert_eq!(scene.status().state, IkState::Converged);
+    }
+}
+
+#[test]
 fn every_method_tracks_the_moving_target() {
     for method in [
         IkMethod::default(),
