@@ -6,8 +6,6 @@ use bevy_math::{Quat, Vec3};
 use jacobian_ik::{Goal, Skeleton};
 use smallvec::SmallVec;
 
-use crate::hierarchy::Paths;
-
 /// Per-joint data, inline for a limb of up to four joints: the frame reads the caches of
 /// thousands of chains in order instead of chasing a dozen heap blocks for each.
 pub(crate) type PerJoint<T> = SmallVec<[T; 4]>;
@@ -82,8 +80,6 @@ pub struct IkCache {
     /// A joint whose parent changed so that the component now names other joints: the
     /// solve waits for the component to be edited.
     pub(crate) moved_joint: Option<Entity>,
-    /// The paths the gather's walks up the hierarchy took, looked up ahead next frame.
-    pub(crate) paths: Paths,
 }
 
 /// One joint's translations while a stretch may change them: its input (what it held

@@ -171,11 +171,9 @@ fn pose(
     cache: &mut IkCache,
     hierarchy: &Hierarchy,
 ) -> Result<(), PoseError> {
-    cache.paths.begin();
     let mut reads = Reads {
         owner,
         depends: false,
-        paths: Some(&mut cache.paths),
     };
     cache.skeleton.joints.clear();
     cache.skeleton.effectors.clear();
@@ -360,7 +358,6 @@ fn pose(
         cache.goals.push(goal);
     }
     cache.dependent = reads.depends;
-    cache.paths.end();
     Ok(())
 }
 

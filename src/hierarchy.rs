@@ -7,7 +7,6 @@ use bevy_ecs::system::SystemParam;
 use bevy_math::{Affine3A, Quat, Vec3};
 use bevy_transform::components::Transform;
 use jacobian_ik::{Goal, Joint};
-use smallvec::SmallVec;
 
 use crate::cache::IkDriven;
 use crate::components::{
@@ -45,84 +44,21 @@ pub(crate) struct Hierarchy<'a, 'w, 's> {
 }
 
 /// What one solve's gather read: whether any transform it read is turned by another
-/// chain or tree (then it must be solved after that one, from its result), and the
-/// paths its walks up the hierarchy took.
-#[derive(Debug)]
-pub(crate) struct Reads<'a> {
+/// chain or tree (then it must be solved after that one, from its result).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Reads {
     /// The entity of the chain or tree being gathered.
     pub owner: Entity,
     /// A transform read belongs to a joint another solve turns.
     pub depends: bool,
-    /// The paths of this gather's walks, and last frame's to look up ahead.
-    pub paths: Option<&'a mut Paths>,
 }
 
-impl Reads<'_> {
+impl Reads {
     fn note(&mut self, driven: Option<&IkDriven>) {
         if driven.is_some_and(|driven| driven.owner != self.owner) {
             self.depends = true;
         }
     }
-}
-
-/// Up to this many entities of a walk up the hierarchy are looked up ahead.
-const AHEAD: usize = 8;
-
-/// The entities each walk of a gather up the hierarchy read (to the world, from a joint
-/// to the one above it, from an effector to its joint), in the order the walks ran,
-/// kept for the next frame's gather. There the same walk looks its entities up all at
-/// once, before it reads them: with thousands of characters each lookup is likely a
-/// cache miss, and a walk that waits for each parent before it looks that one up pays
-/// for them one after another. Each entity looked up ahead is used only where the walk
-/// really reaches it (its child's parent), so a changed hierarchy is read as it is now.
-#[derive(Clone, Debug, Default)]
-pub(crate) struct Paths {
-    /// Last frame's walks: their entities, and where each ends in them.
-    last: Vec<Entity>,
-    last_ends: SmallVec<[u16; 8]>,
-    /// This frame's, so far.
-    this: Vec<Entity>,
-    this_ends: SmallVec<[u16; 8]>,
-}
-
-impl Paths {
-    /// Starts a gather's walks.
-    pub(crate) fn begin(&mut self) {
-        self.this.clear();
-        self.this_ends.clear();
-    }
-
-    /// Ends a gather that walked to its end: its paths are the next frame's to look up.
-    pub(crate) fn end(&mut self) {
-        core::mem::swap(&mut self.last, &mut self.this);
-        core::mem::swap(&mut self.last_ends, &mut self.this_ends);
-    }
-
-    /// Last frame's path of the walk that comes next.
-    fn next_hint(&self) -> &[Entity] {
-        let walk = self.this_ends.len();
-        let start = match walk {
-            0 => 0,
-            _ => self
-                .last_ends
-                .get(walk - 1)
-                .map_or(0, |&end| usize::from(end)),
-        };
-        let end = self.last_ends.get(walk).map_or(0, |&end| usize::from(end));
-        self.last.get(start..end).unwrap_or(&[])
-    }
-}
-
-/// Where a walk up the hierarchy stopped.
-enum End<T> {
-    /// The stop condition held for an entity, which was not read.
-    Stopped(T),
-    /// An entity had no parent.
-    Top,
-    /// This entity has no `Transform` (Bevy's propagation stops there too).
-    NoTransform,
-    /// The hierarchy is absurdly deep.
-    TooDeep,
 }
 
 impl<'w, 's> IkHierarchy<'w, 's> {
@@ -143,89 +79,44 @@ impl<'w, 's> IkHierarchy<'w, 's> {
             &mut Reads {
                 owner: Entity::PLACEHOLDER,
                 depends: false,
-                paths: None,
             },
         )
     }
 
     /// [`IkHierarchy::world`], noting what it reads.
     fn world_reading(&self, entity: Entity, reads: &mut Reads) -> Option<Affine3A> {
-        let mut world = Affine3A::IDENTITY;
-        let (end, depth) = self.walk_up(
-            Some(entity),
-            reads,
-            &mut world,
-            |_, _| None::<()>,
-            |world, transform| *world = transform.compute_affine() * *world,
-        );
-        match end {
-            // The entity itself has no Transform.
-            End::NoTransform if depth == 0 => None,
-            // A parent without one: Bevy's propagation stops there too.
-            End::Top | End::NoTransform => Some(world),
-            End::Stopped(()) | End::TooDeep => None,
-        }
-    }
-
-    /// Walks up from `start` until `stop` gives something for an entity (which is not
-    /// read then) or the hierarchy ends, calling `read` with each entity's local
-    /// transform on the way (noted in `reads`, its path with them); both see `state`,
-    /// what the walk has composed. Returns where it stopped and how many entities it
-    /// read.
-    fn walk_up<S, T>(
-        &self,
-        start: Option<Entity>,
-        reads: &mut Reads,
-        state: &mut S,
-        stop: impl Fn(&S, Entity) -> Option<T>,
-        read: impl Fn(&mut S, &Transform),
-    ) -> (End<T>, usize) {
-        type Looked<'q> = Option<(&'q Transform, Option<&'q ChildOf>, Option<&'q IkDriven>)>;
-        let hint = reads.paths.as_deref().map_or(&[][..], Paths::next_hint);
-        // Last frame's path, looked up ahead (see `Paths`).
-        let ahead: SmallVec<[(Entity, Looked); AHEAD]> = hint
-            .iter()
-            .take(AHEAD)
-            .map(|&entity| (entity, self.transforms.get(entity).ok()))
-            .collect();
-        let mut path: SmallVec<[Entity; AHEAD]> = SmallVec::new();
-        let mut current = start;
-        let mut end = End::TooDeep;
-        for depth in 0..MAX_DEPTH {
-            let Some(entity) = current else {
-                end = End::Top;
-                break;
+        let (transform, mut parent, driven) = self.transforms.get(entity).ok()?;
+        reads.note(driven);
+        let mut world = transform.compute_affine();
+        for _ in 0..MAX_DEPTH {
+            let Some(child_of) = parent else {
+                return Some(world);
             };
-            if let Some(found) = stop(state, entity) {
-                end = End::Stopped(found);
-                break;
-            }
-            let looked = match ahead.get(depth) {
-                Some(&(ahead, looked)) if ahead == entity => looked,
-                _ => self.transforms.get(entity).ok(),
-            };
-            let Some((transform, parent, driven)) = looked else {
-                end = End::NoTransform;
-                break;
+            let Ok((transform, next, driven)) = self.transforms.get(child_of.parent()) else {
+                // The parent has no Transform: Bevy's propagation stops there too.
+                return Some(world);
             };
             reads.note(driven);
-            read(state, transform);
-            path.push(entity);
-            current = parent.map(ChildOf::parent);
+            world = transform.compute_affine() * world;
+            parent = next;
         }
-        let depth = path.len();
-        if let Some(paths) = reads.paths.as_deref_mut() {
-            paths.this.extend_from_slice(&path);
-            paths
-                .this_ends
-                .push(u16::try_from(paths.this.len()).unwrap_or(u16::MAX));
-        }
-        (end, depth)
+        None
     }
 
     /// The local transform and parent of `entity`.
     pub fn local(&self, entity: Entity) -> Option<(&Transform, Option<Entity>)> {
         let (transform, parent, _) = self.transforms.get(entity).ok()?;
+        Some((transform, parent.map(ChildOf::parent)))
+    }
+
+    /// The local transform and parent of `entity`, noting what it reads.
+    fn local_reading(
+        &self,
+        entity: Entity,
+        reads: &mut Reads,
+    ) -> Option<(&Transform, Option<Entity>)> {
+        let (transform, parent, driven) = self.transforms.get(entity).ok()?;
+        reads.note(driven);
         Some((transform, parent.map(ChildOf::parent)))
     }
 
@@ -345,23 +236,22 @@ impl Hierarchy<'_, '_, '_> {
         reads: &mut Reads,
         joint: impl Fn(Entity, Vec3) -> Option<T>,
     ) -> Result<(T, Vec3, Quat), IkInvalid> {
-        let mut frame = (offset, Quat::IDENTITY);
-        let (end, _) = self.params.walk_up(
-            Some(end_effector),
-            reads,
-            &mut frame,
-            |&(point, _), entity| joint(entity, point),
-            |(point, rotation), transform| {
-                *point = transform.transform_point(*point);
-                *rotation = transform.rotation * *rotation;
-            },
-        );
-        let (point, rotation) = frame;
-        match end {
-            End::Stopped(found) => Ok((found, point, rotation)),
-            End::NoTransform => Err(IkInvalid::MissingEffector(end_effector)),
-            End::Top | End::TooDeep => Err(IkInvalid::EffectorNotBelowChain(end_effector)),
+        let mut point = offset;
+        let mut rotation = Quat::IDENTITY;
+        let mut current = end_effector;
+        for _ in 0..MAX_DEPTH {
+            if let Some(found) = joint(current, point) {
+                return Ok((found, point, rotation));
+            }
+            let (transform, parent) = self
+                .params
+                .local_reading(current, reads)
+                .ok_or(IkInvalid::MissingEffector(end_effector))?;
+            point = transform.transform_point(point);
+            rotation = transform.rotation * rotation;
+            current = parent.ok_or(IkInvalid::EffectorNotBelowChain(end_effector))?;
         }
+        Err(IkInvalid::EffectorNotBelowChain(end_effector))
     }
 
     /// The nearest of `joints` at or above `parent`, if any, and the transform from its
@@ -376,19 +266,22 @@ impl Hierarchy<'_, '_, '_> {
         reads: &mut Reads,
     ) -> Result<(Option<usize>, Affine3A, usize), IkInvalid> {
         let mut frame = Affine3A::IDENTITY;
-        let (end, depth) = self.params.walk_up(
-            parent,
-            reads,
-            &mut frame,
-            |_, entity| joints.iter().position(|e| *e == entity),
-            |frame, transform| *frame = transform.compute_affine() * *frame,
-        );
-        match end {
-            End::Stopped(index) => Ok((Some(index), frame, depth)),
-            // An ancestor without a Transform: Bevy's propagation stops there too.
-            End::Top | End::NoTransform => Ok((None, frame, depth)),
-            End::TooDeep => Err(IkInvalid::BadTransform(joint)),
+        let mut current = parent;
+        for depth in 0..MAX_DEPTH {
+            let Some(entity) = current else {
+                return Ok((None, frame, depth));
+            };
+            if let Some(index) = joints.iter().position(|e| *e == entity) {
+                return Ok((Some(index), frame, depth));
+            }
+            let Some((transform, next)) = self.params.local_reading(entity, reads) else {
+                // An ancestor without a Transform: Bevy's propagation stops there too.
+                return Ok((None, frame, depth));
+            };
+            frame = transform.compute_affine() * frame;
+            current = next;
         }
+        Err(IkInvalid::BadTransform(joint))
     }
 
     /// The goal for `target` and `orientation`.

@@ -106,8 +106,8 @@ fn right_arm_follows_a_target_moved_every_frame_in_the_same_frame() {
 
 #[test]
 fn a_bone_put_in_above_the_arm_or_below_the_hand_is_read_the_frame_it_comes() {
-    // The walks up from the arm to the world and from the fingertip to the wrist look
-    // last frame's path up ahead; a hierarchy changed since is read as it is now.
+    // The walks up from the arm to the world and from the fingertip to the wrist read
+    // this frame's hierarchy: a bone put in since the last frame counts at once.
     let mut scene = kyle_scene();
     scene.run(30);
     assert_eq!(scene.status().state, IkState::Converged);
