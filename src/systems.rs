@@ -581,13 +581,21 @@ pub(crate) fn state_changed(frame: Res<IkFrame>) -> bool {
 }
 
 /// Triggers [`IkStateChanged`] for every solve whose state changed this frame (in no
-/// particular order between solves).
-pub(crate) fn announce_state_changes(mut commands: Commands, mut frame: ResMut<IkFrame>) {
-    for (entity, previous, state) in frame.changes.drain(..) {
-        commands.trigger(IkStateChanged {
+/// particular order between solves). Exclusive, so the observers run here and now:
+/// commands would need a sync point of their own every frame (two of Bevy's
+/// allocations), whether a state changed or not.
+pub(crate) fn announce_state_changes(world: &mut World) {
+    let mut changes = core::mem::take(&mut world.resource_mut::<IkFrame>().changes);
+    for (entity, previous, state) in changes.drain(..) {
+        world.trigger(IkStateChanged {
             entity,
             previous,
             state,
         });
     }
+    // The buffer goes back, so the next change allocates nothing; an observer's solve
+    // that changed state meanwhile is announced next frame.
+    let mut frame = world.resource_mut::<IkFrame>();
+    changes.append(&mut frame.changes);
+    frame.changes = changes;
 }

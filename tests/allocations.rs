@@ -179,12 +179,14 @@ fn steady_state_ik_frames_allocate_only_bevys_tasks() {
     }
     counts.sort_unstable();
     println!("allocations per IK frame (count, frames): {counts:?}");
-    // Measured 23 to 28 a frame (mostly 25), over ten runs of 300 frames, some under
-    // load: none is the plugin's own (with a compute pool of one thread, where a query's
-    // parallel iteration runs inline, and a single-threaded `PostUpdate`, the same
-    // window allocates nothing at all). Every frame there are
+    // Measured 25 to 28 a frame (mostly 26), over four runs of 300 frames (23 to 28 on
+    // an earlier machine): none is the plugin's own (with a compute pool of one thread,
+    // where a query's parallel iteration runs inline, and a single-threaded `PostUpdate`,
+    // the same window allocates nothing at all). Every frame there are
     // - 7 system tasks of the multi-threaded executor (112 bytes each: the 6 IK systems
-    //   after `start_counting`, and `stop_counting`),
+    //   after `start_counting` that run every frame, and `stop_counting`; the twist and
+    //   the state events' systems run only when there is something to do, and the
+    //   events' is exclusive, so it needs no sync point),
     // - 2 sync points applying the commands of `resolve_by_name` and
     //   `claim_ik_joints` (16 and 136 bytes each),
     // - 2 `par_iter_mut` scopes, `solve_ik`'s and `write_ik`'s, each with its queue of
@@ -192,8 +194,9 @@ fn steady_state_ik_frames_allocate_only_bevys_tasks() {
     //   on two threads):
     // 17 in all. On top, depending on timing: an async-executor `Runner` (8192 and 640
     // bytes, and two of 40) when the thread of a scope has to wait for the pool's tasks
-    // and runs the executor meanwhile, and a 504-byte block whenever the executor's
-    // global queue has taken 31 more tasks. So the count is not the same every frame.
+    // and runs the executor meanwhile (two every frame on this project's 2-core
+    // machines), and a 504-byte block whenever the executor's global queue has taken 31
+    // more tasks (about three a frame). So the count is not the same every frame.
     let (fewest, most) = (counts[0].0, counts[counts.len() - 1].0);
     assert!(
         fewest >= FIXED_PER_FRAME,
@@ -209,5 +212,5 @@ fn steady_state_ik_frames_allocate_only_bevys_tasks() {
 const FIXED_PER_FRAME: usize = 17;
 
 /// At most: the fixed ones, two `Runner`s (4 each), and some headroom for the executor's
-/// queue blocks over the 28 measured.
+/// queue blocks over the 28 measured (25 plus three blocks).
 const MOST_PER_FRAME: usize = 32;
