@@ -299,34 +299,35 @@ fn pose(
             &mut reads,
         )?;
         // The effector must hang below its own joints, away from the last one (which
-        // could not move it: often the effector is that joint itself)...
+        // could not move it: often the effector is that joint itself), and is fixed to
+        // the deepest joint that moves it, which may be another effector's (a hand below
+        // an arm some other effector moves): on the way up to its last joint, the first
+        // listed one it is away from (a joint the effector sits on does not move it: the
+        // one above does). With one effector that is its own last joint.
+        let several = effectors.len() > 1;
+        let entities = &cache.entities;
+        let mut deepest = None;
         let (on_tip, _, tip_rotation) = hierarchy.effector_in_joint_frame(
             effector.end_effector,
             point,
             &mut reads,
-            |entity, point| (entity == *tip).then_some(point),
+            |entity, point, rotation| {
+                if several
+                    && deepest.is_none()
+                    && point.length_squared() > ON_JOINT * ON_JOINT
+                    && let Some(listed) = entities.iter().position(|e| *e == entity)
+                {
+                    deepest = Some((listed, point, rotation));
+                }
+                (entity == *tip).then_some(point)
+            },
         )?;
         if on_tip.length_squared() <= ON_JOINT * ON_JOINT {
             return Err(IkInvalid::ZeroLengthBone(*tip).into());
         }
-        // ...and is fixed to the deepest joint that moves it, which may be another
-        // effector's (a hand below an arm some other effector moves). A joint the
-        // effector sits on does not move it: the one above does. With one effector that
-        // is its own last joint.
-        let (joint, offset, rotation) = if effectors.len() == 1 {
-            (cache.entities.len() - 1, on_tip, tip_rotation)
-        } else {
-            let entities = &cache.entities;
-            hierarchy.effector_in_joint_frame(
-                effector.end_effector,
-                point,
-                &mut reads,
-                |entity, point| {
-                    let listed = entities.iter().position(|e| *e == entity)?;
-                    (point.length_squared() > ON_JOINT * ON_JOINT).then_some(listed)
-                },
-            )?
-        };
+        // (The tip is listed, and the effector is away from it.)
+        let (joint, offset, rotation) =
+            deepest.unwrap_or((cache.entities.len() - 1, on_tip, tip_rotation));
         cache.skeleton.effectors.push(Effector {
             joint,
             offset,
@@ -339,7 +340,7 @@ fn pose(
                 effector.end_effector,
                 effector.effector_offset,
                 &mut reads,
-                |entity, _| (entity == attached).then_some(()),
+                |entity, _, _| (entity == attached).then_some(()),
             )?;
             goal.aim_from = Some(eye);
         }

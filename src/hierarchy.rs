@@ -226,21 +226,21 @@ impl Hierarchy<'_, '_, '_> {
     }
 
     /// The first entity at or above `end_effector` that `joint` accepts (given the entity
-    /// and the effector's position in its frame; returning what it says about it), and
-    /// `offset` in `end_effector`'s frame as a position and rotation in that entity's
-    /// frame.
+    /// and `offset` in `end_effector`'s frame as a position and rotation in the entity's
+    /// frame; returning what it says about it), and that position and rotation. `joint`
+    /// sees every entity on the way, up to the one it accepts.
     pub fn effector_in_joint_frame<T>(
         &self,
         end_effector: Entity,
         offset: Vec3,
         reads: &mut Reads,
-        joint: impl Fn(Entity, Vec3) -> Option<T>,
+        mut joint: impl FnMut(Entity, Vec3, Quat) -> Option<T>,
     ) -> Result<(T, Vec3, Quat), IkInvalid> {
         let mut point = offset;
         let mut rotation = Quat::IDENTITY;
         let mut current = end_effector;
         for _ in 0..MAX_DEPTH {
-            if let Some(found) = joint(current, point) {
+            if let Some(found) = joint(current, point, rotation) {
                 return Ok((found, point, rotation));
             }
             let (transform, parent) = self
