@@ -440,8 +440,13 @@ pub(crate) fn ground_feet<C: GroundCast>(
             foot.grounded = footing.ground.is_some();
         }
 
+        // The drop in the pelvis's parent frame as it is now (and will most likely be
+        // rendered: a solve that turns it goes on from its last result).
+        let parent_now = parent
+            .and_then(|parent| hierarchy.world(parent))
+            .unwrap_or(Affine3A::IDENTITY);
         let pelvis_translation = state.pelvis_input
-            + parent_world
+            + parent_now
                 .matrix3
                 .inverse()
                 .mul_vec3(*up * state.pelvis_offset);

@@ -581,9 +581,10 @@ pub(crate) fn state_changed(frame: Res<IkFrame>) -> bool {
 }
 
 /// Triggers [`IkStateChanged`] for every solve whose state changed this frame (in no
-/// particular order between solves). Exclusive, so the observers run here and now:
-/// commands would need a sync point of their own every frame (two of Bevy's
-/// allocations), whether a state changed or not.
+/// particular order between solves). Exclusive, so the observers run here and now (each
+/// event's observers' commands applied before the next event): commands would need a
+/// sync point of their own every frame (two of Bevy's allocations), whether a state
+/// changed or not.
 pub(crate) fn announce_state_changes(world: &mut World) {
     let mut changes = core::mem::take(&mut world.resource_mut::<IkFrame>().changes);
     for (entity, previous, state) in changes.drain(..) {
@@ -592,10 +593,9 @@ pub(crate) fn announce_state_changes(world: &mut World) {
             previous,
             state,
         });
+        world.flush();
     }
-    // The buffer goes back, so the next change allocates nothing; an observer's solve
-    // that changed state meanwhile is announced next frame.
-    let mut frame = world.resource_mut::<IkFrame>();
-    changes.append(&mut frame.changes);
-    frame.changes = changes;
+    // The buffer goes back, so the next change allocates nothing (only the solve
+    // systems note changes).
+    world.resource_mut::<IkFrame>().changes = changes;
 }

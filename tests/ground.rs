@@ -388,8 +388,9 @@ fn disabled_grounding_puts_the_pelvis_back() {
 /// grounding's pelvis and the legs, or the pelvis itself) turned by a solve of its own:
 /// a one-joint chain whose effector, the joint `effector` below it, reaches for the
 /// point it would be at with `joint` turned `angle` radians about `axis` (a target in
-/// `joint`'s parent frame, so it moves as the grounding drops the pelvis). Also returns
-/// how far `joint` turned, and asserts that every solve converged.
+/// `joint`'s parent frame, which for the hips moves as the grounding drops the pelvis;
+/// the pelvis's parent, the robot, does not move, so a turned pelvis stands on flat
+/// ground). Also returns how far `joint` turned, and asserts that every solve converged.
 fn soles_with_turned(
     terrain: Terrain,
     turned: Option<(&str, &str, Vec3, f32)>,

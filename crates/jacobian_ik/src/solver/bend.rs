@@ -97,7 +97,7 @@ impl Solver {
     /// Whether every joint on effector `k`'s path lies within `SINGULAR` (as a sine) of
     /// the line through the effector along its error: a limb stretched along the
     /// direction it must move, whose columns cannot serve that direction.
-    pub(super) fn on_error_line(&self, skeleton: &Skeleton, k: usize) -> bool {
+    fn on_error_line(&self, skeleton: &Skeleton, k: usize) -> bool {
         let Some(direction) = self.errors[k].position.try_normalize() else {
             return false;
         };
@@ -114,8 +114,9 @@ impl Solver {
     }
 
     /// The joint that a pole on `elbow` swivels for effector `k`: the joint `elbow`
-    /// hangs under (the shoulder, the hip), as [`Method::TwoBone`] takes it for the
-    /// limb's upper joint, if it moves effector `k` only. When that one cannot swivel,
+    /// hangs under (the shoulder, the hip), as
+    /// [`Method::TwoBone`](crate::Method::TwoBone) takes it for the limb's upper joint,
+    /// if it moves effector `k` only. When that one cannot swivel,
     /// the nearest joint above it that can and moves effector `k` only. A joint can
     /// swivel when it may turn (its stiffness is below 1: not a twist bone held still)
     /// and, with `free`, turns about any axis (not a hinge, which turns about its own
@@ -197,20 +198,14 @@ impl Solver {
 }
 
 /// Whether `joint` may turn (see [`Solver::limb_root`]) and, with `free`, about any axis.
-pub(super) fn swivels(joint: &Joint, free: bool) -> bool {
+fn swivels(joint: &Joint, free: bool) -> bool {
     joint.mobility() > 0.0 && !(free && matches!(joint.model, JointModel::Hinge { .. }))
 }
 
 /// Turns joint `j` by `angle` about the world `axis` (a hinge about its own axis, in
 /// the sense closest to it), given its parent frame's `linear` part; a turn its limits
 /// forbid is tried the other way. Returns whether the joint moved.
-pub(super) fn bend(
-    skeleton: &mut Skeleton,
-    j: usize,
-    linear: &glam::Mat3A,
-    axis: Vec3A,
-    angle: f32,
-) -> bool {
+fn bend(skeleton: &mut Skeleton, j: usize, linear: &glam::Mat3A, axis: Vec3A, angle: f32) -> bool {
     let joint = &skeleton.joints[j];
     if joint.mobility() <= 0.0 {
         return false;

@@ -81,9 +81,10 @@ impl Solver {
         }
     }
 
-    /// Finds every effector's two-bone limb (see [`Method::TwoBone`]; with `same_shape`,
-    /// those found for this shape before, checked against the goals and the values) and
-    /// holds every other joint out of the Jacobian.
+    /// Finds every effector's two-bone limb (see
+    /// [`Method::TwoBone`](crate::Method::TwoBone); with `same_shape`, those found for
+    /// this shape before, checked against the goals and the values) and holds every other
+    /// joint out of the Jacobian.
     pub(super) fn find_limbs(
         &mut self,
         skeleton: &Skeleton,
