@@ -832,10 +832,9 @@ impl Solver {
     /// `check_values` every joint's and effector's values are checked (see
     /// [`Joint::values_pass`](crate::skeleton::Joint::values_pass)), and each joint's
     /// rotation is noted (to reset to, and to blend over) and its frame (see
-    /// [`Pose::prepare`]). Then the goals are
-    /// checked, and only then (the skeleton untouched on any error) a pose outside the
-    /// limits (animation, or limits just added) is brought inside them. Returns whether
-    /// any joint has limits.
+    /// [`Pose::prepare`]). Then the goals are checked, and only then (the skeleton
+    /// untouched on any error) a pose outside the limits (animation, or limits just
+    /// added) is brought inside them. Returns whether any joint has limits.
     fn take_in(
         &mut self,
         skeleton: &mut Skeleton,
