@@ -399,7 +399,18 @@ fn soles_with_turned(
     let mut solves = standing.legs.to_vec();
     let mut turn = None;
     if let Some((name, below, axis, angle)) = turned {
-        let (joint, effector) = (standing.joint(name), standing.joint(below));
+        let effector = standing.joint(below);
+        let joint = match name {
+            // A bone put in between the robot and the pelvis (an ancestor of the pelvis).
+            "Base" => {
+                let robot = standing.robot;
+                let world = standing.app.world_mut();
+                let base = world.spawn((Transform::default(), ChildOf(robot))).id();
+                world.entity_mut(effector).insert(ChildOf(base));
+                base
+            }
+            name => standing.joint(name),
+        };
         let world = standing.app.world_mut();
         let local = *world.get::<Transform>(joint).unwrap();
         let offset = world.get::<Transform>(effector).unwrap().translation;
@@ -435,8 +446,9 @@ fn soles_with_turned(
 
 #[test]
 fn a_joint_another_solve_turns_leaves_the_feet_where_the_animation_puts_them() {
-    // The hips swayed 5 degrees (the right thigh down) on a step, and the pelvis (the
-    // grounding's own joint) leaning 5 degrees forward on flat ground: each turned by a
+    // The hips swayed 5 degrees (the right thigh down) on a step, the pelvis (the
+    // grounding's own joint) leaning 5 degrees forward on flat ground, and a bone above
+    // the pelvis leaning everything back (flat ground too): each turned by a
     // solve other than the legs'. The feet stay where they stand without the turn (the
     // grounding reads the input pose, not last frame's result).
     let step = Terrain::Step {
@@ -451,7 +463,11 @@ fn a_joint_another_solve_turns_leaves_the_feet_where_the_animation_puts_them() {
     for (terrain, turned) in [
         (step, ("Hip", "Right_Thigh_Joint_01", Vec3::Z, angle)),
         (flat, ("Root", "Ribs", Vec3::X, angle)),
+        // A bone above the pelvis, at the robot's origin, leaning the whole body 3
+        // degrees back: the feet stay, the legs bend.
+        (flat, ("Base", "Root", Vec3::X, -3f32.to_radians())),
     ] {
+        let angle = turned.3.abs();
         let (plain, _) = soles_with_turned(terrain, None);
         let (soles, turn) = soles_with_turned(terrain, Some(turned));
         assert!(
