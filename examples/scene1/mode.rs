@@ -55,21 +55,26 @@ impl Default for DemoMode {
 
 /// Makes the scene follow [`DemoMode`]: each switch that changed since the last run is
 /// applied once, so what the window or the inspector edits on the components stays (the
-/// joint model after the orientation goal chose ball joints, say).
+/// joint model after the orientation goal chose ball joints, say). The two-bone method
+/// takes no orientation goal (it would make every solve invalid): with it, that switch
+/// goes off, whoever set it.
 pub fn apply_mode(
-    mode: Res<DemoMode>,
+    mut mode: ResMut<DemoMode>,
     mut applied: Local<DemoMode>,
     mut goals: GoalSwitches,
     mut hands: HandSwitches,
     mut arms: Query<&mut IkChain, With<IkArm>>,
 ) {
+    let Ok(mut chain) = arms.single_mut() else {
+        return;
+    };
+    if mode.orientation && matches!(chain.settings.method, IkMethod::TwoBone { .. }) {
+        mode.orientation = false;
+    }
     let (new, old) = (*mode, *applied);
     if new == old {
         return;
     }
-    let Ok(mut chain) = arms.single_mut() else {
-        return;
-    };
     if new.limits != old.limits {
         goals.set_limits(new.limits);
     }

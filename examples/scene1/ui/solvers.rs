@@ -52,12 +52,9 @@ impl Solvers<'_, '_> {
 
         let mut settings = chain.settings;
         method::section(ui, &mut state.methods, &mut settings);
-        // The closed form takes position goals only: choosing it ends the orientation
-        // goal (which would make every solve invalid), and its switch stays off.
+        // The closed form takes position goals only: its orientation switch is greyed
+        // (and off: see `mode::apply_mode`).
         let two_bone = matches!(settings.method, IkMethod::TwoBone { .. });
-        if two_bone {
-            mode.orientation = false;
-        }
         // "IK enabled" is the tree's while both hands are on.
         let (solver, mut enabled) = match &tree {
             Some((entity, tree, ..)) => (*entity, tree.settings.enabled),
