@@ -332,9 +332,12 @@ pub(crate) fn ground_feet<C: GroundCast>(
             hierarchy: &hierarchy,
             caches: &caches,
         };
-        let parent_world = parent
-            .and_then(|parent| input.world(parent))
-            .unwrap_or(Affine3A::IDENTITY);
+        // The parent's world transform in the input pose (to find the feet) and as it
+        // is now (to drop the pelvis in: a solve that turns it goes on from there, so the
+        // frame is most likely rendered so).
+        let (parent_world, parent_now) = parent
+            .and_then(|parent| input.worlds(parent))
+            .unwrap_or((Affine3A::IDENTITY, Affine3A::IDENTITY));
         let pelvis_rotation = input
             .local(grounding.pelvis)
             .map_or(pelvis.rotation, |(_, rotation, _)| rotation);
@@ -440,11 +443,6 @@ pub(crate) fn ground_feet<C: GroundCast>(
             foot.grounded = footing.ground.is_some();
         }
 
-        // The drop in the pelvis's parent frame as it is now (and will most likely be
-        // rendered: a solve that turns it goes on from its last result).
-        let parent_now = parent
-            .and_then(|parent| hierarchy.world(parent))
-            .unwrap_or(Affine3A::IDENTITY);
         let pelvis_translation = state.pelvis_input
             + parent_now
                 .matrix3
@@ -538,6 +536,19 @@ impl InputPose<'_, '_, '_, '_> {
         fallback: Option<&IkCache>,
     ) -> Option<(Affine3A, Quat, Option<Entity>)> {
         let (transform, parent, owner) = self.hierarchy.local_driven(entity)?;
+        let (local, rotation) = self.input_of(entity, transform, owner, fallback);
+        Some((local, rotation, parent))
+    }
+
+    /// The input local transform (and rotation) of `entity`, which holds `transform` and
+    /// is turned by `owner`'s solve, if any (else `fallback`'s stored input counts).
+    fn input_of(
+        &self,
+        entity: Entity,
+        transform: &Transform,
+        owner: Option<Entity>,
+        fallback: Option<&IkCache>,
+    ) -> (Affine3A, Quat) {
         let cache = owner.and_then(|owner| self.caches.get(owner).ok());
         let (rotation, translation) = match cache.or(fallback) {
             Some(cache) => (
@@ -548,22 +559,26 @@ impl InputPose<'_, '_, '_, '_> {
         };
         let local =
             Affine3A::from_scale_rotation_translation(transform.scale, rotation, translation);
-        Some((local, rotation, parent))
+        (local, rotation)
     }
 
-    /// `entity`'s world transform in the input pose (see [`IkHierarchy::world`]).
-    fn world(&self, entity: Entity) -> Option<Affine3A> {
-        let (mut world, _, mut parent) = self.local(entity)?;
-        for _ in 0..MAX_DEPTH {
-            let Some(above) = parent else {
-                return Some(world);
+    /// `entity`'s world transform in the input pose and as it is now (see
+    /// [`IkHierarchy::world`]), in one walk.
+    fn worlds(&self, entity: Entity) -> Option<(Affine3A, Affine3A)> {
+        let mut worlds = (Affine3A::IDENTITY, Affine3A::IDENTITY);
+        let mut current = Some(entity);
+        for depth in 0..MAX_DEPTH {
+            let Some(at) = current else {
+                return Some(worlds);
             };
-            let Some((local, _, next)) = self.local(above) else {
-                // The parent has no Transform: Bevy's propagation stops there too.
-                return Some(world);
+            let Some((transform, parent, owner)) = self.hierarchy.local_driven(at) else {
+                // Without a Transform: none (the entity), or Bevy's propagation stops
+                // there too (a parent).
+                return (depth > 0).then_some(worlds);
             };
-            world = local * world;
-            parent = next;
+            let (input, _) = self.input_of(at, transform, owner, None);
+            worlds = (input * worlds.0, transform.compute_affine() * worlds.1);
+            current = parent;
         }
         None
     }
