@@ -12,15 +12,16 @@
 //! ```
 //!
 //! Flags: `--method NAME` starts with another method (`transpose`, `adaptive-transpose`,
-//! `pinv`, `dls`, `sdls`, `lm`, the default, or `two-bone`); `--draw-all` with every debug drawing
-//! on; `--goals` with joint limits, the orientation goal (not with `two-bone`) and the elbow pole on;
-//! `--both-hands` with the left hand reaching for the blue sphere too; `--look` with the
-//! head looking at the white sphere; `--terrain` with the steps and the slope shown, the
-//! feet planted on them and the arrow keys walking the robot. `--smoke-test PATH` runs a scripted session (the
-//! sphere moves along a path, with `--both-hands` the blue one too; FK angles are typed
-//! and Rotate is pressed; the wheel is turned beside and over the Kinematics window; the
-//! sphere is dragged with the gizmo), checks the result, saves a screenshot to PATH and
-//! exits; `tests/demo.rs` runs it in CI.
+//! `pinv`, `dls`, `sdls`, `lm`, the default, or `two-bone`); `--draw-all` with every
+//! debug drawing on; `--goals` with joint limits, the orientation goal (not with
+//! `two-bone`) and the elbow pole on; `--both-hands` with the left hand reaching for the
+//! blue sphere too; `--look` with the head looking at the white sphere; `--terrain` with
+//! the steps and the slope shown, the feet planted on them and the arrow keys walking the
+//! robot. `--smoke-test PATH` runs a scripted session (the sphere moves along a path,
+//! with `--both-hands` the blue one too; FK angles are typed and Rotate is pressed; the
+//! wheel is turned beside and over the Kinematics window; the sphere is dragged with the
+//! gizmo), checks the result, saves a screenshot to PATH and exits; `tests/demo.rs` runs
+//! it in CI.
 //!
 //! The Kinematics window's "Both hands" switch gives the left hand its own target: both
 //! arms are then solved together by one `IkTree`, sharing the ribs when they lean. Its
