@@ -286,9 +286,9 @@ pub(crate) fn ground_feet<C: GroundCast>(
     for (character, mut grounding) in &mut groundings {
         let grounding = grounding.bypass_change_detection();
         let hierarchy = transforms.p0();
-        let Some((pelvis, parent)) = hierarchy
-            .local(grounding.pelvis)
-            .map(|(transform, parent)| (*transform, parent))
+        let Some((pelvis, parent, pelvis_driver)) = hierarchy
+            .local_driven(grounding.pelvis)
+            .map(|(transform, parent, driver)| (*transform, parent, driver))
         else {
             report(grounding, character, "the pelvis has no Transform");
             continue;
@@ -338,9 +338,7 @@ pub(crate) fn ground_feet<C: GroundCast>(
         let (parent_world, parent_now) = parent
             .and_then(|parent| input.worlds(parent))
             .unwrap_or((Affine3A::IDENTITY, Affine3A::IDENTITY));
-        let pelvis_rotation = input
-            .local(grounding.pelvis)
-            .map_or(pelvis.rotation, |(_, rotation, _)| rotation);
+        let (_, pelvis_rotation) = input.input_of(grounding.pelvis, &pelvis, pelvis_driver, None);
         let pelvis_world = parent_world
             * Affine3A::from_scale_rotation_translation(
                 pelvis.scale,
@@ -523,13 +521,9 @@ struct InputPose<'a, 'w, 's, 'q> {
 }
 
 impl InputPose<'_, '_, '_, '_> {
-    /// `entity`'s local transform in the input pose, its rotation there and its parent.
-    fn local(&self, entity: Entity) -> Option<(Affine3A, Quat, Option<Entity>)> {
-        self.local_or(entity, None)
-    }
-
-    /// [`InputPose::local`], with the input stored in `fallback` for a joint no solve
-    /// turns now (its solve switched off, say, after writing it).
+    /// `entity`'s local transform in the input pose, its rotation there and its parent,
+    /// with the input stored in `fallback` for a joint no solve turns now (its solve
+    /// switched off, say, after writing it).
     fn local_or(
         &self,
         entity: Entity,
