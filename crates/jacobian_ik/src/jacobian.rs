@@ -142,6 +142,9 @@ pub(crate) struct Moving {
     pub column: usize,
     /// Its number of columns (degrees of freedom).
     pub dofs: usize,
+    /// A hinge's unit axis in the joint's frame (zero for other models): the axis is
+    /// part of the layout's shape, so it is normalised once, not every iteration.
+    pub hinge: Vec3A,
 }
 
 /// One active effector's block of rows.
@@ -206,6 +209,10 @@ impl Layout {
                     joint: j,
                     column: self.column_joint.len(),
                     dofs,
+                    hinge: match joint.model {
+                        JointModel::Hinge { axis } => Vec3A::from(axis).normalize(),
+                        _ => Vec3A::ZERO,
+                    },
                 });
                 self.column_joint.extend(core::iter::repeat_n(j, dofs));
             }
@@ -286,9 +293,8 @@ impl Jacobian {
                     axes[0] = self.adaptive_axis(layout, goals, aim, linear, j);
                 }
                 JointModel::Ball => axes = [Vec3A::X, Vec3A::Y, Vec3A::Z],
-                JointModel::Hinge { axis } => {
-                    axes[0] = (joint.rotation * Vec3A::from(axis)).normalize();
-                }
+                // (A unit rotation of a unit axis: unit to rounding.)
+                JointModel::Hinge { .. } => axes[0] = joint.rotation * moving.hinge,
             }
             // A stiff joint's columns are scaled by its mobility (weighted least
             // squares; its turn is scaled again in the step).
