@@ -217,3 +217,47 @@ fn a_disabled_chain_lets_its_joints_go_to_the_one_that_takes_over() {
     ));
     assert_eq!(state(&app, tree), IkState::Converged);
 }
+
+#[test]
+fn an_edited_chain_marks_the_joints_it_now_turns_and_no_others() {
+    // The marks follow the joint list: one more ancestor is marked, one less is let go.
+    let mut app = common::app();
+    let world = app.world_mut();
+    let (_, skeleton) = spawn_robot(world, Transform::default());
+    let target = world.spawn(Transform::from_xyz(-0.42, 1.12, 0.28)).id();
+    let chain = world.spawn(skeleton.right_arm_chain(target)).id();
+    let names = [
+        "Right_Shoulder_Joint_01",
+        "Right_Upper_Arm_Joint_01",
+        "Right_Forearm_Joint_01",
+        "Right_Wrist_Joint_01",
+    ];
+    let joints = names.map(|name| skeleton.joint(name).unwrap());
+    let marked = |app: &App| {
+        joints.map(|joint| app.world().get::<IkDriven>(joint).map(IkDriven::owner) == Some(chain))
+    };
+    for _ in 0..3 {
+        app.update();
+    }
+    assert_eq!(marked(&app), [false, true, true, true]);
+    for (ancestors, expected) in [
+        (3, [true, true, true, true]),
+        (1, [false, false, true, true]),
+        (2, [false, true, true, true]),
+    ] {
+        app.world_mut()
+            .get_mut::<IkChain>(chain)
+            .unwrap()
+            .effector
+            .joints = IkJoints::TipAndAncestors {
+            tip: joints[3],
+            ancestors,
+        };
+        for _ in 0..2 {
+            app.update();
+        }
+        assert_eq!(marked(&app), expected, "{ancestors} ancestors");
+        let status = app.world().get::<IkStatus>(chain).unwrap();
+        assert!(!matches!(status.state, IkState::Invalid(_)), "{status:?}");
+    }
+}
