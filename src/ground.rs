@@ -240,11 +240,9 @@ struct GroundCaster(&'static str);
 impl<C: GroundCast> Plugin for IkGroundingPlugin<C> {
     fn build(&self, app: &mut App) {
         let caster = core::any::type_name::<C>();
-        if let Some(GroundCaster(first)) = app.world().get_resource::<GroundCaster>() {
-            error!(
-                "IkGroundingPlugin::<{caster}> is not added: IkGroundingPlugin::<{first}> \
-                 grounds every IkGrounding already (one caster for all of them)"
-            );
+        if app.world().contains_resource::<GroundCaster>() {
+            // Said in `finish`: a plugin added before Bevy's `LogPlugin` would log to
+            // no one here.
             return;
         }
         app.insert_resource(GroundCaster(caster))
@@ -256,6 +254,18 @@ impl<C: GroundCast> Plugin for IkGroundingPlugin<C> {
                     .in_set(KinematicsSystems::Prepare)
                     .after(crate::named::resolve_by_name),
             );
+    }
+
+    fn finish(&self, app: &mut App) {
+        let caster = core::any::type_name::<C>();
+        if let Some(GroundCaster(first)) = app.world().get_resource::<GroundCaster>()
+            && *first != caster
+        {
+            error!(
+                "IkGroundingPlugin::<{caster}> is not added: IkGroundingPlugin::<{first}> \
+                 grounds every IkGrounding already (one caster for all of them)"
+            );
+        }
     }
 }
 

@@ -448,7 +448,7 @@ fn the_wrists_twist_is_spread_over_the_forearm_and_the_hand_stays_on_target() {
     assert!((forearm - 0.5 * total).abs() < 1e-3, "{forearm} of {total}");
     // Frame after frame, nothing builds up.
     for pose in &poses {
-        assert!(pose.angle_between(poses[0]) < 1e-5);
+        assert!(common::turn_between(*pose, poses[0]) < 1e-5);
     }
     // Without the spread, the wrist carries the twist alone: the test above could fail.
     let ((forearm, wrist), status, _, _) = twisted_reach(false);
@@ -927,7 +927,7 @@ fn a_pole_on_each_elbow_gives_the_both_hands_tree_its_arms_as_two_bone_limbs() {
     let now = rotations(&scene);
     // The clavicles, the ribs and the wrists hold; the upper arms and forearms moved.
     for i in [0, 1, 2, 7, 8] {
-        assert!(now[i].angle_between(rest[i]) < 1e-6, "joint {i}");
+        assert!(common::turn_between(now[i], rest[i]) < 1e-6, "joint {i}");
     }
     for i in 3..7 {
         assert!(now[i].angle_between(rest[i]) > 1e-2, "joint {i}");

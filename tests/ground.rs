@@ -267,7 +267,7 @@ fn feet_on_a_slope_turn_to_its_normal_and_stand_still() {
         for (a, b) in before.iter().zip(&now) {
             assert!(
                 a.translation.distance(b.translation) < 1e-6
-                    && a.rotation.angle_between(b.rotation) < 1e-5,
+                    && common::turn_between(a.rotation, b.rotation) < 1e-5,
                 "frame {frame}: {a:?} became {b:?}"
             );
         }
@@ -325,7 +325,7 @@ fn feet_over_nothing_follow_the_animation_and_the_pelvis_stays() {
     assert!(root.distance(root_rest(&standing)) < 1e-6);
     let now = leg_rotations(&standing);
     for (a, b) in rest.iter().zip(&now) {
-        assert!(a.angle_between(*b) < 1e-3, "{a:?} became {b:?}");
+        assert!(common::turn_between(*a, *b) < 1e-3, "{a:?} became {b:?}");
     }
 }
 
@@ -529,6 +529,69 @@ fn a_second_grounding_plugin_adds_nothing() {
     standing.run(30);
     assert_eq!(standing.app.world().resource::<Casts>().0, 0);
     assert!((standing.grounding().pelvis_offset() + 0.08).abs() < 1e-5);
+}
+
+/// How many errors said that `IkGroundingPlugin::<TestGround>` was refused.
+static TEST_GROUND_REFUSED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// A log layer that counts them.
+struct Refusals;
+
+impl<S: bevy::log::tracing::Subscriber> bevy::log::tracing_subscriber::Layer<S> for Refusals {
+    fn on_event(
+        &self,
+        event: &bevy::log::tracing::Event<'_>,
+        _: bevy::log::tracing_subscriber::layer::Context<'_, S>,
+    ) {
+        struct Message(String);
+        impl bevy::log::tracing::field::Visit for Message {
+            fn record_debug(
+                &mut self,
+                field: &bevy::log::tracing::field::Field,
+                value: &dyn std::fmt::Debug,
+            ) {
+                if field.name() == "message" {
+                    self.0 = format!("{value:?}");
+                }
+            }
+        }
+        let mut message = Message(String::new());
+        event.record(&mut message);
+        if *event.metadata().level() == bevy::log::Level::ERROR
+            && message
+                .0
+                .split_once(" is not added")
+                .is_some_and(|(refused, _)| refused.contains("TestGround"))
+        {
+            TEST_GROUND_REFUSED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+}
+
+#[test]
+fn a_refused_grounding_plugin_says_so_when_added_before_the_log() {
+    // Both grounding plugins before Bevy's LogPlugin (as `DefaultPlugins` may come
+    // after them): the refusal is logged once the log is there.
+    let mut app = common::app();
+    app.init_resource::<Casts>()
+        .insert_resource(Terrain::Step {
+            right: 0.0,
+            left: 0.0,
+        })
+        .add_plugins((
+            IkGroundingPlugin::<CountingGround>::default(),
+            IkGroundingPlugin::<TestGround>::default(),
+            bevy::log::LogPlugin {
+                custom_layer: |_| Some(Box::new(Refusals)),
+                ..default()
+            },
+        ));
+    app.finish();
+    app.update();
+    assert_eq!(
+        TEST_GROUND_REFUSED.load(std::sync::atomic::Ordering::Relaxed),
+        1
+    );
 }
 
 #[cfg(feature = "mesh-ground")]

@@ -370,7 +370,7 @@ fn a_weightless_effector_with_an_orientation_goal_is_out_of_the_solve() {
         let joint = scene.joint(name);
         let rotation = scene.app.world().get::<Transform>(joint).unwrap().rotation;
         assert!(
-            rotation.angle_between(Quat::IDENTITY) < 1e-6,
+            common::turn_between(rotation, Quat::IDENTITY) < 1e-6,
             "{name}: {rotation}"
         );
     }

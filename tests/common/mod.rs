@@ -195,3 +195,12 @@ pub fn forearm_and_wrist_twist(world: &World, forearm: Entity, wrist: Entity) ->
         twist(wrist_local.rotation),
     )
 }
+
+/// The angle (radians) of the turn from `b` to `a`, exact near 0: `Quat::angle_between`
+/// takes the `acos` of the dot product, which for a rotation whose length rounds a unit
+/// in the last place off 1 is some 5e-4 for the rotation against itself (or NaN above 1).
+#[allow(dead_code)]
+pub fn turn_between(a: Quat, b: Quat) -> f32 {
+    let turn = a * b.conjugate();
+    2.0 * turn.xyz().length().atan2(turn.w.abs())
+}
