@@ -495,45 +495,52 @@ impl<'a, R: Dim> Columns<'a, R> {
 }
 
 /// Solves `G x = b` in place for a symmetric positive definite `G` (`rows` by `rows`,
-/// column-major; its lower triangle is overwritten by the Cholesky factor `L`), `b`
-/// becoming `x`. `false` when `G` is not positive definite.
+/// column-major; its lower triangle is overwritten by the factors of `G = L D L^T`, `L`
+/// unit lower triangular below the diagonal and `D` on it), `b` becoming `x`. `false`
+/// when `G` is not positive definite. `L D L^T` rather than Cholesky's `L L^T`: no
+/// square roots, and one division per pivot, so the small systems of a step (three or
+/// six rows) do not wait on a chain of square roots and divisions.
 #[inline]
 fn cholesky_solve<R: Dim>(rows: R, g: &mut [f64], b: &mut [f64]) -> bool {
     let n = rows.value();
-    // L[i][j] (i >= j) lives at g[j * n + i].
+    // L[i][j] (i > j) lives at g[j * n + i], D[j] at g[j * n + j].
     for j in 0..n {
         let mut d = g[j * n + j];
         for k in 0..j {
-            d -= g[k * n + j] * g[k * n + j];
+            let l = g[k * n + j];
+            d -= l * l * g[k * n + k];
         }
         // Not positive, or NaN.
         if d.is_nan() || d <= 0.0 {
             return false;
         }
-        let d = d.sqrt();
         g[j * n + j] = d;
+        let rcp = d.recip();
         for i in j + 1..n {
             let mut s = g[j * n + i];
             for k in 0..j {
-                s -= g[k * n + i] * g[k * n + j];
+                s -= g[k * n + i] * g[k * n + j] * g[k * n + k];
             }
-            g[j * n + i] = s / d;
+            g[j * n + i] = s * rcp;
         }
     }
-    // L y = b, then L^T x = y.
+    // L z = b, D y = z, then L^T x = y.
     for i in 0..n {
         let mut s = b[i];
         for k in 0..i {
             s -= g[k * n + i] * b[k];
         }
-        b[i] = s / g[i * n + i];
+        b[i] = s;
+    }
+    for i in 0..n {
+        b[i] /= g[i * n + i];
     }
     for i in (0..n).rev() {
         let mut s = b[i];
         for k in i + 1..n {
             s -= g[i * n + k] * b[k];
         }
-        b[i] = s / g[i * n + i];
+        b[i] = s;
     }
     true
 }
