@@ -46,7 +46,7 @@ pub enum Method {
         threshold: f32,
     },
     /// Damped least squares: `d = J^T (J J^T + lambda^2 I)^-1 e` (Buss 2004, eq. 10),
-    /// solved with a 3x3 Cholesky factorisation.
+    /// solved with a 3x3 `L D L^T` factorisation (Cholesky's without its square roots).
     ///
     /// The damping follows the limb's size: `lambda` is in metres for limbs of
     /// [`DAMPING_REACH`] (the coursework's arm, where the coursework's 0.1 means what it
@@ -426,7 +426,7 @@ impl<'a, R: Dim> Columns<'a, R> {
         g
     }
 
-    /// `delta = J^T (J J^T + damping I)^-1 e`, by Cholesky.
+    /// `delta = J^T (J J^T + damping I)^-1 e`, by `L D L^T`.
     fn damped(&self, e: &VectorView<f64, R>, damping: f64, delta: &mut [f32]) -> bool
     where
         DefaultAllocator: Allocator<R> + Allocator<R, R>,
@@ -498,8 +498,9 @@ impl<'a, R: Dim> Columns<'a, R> {
 /// column-major; its lower triangle is overwritten by the factors of `G = L D L^T`, `L`
 /// unit lower triangular below the diagonal and `D` on it), `b` becoming `x`. `false`
 /// when `G` is not positive definite. `L D L^T` rather than Cholesky's `L L^T`: no
-/// square roots, and one division per pivot, so the small systems of a step (three or
-/// six rows) do not wait on a chain of square roots and divisions.
+/// square roots, and the triangular solves only multiply (the divisions by `D` are
+/// independent of each other), so the small systems of a step (three or six rows) do
+/// not wait on a chain of square roots and divisions.
 #[inline]
 fn cholesky_solve<R: Dim>(rows: R, g: &mut [f64], b: &mut [f64]) -> bool {
     let n = rows.value();
