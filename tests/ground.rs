@@ -531,6 +531,52 @@ fn a_second_grounding_plugin_adds_nothing() {
     assert!((standing.grounding().pelvis_offset() + 0.08).abs() < 1e-5);
 }
 
+#[test]
+fn a_leg_switched_off_after_its_solve_is_grounded_from_its_stored_input() {
+    // The left leg's chain switched off once it stands on its step: its joints keep the
+    // bend it wrote (nothing else writes them), and no solve marks them any more. The
+    // grounding still finds that foot where the animation (the rest pose) puts it, from
+    // the leg's stored input, not from the bend: its target stays where it was.
+    let terrain = Terrain::Step {
+        right: -0.08,
+        left: 0.03,
+    };
+    let mut standing = standing(terrain, |_| {});
+    standing.run(90);
+    let target = standing.grounding().feet[1].target;
+    let transform = |standing: &Standing| *standing.app.world().get::<Transform>(target).unwrap();
+    let before = transform(&standing);
+    let offset = standing.grounding().pelvis_offset();
+    let knee = standing.joint("Left_Knee_Joint_01");
+    let bent = standing
+        .app
+        .world()
+        .get::<Transform>(knee)
+        .unwrap()
+        .rotation;
+    assert!(common::turn_between(bent, Quat::IDENTITY) > 0.1, "{bent}");
+    standing
+        .app
+        .world_mut()
+        .get_mut::<IkChain>(standing.legs[1])
+        .unwrap()
+        .settings
+        .enabled = false;
+    for frame in 0..30 {
+        standing.run(1);
+        let world = standing.app.world();
+        assert!(world.get::<bevy_jacobian_ik::IkDriven>(knee).is_none());
+        assert_eq!(world.get::<Transform>(knee).unwrap().rotation, bent);
+        let now = transform(&standing);
+        assert!(
+            now.translation.distance(before.translation) < 1e-5
+                && common::turn_between(now.rotation, before.rotation) < 1e-5,
+            "frame {frame}: {before:?} became {now:?}"
+        );
+        assert!((standing.grounding().pelvis_offset() - offset).abs() < 1e-6);
+    }
+}
+
 /// How many errors said that `IkGroundingPlugin::<TestGround>` was refused.
 static TEST_GROUND_REFUSED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
