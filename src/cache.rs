@@ -74,10 +74,6 @@ pub struct IkCache {
     pub(crate) depth: usize,
     /// The joints marked [`IkDriven`] by this solve.
     pub(crate) claimed: PerJoint<Entity>,
-    /// Whether `claimed` is `entities`, as the marks were last brought up to date (a
-    /// flag beside the others the hot loops read, so the frame does not compare the two
-    /// lists, one of them seldom read otherwise).
-    pub(crate) claims_current: bool,
     /// Whether the last frame's solve turns its joints (not disabled or invalid): only
     /// then does it keep them marked.
     pub(crate) active: bool,

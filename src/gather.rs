@@ -95,8 +95,6 @@ fn resolve(
     hierarchy: &Hierarchy,
 ) -> Result<(), IkInvalid> {
     cache.resolved = false;
-    // The joints may change: their marks are brought up to date after this frame's solve.
-    cache.claims_current = false;
     // The input pose stored for the joints stays theirs while the joints stay the same
     // (an edit of the weight, say).
     let previous = core::mem::take(&mut cache.entities);

@@ -160,7 +160,7 @@ fn claims_change(cache: &mut IkCache, next: Option<IkStatus>) -> bool {
         && cache.translations.iter().any(|t| t.written != t.input);
     cache.active = active;
     if cache.active {
-        !cache.claims_current
+        cache.claimed != cache.entities
     } else {
         !cache.claimed.is_empty()
     }
@@ -539,7 +539,6 @@ pub(crate) fn claim_ik_joints(
                 } = cache;
                 claimed.extend_from_slice(entities);
             }
-            cache.claims_current = cache.active;
         }
     }
 }

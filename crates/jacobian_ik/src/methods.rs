@@ -438,7 +438,7 @@ impl<'a, R: Dim> Columns<'a, R> {
             g[(i, i)] += damping;
         }
         let mut y = e.clone_owned();
-        if !cholesky_solve(self.rows, g.as_mut_slice(), y.as_mut_slice()) {
+        if !ldl_solve(self.rows, g.as_mut_slice(), y.as_mut_slice()) {
             return false;
         }
         self.transpose_times(&y, delta);
@@ -502,7 +502,7 @@ impl<'a, R: Dim> Columns<'a, R> {
 /// independent of each other), so the small systems of a step (three or six rows) do
 /// not wait on a chain of square roots and divisions.
 #[inline]
-fn cholesky_solve<R: Dim>(rows: R, g: &mut [f64], b: &mut [f64]) -> bool {
+fn ldl_solve<R: Dim>(rows: R, g: &mut [f64], b: &mut [f64]) -> bool {
     let n = rows.value();
     // L[i][j] (i > j) lives at g[j * n + i], D[j] at g[j * n + j].
     for j in 0..n {
