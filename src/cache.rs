@@ -122,7 +122,35 @@ impl IkCache {
     ///
     /// [`IkSettings::weight`]: crate::IkSettings::weight
     pub(crate) fn input_rotation(&self, joint: Entity, held: Quat) -> Quat {
-        match self.entities.iter().position(|entity| *entity == joint) {
+        self.input_rotation_at(self.index_of(joint), held)
+    }
+
+    /// The input rotation and translation of `joint` when it holds `rotation` and
+    /// `translation` (see [`IkCache::input_rotation`]; the translation is the one stored
+    /// for it if a stretch wrote it and it still holds what was written, else
+    /// `translation`), from one search of the joint list.
+    pub(crate) fn input_pose(
+        &self,
+        joint: Entity,
+        rotation: Quat,
+        translation: Vec3,
+    ) -> (Quat, Vec3) {
+        let index = self.index_of(joint);
+        let translation = index
+            .and_then(|index| self.translations.get(index))
+            .filter(|kept| kept.joint == joint && kept.written == translation)
+            .map_or(translation, |kept| kept.input);
+        (self.input_rotation_at(index, rotation), translation)
+    }
+
+    /// Where `joint` is in the joint list.
+    fn index_of(&self, joint: Entity) -> Option<usize> {
+        self.entities.iter().position(|entity| *entity == joint)
+    }
+
+    /// [`IkCache::input_rotation`] for the joint at `index` in the joint list.
+    fn input_rotation_at(&self, index: Option<usize>, held: Quat) -> Quat {
+        match index {
             Some(index) if self.stored && self.written.get(index) == Some(&held) => {
                 self.input[index]
             }
@@ -130,23 +158,12 @@ impl IkCache {
         }
     }
 
-    /// The input translation of `joint` when it holds `held`: the one stored for it if
-    /// a stretch wrote it and it still holds what was written, else `held`.
-    pub(crate) fn input_translation(&self, joint: Entity, held: Vec3) -> Vec3 {
-        self.entities
-            .iter()
-            .position(|entity| *entity == joint)
-            .and_then(|index| self.translations.get(index))
-            .filter(|translations| translations.joint == joint && translations.written == held)
-            .map_or(held, |translations| translations.input)
-    }
-
     /// Notes that `joint`, which held `held`, now holds `rotation` (set by another
     /// system after the write, as the twist distribution does): if `held` is what this
     /// solve wrote, the new value counts as written, so the input pose stays the stored
     /// one.
     pub(crate) fn note_rewrite(&mut self, joint: Entity, held: Quat, rotation: Quat) {
-        if let Some(index) = self.entities.iter().position(|entity| *entity == joint)
+        if let Some(index) = self.index_of(joint)
             && self.stored
             && self.written.get(index) == Some(&held)
         {

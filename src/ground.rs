@@ -555,10 +555,7 @@ impl InputPose<'_, '_, '_, '_> {
     ) -> (Affine3A, Quat) {
         let cache = owner.and_then(|owner| self.caches.get(owner).ok());
         let (rotation, translation) = match cache.or(fallback) {
-            Some(cache) => (
-                cache.input_rotation(entity, transform.rotation),
-                cache.input_translation(entity, transform.translation),
-            ),
+            Some(cache) => cache.input_pose(entity, transform.rotation, transform.translation),
             None => (transform.rotation, transform.translation),
         };
         let local =
