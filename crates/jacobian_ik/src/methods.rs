@@ -59,11 +59,9 @@ pub enum Method {
         lambda: f32,
     },
     /// Levenberg-Marquardt with error-dependent damping (Sugihara 2011):
-    /// damped least squares with `lambda^2 = |e|^2 / 8 + bias^2`, strong far from the
+    /// damped least squares with `lambda^2 = |e|^2 / 2 + bias^2`, strong far from the
     /// target and vanishing near it, so it converges fast even at the edge of reach.
-    /// `bias` follows the limb's size as `lambda` does. (Sugihara's damping is
-    /// `e^T W_E e / 2 + bias^2` for an error weight `W_E` of the user's; here
-    /// `W_E = I / 4`, which converges in fewer iterations than `I` on arms.)
+    /// `bias` follows the limb's size as `lambda` does.
     LevenbergMarquardt {
         /// Damping that remains at zero error, in metres (for limbs shorter than
         /// [`DAMPING_REACH`], in proportion to their reach), in (0, 100].
@@ -340,7 +338,7 @@ impl Method {
                 }
             }
             Method::LevenbergMarquardt { bias } => {
-                let damping = ERROR_DAMPING * e.norm_squared() + f64::from(bias) * f64::from(bias);
+                let damping = 0.5 * e.norm_squared() + f64::from(bias) * f64::from(bias);
                 if !columns.damped(&e, damping, delta) {
                     return false;
                 }
@@ -356,18 +354,6 @@ impl Method {
         delta.iter().fold(true, |ok, d| ok & d.is_finite())
     }
 }
-
-/// The error's share of Levenberg-Marquardt's damping, `lambda^2 = ERROR_DAMPING |e|^2 +
-/// bias^2` (the errors weighted, in metres and radians): Sugihara's `e^T W_E e / 2` with
-/// `W_E = I / 4`. With `W_E = I` (a half here) the first steps towards a target half a
-/// metre away were damped more than they needed. Over 1,000 random reachable targets
-/// from rest, the mean iterations to 1 mm went from 10.1 to 8.0 on Scene1's arm with
-/// adaptive joints, 7.2 to 5.8 with ball joints, 6.9 to 6.0 on a 7-joint hinge arm, and
-/// 5.0 to 4.5 and 4.2 to 3.9 for both hands on the ribs, every target reached either
-/// way. From a tenth to a sixth the counts hardly differ; below, they grow again (too
-/// little damping overshoots and the step is halved: 8.3 at a twentieth on the adaptive
-/// arm, and 14.3 with 3% of the targets missed at none).
-pub(crate) const ERROR_DAMPING: f64 = 0.125;
 
 /// The largest [`Method::TwoBone`] stretch accepted: bones eleven times their length.
 const MAX_STRETCH: f32 = 10.0;

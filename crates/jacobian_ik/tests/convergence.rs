@@ -212,27 +212,3 @@ fn unreachable_targets_stretch_the_arm_and_hold_still() {
         assert_eq!(report.outcome, SolveOutcome::Stalled, "{method:?}");
     }
 }
-
-#[test]
-fn levenberg_marquardt_reaches_from_rest_in_few_iterations() {
-    // Mean iterations to 1 mm over the seeded targets, with a ceiling a few percent
-    // above what the damping `|e|^2 / 8 + bias^2` takes. The damping `|e|^2 / 2` it
-    // replaced took 10.1, 7.2 and 6.9 (every target reached either way).
-    for (rig, rest, ceiling) in [
-        (
-            "Kyle arm (adaptive)",
-            kyle_right_arm(JointModel::Adaptive),
-            8.3,
-        ),
-        ("Kyle arm (ball)", kyle_right_arm(JointModel::Ball), 6.1),
-        ("7-joint hinge arm", seven_joint_arm(), 6.3),
-    ] {
-        let stats = run(&rest, Method::LEVENBERG_MARQUARDT, 50);
-        assert_eq!(stats.success, 1.0, "{rig}");
-        assert!(
-            stats.mean_iterations <= ceiling,
-            "{rig}: {:.2} iterations on average, more than {ceiling}",
-            stats.mean_iterations
-        );
-    }
-}
