@@ -16,8 +16,8 @@ use crate::events::IkStateChanged;
 use crate::fk::{FkController, FkJoint, apply_fk_controllers};
 use crate::named::{IkChainByName, IkNamedEffector, IkNamedLimits, IkTreeByName, resolve_by_name};
 use crate::systems::{
-    IkFrame, announce_state_changes, claim_ik_joints, forget_removed, solve_dependent_ik, solve_ik,
-    state_changed, write_ik,
+    IkFrame, announce_state_changes, claim_ik_joints, forget_removed, has_dependents,
+    has_unclaimed, solve_dependent_ik, solve_ik, state_changed, write_ik,
 };
 use crate::twist::{IkTwist, IkTwistBone, capture_twist_rests, distribute_twist};
 
@@ -123,14 +123,22 @@ impl Plugin for KinematicsPlugin {
         app.add_systems(
             self.schedule,
             (
-                (apply_fk_controllers, resolve_by_name)
+                // Each system that has nothing to do in most frames runs only when it
+                // has: a system the executor skips costs no task (and no allocation).
+                (
+                    apply_fk_controllers.run_if(any_with_component::<FkController>),
+                    resolve_by_name.run_if(
+                        any_with_component::<IkChainByName>
+                            .or(any_with_component::<IkTreeByName>),
+                    ),
+                )
                     .chain()
                     .in_set(KinematicsSystems::Prepare),
                 solve_ik.in_set(KinematicsSystems::Solve),
                 (
                     write_ik,
-                    solve_dependent_ik,
-                    claim_ik_joints,
+                    solve_dependent_ik.run_if(has_dependents),
+                    claim_ik_joints.run_if(has_unclaimed),
                     // After the claims, so a solve's first frame is told of the split.
                     distribute_twist.run_if(any_with_component::<IkTwist>),
                     announce_state_changes.run_if(state_changed),

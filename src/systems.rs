@@ -51,6 +51,13 @@ type Writes<'w, 's> = ParamSet<
     ),
 >;
 
+/// Fewer solves than this are solved on the system's thread: waking the compute pool's
+/// threads for their tasks costs more than a few dozen solves.
+const PARALLEL_SOLVES: usize = 64;
+
+/// Fewer joints than this are written on the system's thread (see [`PARALLEL_SOLVES`]).
+const PARALLEL_JOINTS: usize = 256;
+
 /// What the parallel solve leaves for the systems after it.
 #[derive(Resource, Default)]
 pub(crate) struct IkFrame {
@@ -119,8 +126,9 @@ pub(crate) fn solve_ik(
             lists.scope(|lists| lists.changes.push((entity, before, now)));
         }
     };
-    // `par_iter` needs the compute pool (a headless app may have none).
-    if ComputeTaskPool::try_get().is_some() && solves.iter().len() > 1 {
+    // `par_iter` needs the compute pool (a headless app may have none), and pays for
+    // its tasks only with enough solves to share.
+    if ComputeTaskPool::try_get().is_some() && solves.iter().len() >= PARALLEL_SOLVES {
         solves.par_iter_mut().for_each(solve);
     } else {
         solves.iter_mut().for_each(solve);
@@ -390,7 +398,7 @@ pub(crate) fn write_ik(mut transforms: Writes, caches: Query<&IkCache>, frame: R
         write_joint(cache, driven.index, &mut transform);
     };
     let mut driven = transforms.p0();
-    if ComputeTaskPool::try_get().is_some() && !caches.is_empty() {
+    if ComputeTaskPool::try_get().is_some() && driven.iter().len() >= PARALLEL_JOINTS {
         driven.par_iter_mut().for_each(write);
     } else {
         driven.iter_mut().for_each(write);
@@ -573,6 +581,16 @@ pub(crate) fn forget_removed<C: Component>(
         }
     }
     commands.entity(entity).try_remove::<(IkStatus, IkCache)>();
+}
+
+/// Whether a solve read a joint another one turns this frame (see [`solve_dependent_ik`]).
+pub(crate) fn has_dependents(frame: Res<IkFrame>) -> bool {
+    !frame.dependents.is_empty()
+}
+
+/// Whether a solve's joints are not the ones marked for it (see [`claim_ik_joints`]).
+pub(crate) fn has_unclaimed(frame: Res<IkFrame>) -> bool {
+    !frame.unclaimed.is_empty()
 }
 
 /// Whether a solve's state changed this frame.

@@ -1,5 +1,5 @@
-//! What the plugin's IK systems allocate per frame once warmed up: chains chasing targets
-//! that move every frame, and FK controllers applied every frame, run by
+//! What the plugin's IK systems allocate per frame once warmed up: chains and trees
+//! chasing targets that move every frame, and FK controllers applied every frame, run by
 //! `KinematicsPlugin` in an app with `MinimalPlugins` and `TransformPlugin`. The plugin's
 //! own code allocates nothing; what is counted are the tasks Bevy allocates to run its
 //! systems and their parallel iterations. (Its own test binary: it counts every
@@ -18,6 +18,7 @@ use std::cell::Cell;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
+use bevy::ecs::schedule::ExecutorKind;
 use bevy::prelude::*;
 use bevy::tasks::ComputeTaskPool;
 use bevy::transform::TransformSystems;
@@ -88,9 +89,10 @@ fn task_pools() -> TaskPoolPlugin {
     }
 }
 
-#[test]
-fn steady_state_ik_frames_allocate_only_bevys_tasks() {
-    let mut app = common::app_with(task_pools());
+/// Runs the scene (400 robots with a right-arm chain and a left-arm FK controller, 100
+/// with both hands as a tree) until steady, then counts the allocations of each of 300
+/// IK frames: (count, frames) pairs, fewest first.
+fn allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
     app.add_systems(
         PostUpdate,
         (
@@ -119,11 +121,16 @@ fn steady_state_ik_frames_allocate_only_bevys_tasks() {
         let fk = world.spawn(skeleton.left_arm_controller()).id();
         chains.push((robot, target, fk));
     }
-    assert_eq!(
-        ComputeTaskPool::get().thread_num(),
-        2,
-        "the solve runs on a pool of two threads"
-    );
+    // Trees: both hands on the shared ribs, each hand chasing its own target.
+    let mut trees = Vec::new();
+    for i in 0..100 {
+        let (robot, skeleton) =
+            spawn_robot(world, Transform::from_xyz(i as f32 * 2.0, 0.0, 10.0));
+        let right = world.spawn(Transform::default()).id();
+        let left = world.spawn(Transform::default()).id();
+        world.spawn(skeleton.both_hands_tree(right, left));
+        trees.push((robot, right, left));
+    }
 
     let frame = |app: &mut App, n: u32| {
         let world = app.world_mut();
@@ -140,6 +147,14 @@ fn steady_state_ik_frames_allocate_only_bevys_tasks() {
             let mut controller = world.get_mut::<FkController>(*fk).unwrap();
             controller.joints[1].angles.z = 30.0 * t.sin();
             controller.apply = true;
+        }
+        for (i, (robot, right, left)) in trees.iter().enumerate() {
+            let origin = world.get::<Transform>(*robot).unwrap().translation;
+            let wobble = Vec3::new(0.05 * (t + i as f32).cos(), 0.05 * (1.3 * t).sin(), 0.0);
+            world.get_mut::<Transform>(*right).unwrap().translation =
+                origin + Vec3::new(-0.45, 1.1, 0.25) + wobble;
+            world.get_mut::<Transform>(*left).unwrap().translation =
+                origin + Vec3::new(0.4, 1.2, 0.3) - wobble;
         }
         app.update();
     };
@@ -169,7 +184,14 @@ fn steady_state_ik_frames_allocate_only_bevys_tasks() {
     let mut statuses = world.query::<&IkStatus>();
     let solved: u32 = statuses.iter(world).map(|s| s.iterations).sum();
     assert!(solved > 0, "the chains iterated in the last frame");
-    assert!(statuses.iter(world).all(|s| s.state == IkState::Converged));
+    assert_eq!(
+        statuses
+            .iter(world)
+            .filter(|s| s.state == IkState::Converged)
+            .count(),
+        500,
+        "every chain and tree on target"
+    );
     let mut counts: Vec<(usize, usize)> = Vec::new();
     for n in &per_frame {
         match counts.iter_mut().find(|(count, _)| count == n) {
@@ -179,10 +201,20 @@ fn steady_state_ik_frames_allocate_only_bevys_tasks() {
     }
     counts.sort_unstable();
     println!("allocations per IK frame (count, frames): {counts:?}");
+    counts
+}
+
+#[test]
+fn steady_state_ik_frames_allocate_only_bevys_tasks() {
+    let counts = allocations_per_frame(common::app_with(task_pools()));
+    assert_eq!(
+        ComputeTaskPool::get().thread_num(),
+        2,
+        "the solve runs on a pool of two threads"
+    );
     // Measured 25 to 28 a frame (mostly 26), over four runs of 300 frames (23 to 28 on
-    // an earlier machine): none is the plugin's own (with a compute pool of one thread,
-    // where a query's parallel iteration runs inline, and a single-threaded `PostUpdate`,
-    // the same window allocates nothing at all). Every frame there are
+    // an earlier machine): none is the plugin's own (see the test on one thread below,
+    // where the same window allocates nothing at all). Every frame there are
     // - 7 system tasks of the multi-threaded executor (112 bytes each: the 6 IK systems
     //   after `start_counting` that run every frame, and `stop_counting`; the twist and
     //   the state events' systems run only when there is something to do, and the
@@ -206,6 +238,57 @@ fn steady_state_ik_frames_allocate_only_bevys_tasks() {
         most <= MOST_PER_FRAME,
         "allocations in each of 300 steady-state frames: {counts:?}"
     );
+}
+
+/// The environment variable that makes this binary the one-thread case's child.
+const ONE_THREAD: &str = "IK_ALLOCATIONS_ONE_THREAD";
+
+/// On one thread (a compute pool of one, where a query's parallel iteration runs
+/// inline, and a single-threaded `PostUpdate`) nothing in the IK frame allocates: not
+/// the solve of chains and trees, not the write-back, not the claims or the state
+/// events. Bevy's compute pool is set once a process, so this runs in a child process
+/// of this test binary.
+#[test]
+fn steady_state_ik_frames_allocate_nothing_on_one_thread() {
+    if std::env::var_os(ONE_THREAD).is_none() {
+        // What this thread allocates reading the child's output is not the IK's (the
+        // test beside this one counts every thread but the excluded ones).
+        EXCLUDED.with(|e| e.set(true));
+        let output = std::process::Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "steady_state_ik_frames_allocate_nothing_on_one_thread",
+                "--nocapture",
+                "--test-threads=1",
+            ])
+            .env(ONE_THREAD, "1")
+            .output()
+            .expect("run this test in a child");
+        let stdout = String::from_utf8_lossy(&output.stdout);
+        print!("{stdout}");
+        eprint!("{}", String::from_utf8_lossy(&output.stderr));
+        assert!(output.status.success(), "the one-thread case failed");
+        assert!(
+            stdout.contains("allocations per IK frame"),
+            "the child measured"
+        );
+        return;
+    }
+    let exclude: Arc<dyn Fn() + Send + Sync> = Arc::new(|| EXCLUDED.with(|e| e.set(true)));
+    let mut options = TaskPoolOptions::with_num_threads(1);
+    options.compute.min_threads = 1;
+    options.compute.max_threads = 1;
+    options.io.on_thread_spawn = Some(exclude.clone());
+    options.async_compute.on_thread_spawn = Some(exclude);
+    let mut app = common::app_with(TaskPoolPlugin {
+        task_pool_options: options,
+    });
+    app.edit_schedule(PostUpdate, |schedule| {
+        schedule.set_executor_kind(ExecutorKind::SingleThreaded);
+    });
+    let counts = allocations_per_frame(app);
+    assert_eq!(ComputeTaskPool::get().thread_num(), 1);
+    assert_eq!(counts, vec![(0, 300)], "no allocation in any IK frame");
 }
 
 /// The allocations every steady-state IK frame makes (see the test's last comment).

@@ -3,13 +3,14 @@
 //! ```text
 //! cargo run --release -p ik_bench -- all          # everything, a few minutes
 //! cargo run --release -p ik_bench -- all --smoke  # a few targets and frames (CI)
-//! cargo run --release -p ik_bench -- kernel | convergence | tree | two-bone | peers | scale | scale-trees | frame-MM [--threads N]
+//! cargo run --release -p ik_bench -- kernel | convergence | tree | two-bone | peers | scale | scale-trees | frame-MM | arms | steady [--threads N]
 //! ```
 //!
 //! Timing: every figure is the median of many samples after a warm-up, with the 10th
 //! and 90th percentiles as the spread. Markdown tables go to standard output; `--svg DIR`
 //! also writes the plots.
 
+mod arms;
 mod frame;
 mod harness;
 mod limb;
@@ -71,6 +72,8 @@ fn main() {
         "scale" => scale::run(&options, scale::Kind::Chains),
         "scale-trees" => scale::run(&options, scale::Kind::Trees),
         "peers" => peers::run(&options),
+        "arms" => arms::run(&args),
+        "steady" => steady(&options),
         "frame" => frame::run(&options, 4.5),
         m if m.starts_with("frame-") => match m["frame-".len()..].parse() {
             Ok(millimetres) => frame::run(&options, millimetres),
@@ -89,10 +92,12 @@ fn main() {
             scale::run(&options, scale::Kind::Trees);
             frame::run(&options, 4.5);
             frame::run(&options, 1.5);
+            arms::run(&args);
+            steady(&options);
         }
         other => {
             eprintln!(
-                "unknown mode {other}: kernel, convergence, tree, two-bone, peers, scale, scale-trees, frame-MM or all"
+                "unknown mode {other}: kernel, convergence, tree, two-bone, peers, scale, scale-trees, frame-MM, arms, steady or all"
             );
             std::process::exit(2);
         }
@@ -264,4 +269,69 @@ impl Summary {
             self.p90 * 1e6
         )
     }
+}
+
+/// The solver's share of a frame of the bare arms of `-- arms`: a three-joint arm (upper
+/// arm, forearm, hand; the default joint model) whose target moves 4.5 mm a call, solved
+/// with the default settings from its last pose, the skeleton rebuilt before each call as
+/// the plugin gathers it. Time per solve.
+fn steady(options: &Options) {
+    let bones = [0.3f32, 0.25, 0.08];
+    let build = |rotations: &[Quat; 3]| {
+        let mut chain = Chain::new(
+            Affine3A::from_translation(Vec3::new(3.0, 1.5, 7.0)),
+            Vec3::new(0.0, -bones[2], 0.0),
+        );
+        for (i, rotation) in rotations.iter().enumerate() {
+            let offset = if i == 0 { 0.0 } else { -bones[i - 1] };
+            chain = chain.with_joint(
+                Joint::new(Vec3::new(0.0, offset, 0.0), JointModel::Adaptive)
+                    .with_rotation(*rotation),
+            );
+        }
+        chain.build()
+    };
+    let centre = Vec3::new(3.25, 1.2, 7.15);
+    let target = |call: u32| {
+        let turn = call as f32 * 0.0045 / 0.06;
+        centre + Vec3::new(turn.cos(), turn.sin(), 0.5 * turn.cos()) * 0.06
+    };
+    let settings = SolveSettings::default();
+    let mut solver = Solver::default();
+    let mut rotations = [Quat::IDENTITY; 3];
+    let calls = if options.smoke { 200 } else { 200_000 };
+    let mut iterations = 0u64;
+    let mut times = Vec::with_capacity(calls / 100);
+    let warm = calls / 10;
+    let mut batch = Instant::now();
+    for call in 0..(calls + warm) as u32 {
+        let mut arm = build(&rotations);
+        let report = solver
+            .solve(black_box(&mut arm), &[Goal::position(target(call))], &settings)
+            .unwrap();
+        for (rotation, joint) in rotations.iter_mut().zip(&arm.joints) {
+            *rotation = joint.rotation;
+        }
+        if call as usize >= warm {
+            iterations += u64::from(report.iterations);
+            if (call as usize - warm) % 100 == 99 {
+                times.push(batch.elapsed().as_secs_f64() / 100.0);
+                batch = Instant::now();
+            }
+        } else {
+            batch = Instant::now();
+        }
+    }
+    let summary = summarize(&mut times);
+    println!("## The solver in the bare arms' steady state (`-- steady`)\n");
+    println!(
+        "A three-joint arm (default joint model and settings) whose target moves 4.5 mm a call, solved from its last pose, the skeleton rebuilt each call as the plugin gathers it; {calls} calls in batches of 100.\n"
+    );
+    println!("| time per solve | iterations per solve |");
+    println!("|---|---|");
+    println!(
+        "| {} µs | {:.2} |\n",
+        summary.micros(),
+        iterations as f64 / calls as f64
+    );
 }
