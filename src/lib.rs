@@ -111,7 +111,8 @@ pub use hierarchy::IkHierarchy;
 /// The engine-independent solver this plugin runs.
 pub use jacobian_ik;
 pub use named::{
-    IkChainByName, IkNamedEffector, IkNamedLimits, IkTreeByName, NAME_WAIT_FRAMES, resolve_by_name,
+    IkChainByName, IkNamedEffector, IkNamedLimits, IkTreeByName, NAME_WAIT_FRAMES, ResolveByName,
+    resolve_by_name, waiting_for_names,
 };
 pub use plugin::{KinematicsPlugin, KinematicsSystems};
 pub use twist::{IkTwist, IkTwistBone};

@@ -3,6 +3,7 @@
 
 use bevy_ecs::name::Name;
 use bevy_ecs::prelude::*;
+use bevy_ecs::system::SystemState;
 use bevy_log::warn;
 use bevy_reflect::prelude::*;
 use bevy_transform::components::Transform;
@@ -275,16 +276,24 @@ fn wait(frames_waited: &mut u32, root: Entity, kind: &str, missing: &str) {
     }
 }
 
+/// What [`resolve_by_name`] reads and writes.
+pub type ResolveByName<'w, 's> = (
+    Commands<'w, 's>,
+    Query<'w, 's, (Entity, &'static mut IkChainByName), Without<IkChain>>,
+    Query<'w, 's, (Entity, &'static mut IkTreeByName), Without<IkTree>>,
+    Query<'w, 's, &'static Children>,
+    Query<'w, 's, &'static Name>,
+    Query<'w, 's, &'static Transform>,
+);
+
 /// Inserts the [`IkChain`] of every [`IkChainByName`] and the [`IkTree`] of every
 /// [`IkTreeByName`] whose named entities have appeared, with their limits.
-pub fn resolve_by_name(
-    mut commands: Commands,
-    mut chains: Query<(Entity, &mut IkChainByName), Without<IkChain>>,
-    mut trees: Query<(Entity, &mut IkTreeByName), Without<IkTree>>,
-    children: Query<&'static Children>,
-    names: Query<&'static Name>,
-    transforms: Query<&Transform>,
-) {
+///
+/// Exclusive, so what it inserts is there for this frame's solve without a sync point of
+/// Bevy's; [`KinematicsPlugin`](crate::KinematicsPlugin) runs it only while a rig is
+/// still to be found ([`waiting_for_names`]).
+pub fn resolve_by_name(world: &mut World, state: &mut SystemState<ResolveByName>) {
+    let (mut commands, mut chains, mut trees, children, names, transforms) = state.get_mut(world);
     for (root, mut named) in &mut chains {
         let by_name = Named {
             root,
@@ -332,6 +341,16 @@ pub fn resolve_by_name(
         let frames_waited = &mut named.bypass_change_detection().frames_waited;
         settle(&mut commands, root, found, frames_waited, "IkTreeByName");
     }
+    state.apply(world);
+}
+
+/// Whether an [`IkChainByName`] or an [`IkTreeByName`] is still to be found (the run
+/// condition of [`resolve_by_name`]).
+pub fn waiting_for_names(
+    chains: Query<(), (With<IkChainByName>, Without<IkChain>)>,
+    trees: Query<(), (With<IkTreeByName>, Without<IkTree>)>,
+) -> bool {
+    !chains.is_empty() || !trees.is_empty()
 }
 
 /// Inserts a `found` chain or tree on `root` and its limits on their joints, or counts a

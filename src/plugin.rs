@@ -14,10 +14,12 @@ use crate::components::{
 };
 use crate::events::IkStateChanged;
 use crate::fk::{FkController, FkJoint, apply_fk_controllers};
-use crate::named::{IkChainByName, IkNamedEffector, IkNamedLimits, IkTreeByName, resolve_by_name};
+use crate::named::{
+    IkChainByName, IkNamedEffector, IkNamedLimits, IkTreeByName, resolve_by_name, waiting_for_names,
+};
 use crate::systems::{
     IkFrame, announce_state_changes, claim_ik_joints, forget_removed, has_dependents,
-    has_unclaimed, solve_dependent_ik, solve_ik, state_changed, write_ik,
+    has_unclaimed, solve_dependent_ik, solve_ik, state_changed,
 };
 use crate::twist::{IkTwist, IkTwistBone, capture_twist_rests, distribute_twist};
 
@@ -64,12 +66,13 @@ pub enum KinematicsSystems {
     /// [`IkChainByName`] chains and [`IkTreeByName`] trees are found. Systems that move targets or joints for this
     /// frame's solve go before or in here.
     Prepare,
-    /// Solves every [`IkChain`] and [`IkTree`] from this frame's local transforms.
+    /// Solves every [`IkChain`] and [`IkTree`] from this frame's local transforms, and
+    /// writes the solved rotations to the joints' `Transform`s (but those of the chains
+    /// and trees that read a joint another one turns: they wait for `Write`).
     Solve,
-    /// Writes the solved rotations to the joints' `Transform`s; then solves and writes,
-    /// one after the other, the chains and trees that read a joint another one turns;
-    /// spreads each [`IkTwist`]; then triggers [`IkStateChanged`] for every state that
-    /// changed.
+    /// Solves and writes, one after the other, the chains and trees that read a joint
+    /// another one turns; marks the joints each one turns; spreads each [`IkTwist`];
+    /// then triggers [`IkStateChanged`] for every state that changed.
     Write,
 }
 
@@ -127,16 +130,12 @@ impl Plugin for KinematicsPlugin {
                 // has: a system the executor skips costs no task (and no allocation).
                 (
                     apply_fk_controllers.run_if(any_with_component::<FkController>),
-                    resolve_by_name.run_if(
-                        any_with_component::<IkChainByName>
-                            .or(any_with_component::<IkTreeByName>),
-                    ),
+                    resolve_by_name.run_if(waiting_for_names),
                 )
                     .chain()
                     .in_set(KinematicsSystems::Prepare),
                 solve_ik.in_set(KinematicsSystems::Solve),
                 (
-                    write_ik,
                     solve_dependent_ik.run_if(has_dependents),
                     claim_ik_joints.run_if(has_unclaimed),
                     // After the claims, so a solve's first frame is told of the split.

@@ -1,9 +1,10 @@
 //! The IK systems, for chains and trees alike: solve every independent one from this
-//! frame's poses in parallel on Bevy's compute pool, write their rotations (in parallel,
-//! each joint once), then solve and write the ones that read another's joints, in order,
-//! from the poses just written.
+//! frame's poses in parallel on Bevy's compute pool and write their rotations (in
+//! parallel, each joint once), then solve and write the ones that read another's joints,
+//! in order, from the poses just written.
 
 use bevy_ecs::prelude::*;
+use bevy_ecs::system::SystemState;
 use bevy_log::warn;
 use bevy_tasks::ComputeTaskPool;
 use bevy_transform::components::Transform;
@@ -41,11 +42,13 @@ type SolveItem<'a> = (
     Mut<'a, IkCache>,
 );
 
-/// The joints marked [`IkDriven`], and every transform.
-type Writes<'w, 's> = ParamSet<
+/// The hierarchy the solves read, then the joints marked [`IkDriven`] and every
+/// transform, which the write-back writes.
+type Transforms<'w, 's> = ParamSet<
     'w,
     's,
     (
+        IkHierarchy<'static, 'static>,
         Query<'static, 'static, (Entity, &'static mut Transform, &'static IkDriven)>,
         Query<'static, 'static, &'static mut Transform>,
     ),
@@ -80,13 +83,33 @@ pub(crate) struct Lists {
 
 /// Solves every enabled [`IkChain`] and [`IkTree`] that reads no joint another one turns
 /// into its [`IkCache`], in parallel on Bevy's compute pool when there is one, with one
-/// reusable solver per thread. The others are left to [`solve_dependent_ik`].
+/// reusable solver per thread, then writes their rotations (see [`write_solved`]). The
+/// others are left to [`solve_dependent_ik`]. One system for both: a frame with few
+/// chains pays for one system task, not two.
 pub(crate) fn solve_ik(
     mut solves: Solves,
-    hierarchy: IkHierarchy,
+    mut transforms: Transforms,
     solvers: Local<Parallel<Solver>>,
     mut lists: Local<Parallel<Lists>>,
     mut frame: ResMut<IkFrame>,
+) {
+    solve_parallel(
+        &mut solves,
+        &transforms.p0(),
+        &solvers,
+        &mut lists,
+        &mut frame,
+    );
+    write_solved(&solves, &mut transforms, &frame);
+}
+
+/// The parallel solve of [`solve_ik`].
+fn solve_parallel(
+    solves: &mut Solves,
+    hierarchy: &IkHierarchy,
+    solvers: &Parallel<Solver>,
+    lists: &mut Parallel<Lists>,
+    frame: &mut IkFrame,
 ) {
     let hierarchy = hierarchy.frame();
     let solve = |(entity, chain, tree, mut status, mut cache): SolveItem| {
@@ -133,7 +156,6 @@ pub(crate) fn solve_ik(
     } else {
         solves.iter_mut().for_each(solve);
     }
-    let frame = &mut *frame;
     frame.dependents.clear();
     frame.unclaimed.clear();
     frame.changes.clear();
@@ -387,9 +409,9 @@ fn idle_status(cache: &mut IkCache, solver: &mut Solver) -> Result<IkStatus, IkI
 /// takes its rotation from its solve, in parallel (a joint is written once, by its own
 /// task); joints not marked yet (a solve that just started or changed its joints) are
 /// written after, one solve after the other.
-pub(crate) fn write_ik(mut transforms: Writes, caches: Query<&IkCache>, frame: Res<IkFrame>) {
+fn write_solved(solves: &Solves, transforms: &mut Transforms, frame: &IkFrame) {
     let write = |(entity, mut transform, driven): (Entity, Mut<Transform>, &IkDriven)| {
-        let Ok(cache) = caches.get(driven.owner) else {
+        let Ok((.., cache)) = solves.get(driven.owner) else {
             return;
         };
         if !cache.pending_write || cache.entities.get(driven.index) != Some(&entity) {
@@ -397,15 +419,15 @@ pub(crate) fn write_ik(mut transforms: Writes, caches: Query<&IkCache>, frame: R
         }
         write_joint(cache, driven.index, &mut transform);
     };
-    let mut driven = transforms.p0();
+    let mut driven = transforms.p1();
     if ComputeTaskPool::try_get().is_some() && driven.iter().len() >= PARALLEL_JOINTS {
         driven.par_iter_mut().for_each(write);
     } else {
         driven.iter_mut().for_each(write);
     }
-    let mut transforms = transforms.p1();
+    let mut transforms = transforms.p2();
     for &entity in &frame.unclaimed {
-        if let Ok(cache) = caches.get(entity) {
+        if let Ok((.., cache)) = solves.get(entity) {
             write_cache(cache, &mut transforms);
         }
     }
@@ -502,15 +524,22 @@ pub(crate) fn solve_dependent_ik(
     }
 }
 
+/// What [`claim_ik_joints`] reads and writes.
+type Claims<'w, 's> = (
+    Commands<'w, 's>,
+    ResMut<'w, IkFrame>,
+    Query<'w, 's, &'static mut IkCache>,
+    Query<'w, 's, &'static IkDriven>,
+);
+
 /// Marks the joints of solves that changed them with [`IkDriven`] (and unmarks the ones
 /// they left). A joint another live solve already turns stays with it: the newcomer is
 /// then reported as [`IkInvalid::SharedJoint`].
-pub(crate) fn claim_ik_joints(
-    mut commands: Commands,
-    mut frame: ResMut<IkFrame>,
-    mut caches: Query<&mut IkCache>,
-    drivers: Query<&IkDriven>,
-) {
+///
+/// Exclusive, and run only in a frame with claims to change: its marks are in place for
+/// the systems after it without a sync point of Bevy's, which would cost every frame.
+pub(crate) fn claim_ik_joints(world: &mut World, state: &mut SystemState<Claims>) {
+    let (mut commands, mut frame, mut caches, drivers) = state.get_mut(world);
     for entity in frame.unclaimed.drain(..) {
         let Ok(cache) = caches.get(entity) else {
             continue;
@@ -549,6 +578,7 @@ pub(crate) fn claim_ik_joints(
             }
         }
     }
+    state.apply(world);
 }
 
 /// When a chain or tree goes, so do its status, its cache and its marks on the joints;

@@ -124,8 +124,7 @@ fn allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
     // Trees: both hands on the shared ribs, each hand chasing its own target.
     let mut trees = Vec::new();
     for i in 0..100 {
-        let (robot, skeleton) =
-            spawn_robot(world, Transform::from_xyz(i as f32 * 2.0, 0.0, 10.0));
+        let (robot, skeleton) = spawn_robot(world, Transform::from_xyz(i as f32 * 2.0, 0.0, 10.0));
         let right = world.spawn(Transform::default()).id();
         let left = world.spawn(Transform::default()).id();
         world.spawn(skeleton.both_hands_tree(right, left));

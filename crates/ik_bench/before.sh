@@ -8,6 +8,8 @@
 # then run, alternating, `$BEFORE --threads 2` and `target/release/ik_bench arms --threads 2`.
 # The other commit is checked out as a git worktree (in $BEFORE_DIR, by default under
 # /tmp); its bench gets `arms.rs` as `src/bin/arms.rs`, and `bevy_app` where it lacks it.
+# It builds in a target folder of its own ($BEFORE_TARGET_DIR, by default in the
+# worktree): the first build is a full release build of the bench's dependencies.
 set -euo pipefail
 commit=${1:?usage: before.sh COMMIT}
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -21,6 +23,9 @@ manifest="$dir/crates/ik_bench/Cargo.toml"
 if ! grep -q '^bevy_app' "$manifest"; then
   sed -i '/^\[dependencies\]/a bevy_app = { version = "0.18.1", default-features = false, features = ["std"] }' "$manifest"
 fi
-target=${CARGO_TARGET_DIR:-$dir/target}
+# A target folder of its own: cargo names a workspace's path crates by their place in the
+# workspace, so two checkouts of this workspace would overwrite each other's builds in
+# one folder (and a checkout's sources older than the other's build would pass as built).
+target=${BEFORE_TARGET_DIR:-$dir/target}
 CARGO_TARGET_DIR="$target" cargo build --release --manifest-path "$dir/Cargo.toml" -p ik_bench --bin arms >&2
 echo "$target/release/arms"

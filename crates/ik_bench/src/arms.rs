@@ -10,10 +10,12 @@
 //! - **without**: the same world, nothing turns the arms;
 //! - **turned**: a plain system sets the three joints' rotations every frame.
 //!
-//! The IK time is the median frame with IK minus the median frame without: everything
-//! the plugin costs counts, its systems, their scheduling and the propagation of what
-//! they wrote. The floor is the turned frame minus the frame without: what Bevy's
-//! propagation of three turned joints an arm costs, whoever turns them.
+//! The IK time is the median over the frames of the frame with IK minus the frame
+//! without that ran just after it (a pair shares the machine's state, so this is
+//! steadier than the difference of the medians): everything the plugin costs counts,
+//! its systems, their scheduling and the propagation of what they wrote. The floor is
+//! the same of the turned frame: what Bevy's propagation of three turned joints an arm
+//! costs, whoever turns them.
 //!
 //! The residual is the distance from each fingertip's `GlobalTransform` to its target's
 //! after the frame (what is drawn), over every arm and measured frame.
@@ -197,11 +199,9 @@ pub fn run(args: &[String]) {
         None => vec![1, 100, 1_000, 10_000],
     };
     let Some(threads) = value("--threads").and_then(|t| t.parse::<usize>().ok()) else {
+        println!("## What a game pays: bare three-joint arms in a whole frame (`-- arms`)\n");
         println!(
-            "## What a game pays: bare three-joint arms in a whole frame (`-- arms`)\n"
-        );
-        println!(
-            "N arms, each a root with shoulder, elbow and wrist joints and a fingertip (5 entities), a target of its own moving {} mm a frame inside the reach, and its `IkChain` on an entity of its own; default settings. The apps (with the plugin, without it, with a plain system turning the same joints) run one frame each in turn. IK time: the median frame with the plugin minus the median frame without; floor: the turned frame minus the frame without (the propagation of three turned joints an arm, whoever turns them). Residual: fingertip to target after the frame, over every arm and frame. Frame times are medians (10th-90th percentile).\n",
+            "N arms, each a root with shoulder, elbow and wrist joints and a fingertip (5 entities), a target of its own moving {} mm a frame inside the reach, and its `IkChain` on an entity of its own; default settings. The apps (with the plugin, without it, with a plain system turning the same joints) run one frame each in turn. IK time: the median over the frames of the frame with the plugin minus the frame without just after it; floor: the same of the turned frame (the propagation of three turned joints an arm, whoever turns them). Residual: fingertip to target after the frame, over every arm and frame. Frame times are medians (10th-90th percentile).\n",
             STEP * 1e3
         );
         println!(
@@ -316,7 +316,12 @@ fn spawning(threads: usize, count: usize) {
             .map(|(f, _)| f[..5].iter().copied().fold(0.0, f64::max))
             .collect(),
     );
-    let later = median(rounds.iter().map(|(f, _)| median(f[5..].to_vec())).collect());
+    let later = median(
+        rounds
+            .iter()
+            .map(|(f, _)| median(f[5..].to_vec()))
+            .collect(),
+    );
     let plain = median(rounds.iter().map(|(_, p)| median(p.clone())).collect());
     println!(
         "{SPAWN_ROW}| {threads} | {count} | {:.2} ms | {:.2} ms | {:.3} ms | {:.3} ms |",
@@ -360,7 +365,11 @@ fn measure(threads: usize, count: usize, smoke: bool) {
                 .sum::<u64>();
             let scene = world.resource::<Scene>();
             residuals.extend(scene.arms.iter().map(|arm| {
-                let at = |entity| world.get::<GlobalTransform>(entity).map(GlobalTransform::translation);
+                let at = |entity| {
+                    world
+                        .get::<GlobalTransform>(entity)
+                        .map(GlobalTransform::translation)
+                };
                 match (at(arm.fingertip), at(arm.target)) {
                     (Some(tip), Some(target)) => f64::from(tip.distance(target)),
                     _ => f64::INFINITY,
@@ -368,21 +377,25 @@ fn measure(threads: usize, count: usize, smoke: bool) {
             }));
         }
     }
+    // Frame by frame, the apps ran one after the other: a pair shares the machine's
+    // state (a core's clock, a pool thread asleep or awake), so the median of the
+    // pairs' differences is steadier than the difference of the medians.
+    let paired = |a: &[f64], b: &[f64]| {
+        let mut differences: Vec<f64> = a.iter().zip(b).map(|(a, b)| a - b).collect();
+        spread(&mut differences).0
+    };
+    let ik = paired(&times[0], &times[1]);
+    let floor = paired(&times[2], &times[1]);
     let [with, without, turned] = times.each_mut().map(|t| spread(t));
     let (residual, _, _) = spread(&mut residuals);
     let p95 = residuals[((residuals.len() - 1) as f64 * 0.95).round() as usize];
     let ms = |(median, p10, p90): (f64, f64, f64)| {
-        format!(
-            "{:.3} ms ({:.3}-{:.3})",
-            median * 1e3,
-            p10 * 1e3,
-            p90 * 1e3
-        )
+        format!("{:.3} ms ({:.3}-{:.3})", median * 1e3, p10 * 1e3, p90 * 1e3)
     };
     println!(
         "| {threads} | {count} | {:.4} ms | {:.4} ms | {} | {} | {} | {:.2} | {:.3} mm | {:.3} mm |",
-        (with.0 - without.0) * 1e3,
-        (turned.0 - without.0) * 1e3,
+        ik * 1e3,
+        floor * 1e3,
         ms(with),
         ms(without),
         ms(turned),

@@ -307,7 +307,11 @@ fn steady(options: &Options) {
     for call in 0..(calls + warm) as u32 {
         let mut arm = build(&rotations);
         let report = solver
-            .solve(black_box(&mut arm), &[Goal::position(target(call))], &settings)
+            .solve(
+                black_box(&mut arm),
+                &[Goal::position(target(call))],
+                &settings,
+            )
             .unwrap();
         for (rotation, joint) in rotations.iter_mut().zip(&arm.joints) {
             *rotation = joint.rotation;
