@@ -735,10 +735,14 @@ impl From<IkJointModel> for IkJoint {
 #[derive(Component, Reflect, Clone, Copy, Debug, PartialEq, Default)]
 #[reflect(Component, Default, Debug)]
 pub struct IkStatus {
-    /// Distance from the effector to the target after this frame's solve, in metres.
+    /// Distance from the effector to the target after this frame's solve, in metres
+    /// (for a tree the largest of its effectors'). When the solve did not run
+    /// ([`IkState::Disabled`], [`IkState::Invalid`]), the distance where the effector
+    /// stands this frame; `NaN` when that cannot be measured either (a missing effector
+    /// or target, a non-finite transform). Never a leftover from an earlier frame.
     pub error: f32,
     /// With an orientation goal, the angle between effector and target rotations after
-    /// this frame's solve, in radians (0 otherwise).
+    /// this frame's solve, in radians (0 otherwise), measured as [`IkStatus::error`] is.
     pub angle_error: f32,
     /// Iterations used this frame.
     pub iterations: u32,

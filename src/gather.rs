@@ -3,7 +3,7 @@
 //! each effector's frame, target, eye and pole.
 
 use bevy_ecs::prelude::*;
-use bevy_math::{Quat, Vec3};
+use bevy_math::{Quat, Vec3, Vec3A};
 use jacobian_ik::{Effector, IkError, Joint};
 
 use crate::cache::{IkCache, Translations};
@@ -360,6 +360,62 @@ fn pose(
     }
     cache.dependent = reads.depends;
     Ok(())
+}
+
+/// The largest distance and angle of `effectors` (those that count: a weight above 0)
+/// to their goals in this frame's pose as it stands, without a solve: what the status of
+/// a solve that did not run (disabled, invalid) says. `NaN` for both when an effector or
+/// a target cannot be found or placed: a status never holds a number that looks like
+/// success where nothing was measured.
+pub(crate) fn measure_as_is(
+    owner: Entity,
+    effectors: &[IkEffector],
+    hierarchy: &Hierarchy,
+) -> (f32, f32) {
+    let mut reads = Reads {
+        owner,
+        depends: false,
+    };
+    let mut largest = (0.0f32, 0.0f32);
+    for effector in effectors
+        .iter()
+        .filter(|effector| effector.weight > 0.0 || effector.weight.is_nan())
+    {
+        let mut measure = || {
+            let goal = hierarchy
+                .target_goal(effector.target, effector.orientation, &mut reads)
+                .ok()?;
+            let world = hierarchy.world(effector.end_effector, &mut reads)?;
+            let point = hierarchy
+                .effector_point(
+                    effector.end_effector,
+                    effector.effector_offset,
+                    effector.orientation,
+                    goal.position,
+                    &mut reads,
+                )
+                .ok()?;
+            let distance = world.transform_point3(point).distance(goal.position);
+            let angle = match (effector.orientation, goal.rotation) {
+                (IkOrientation::LookAt { axis }, _) => {
+                    let eye = world.transform_point3(effector.effector_offset);
+                    let sight = Vec3::from(world.matrix3 * Vec3A::from(axis));
+                    sight.angle_between(goal.position - eye)
+                }
+                (_, Some(rotation)) => {
+                    let (_, held, _) = world.to_scale_rotation_translation();
+                    held.normalize().angle_between(rotation)
+                }
+                _ => 0.0,
+            };
+            (distance.is_finite() && angle.is_finite()).then_some((distance, angle))
+        };
+        let Some((distance, angle)) = measure() else {
+            return (f32::NAN, f32::NAN);
+        };
+        largest = (largest.0.max(distance), largest.1.max(angle));
+    }
+    largest
 }
 
 /// Names the entity behind a solver error (`entities` in the solver's joint order).

@@ -134,6 +134,16 @@ impl<'w, 's> IkHierarchy<'w, 's> {
     }
 }
 
+/// The rotation a joint's `Transform::rotation` means: a non-unit quaternion would scale
+/// the joint, Bevy users mean the rotation (a glTF importer's 0.99999994 long one, say).
+pub(crate) fn as_rotation(rotation: Quat) -> Quat {
+    if rotation.length_squared() > 1e-12 {
+        rotation.normalize()
+    } else {
+        rotation
+    }
+}
+
 impl Hierarchy<'_, '_, '_> {
     /// World transform of `entity` (see [`IkHierarchy::world`]), noting what it reads.
     pub fn world(&self, entity: Entity, reads: &mut Reads) -> Option<Affine3A> {
@@ -173,12 +183,7 @@ impl Hierarchy<'_, '_, '_> {
             None
         };
         let mut joint = Joint::new(transform.translation, model.into())
-            // A non-unit quaternion would scale the joint; Bevy users mean the rotation.
-            .with_rotation(if transform.rotation.length_squared() > 1e-12 {
-                transform.rotation.normalize()
-            } else {
-                transform.rotation
-            })
+            .with_rotation(as_rotation(transform.rotation))
             .with_scale(transform.scale);
         joint.limits = limits;
         joint.stiffness = settings.map_or(0.0, |j| j.stiffness);

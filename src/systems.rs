@@ -16,8 +16,8 @@ use crate::components::{
     IkChain, IkEffector, IkInvalid, IkMethod, IkSettings, IkState, IkStatus, IkTree,
 };
 use crate::events::IkStateChanged;
-use crate::gather::{gather, invalid};
-use crate::hierarchy::{Hierarchy, IkHierarchy};
+use crate::gather::{gather, invalid, measure_as_is};
+use crate::hierarchy::{Hierarchy, IkHierarchy, as_rotation};
 
 /// Every chain and tree with its status and cache.
 pub(crate) type Solves<'w, 's> = Query<
@@ -223,14 +223,17 @@ fn next_status(
                 name: "IkTree",
                 requirement: "not on the same entity as an IkChain",
             };
-            return Some(invalid_status(entity, status, reason));
+            return Some(invalid_status(entity, status, reason, (f32::NAN, f32::NAN)));
         }
     };
     if !settings.enabled {
+        // Where the effectors stand, whatever moves them now.
+        let (error, angle_error) = measure_as_is(entity, effectors, hierarchy);
         return Some(IkStatus {
             state: IkState::Disabled,
             iterations: 0,
-            ..status
+            error,
+            angle_error,
         });
     }
     let result = prepare(entity, effectors, settings, changed, cache, hierarchy).and_then(|()| {
@@ -241,19 +244,29 @@ fn next_status(
     });
     match result {
         Ok(next) => next,
-        Err(reason) => Some(invalid_status(entity, status, reason)),
+        Err(reason) => {
+            let measured = measure_as_is(entity, effectors, hierarchy);
+            Some(invalid_status(entity, status, reason, measured))
+        }
     }
 }
 
-/// The status of an entity that cannot be solved, warning once per new reason.
-fn invalid_status(entity: Entity, status: IkStatus, reason: IkInvalid) -> IkStatus {
+/// The status of an entity that cannot be solved, with the errors `measured` where its
+/// effectors stand (see `measure_as_is`), warning once per new reason.
+fn invalid_status(
+    entity: Entity,
+    status: IkStatus,
+    reason: IkInvalid,
+    (error, angle_error): (f32, f32),
+) -> IkStatus {
     if status.state != IkState::Invalid(reason) {
         warn!("IK on {entity}: {reason}");
     }
     IkStatus {
+        error,
+        angle_error,
         iterations: 0,
         state: IkState::Invalid(reason),
-        ..status
     }
 }
 
@@ -352,12 +365,25 @@ fn solve(
 }
 
 /// Notes the skeleton's rotations as the ones written, and whether any differs from
-/// what its joint holds (only then is anything written).
+/// what its joint holds (only then is anything written). A joint whose result is the
+/// rotation it holds (a solve with nothing to do, a joint it did not turn) keeps the
+/// quaternion it holds, to the bit: it is not written, so nothing marks it changed.
 fn record_write(cache: &mut IkCache) {
     cache.written.clear();
-    cache
-        .written
-        .extend(cache.skeleton.joints.iter().map(|joint| joint.rotation));
+    cache.written.extend(
+        cache
+            .skeleton
+            .joints
+            .iter()
+            .zip(&cache.held)
+            .map(|(joint, held)| {
+                if joint.rotation == as_rotation(*held) {
+                    *held
+                } else {
+                    joint.rotation
+                }
+            }),
+    );
     cache.pending_write = cache
         .written
         .iter()
@@ -467,9 +493,10 @@ fn give_back_translations(kept: &[Translations], transforms: &mut Query<&mut Tra
 /// the translation where a stretch keeps them. Only what differs is written.
 fn write_joint(cache: &IkCache, index: usize, transform: &mut Mut<Transform>) {
     let joint = &cache.skeleton.joints[index];
+    let rotation = cache.written[index];
     // The solver never produces a non-finite pose; this is the last guard.
-    if joint.rotation.is_finite() && transform.rotation != joint.rotation {
-        transform.rotation = joint.rotation;
+    if rotation.is_finite() && transform.rotation != rotation {
+        transform.rotation = rotation;
     }
     if cache.tracks_translations
         && joint.translation.is_finite()

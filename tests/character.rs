@@ -97,6 +97,32 @@ fn weight_zero_gives_the_input_pose_back_and_weight_one_goes_on_from_the_ik_pose
 }
 
 #[test]
+fn a_joint_whose_result_is_the_rotation_it_holds_is_not_written() {
+    // At weight 0 the IK gives the input pose back. An imported rotation a rounding off
+    // unit length (as glTF files hold them) stays as it is, to the bit, and nothing
+    // marks its `Transform` changed (propagation would wake for it every frame).
+    let mut scene = arm_scene(START, |chain| chain.with_weight(0.0));
+    let elbow = scene.joint(rigs::KYLE_RIGHT_ARM[1]);
+    let rounded = Quat::from_xyzw(0.0, 0.0, 0.0, 0.99999994);
+    assert_ne!(rounded, rounded.normalize(), "a rotation off unit length");
+    scene.transform_mut(elbow).rotation = rounded;
+    scene.run(3);
+    let changed = |scene: &Scene| {
+        let transform = scene.app.world().entity(elbow).get_ref::<Transform>();
+        transform.unwrap().last_changed()
+    };
+    let before = changed(&scene);
+    scene.run(5);
+    assert_eq!(scene.status().state, IkState::Idle);
+    assert_eq!(
+        arm(&scene)[1],
+        rounded,
+        "the rotation as it was, to the bit"
+    );
+    assert_eq!(changed(&scene), before, "the elbow was not written");
+}
+
+#[test]
 fn a_joint_the_game_turns_is_the_new_input_of_the_blend() {
     let mut scene = arm_scene(START, |chain| chain.with_weight(0.5));
     scene.run(5);

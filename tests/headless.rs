@@ -300,7 +300,7 @@ fn non_finite_targets_are_rejected() {
 
 #[test]
 fn nonsense_parameters_are_rejected() {
-    let edits: [fn(&mut IkSettings); 9] = [
+    let edits: [fn(&mut IkSettings); 10] = [
         |c| c.method = IkMethod::DampedLeastSquares { lambda: 0.0 },
         |c| c.method = IkMethod::DampedLeastSquares { lambda: -0.1 },
         |c| c.method = IkMethod::JacobianTranspose { alpha: 0.0 },
@@ -313,6 +313,7 @@ fn nonsense_parameters_are_rejected() {
         |c| c.iterations = 0,
         |c| c.tolerance = -1.0,
         |c| c.max_joint_step = f32::INFINITY,
+        |c| c.max_joint_step = 1e-30,
         |c| c.error_clamp = Some(0.0),
     ];
     for edit in edits {
@@ -332,6 +333,16 @@ fn nonsense_parameters_are_rejected() {
                 scene.status()
             );
             assert_eq!(scene.arm_transforms(), before);
+            // The status says how far the hand is, as it stands (not 0, nor the error
+            // of the last frame solved).
+            let distance = scene
+                .fingertip(Side::Right)
+                .distance(scene.target_position());
+            assert!(
+                distance > 0.01 && (scene.status().error - distance).abs() < 1e-4,
+                "{:?} with the hand {distance} m off",
+                scene.status()
+            );
         }
         // Fixing the value resumes solving.
         let fixed = scene.skeleton.right_arm_chain(scene.target());

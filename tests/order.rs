@@ -132,12 +132,22 @@ fn two_chains_on_the_same_joints_do_not_take_turns() {
             (IkState::Invalid(IkInvalid::SharedJoint(..)), IkState::Converged) => (b, a, far),
             states => panic!("frame {frame}: {states:?}"),
         };
+        let other_target = if target == near { far } else { near };
         let target = world.get::<Transform>(target).unwrap().translation;
         assert!((keeper.error - tip.distance(target)).abs() < 1e-4);
         assert!(matches!(
             other.state,
             IkState::Invalid(IkInvalid::SharedJoint(..))
         ));
+        // The one without the arm says how far the hand is from its own target (not
+        // an error left from a frame it solved in, which would look like success).
+        let other_target = world.get::<Transform>(other_target).unwrap().translation;
+        assert!(
+            (other.error - tip.distance(other_target)).abs() < 1e-4,
+            "frame {frame}: {} against {}",
+            other.error,
+            tip.distance(other_target)
+        );
     }
 }
 
