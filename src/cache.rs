@@ -6,6 +6,8 @@ use bevy_math::{Quat, Vec3};
 use jacobian_ik::{Goal, Skeleton};
 use smallvec::SmallVec;
 
+use crate::gather::Gathered;
+
 /// Per-joint data, inline for a limb of up to four joints: the frame reads the caches of
 /// thousands of chains in order instead of chasing a dozen heap blocks for each.
 pub(crate) type PerJoint<T> = SmallVec<[T; 4]>;
@@ -18,12 +20,18 @@ pub(crate) type PerEffector<T> = SmallVec<[T; 2]>;
 ///
 /// [`IkChain`]: crate::IkChain
 /// [`IkTree`]: crate::IkTree
+///
+/// The solver's skeleton and goals are gathered into per-thread scratch, not here (a
+/// frame of thousands of chains then reads a few cache lines of each); with
+/// [`IkKeepSkeletons`] on, a copy is kept for [`IkCache::skeleton`].
 #[derive(Component, Clone, Default, Debug)]
 pub struct IkCache {
-    /// The solver's skeleton: after a solve, the rotations to write.
-    pub(crate) skeleton: Skeleton,
-    /// One goal per effector.
-    pub(crate) goals: PerEffector<Goal>,
+    /// A copy of the last solve's skeleton and goals, while [`IkKeepSkeletons`] is on.
+    pub(crate) kept: Option<Box<Gathered>>,
+    /// Each effector's target in the last solve, world space.
+    pub(crate) targets: PerEffector<Vec3>,
+    /// Each joint's parent in the skeleton of the last solve (`u32::MAX` for a root).
+    pub(crate) links: PerJoint<u32>,
     /// The joint entities in the skeleton's order (parents first).
     pub(crate) entities: PerJoint<Entity>,
     /// Each effector's last joint.
@@ -41,13 +49,11 @@ pub struct IkCache {
     pub(crate) by_depth: Vec<(usize, Entity)>,
     /// Each joint's input pose (what it held before IK wrote it, or this frame's
     /// animation), the last solve's IK rotation (before the blend), and the rotation
-    /// written, while `stored`: the rotations the joints held when gathered. A joint that
-    /// still holds what was written was written by nothing else since: its input is
-    /// the one stored.
+    /// written, while `stored`. A joint that still holds what was written was written by
+    /// nothing else since: its input is the one stored.
     pub(crate) input: PerJoint<Quat>,
     pub(crate) solved: PerJoint<Quat>,
     pub(crate) written: PerJoint<Quat>,
-    pub(crate) held: PerJoint<Quat>,
     /// Whether `input`, `solved` and `written` hold a solve's rotations for `entities`.
     pub(crate) stored: bool,
     /// With a stretching two-bone method (the only solve that changes translations),
@@ -187,11 +193,16 @@ impl IkCache {
     /// The bones of the last solve: each joint with the joint it hangs under, as
     /// `(parent, child)`.
     pub fn bones(&self) -> impl Iterator<Item = (Entity, Entity)> + '_ {
-        self.skeleton
-            .joints
+        self.links
             .iter()
             .zip(&self.entities)
-            .filter_map(|(joint, entity)| Some((self.entities[joint.parent?], *entity)))
+            .filter_map(|(&parent, entity)| Some((*self.entities.get(parent as usize)?, *entity)))
+    }
+
+    /// The rotations the last solve gave its joints (after the blend), in the order of
+    /// [`IkCache::joints`]: what it wrote, or would have written.
+    pub fn rotations(&self) -> &[Quat] {
+        &self.written
     }
 
     /// Each effector's last joint, in the order of the effectors.
@@ -201,11 +212,23 @@ impl IkCache {
 
     /// Each effector's world-space target in the last solve.
     pub fn targets(&self) -> impl Iterator<Item = Vec3> + '_ {
-        self.goals.iter().map(|goal| goal.position)
+        self.targets.iter().copied()
     }
 
-    /// The solver's skeleton and goals of the last solve (after it: the solved pose).
-    pub fn skeleton(&self) -> (&Skeleton, &[Goal]) {
-        (&self.skeleton, &self.goals)
+    /// The solver's skeleton and goals of the last solve (after it: the solved pose),
+    /// while [`IkKeepSkeletons`] is on (the debug plugin turns it on to draw the axes);
+    /// `None` otherwise.
+    pub fn skeleton(&self) -> Option<(&Skeleton, &[Goal])> {
+        self.kept
+            .as_deref()
+            .map(|kept| (&kept.skeleton, &kept.goals[..]))
     }
 }
+
+/// Whether each solve keeps a copy of its skeleton and goals in its [`IkCache`], for
+/// [`IkCache::skeleton`] (inspection, debug drawing). Off by default: the solves gather
+/// into per-thread scratch, and a copy of every chain's skeleton each frame would cost
+/// memory traffic. [`KinematicsDebugPlugin`](crate::KinematicsDebugPlugin) turns it on
+/// while it draws the joints' axes.
+#[derive(Resource, Clone, Copy, Default, Debug, PartialEq, Eq)]
+pub struct IkKeepSkeletons(pub bool);

@@ -13,7 +13,7 @@ use bevy_transform::components::GlobalTransform;
 
 use jacobian_ik::Solver;
 
-use crate::cache::IkCache;
+use crate::cache::{IkCache, IkKeepSkeletons};
 use crate::components::{IkChain, IkOrientation, IkState, IkStatus, IkTree};
 
 /// Draws every [`IkChain`] and [`IkTree`]: its bones, each joint's rotation axes, and
@@ -90,8 +90,15 @@ fn draw(
     globals: Query<&GlobalTransform>,
     mut solver: Local<Solver>,
     mut gizmos: Gizmos<KinematicsGizmos>,
+    mut keep: ResMut<IkKeepSkeletons>,
 ) {
     let parts = *gizmos.config_ext;
+    // The axes are the Jacobian of the pose solved: the solves keep their skeletons
+    // for it from the next frame on, while the axes are drawn.
+    let axes = parts.axes && gizmos.config.enabled;
+    if keep.0 != axes {
+        keep.0 = axes;
+    }
     for (status, cache, chain, tree) in &solves {
         if matches!(
             status.state,
@@ -136,7 +143,10 @@ fn draw(
             }
         }
         if parts.axes {
-            let (skeleton, goals) = cache.skeleton();
+            // Kept while this system asks for them (see below).
+            let Some((skeleton, goals)) = cache.skeleton() else {
+                continue;
+            };
             let Ok(axes) = solver.axes(skeleton, goals) else {
                 continue;
             };

@@ -4,16 +4,26 @@
 
 use bevy_ecs::prelude::*;
 use bevy_math::{Quat, Vec3, Vec3A};
-use jacobian_ik::{Effector, IkError, Joint};
+use jacobian_ik::{Effector, Goal, IkError, Joint, Skeleton};
 
-use crate::cache::{IkCache, Translations};
+use crate::cache::{IkCache, PerEffector, PerJoint, Translations};
 use crate::components::{IkEffector, IkInvalid, IkOrientation, IkSettings};
 use crate::hierarchy::{Hierarchy, MAX_DEPTH, Reads};
 
 /// An effector this close to a joint (in the joint's local units) sits on it.
 const ON_JOINT: f32 = 1e-6;
 
-/// Builds `cache`'s skeleton and goals from `effectors` of the chain or tree `owner`. A
+/// This frame's pose of one solve as the gather reads it: the solver's skeleton and goals,
+/// and the rotation each joint held. Per-thread scratch (only this frame's solve reads
+/// it), so it is not kept in every chain's [`IkCache`].
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Gathered {
+    pub skeleton: Skeleton,
+    pub goals: PerEffector<Goal>,
+    pub held: PerJoint<Quat>,
+}
+
+/// Builds `work`'s skeleton and goals from `effectors` of the chain or tree `owner`. A
 /// joint whose parent is not listed hangs under the nearest listed ancestor, the bones in
 /// between composed into its frame; without one it is a root on its parent's world
 /// transform. Sets `cache.dependent` when a transform read is turned by another solve.
@@ -27,6 +37,7 @@ pub(crate) fn gather(
     settings: &IkSettings,
     changed: bool,
     cache: &mut IkCache,
+    work: &mut Gathered,
     hierarchy: &Hierarchy,
 ) -> Result<(), IkInvalid> {
     if effectors.is_empty() {
@@ -53,7 +64,7 @@ pub(crate) fn gather(
     if changed || !cache.resolved {
         resolve(effectors, cache, hierarchy)?;
     }
-    match pose(owner, effectors, settings, cache, hierarchy) {
+    match pose(owner, effectors, settings, cache, work, hierarchy) {
         Err(PoseError::Stale(joint)) => {
             // The hierarchy changed under the joints. The same joints (a limb moved to
             // another body) solve on; other ones (a tip-and-ancestors chain that would
@@ -64,7 +75,7 @@ pub(crate) fn gather(
                 cache.moved_joint = Some(joint);
                 return Err(IkInvalid::HierarchyChanged(joint));
             }
-            pose(owner, effectors, settings, cache, hierarchy).map_err(|error| match error {
+            pose(owner, effectors, settings, cache, work, hierarchy).map_err(|error| match error {
                 PoseError::Invalid(reason) => reason,
                 PoseError::Stale(joint) => IkInvalid::HierarchyChanged(joint),
             })
@@ -163,21 +174,23 @@ fn resolve(
     Ok(())
 }
 
-/// This frame's pose of the resolved joints, the effectors' frames and the goals.
+/// This frame's pose of the resolved joints, the effectors' frames and the goals, into
+/// `work`.
 fn pose(
     owner: Entity,
     effectors: &[IkEffector],
     settings: &IkSettings,
     cache: &mut IkCache,
+    work: &mut Gathered,
     hierarchy: &Hierarchy,
 ) -> Result<(), PoseError> {
     let mut reads = Reads {
         owner,
         depends: false,
     };
-    cache.skeleton.joints.clear();
-    cache.skeleton.effectors.clear();
-    cache.goals.clear();
+    work.skeleton.joints.clear();
+    work.skeleton.effectors.clear();
+    work.goals.clear();
     // A resolve that failed part-way may leave a joint list the stored pose is not
     // for: stored only while the lengths agree.
     let joints = cache.entities.len();
@@ -229,7 +242,7 @@ fn pose(
                     && !entities.contains(&translations.joint)
             }));
     }
-    cache.held.clear();
+    work.held.clear();
     // The closed-form limb solves from the input pose too: the same target and pole
     // then give the same pose, whatever the last frame did.
     let from_input = settings.repeatable
@@ -277,7 +290,7 @@ fn pose(
         } else if kept {
             joint.rotation = cache.solved[index];
         }
-        cache.held.push(held);
+        work.held.push(held);
         if stretches {
             let translations = &mut cache.translations[index];
             translations.held = transform.translation;
@@ -286,7 +299,7 @@ fn pose(
             }
             joint.translation = translations.input;
         }
-        cache.skeleton.joints.push(joint);
+        work.skeleton.joints.push(joint);
     }
 
     for (k, (effector, tip)) in effectors.iter().zip(&cache.tips).enumerate() {
@@ -328,7 +341,7 @@ fn pose(
         // (The tip is listed, and the effector is away from it.)
         let (joint, offset, rotation) =
             deepest.unwrap_or((cache.entities.len() - 1, on_tip, tip_rotation));
-        cache.skeleton.effectors.push(Effector {
+        work.skeleton.effectors.push(Effector {
             joint,
             offset,
             rotation,
@@ -356,9 +369,20 @@ fn pose(
         if effector.weight == 0.0 {
             goal.rotation = None;
         }
-        cache.goals.push(goal);
+        work.goals.push(goal);
     }
     cache.dependent = reads.depends;
+    cache.links.clear();
+    cache.links.extend(
+        work.skeleton
+            .joints
+            .iter()
+            .map(|joint| joint.parent.map_or(u32::MAX, |parent| parent as u32)),
+    );
+    cache.targets.clear();
+    cache
+        .targets
+        .extend(work.goals.iter().map(|goal| goal.position));
     Ok(())
 }
 

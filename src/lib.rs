@@ -93,7 +93,7 @@ mod plugin;
 mod systems;
 mod twist;
 
-pub use cache::{IkCache, IkDriven};
+pub use cache::{IkCache, IkDriven, IkKeepSkeletons};
 pub use components::{
     IkChain, IkEffector, IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod,
     IkOrientation, IkPole, IkSettings, IkSolverSettings, IkState, IkStatus, IkTarget, IkTree,

@@ -7,7 +7,7 @@ use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ScheduleLabel;
 use bevy_transform::TransformSystems;
 
-use crate::cache::IkCache;
+use crate::cache::{IkCache, IkKeepSkeletons};
 use crate::components::{
     IkChain, IkEffector, IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod,
     IkOrientation, IkPole, IkSettings, IkState, IkStatus, IkTarget, IkTree,
@@ -81,6 +81,7 @@ impl Plugin for KinematicsPlugin {
         app.register_required_components::<IkChain, IkCache>()
             .register_required_components::<IkTree, IkCache>()
             .init_resource::<IkFrame>()
+            .init_resource::<IkKeepSkeletons>()
             .add_observer(forget_removed::<IkChain>)
             .add_observer(forget_removed::<IkTree>)
             .add_observer(capture_twist_rests)

@@ -11,12 +11,14 @@ use bevy_transform::components::Transform;
 use bevy_utils::Parallel;
 use jacobian_ik::{SolveOutcome, Solver};
 
+use crate::cache::IkKeepSkeletons;
+
 use crate::cache::{IkCache, IkDriven, Translations};
 use crate::components::{
     IkChain, IkEffector, IkInvalid, IkMethod, IkSettings, IkState, IkStatus, IkTree,
 };
 use crate::events::IkStateChanged;
-use crate::gather::{gather, invalid, measure_as_is};
+use crate::gather::{Gathered, gather, invalid, measure_as_is};
 use crate::hierarchy::{Hierarchy, IkHierarchy, as_rotation};
 
 /// Every chain and tree with its status and cache.
@@ -81,24 +83,33 @@ pub(crate) struct Lists {
     changes: Vec<(Entity, IkState, IkState)>,
 }
 
+/// One thread's scratch of the solves: the solver and the pose gathered for it.
+#[derive(Default)]
+pub(crate) struct Workspace {
+    solver: Solver,
+    gathered: Gathered,
+}
+
 /// Solves every enabled [`IkChain`] and [`IkTree`] that reads no joint another one turns
 /// into its [`IkCache`], in parallel on Bevy's compute pool when there is one, with one
-/// reusable solver per thread, then writes their rotations (see [`write_solved`]). The
+/// reusable solver and scratch per thread, then writes their rotations (see [`write_solved`]). The
 /// others are left to [`solve_dependent_ik`]. One system for both: a frame with few
 /// chains pays for one system task, not two.
 pub(crate) fn solve_ik(
     mut solves: Solves,
     mut transforms: Transforms,
-    solvers: Local<Parallel<Solver>>,
+    workspaces: Local<Parallel<Workspace>>,
     mut lists: Local<Parallel<Lists>>,
     mut frame: ResMut<IkFrame>,
+    keep: Res<IkKeepSkeletons>,
 ) {
     solve_parallel(
         &mut solves,
         &transforms.p0(),
-        &solvers,
+        &workspaces,
         &mut lists,
         &mut frame,
+        keep.0,
     );
     write_solved(&solves, &mut transforms, &frame);
 }
@@ -107,9 +118,10 @@ pub(crate) fn solve_ik(
 fn solve_parallel(
     solves: &mut Solves,
     hierarchy: &IkHierarchy,
-    solvers: &Parallel<Solver>,
+    workspaces: &Parallel<Workspace>,
     lists: &mut Parallel<Lists>,
     frame: &mut IkFrame,
+    keep: bool,
 ) {
     let hierarchy = hierarchy.frame();
     let solve = |(entity, chain, tree, mut status, mut cache): SolveItem| {
@@ -126,8 +138,8 @@ fn solve_parallel(
             lists.scope(|lists| lists.dependents.push((cache.depth, entity)));
             return;
         }
-        let next = solvers.scope(|solver| {
-            next_status(
+        let next = workspaces.scope(|work| {
+            let next = next_status(
                 entity,
                 chain.as_deref(),
                 tree.as_deref(),
@@ -135,9 +147,11 @@ fn solve_parallel(
                 *status,
                 cache,
                 &hierarchy,
-                solver,
+                work,
                 false,
-            )
+            );
+            keep_skeleton(cache, &work.gathered, keep);
+            next
         });
         if cache.dependent {
             lists.scope(|lists| lists.dependents.push((cache.depth, entity)));
@@ -212,7 +226,7 @@ fn next_status(
     status: IkStatus,
     cache: &mut IkCache,
     hierarchy: &Hierarchy,
-    solver: &mut Solver,
+    work: &mut Workspace,
     ordered: bool,
 ) -> Option<IkStatus> {
     let (effectors, settings) = match (chain, tree) {
@@ -236,11 +250,15 @@ fn next_status(
             angle_error,
         });
     }
-    let result = prepare(entity, effectors, settings, changed, cache, hierarchy).and_then(|()| {
+    let Workspace { solver, gathered } = work;
+    let result = prepare(
+        entity, effectors, settings, changed, cache, gathered, hierarchy,
+    )
+    .and_then(|()| {
         if cache.dependent && !ordered {
             return Ok(None);
         }
-        solve(settings, cache, solver).map(Some)
+        solve(settings, cache, gathered, solver).map(Some)
     });
     match result {
         Ok(next) => next,
@@ -270,13 +288,14 @@ fn invalid_status(
     }
 }
 
-/// Checks the settings and gathers this frame's pose into `cache`.
+/// Checks the settings and gathers this frame's pose into `work`.
 fn prepare(
     entity: Entity,
     effectors: &[IkEffector],
     settings: &IkSettings,
     changed: bool,
     cache: &mut IkCache,
+    work: &mut Gathered,
     hierarchy: &Hierarchy,
 ) -> Result<(), IkInvalid> {
     settings
@@ -289,14 +308,14 @@ fn prepare(
             requirement: "between 0 and 1",
         });
     }
-    gather(entity, effectors, settings, changed, cache, hierarchy)?;
+    gather(entity, effectors, settings, changed, cache, work, hierarchy)?;
     if let IkMethod::TwoBone { stretch, .. } = settings.method
         && stretch > 0.0
     {
         // The stretch writes the bones' translations; an effector hanging on its limb's
         // lower joint would need its offset (a point, not a joint) lengthened instead.
-        let skeleton = &cache.skeleton;
-        let on_lower = cache.goals.iter().enumerate().any(|(k, goal)| {
+        let skeleton = &work.skeleton;
+        let on_lower = work.goals.iter().enumerate().any(|(k, goal)| {
             skeleton
                 .two_bone_limb(k, goal.pole.map(|pole| pole.joint))
                 .is_some_and(|(_, lower)| skeleton.effectors[k].joint == lower)
@@ -316,40 +335,42 @@ fn prepare(
 fn solve(
     settings: &IkSettings,
     cache: &mut IkCache,
+    work: &mut Gathered,
     solver: &mut Solver,
 ) -> Result<IkStatus, IkInvalid> {
     let idle = settings.weight == 0.0
-        || cache.goals.iter().all(|goal| {
+        || work.goals.iter().all(|goal| {
             goal.position_weight == 0.0 && (goal.rotation.is_none() || goal.rotation_weight == 0.0)
         });
     if idle {
-        return idle_status(cache, solver);
+        return idle_status(cache, work, solver);
     }
     let solve_settings = settings.solve_settings();
+    let skeleton = &mut work.skeleton;
     let report = solver
-        .solve(&mut cache.skeleton, &cache.goals, &solve_settings)
+        .solve(skeleton, &work.goals, &solve_settings)
         .map_err(|e| invalid(e, &cache.entities))?;
     let outcome = report.outcome;
     let (mut error, mut angle_error) = (report.error, report.angle_error);
     cache.solved.clear();
     cache
         .solved
-        .extend(cache.skeleton.joints.iter().map(|joint| joint.rotation));
+        .extend(skeleton.joints.iter().map(|joint| joint.rotation));
     if settings.weight < 1.0 {
         // Over the input pose, not over what the joints hold (the last blend).
-        for (joint, input) in cache.skeleton.joints.iter_mut().zip(&cache.input) {
+        for (joint, input) in skeleton.joints.iter_mut().zip(&cache.input) {
             joint.rotation = input.slerp(joint.rotation, settings.weight).normalize();
         }
-        for (joint, translations) in cache.skeleton.joints.iter_mut().zip(&cache.translations) {
+        for (joint, translations) in skeleton.joints.iter_mut().zip(&cache.translations) {
             joint.translation = translations.input.lerp(joint.translation, settings.weight);
         }
         (error, angle_error) = solver
-            .measure(&cache.skeleton, &cache.goals)
+            .measure(skeleton, &work.goals)
             .map_err(|e| invalid(e, &cache.entities))?;
         // The state stays the IK pose's: the blend holds the effector off the target by
         // design (the errors say how far), frame after frame.
     }
-    record_write(cache);
+    record_write(cache, work);
     cache.errors.clear();
     cache.errors.extend(solver.effector_errors());
     Ok(IkStatus {
@@ -364,18 +385,18 @@ fn solve(
     })
 }
 
-/// Notes the skeleton's rotations as the ones written, and whether any differs from
-/// what its joint holds (only then is anything written). A joint whose result is the
-/// rotation it holds (a solve with nothing to do, a joint it did not turn) keeps the
-/// quaternion it holds, to the bit: it is not written, so nothing marks it changed.
-fn record_write(cache: &mut IkCache) {
+/// Notes the skeleton's rotations (and a stretch's translations) as the ones to write,
+/// and whether any differs from what its joint holds (only then is anything written).
+/// A joint whose result is the rotation it holds (a solve with nothing to do, a joint
+/// it did not turn) keeps the quaternion it holds, to the bit: it is not written, so
+/// nothing marks it changed.
+fn record_write(cache: &mut IkCache, work: &Gathered) {
     cache.written.clear();
     cache.written.extend(
-        cache
-            .skeleton
+        work.skeleton
             .joints
             .iter()
-            .zip(&cache.held)
+            .zip(&work.held)
             .map(|(joint, held)| {
                 if joint.rotation == as_rotation(*held) {
                     *held
@@ -387,10 +408,10 @@ fn record_write(cache: &mut IkCache) {
     cache.pending_write = cache
         .written
         .iter()
-        .zip(&cache.held)
+        .zip(&work.held)
         .any(|(written, held)| written != held);
     if cache.tracks_translations {
-        for (translations, joint) in cache.translations.iter_mut().zip(&cache.skeleton.joints) {
+        for (translations, joint) in cache.translations.iter_mut().zip(&work.skeleton.joints) {
             translations.written = joint.translation;
             cache.pending_write |= translations.written != translations.held;
         }
@@ -399,22 +420,27 @@ fn record_write(cache: &mut IkCache) {
 
 /// The status of a solve with nothing to do: the joints go back to their input pose,
 /// and every effector's real errors are measured there.
-fn idle_status(cache: &mut IkCache, solver: &mut Solver) -> Result<IkStatus, IkInvalid> {
+fn idle_status(
+    cache: &mut IkCache,
+    work: &mut Gathered,
+    solver: &mut Solver,
+) -> Result<IkStatus, IkInvalid> {
+    let skeleton = &mut work.skeleton;
     // Where IK goes on from when the weight comes back.
     cache.solved.clear();
     cache
         .solved
-        .extend(cache.skeleton.joints.iter().map(|joint| joint.rotation));
-    for (joint, input) in cache.skeleton.joints.iter_mut().zip(&cache.input) {
+        .extend(skeleton.joints.iter().map(|joint| joint.rotation));
+    for (joint, input) in skeleton.joints.iter_mut().zip(&cache.input) {
         joint.rotation = *input;
     }
-    for (joint, translations) in cache.skeleton.joints.iter_mut().zip(&cache.translations) {
+    for (joint, translations) in skeleton.joints.iter_mut().zip(&cache.translations) {
         joint.translation = translations.input;
     }
     solver
-        .measure(&cache.skeleton, &cache.goals)
+        .measure(skeleton, &work.goals)
         .map_err(|e| invalid(e, &cache.entities))?;
-    record_write(cache);
+    record_write(cache, work);
     cache.errors.clear();
     cache.errors.extend(solver.effector_errors());
     let (error, angle_error) = cache
@@ -429,6 +455,17 @@ fn idle_status(cache: &mut IkCache, solver: &mut Solver) -> Result<IkStatus, IkI
         iterations: 0,
         state: IkState::Idle,
     })
+}
+
+/// Keeps a copy of `work`'s skeleton and goals in `cache` when `keep` (see
+/// [`IkKeepSkeletons`]), and drops it when not.
+fn keep_skeleton(cache: &mut IkCache, work: &Gathered, keep: bool) {
+    match (&mut cache.kept, keep) {
+        (Some(kept), true) => (**kept).clone_from(work),
+        (None, true) => cache.kept = Some(Box::new(work.clone())),
+        (Some(_), false) => cache.kept = None,
+        (None, false) => {}
+    }
 }
 
 /// Writes the rotations of this frame's parallel solves: each joint marked [`IkDriven`]
@@ -492,17 +529,17 @@ fn give_back_translations(kept: &[Translations], transforms: &mut Query<&mut Tra
 /// Writes joint `index` of `cache`'s solved pose to its `transform`: the rotation, and
 /// the translation where a stretch keeps them. Only what differs is written.
 fn write_joint(cache: &IkCache, index: usize, transform: &mut Mut<Transform>) {
-    let joint = &cache.skeleton.joints[index];
     let rotation = cache.written[index];
     // The solver never produces a non-finite pose; this is the last guard.
     if rotation.is_finite() && transform.rotation != rotation {
         transform.rotation = rotation;
     }
     if cache.tracks_translations
-        && joint.translation.is_finite()
-        && transform.translation != joint.translation
+        && let Some(translations) = cache.translations.get(index)
+        && translations.written.is_finite()
+        && transform.translation != translations.written
     {
-        transform.translation = joint.translation;
+        transform.translation = translations.written;
     }
 }
 
@@ -514,7 +551,8 @@ pub(crate) fn solve_dependent_ik(
     mut solves: Solves,
     mut transforms: ParamSet<(IkHierarchy, Query<&mut Transform>)>,
     mut frame: ResMut<IkFrame>,
-    mut solver: Local<Solver>,
+    mut work: Local<Workspace>,
+    keep: Res<IkKeepSkeletons>,
 ) {
     let frame = &mut *frame;
     frame.dependents.sort_unstable();
@@ -535,9 +573,10 @@ pub(crate) fn solve_dependent_ik(
                 *status,
                 cache,
                 &hierarchy,
-                &mut solver,
+                &mut work,
                 true,
             );
+            keep_skeleton(cache, &work.gathered, keep.0);
             if let Some((before, now)) = update_status(&mut status, next) {
                 frame.changes.push((entity, before, now));
             }

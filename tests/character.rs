@@ -133,9 +133,9 @@ fn a_joint_the_game_turns_is_the_new_input_of_the_blend() {
     scene.transform_mut(elbow).rotation = turned;
     scene.run(1);
     let after = arm(&scene);
-    let ik_elbow = scene.cache().skeleton().0.joints[1].rotation;
+    let ik_elbow = scene.cache().rotations()[1];
     // This frame's elbow is halfway between the new input and the IK pose (the cache's
-    // skeleton holds the blend; the unblended IK elbow is near the solved one).
+    // rotations are the blend's; the unblended IK elbow is near the solved one).
     assert!(
         !same_rotation(after[1], turned, 1e-3),
         "IK still blends over it"
