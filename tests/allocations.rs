@@ -211,23 +211,22 @@ fn steady_state_ik_frames_allocate_only_bevys_tasks() {
         2,
         "the solve runs on a pool of two threads"
     );
-    // Measured 25 to 28 a frame (mostly 26), over four runs of 300 frames (23 to 28 on
-    // an earlier machine): none is the plugin's own (see the test on one thread below,
+    // Measured 16 to 24 a frame (mostly 18) over 300 frames, on this project's 2-core
+    // machine (25 to 28 before the solve and the write-back became one system and the
+    // sync points went): none is the plugin's own (see the test on one thread below,
     // where the same window allocates nothing at all). Every frame there are
-    // - 7 system tasks of the multi-threaded executor (112 bytes each: the 6 IK systems
-    //   after `start_counting` that run every frame, and `stop_counting`; the twist and
-    //   the state events' systems run only when there is something to do, and the
-    //   events' is exclusive, so it needs no sync point),
-    // - 2 sync points applying the commands of `resolve_by_name` and
-    //   `claim_ik_joints` (16 and 136 bytes each),
-    // - 2 `par_iter_mut` scopes, `solve_ik`'s and `write_ik`'s, each with its queue of
-    //   spawned tasks (a 504-byte block) and one task per batch (2 batches of 120 bytes
-    //   on two threads):
-    // 17 in all. On top, depending on timing: an async-executor `Runner` (8192 and 640
+    // - 3 system tasks of the multi-threaded executor (112 bytes each): the FK
+    //   controllers, `solve_ik` and `stop_counting`; the name resolution, the dependent
+    //   solves, the claims, the twist and the state events run only when there is
+    //   something to do (and the exclusive ones need no sync point of Bevy's),
+    // - 2 `par_iter_mut` scopes, the solve's and the write-back's, each with its queue
+    //   of spawned tasks (a 504-byte block) and one task per batch (2 batches of 120
+    //   bytes on two threads):
+    // 9 in all. On top, depending on timing: an async-executor `Runner` (8192 and 640
     // bytes, and two of 40) when the thread of a scope has to wait for the pool's tasks
     // and runs the executor meanwhile (two every frame on this project's 2-core
     // machines), and a 504-byte block whenever the executor's global queue has taken 31
-    // more tasks (about three a frame). So the count is not the same every frame.
+    // more tasks. So the count is not the same every frame.
     let (fewest, most) = (counts[0].0, counts[counts.len() - 1].0);
     assert!(
         fewest >= FIXED_PER_FRAME,
@@ -291,8 +290,8 @@ fn steady_state_ik_frames_allocate_nothing_on_one_thread() {
 }
 
 /// The allocations every steady-state IK frame makes (see the test's last comment).
-const FIXED_PER_FRAME: usize = 17;
+const FIXED_PER_FRAME: usize = 9;
 
-/// At most: the fixed ones, two `Runner`s (4 each), and some headroom for the executor's
-/// queue blocks over the 28 measured (25 plus three blocks).
-const MOST_PER_FRAME: usize = 32;
+/// At most: the fixed ones, two `Runner`s (4 each), and some of the executor's queue
+/// blocks: 24 measured at most, and two of headroom.
+const MOST_PER_FRAME: usize = 26;
