@@ -20,7 +20,10 @@ const ON_JOINT: f32 = 1e-6;
 pub(crate) struct Gathered {
     pub skeleton: Skeleton,
     pub goals: PerEffector<Goal>,
+    /// The rotation each joint's `Transform` held, and the rotation that means (see
+    /// `as_rotation`).
     pub held: PerJoint<Quat>,
+    pub read: PerJoint<Quat>,
 }
 
 /// Builds `work`'s skeleton and goals from `effectors` of the chain or tree `owner`. A
@@ -243,6 +246,7 @@ fn pose(
             }));
     }
     work.held.clear();
+    work.read.clear();
     // The closed-form limb solves from the input pose too: the same target and pole
     // then give the same pose, whatever the last frame did.
     let from_input = settings.repeatable
@@ -278,6 +282,7 @@ fn pose(
             frame,
             ..hierarchy.joint(entity, transform, settings.joint_model)
         };
+        work.read.push(joint.rotation);
         // A joint that holds what IK wrote last was written by nothing else since: its
         // input is the one stored then, and IK goes on from its own last result.
         let held = transform.rotation;

@@ -19,7 +19,7 @@ use crate::components::{
 };
 use crate::events::IkStateChanged;
 use crate::gather::{Gathered, gather, invalid, measure_as_is};
-use crate::hierarchy::{Hierarchy, IkHierarchy, as_rotation};
+use crate::hierarchy::{Hierarchy, IkHierarchy};
 
 /// Every chain and tree with its status and cache.
 pub(crate) type Solves<'w, 's> = Query<
@@ -96,7 +96,7 @@ pub(crate) struct Workspace {
 /// others are left to [`solve_dependent_ik`]. One system for both: a frame with few
 /// chains pays for one system task, not two.
 pub(crate) fn solve_ik(
-    mut solves: Solves,
+    mut solves: ParamSet<(Solves, Query<&IkCache>)>,
     mut transforms: Transforms,
     workspaces: Local<Parallel<Workspace>>,
     mut lists: Local<Parallel<Lists>>,
@@ -104,14 +104,16 @@ pub(crate) fn solve_ik(
     keep: Res<IkKeepSkeletons>,
 ) {
     solve_parallel(
-        &mut solves,
+        &mut solves.p0(),
         &transforms.p0(),
         &workspaces,
         &mut lists,
         &mut frame,
         keep.0,
     );
-    write_solved(&solves, &mut transforms, &frame);
+    // (The write-back reads the caches alone: a lookup of the solves' five components a
+    // joint would cost more.)
+    write_solved(&solves.p1(), &mut transforms, &frame);
 }
 
 /// The parallel solve of [`solve_ik`].
@@ -396,9 +398,9 @@ fn record_write(cache: &mut IkCache, work: &Gathered) {
         work.skeleton
             .joints
             .iter()
-            .zip(&work.held)
-            .map(|(joint, held)| {
-                if joint.rotation == as_rotation(*held) {
+            .zip(work.held.iter().zip(&work.read))
+            .map(|(joint, (held, read))| {
+                if joint.rotation == *read {
                     *held
                 } else {
                     joint.rotation
@@ -472,9 +474,9 @@ fn keep_skeleton(cache: &mut IkCache, work: &Gathered, keep: bool) {
 /// takes its rotation from its solve, in parallel (a joint is written once, by its own
 /// task); joints not marked yet (a solve that just started or changed its joints) are
 /// written after, one solve after the other.
-fn write_solved(solves: &Solves, transforms: &mut Transforms, frame: &IkFrame) {
+fn write_solved(caches: &Query<&IkCache>, transforms: &mut Transforms, frame: &IkFrame) {
     let write = |(entity, mut transform, driven): (Entity, Mut<Transform>, &IkDriven)| {
-        let Ok((.., cache)) = solves.get(driven.owner) else {
+        let Ok(cache) = caches.get(driven.owner) else {
             return;
         };
         if !cache.pending_write || cache.entities.get(driven.index) != Some(&entity) {
@@ -490,7 +492,7 @@ fn write_solved(solves: &Solves, transforms: &mut Transforms, frame: &IkFrame) {
     }
     let mut transforms = transforms.p2();
     for &entity in &frame.unclaimed {
-        if let Ok((.., cache)) = solves.get(entity) {
+        if let Ok(cache) = caches.get(entity) {
             write_cache(cache, &mut transforms);
         }
     }
@@ -606,6 +608,9 @@ type Claims<'w, 's> = (
 /// the systems after it without a sync point of Bevy's, which would cost every frame.
 pub(crate) fn claim_ik_joints(world: &mut World, state: &mut SystemState<Claims>) {
     let (mut commands, mut frame, mut caches, drivers) = state.get_mut(world);
+    // The new marks, inserted in one batch after the removals (thousands of chains
+    // spawned at once move their joints to the marked archetype together).
+    let mut marks = Vec::new();
     for entity in frame.unclaimed.drain(..) {
         let Ok(cache) = caches.get(entity) else {
             continue;
@@ -626,9 +631,7 @@ pub(crate) fn claim_ik_joints(world: &mut World, state: &mut SystemState<Claims>
             match drivers.get(joint) {
                 Ok(driven) if *driven == claim => {}
                 Ok(driven) if driven.owner != entity && caches.contains(driven.owner) => {}
-                _ => {
-                    commands.entity(joint).try_insert(claim);
-                }
+                _ => marks.push((joint, claim)),
             }
         }
         if let Ok(mut cache) = caches.get_mut(entity) {
@@ -645,6 +648,10 @@ pub(crate) fn claim_ik_joints(world: &mut World, state: &mut SystemState<Claims>
         }
     }
     state.apply(world);
+    if !marks.is_empty() {
+        // A joint despawned since the solve read it has nothing to mark.
+        let _ = world.try_insert_batch(marks);
+    }
 }
 
 /// When a chain or tree goes, so do its status, its cache and its marks on the joints;
