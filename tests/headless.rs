@@ -6,7 +6,7 @@ mod common;
 use bevy::prelude::*;
 use bevy_jacobian_ik::kyle::{KyleSkeleton, Side};
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::{IkDriven, IkInvalid, jacobian_ik::rigs};
+use bevy_jacobian_ik::{IkDriven, IkInvalid, IkKeepSkeletons, jacobian_ik::rigs};
 use common::{Frame, Scene, spawn_robot};
 
 const START: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
@@ -1178,4 +1178,28 @@ fn a_straight_arm_bends_for_targets_on_its_line_and_on_its_joints() {
             .translation();
         assert!(at.distance(target) < 1e-3, "{at} for {target}");
     }
+}
+
+#[test]
+fn the_solved_skeleton_is_kept_only_while_asked_for() {
+    let mut scene = kyle_scene();
+    scene.run(3);
+    assert!(scene.cache().skeleton().is_none(), "not kept by default");
+    scene.app.insert_resource(IkKeepSkeletons(true));
+    scene.run(1);
+    let rotations = scene.cache().rotations().to_vec();
+    let (skeleton, goals) = scene.cache().skeleton().expect("kept while asked for");
+    // The pose written, and the goal it was solved for.
+    assert_eq!(skeleton.joints.len(), 3);
+    for (joint, written) in skeleton.joints.iter().zip(&rotations) {
+        assert!(joint.rotation.angle_between(*written) < 1e-6);
+    }
+    assert_eq!(goals.len(), 1);
+    assert!(goals[0].position.distance(scene.target_position()) < 1e-5);
+    scene.app.insert_resource(IkKeepSkeletons(false));
+    scene.run(1);
+    assert!(
+        scene.cache().skeleton().is_none(),
+        "dropped when no longer asked for"
+    );
 }
