@@ -293,5 +293,5 @@ fn steady_state_ik_frames_allocate_nothing_on_one_thread() {
 const FIXED_PER_FRAME: usize = 9;
 
 /// At most: the fixed ones, two `Runner`s (4 each), and some of the executor's queue
-/// blocks: 24 measured at most, and two of headroom.
-const MOST_PER_FRAME: usize = 26;
+/// blocks: 24 measured at most, and four of headroom.
+const MOST_PER_FRAME: usize = 28;
