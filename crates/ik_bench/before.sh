@@ -23,9 +23,9 @@ manifest="$dir/crates/ik_bench/Cargo.toml"
 if ! grep -q '^bevy_app' "$manifest"; then
   sed -i '/^\[dependencies\]/a bevy_app = { version = "0.18.1", default-features = false, features = ["std"] }' "$manifest"
 fi
-# A target folder of its own: cargo names a workspace's path crates by their place in the
-# workspace, so two checkouts of this workspace would overwrite each other's builds in
-# one folder (and a checkout's sources older than the other's build would pass as built).
+# A target folder of its own: two checkouts of this workspace building into one folder
+# once left the other checkout's binary in place (the same checksum), the build reported
+# as fresh.
 target=${BEFORE_TARGET_DIR:-$dir/target}
 CARGO_TARGET_DIR="$target" cargo build --release --manifest-path "$dir/Cargo.toml" -p ik_bench --bin arms >&2
 echo "$target/release/arms"
