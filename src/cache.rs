@@ -6,8 +6,6 @@ use bevy_math::{Quat, Vec3};
 use jacobian_ik::{Goal, Skeleton};
 use smallvec::SmallVec;
 
-use crate::gather::Gathered;
-
 /// Per-joint data, inline for a limb of up to four joints: the frame reads the caches of
 /// thousands of chains in order instead of chasing a dozen heap blocks for each.
 pub(crate) type PerJoint<T> = SmallVec<[T; 4]>;
@@ -27,7 +25,7 @@ pub(crate) type PerEffector<T> = SmallVec<[T; 2]>;
 #[derive(Component, Clone, Default, Debug)]
 pub struct IkCache {
     /// A copy of the last solve's skeleton and goals, while [`IkKeepSkeletons`] is on.
-    pub(crate) kept: Option<Box<Gathered>>,
+    pub(crate) kept: Option<Box<KeptSkeleton>>,
     /// Each effector's target in the last solve, world space.
     pub(crate) targets: PerEffector<Vec3>,
     /// Each joint's parent in the skeleton of the last solve (`u32::MAX` for a root).
@@ -86,6 +84,22 @@ pub struct IkCache {
     /// A joint whose parent changed so that the component now names other joints: the
     /// solve waits for the component to be edited.
     pub(crate) moved_joint: Option<Entity>,
+}
+
+/// The copy of a solve's skeleton and goals that [`IkKeepSkeletons`] keeps.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct KeptSkeleton {
+    pub skeleton: Skeleton,
+    pub goals: PerEffector<Goal>,
+}
+
+impl KeptSkeleton {
+    /// Copies `skeleton` and `goals` in (no allocation once grown).
+    pub(crate) fn copy_from(&mut self, skeleton: &Skeleton, goals: &[Goal]) {
+        self.skeleton.clone_from(skeleton);
+        self.goals.clear();
+        self.goals.extend_from_slice(goals);
+    }
 }
 
 /// One joint's translations while a stretch may change them: its input (what it held

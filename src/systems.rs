@@ -462,11 +462,13 @@ fn idle_status(
 /// Keeps a copy of `work`'s skeleton and goals in `cache` when `keep` (see
 /// [`IkKeepSkeletons`]), and drops it when not.
 fn keep_skeleton(cache: &mut IkCache, work: &Gathered, keep: bool) {
-    match (&mut cache.kept, keep) {
-        (Some(kept), true) => (**kept).clone_from(work),
-        (None, true) => cache.kept = Some(Box::new(work.clone())),
-        (Some(_), false) => cache.kept = None,
-        (None, false) => {}
+    if keep {
+        cache
+            .kept
+            .get_or_insert_default()
+            .copy_from(&work.skeleton, &work.goals);
+    } else if cache.kept.is_some() {
+        cache.kept = None;
     }
 }
 

@@ -73,15 +73,16 @@ fn stop_counting() {
     COUNTING.store(false, Ordering::SeqCst);
 }
 
-/// The task pools on two threads, with a compute pool of two threads (so that the solve
-/// runs on the pool: `TaskPoolOptions::with_num_threads(2)` alone gives the IO and async
-/// compute pools a thread each and the compute pool one, and a query's parallel
-/// iteration on a one-thread pool runs on the calling thread).
-fn task_pools() -> TaskPoolPlugin {
+/// The task pools on `threads` threads, with a compute pool of as many (with two, the
+/// solve runs on the pool: `TaskPoolOptions::with_num_threads(2)` alone gives the IO and
+/// async compute pools a thread each and the compute pool one, and a query's parallel
+/// iteration on a one-thread pool runs on the calling thread). Bevy's IO and async
+/// compute threads are excluded from the count.
+fn task_pools(threads: usize) -> TaskPoolPlugin {
     let exclude: Arc<dyn Fn() + Send + Sync> = Arc::new(|| EXCLUDED.with(|e| e.set(true)));
-    let mut options = TaskPoolOptions::with_num_threads(2);
-    options.compute.min_threads = 2;
-    options.compute.max_threads = 2;
+    let mut options = TaskPoolOptions::with_num_threads(threads);
+    options.compute.min_threads = threads;
+    options.compute.max_threads = threads;
     options.io.on_thread_spawn = Some(exclude.clone());
     options.async_compute.on_thread_spawn = Some(exclude);
     TaskPoolPlugin {
@@ -205,7 +206,7 @@ fn allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
 
 #[test]
 fn steady_state_ik_frames_allocate_only_bevys_tasks() {
-    let counts = allocations_per_frame(common::app_with(task_pools()));
+    let counts = allocations_per_frame(common::app_with(task_pools(2)));
     assert_eq!(
         ComputeTaskPool::get().thread_num(),
         2,
@@ -272,15 +273,7 @@ fn steady_state_ik_frames_allocate_nothing_on_one_thread() {
         );
         return;
     }
-    let exclude: Arc<dyn Fn() + Send + Sync> = Arc::new(|| EXCLUDED.with(|e| e.set(true)));
-    let mut options = TaskPoolOptions::with_num_threads(1);
-    options.compute.min_threads = 1;
-    options.compute.max_threads = 1;
-    options.io.on_thread_spawn = Some(exclude.clone());
-    options.async_compute.on_thread_spawn = Some(exclude);
-    let mut app = common::app_with(TaskPoolPlugin {
-        task_pool_options: options,
-    });
+    let mut app = common::app_with(task_pools(1));
     app.edit_schedule(PostUpdate, |schedule| {
         schedule.set_executor_kind(ExecutorKind::SingleThreaded);
     });
