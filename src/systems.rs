@@ -11,9 +11,7 @@ use bevy_transform::components::Transform;
 use bevy_utils::Parallel;
 use jacobian_ik::{SolveOutcome, Solver};
 
-use crate::cache::IkKeepSkeletons;
-
-use crate::cache::{IkCache, IkDriven, Translations};
+use crate::cache::{IkCache, IkDriven, IkKeepSkeletons, Translations};
 use crate::components::{
     IkChain, IkEffector, IkInvalid, IkMethod, IkSettings, IkState, IkStatus, IkTree,
 };
@@ -92,9 +90,9 @@ pub(crate) struct Workspace {
 
 /// Solves every enabled [`IkChain`] and [`IkTree`] that reads no joint another one turns
 /// into its [`IkCache`], in parallel on Bevy's compute pool when there is one, with one
-/// reusable solver and scratch per thread, then writes their rotations (see [`write_solved`]). The
-/// others are left to [`solve_dependent_ik`]. One system for both: a frame with few
-/// chains pays for one system task, not two.
+/// reusable solver and scratch per thread, then writes their rotations (see
+/// [`write_solved`]). The others are left to [`solve_dependent_ik`]. One system for both:
+/// a frame with few chains pays for one system task, not two.
 pub(crate) fn solve_ik(
     mut solves: ParamSet<(Solves, Query<&IkCache>)>,
     mut transforms: Transforms,
