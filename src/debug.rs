@@ -143,7 +143,7 @@ fn draw(
             }
         }
         if parts.axes {
-            // Kept while this system asks for them (see below).
+            // Kept while this system asks for them (see above).
             let Some((skeleton, goals)) = cache.skeleton() else {
                 continue;
             };

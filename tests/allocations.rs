@@ -5,11 +5,11 @@
 //! systems and their parallel iterations. (Its own test binary: it counts every
 //! allocation of the process.)
 //!
-//! Bevy's compute pool has two threads, so `solve_ik` and `write_ik` iterate in parallel
-//! batches. Counted are the allocations from the start of `KinematicsSystems::Prepare` to
-//! the end of `KinematicsSystems::Write` on every thread except Bevy's IO and async
-//! compute pool threads, which the plugin does not use (they may allocate on their own at
-//! any time, e.g. starting late on a cold machine).
+//! Bevy's compute pool has two threads, so the solve and the write-back of `solve_ik`
+//! iterate in parallel batches. Counted are the allocations from the start of
+//! `KinematicsSystems::Prepare` to the end of `KinematicsSystems::Write` on every thread
+//! except Bevy's IO and async compute pool threads, which the plugin does not use (they
+//! may allocate on their own at any time, e.g. starting late on a cold machine).
 
 mod common;
 

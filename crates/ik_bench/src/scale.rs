@@ -73,7 +73,7 @@ pub fn run(options: &Options, kind: Kind) {
                     "## Scale in Bevy: N robots, each right arm chasing its own moving target\n"
                 );
                 println!(
-                    "Time of the plugin's IK systems per frame (`solve_ik` + `write_ik`), median (10th-90th percentile) over the measured frames, after a warm-up. Targets move about 1.5 mm a frame; tolerance 1 mm; default method (Levenberg-Marquardt).\n"
+                    "Time of the plugin's IK systems per frame (all of its sets), median (10th-90th percentile) over the measured frames, after a warm-up. Targets move about 1.5 mm a frame; tolerance 1 mm; default method (Levenberg-Marquardt).\n"
                 );
                 println!(
                     "| threads | chains | IK time per frame | chains solved per second | iterations per chain per frame | heap allocations per frame |"
@@ -84,7 +84,7 @@ pub fn run(options: &Options, kind: Kind) {
                     "## Scale in Bevy: N robots, both hands of each on the shared ribs chasing their own moving targets (`-- scale-trees`)\n"
                 );
                 println!(
-                    "Time of `solve_ik` + `write_ik` per frame, as above: one `IkTree` a robot (seven joints, two effectors).\n"
+                    "Time of the plugin's IK systems per frame, as above: one `IkTree` a robot (seven joints, two effectors).\n"
                 );
                 println!(
                     "| threads | trees | IK time per frame | trees solved per second | iterations per tree per frame | heap allocations per frame |"
@@ -178,8 +178,8 @@ pub fn run(options: &Options, kind: Kind) {
 }
 
 fn measure(threads: usize, robots: usize, smoke: bool, kind: Kind) {
-    // The plugin's systems (`solve_ik`, `write_ik` and the rest of its sets) in a
-    // schedule of their own, on one thread; the solve spreads over the compute pool.
+    // The plugin's systems (all of its sets) in a schedule of their own, on one thread;
+    // the solve spreads over the compute pool.
     let mut app = App::new();
     app.add_plugins(KinematicsPlugin::in_schedule(Ik))
         .edit_schedule(Ik, |schedule| {
