@@ -3,6 +3,7 @@
 //! two-bone limbs' part of a solve in `limbs`.
 
 mod bend;
+mod compact;
 mod limbs;
 mod settings;
 
@@ -112,6 +113,8 @@ pub struct Solver {
     originals: Vec<Original>,
     /// The shape the layout was last worked out for.
     shape: Shape,
+    /// The short chains' path (see `compact`).
+    compact: compact::Compact,
 }
 
 /// What the layout of a solve depends on: each joint's parent and model, each
@@ -226,6 +229,20 @@ impl Solver {
         settings: &SolveSettings,
     ) -> Result<SolveReport, IkError> {
         settings.validate()?;
+        if let Some(report) = self.solve_compact(skeleton, goals, settings) {
+            return Ok(report);
+        }
+        self.solve_general(skeleton, goals, settings)
+    }
+
+    /// [`Solver::solve`] by the general loop (every skeleton and goal), with `settings`
+    /// valid.
+    fn solve_general(
+        &mut self,
+        skeleton: &mut Skeleton,
+        goals: &[Goal],
+        settings: &SolveSettings,
+    ) -> Result<SolveReport, IkError> {
         self.originals.clear();
         let two_bone = matches!(settings.method, Method::TwoBone { .. });
         let same_shape = self.shape.matches(skeleton, goals, two_bone);
