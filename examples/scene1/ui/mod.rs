@@ -1,7 +1,7 @@
 //! The demo's egui windows: the menu bar, the "Kinematics" window and the inspector.
 //!
-//! The coursework's Kinematics window (menu CAV -> Kinematics) is built from one module
-//! per section.
+//! The coursework's Kinematics window (menu CAV -> Kinematics; open at start) is built
+//! from one module per section.
 
 mod debug_draw;
 mod fk;
@@ -40,8 +40,15 @@ impl Plugin for UiPlugin {
                 )
                     .chain(),
             )
+            .add_systems(Update, open_at_start.run_if(run_once))
             .add_systems(Last, history::record_error);
     }
+}
+
+/// The Kinematics window, the demo's centre, opens at start (the CAV menu opens it
+/// again once closed).
+fn open_at_start(mut state: ResMut<UiState>, mut fk: Query<&mut FkController, With<FkArm>>) {
+    open_kinematics(&mut state, &mut fk);
 }
 
 /// What the windows show, and the parameters of the methods not selected right now (so
