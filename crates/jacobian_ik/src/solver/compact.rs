@@ -493,14 +493,14 @@ mod tests {
             let bone = if i == 0 { 0.0 } else { random.range(0.0, 0.5) };
             let mut joint =
                 Joint::new(Vec3::new(0.0, bone, 0.0), model).with_rotation(random.rotation());
-            if random.next_u64() % 4 == 0 {
+            if random.next_u64().is_multiple_of(4) {
                 joint.stiffness = random.range(0.0, 1.0);
             }
             arm = arm.with_joint(joint);
         }
         let mut arm = arm.build();
         for joint in arm.joints.iter_mut().skip(1) {
-            if random.next_u64() % 5 == 0 {
+            if random.next_u64().is_multiple_of(5) {
                 joint.frame = Affine3A::from_rotation_translation(
                     random.rotation(),
                     Vec3::new(0.0, random.range(0.0, 0.2), 0.0),
@@ -527,28 +527,28 @@ mod tests {
         let mut random = SplitMix64::new(24);
         let (mut compact, mut general) = (Solver::default(), Solver::default());
         let (mut solved, mut iterated, mut declined) = (0, 0, 0);
-        for case in 0..20_000 {
+        for case in 0..20_000usize {
             let arm = chain(&mut random);
             // A pose the chain can take, a turn away (as a game's targets move) or
             // anywhere; and now and then a target beyond its reach.
             let mut posed = arm.clone();
-            let turn = if case % 2 == 0 { 0.05 } else { 3.0 };
+            let turn = if case.is_multiple_of(2) { 0.05 } else { 3.0 };
             for joint in &mut posed.joints {
                 let axis = random.rotation() * Vec3::X;
                 joint.rotation =
                     Quat::from_axis_angle(axis, random.range(0.0, turn)) * joint.rotation;
             }
             let mut target = posed.effector_position(0);
-            if case % 5 == 0 {
+            if case.is_multiple_of(5) {
                 let base = Vec3::from(arm.joints[0].frame.translation);
                 target = base + (target - base) * random.range(1.0, 3.0);
             }
             let mut goal = Goal::position(target);
-            if case % 3 == 0 {
+            if case.is_multiple_of(3) {
                 let rotation = posed.effector_rotation(0);
                 goal = goal.with_rotation(rotation, random.range(0.0, 1.0));
             }
-            if case % 7 == 0 {
+            if case.is_multiple_of(7) {
                 goal.position_weight = random.range(0.0, 2.0);
             }
             let settings = SolveSettings {
