@@ -38,6 +38,8 @@ mod robot;
 mod smoke;
 mod terrain;
 mod ui;
+#[cfg(target_arch = "wasm32")]
+mod web;
 
 use std::path::PathBuf;
 
@@ -149,6 +151,11 @@ pub fn build_app(options: DemoOptions) -> App {
         primary_window: Some(Window {
             title: "bevy_jacobian_ik - CAV Scene1".into(),
             resolution: WindowResolution::new(1280, 720).with_scale_factor_override(1.0),
+            // In a browser: the page's canvas, as large as the page.
+            #[cfg(target_arch = "wasm32")]
+            canvas: Some("#scene1".into()),
+            #[cfg(target_arch = "wasm32")]
+            fit_canvas_to_parent: true,
             ..default()
         }),
         ..default()
@@ -187,6 +194,8 @@ pub fn build_app(options: DemoOptions) -> App {
         ),
     )
     .add_observer(select_on_click);
+    #[cfg(target_arch = "wasm32")]
+    app.add_plugins(web::PageTitlePlugin);
     let (_, draw) = app
         .world_mut()
         .resource_mut::<GizmoConfigStore>()

@@ -24,8 +24,10 @@ pub fn inspector_window(world: &mut World) {
     };
     let mut context = context.clone();
     let mut still_open = true;
+    let below_menu = context.get_mut().available_rect();
     egui::Window::new("Inspector")
         .open(&mut still_open)
+        .constrain_to(below_menu)
         .default_pos([985.0, 36.0])
         .default_width(290.0)
         .default_height(560.0)

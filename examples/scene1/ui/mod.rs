@@ -83,8 +83,12 @@ pub fn kinematics_window(
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
     let mut open = state.kinematics_open;
+    // Below the menu bar, also in a small browser window (egui would push the window up
+    // over it to fit).
+    let below_menu = ctx.available_rect();
     egui::Window::new("Kinematics")
         .open(&mut open)
+        .constrain_to(below_menu)
         .default_pos([10.0, 36.0])
         .default_width(320.0)
         .default_height(600.0)
