@@ -9,7 +9,7 @@
 #                         crates/web_check); SCREENSHOT=path saves what the browser shows
 #
 # Adds the wasm32-unknown-unknown target and installs the wasm-bindgen CLI of the version
-# in Cargo.lock when they are missing; runs wasm-opt (Debian's binaryen) when it is
+# in Cargo.lock when they are missing; runs wasm-opt when binaryen 132 or newer is
 # installed (WASM_OPT=0 skips it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -48,18 +48,22 @@ mkdir -p "$out"
 "$bindgen" --target web --no-typescript --out-dir "$out" --out-name scene1 \
   "$target_dir/wasm32-unknown-unknown/web/examples/scene1.wasm"
 
-if [ "${WASM_OPT:-1}" != 0 ] && command -v wasm-opt >/dev/null 2>&1; then
-  echo "== wasm-opt"
-  # The features rustc's wasm32 target uses; an older binaryen that cannot read the
-  # module leaves it as it is.
-  if wasm-opt -O1 --enable-bulk-memory --enable-mutable-globals --enable-nontrapping-float-to-int \
+# Binaryen 132 (npm's binaryen package) makes a module the browser runs; Debian 12's 108
+# makes one it rejects (a table of functions it no longer reads as such): older ones are
+# passed over.
+opt_version=$(wasm-opt --version 2>/dev/null | awk '{ print $3 }' || true)
+if [ "${WASM_OPT:-1}" = 0 ]; then
+  :
+elif [ -z "$opt_version" ]; then
+  echo "(no wasm-opt: the module is left as wasm-bindgen wrote it)"
+elif [ "$opt_version" -lt 132 ] 2>/dev/null; then
+  echo "(wasm-opt $opt_version is older than 132, whose output the browser runs: skipped)"
+else
+  echo "== wasm-opt $opt_version"
+  wasm-opt -O1 --enable-bulk-memory --enable-mutable-globals --enable-nontrapping-float-to-int \
     --enable-sign-ext --enable-reference-types --enable-multivalue \
-    -o "$out/scene1_bg.opt.wasm" "$out/scene1_bg.wasm"; then
-    mv "$out/scene1_bg.opt.wasm" "$out/scene1_bg.wasm"
-  else
-    echo "wasm-opt failed: the module is left unoptimised" >&2
-    rm -f "$out/scene1_bg.opt.wasm"
-  fi
+    -o "$out/scene1_bg.opt.wasm" "$out/scene1_bg.wasm"
+  mv "$out/scene1_bg.opt.wasm" "$out/scene1_bg.wasm"
 fi
 
 cp web/index.html "$out/"

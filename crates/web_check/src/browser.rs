@@ -160,6 +160,31 @@ impl Browser {
         Ok(result["result"]["value"].as_str().unwrap_or("").to_owned())
     }
 
+    /// A mouse event in the page: `kind` is `mouseMoved`, `mousePressed` or
+    /// `mouseReleased`, `buttons` the buttons held (1: the left one).
+    pub fn mouse(
+        &mut self,
+        session: &str,
+        kind: &str,
+        at: [f32; 2],
+        button: &str,
+        buttons: u32,
+    ) -> Result<(), String> {
+        self.call(
+            Some(session),
+            "Input.dispatchMouseEvent",
+            json!({
+                "type": kind,
+                "x": at[0],
+                "y": at[1],
+                "button": button,
+                "buttons": buttons,
+                "clickCount": u32::from(kind != "mouseMoved"),
+            }),
+        )
+        .map(|_| ())
+    }
+
     /// The page as the browser shows it, a PNG.
     pub fn screenshot(&mut self, session: &str) -> Result<Vec<u8>, String> {
         let shot = self.call(

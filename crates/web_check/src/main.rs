@@ -6,8 +6,10 @@
 //!   port, opens it in headless Chromium (Debian's `chromium`, or `$CHROMIUM`) on
 //!   SwiftShader's WebGL2, and drives the browser over the DevTools protocol: it waits
 //!   until the page's title (written by the demo every 30 frames) says the right arm's IK
-//!   converged within 1 mm after at least `MIN_FRAMES` frames, takes a screenshot, and
-//!   checks that the robot is drawn in it. Exits with an error saying what failed.
+//!   converged within 1 mm after at least `MIN_FRAMES` frames, takes a screenshot and
+//!   checks that the robot is drawn in it; then it clicks the white sphere, drags it by
+//!   its gizmo's X arrow with the mouse, and waits until the title says the sphere moved
+//!   along X and the arm reached it again. Exits with an error saying what failed.
 
 mod browser;
 mod picture;
@@ -70,12 +72,24 @@ fn main() -> ExitCode {
     }
 }
 
-/// What the page's title says: `scene1 | frame 240 | right arm Converged 0.00012 m`.
+/// What the page's title says: `scene1 | frame 240 | right arm Converged 0.00003 m |
+/// sphere -0.2760 0.9300 0.2200 at 560 347 x 0.99 -0.05` (the sphere's part when it is
+/// in view).
 #[derive(Debug, PartialEq)]
 struct PageState {
     frame: u32,
     state: String,
     error: f32,
+    sphere: Option<Sphere>,
+}
+
+/// Where the white sphere is: in the world, on the screen, and which way its gizmo's X
+/// arrow points on the screen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Sphere {
+    position: [f32; 3],
+    screen: [f32; 2],
+    x_arrow: [f32; 2],
 }
 
 impl PageState {
@@ -89,15 +103,92 @@ impl PageState {
         let mut words = arm.split(' ');
         let state = words.next()?.to_owned();
         let error = words.next()?.parse().ok()?;
-        (words.next()? == "m").then_some(Self {
+        if words.next()? != "m" {
+            return None;
+        }
+        let sphere = parts.next().and_then(Sphere::parse);
+        Some(Self {
             frame,
             state,
             error,
+            sphere,
         })
     }
 
     fn solved(&self) -> bool {
-        self.frame >= MIN_FRAMES && self.state == "Converged" && self.error <= TOLERANCE
+        self.state == "Converged" && self.error <= TOLERANCE
+    }
+}
+
+impl Sphere {
+    /// `sphere X Y Z at SX SY x AX AY`.
+    fn parse(part: &str) -> Option<Self> {
+        let words: Vec<&str> = part.split(' ').collect();
+        let ["sphere", x, y, z, "at", sx, sy, "x", ax, ay] = words[..] else {
+            return None;
+        };
+        let number = |word: &str| word.parse::<f32>().ok();
+        Some(Self {
+            position: [number(x)?, number(y)?, number(z)?],
+            screen: [number(sx)?, number(sy)?],
+            x_arrow: [number(ax)?, number(ay)?],
+        })
+    }
+}
+
+/// The page, as the test drives it.
+struct Page<'a> {
+    browser: &'a mut browser::Browser,
+    session: String,
+    title: String,
+}
+
+impl Page<'_> {
+    /// Waits for the first title from frame `after` on that `done` accepts.
+    fn wait(
+        &mut self,
+        after: u32,
+        timeout: Duration,
+        what: &str,
+        done: impl Fn(&PageState) -> bool,
+    ) -> Result<PageState, String> {
+        let start = Instant::now();
+        loop {
+            if start.elapsed() > timeout {
+                return Err(format!(
+                    "{what}: not seen in {} s; the page's title: {:?}",
+                    timeout.as_secs(),
+                    self.title
+                ));
+            }
+            std::thread::sleep(Duration::from_millis(250));
+            self.title = self.browser.evaluate(&self.session, "document.title")?;
+            if self.title.contains("failed") {
+                return Err(format!("the page failed: {}", self.title));
+            }
+            if let Some(state) = PageState::parse(&self.title)
+                && state.frame >= after
+                && done(&state)
+            {
+                return Ok(state);
+            }
+        }
+    }
+
+    /// The mouse at `at` (with the left button held when `held`), or the button
+    /// pressed or released there.
+    fn mouse(&mut self, kind: &str, at: [f32; 2], held: bool) -> Result<(), String> {
+        let button = if kind == "mouseMoved" && !held {
+            "none"
+        } else {
+            "left"
+        };
+        self.browser
+            .mouse(&self.session, kind, at, button, u32::from(held))?;
+        // A frame or two of the page's (about two a second on SwiftShader) between events,
+        // so that picking and the gizmo see each position.
+        std::thread::sleep(Duration::from_millis(700));
+        Ok(())
     }
 }
 
@@ -109,64 +200,97 @@ fn test(
     let port = serve::spawn(dir)?;
     let url = format!("http://127.0.0.1:{port}/index.html");
     let mut browser = browser::Browser::launch()?;
-    let page = browser.open(&url)?;
-    let start = Instant::now();
-    let mut title = String::new();
-    let state = loop {
-        if start.elapsed() > timeout {
-            return Err(format!(
-                "no solved state after {} s; the page's title: {title:?}",
-                timeout.as_secs()
-            ));
-        }
-        std::thread::sleep(Duration::from_millis(500));
-        title = browser.evaluate(&page, "document.title")?;
-        if title.contains("failed") {
-            return Err(format!("the page failed: {title}"));
-        }
-        if let Some(state) = PageState::parse(&title)
-            && state.solved()
-        {
-            break state;
-        }
+    let session = browser.open(&url)?;
+    let mut page = Page {
+        browser: &mut browser,
+        session,
+        title: String::new(),
     };
+    let start = Instant::now();
+    let solved = page.wait(MIN_FRAMES, timeout, "the right arm converged", |state| {
+        state.solved() && state.sphere.is_some()
+    })?;
     println!(
         "the page ran {} frames in {:.1} s: right arm {} at {:.5} m",
-        state.frame,
+        solved.frame,
         start.elapsed().as_secs_f32(),
-        state.state,
-        state.error
+        solved.state,
+        solved.error
     );
-    let png = browser.screenshot(&page)?;
+    let png = page.browser.screenshot(&page.session)?;
     if let Some(path) = &screenshot {
         std::fs::write(path, &png).map_err(|e| format!("{}: {e}", path.display()))?;
         println!("screenshot: {}", path.display());
     }
-    let robot = picture::robot_drawn(&png)?;
-    println!("{robot}");
+    println!("{}", picture::robot_drawn(&png)?);
+
+    // A click on the sphere gives it the gizmo; its X arrow, grabbed 35 pixels from the
+    // centre, drags it 60 pixels along.
+    let sphere = solved.sphere.ok_or("no sphere")?;
+    page.mouse("mouseMoved", sphere.screen, false)?;
+    page.mouse("mousePressed", sphere.screen, true)?;
+    page.mouse("mouseReleased", sphere.screen, false)?;
+    let along = |pixels: f32| {
+        [
+            sphere.screen[0] + pixels * sphere.x_arrow[0],
+            sphere.screen[1] + pixels * sphere.x_arrow[1],
+        ]
+    };
+    page.mouse("mouseMoved", along(35.0), false)?;
+    page.mouse("mousePressed", along(35.0), true)?;
+    for step in 1..=6 {
+        page.mouse("mouseMoved", along(35.0 + 10.0 * step as f32), true)?;
+    }
+    page.mouse("mouseReleased", along(95.0), false)?;
+    let grabbed = PageState::parse(&page.title).map_or(0, |state| state.frame);
+    let moved = |state: &PageState| {
+        state.sphere.is_some_and(|now| {
+            let d = |i: usize| now.position[i] - sphere.position[i];
+            // Along X only (the arrow's axis), by some centimetres.
+            d(0) > 0.02 && d(1).abs() < 1e-3 && d(2).abs() < 1e-3
+        })
+    };
+    let dragged = page.wait(
+        grabbed + 1,
+        Duration::from_secs(60),
+        "the sphere dragged along X and reached",
+        |state| moved(state) && state.solved(),
+    )?;
+    let now = dragged.sphere.ok_or("no sphere")?;
+    println!(
+        "the gizmo dragged the sphere {:.3} m along X; frame {}: right arm {} at {:.5} m",
+        now.position[0] - sphere.position[0],
+        dragged.frame,
+        dragged.state,
+        dragged.error
+    );
     Ok(())
 }
 
 #[cfg(test)]
 mod tests {
-    use super::PageState;
+    use super::{PageState, Sphere};
 
     #[test]
     fn the_title_is_read_as_the_demo_writes_it() {
-        let state = PageState::parse("scene1 | frame 240 | right arm Converged 0.00012 m").unwrap();
+        let title = "scene1 | frame 240 | right arm Converged 0.00003 m | sphere -0.2760 0.9300 0.2200 at 560 347 x 0.99 -0.05";
+        let state = PageState::parse(title).unwrap();
         assert_eq!(
             state,
             PageState {
                 frame: 240,
                 state: "Converged".into(),
-                error: 0.00012,
+                error: 0.00003,
+                sphere: Some(Sphere {
+                    position: [-0.276, 0.93, 0.22],
+                    screen: [560.0, 347.0],
+                    x_arrow: [0.99, -0.05],
+                }),
             }
         );
         assert!(state.solved());
-        let early = PageState::parse("scene1 | frame 30 | right arm Converged 0.00012 m").unwrap();
-        assert!(!early.solved());
         let far = PageState::parse("scene1 | frame 300 | right arm Moving 0.01200 m").unwrap();
-        assert!(!far.solved());
+        assert!(!far.solved() && far.sphere.is_none());
         for other in [
             "scene1 | loading",
             "scene1 | frame 30 | right arm missing",
