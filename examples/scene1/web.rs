@@ -8,7 +8,7 @@ use bevy_jacobian_ik::prelude::*;
 use super::camera::OrbitCamera;
 use super::{IkArm, Target};
 
-/// Writes into the page's title, every 30 frames: the frame, the right arm's state and
+/// Writes into the page's title, every frame: the frame, the right arm's state and
 /// error, the white sphere's position, and where it is on the screen with the direction
 /// its gizmo's X arrow points there:
 /// `scene1 | frame 240 | right arm Converged 0.00003 m | sphere -0.2760 0.9300 0.2200 at 560 347 x 0.99 -0.05`.
@@ -27,9 +27,6 @@ fn write_title(
     camera: Query<(&Camera, &GlobalTransform), With<OrbitCamera>>,
 ) {
     *frame += 1;
-    if !frame.is_multiple_of(30) {
-        return;
-    }
     let arm = match arms.single() {
         Ok(status) => format!("right arm {:?} {:.5} m", status.state, status.error),
         Err(_) => "right arm missing".to_owned(),

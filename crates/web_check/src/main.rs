@@ -5,7 +5,7 @@
 //! - `web_check test DIR [--screenshot PATH] [--timeout SECONDS]` serves it on a free
 //!   port, opens it in headless Chromium (Debian's `chromium`, or `$CHROMIUM`) on
 //!   SwiftShader's WebGL2, and drives the browser over the DevTools protocol: it waits
-//!   until the page's title (written by the demo every 30 frames) says the right arm's IK
+//!   until the page's title (written by the demo every frame) says the right arm's IK
 //!   converged within 1 mm after at least `MIN_FRAMES` frames, takes a screenshot and
 //!   checks that the robot is drawn in it; then it clicks the white sphere, drags it by
 //!   its gizmo's X arrow with the mouse, and waits until the title says the sphere moved
@@ -161,7 +161,7 @@ impl Page<'_> {
                     self.title
                 ));
             }
-            std::thread::sleep(Duration::from_millis(250));
+            std::thread::sleep(Duration::from_millis(50));
             self.title = self.browser.evaluate(&self.session, "document.title")?;
             if self.title.contains("failed") {
                 return Err(format!("the page failed: {}", self.title));
@@ -175,6 +175,12 @@ impl Page<'_> {
         }
     }
 
+    /// The page's frame now.
+    fn frame(&mut self) -> Result<u32, String> {
+        self.title = self.browser.evaluate(&self.session, "document.title")?;
+        Ok(PageState::parse(&self.title).map_or(0, |state| state.frame))
+    }
+
     /// The mouse at `at` (with the left button held when `held`), or the button
     /// pressed or released there.
     fn mouse(&mut self, kind: &str, at: [f32; 2], held: bool) -> Result<(), String> {
@@ -183,11 +189,12 @@ impl Page<'_> {
         } else {
             "left"
         };
+        let before = self.frame()?;
         self.browser
             .mouse(&self.session, kind, at, button, u32::from(held))?;
-        // A frame or two of the page's (about two a second on SwiftShader) between events,
+        // Two of the page's frames between events (about two a second on SwiftShader),
         // so that picking and the gizmo see each position.
-        std::thread::sleep(Duration::from_millis(700));
+        self.wait(before + 2, Duration::from_secs(30), "two frames", |_| true)?;
         Ok(())
     }
 }
@@ -242,7 +249,7 @@ fn test(
         page.mouse("mouseMoved", along(35.0 + 10.0 * step as f32), true)?;
     }
     page.mouse("mouseReleased", along(95.0), false)?;
-    let grabbed = PageState::parse(&page.title).map_or(0, |state| state.frame);
+    let grabbed = page.frame()?;
     let moved = |state: &PageState| {
         state.sphere.is_some_and(|now| {
             let d = |i: usize| now.position[i] - sphere.position[i];
@@ -250,16 +257,19 @@ fn test(
             d(0) > 0.02 && d(1).abs() < 1e-3 && d(2).abs() < 1e-3
         })
     };
-    let dragged = page.wait(
-        grabbed + 1,
-        Duration::from_secs(60),
-        "the sphere dragged along X and reached",
-        |state| moved(state) && state.solved(),
-    )?;
+    let what = format!(
+        "the sphere, at {:?} when grabbed, dragged along X and reached",
+        sphere.position
+    );
+    let dragged = page.wait(grabbed + 1, Duration::from_secs(60), &what, |state| {
+        moved(state) && state.solved()
+    })?;
     let now = dragged.sphere.ok_or("no sphere")?;
     println!(
-        "the gizmo dragged the sphere {:.3} m along X; frame {}: right arm {} at {:.5} m",
+        "the gizmo dragged the sphere {:.3} m along X ({:?} to {:?}); frame {}: right arm {} at {:.5} m",
         now.position[0] - sphere.position[0],
+        sphere.position,
+        now.position,
         dragged.frame,
         dragged.state,
         dragged.error
