@@ -422,9 +422,11 @@ impl Compact {
     }
 }
 
-/// The general solver's error clamp for one effector.
-fn clamp(e: &mut EffectorError, fraction: f32, reach: f32) {
+/// Clamps one effector's error aimed at to `fraction` of its `reach` (and of pi for its
+/// rotation): the clamp of both paths.
+pub(super) fn clamp(e: &mut EffectorError, fraction: f32, reach: f32) {
     let limit = fraction * reach;
+    // The step's own error (for an aim goal the sideways error, not the chord).
     let length = e.position.length();
     if length > limit {
         e.position *= limit / length;

@@ -9,8 +9,6 @@ mod settings;
 
 pub use settings::{SolveOutcome, SolveReport, SolveSettings};
 
-use core::f32::consts::PI;
-
 use glam::{Quat, Vec3, Vec3A};
 
 use crate::goal::{EffectorError, Goal};
@@ -742,17 +740,7 @@ impl Solver {
             return;
         };
         for (e, reach) in self.aim.iter_mut().zip(&self.reach) {
-            let limit = fraction * reach;
-            // The step's own error (for an aim goal the sideways error, not the chord).
-            let length = e.position.length();
-            if length > limit {
-                e.position *= limit / length;
-            }
-            let limit = fraction * PI;
-            if e.angle > limit {
-                e.rotation *= limit / e.angle;
-                e.angle = limit;
-            }
+            compact::clamp(e, fraction, *reach);
         }
     }
 
