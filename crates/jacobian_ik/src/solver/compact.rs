@@ -16,7 +16,7 @@ use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
 
 use super::{
     ANGULAR_RESOLUTION, CRAWL, FAR, MAX_HALVINGS, MIN_TURN, POSITION_RESOLUTION, SolveOutcome,
-    SolveReport, SolveSettings, Solver,
+    SolveReport, SolveSettings, Solver, joint_turn,
 };
 use crate::Method;
 use crate::goal::{EffectorError, Goal};
@@ -396,11 +396,11 @@ impl Compact {
         for (j, joint) in plain.skeleton.joints.iter().enumerate() {
             let columns = column..column + plain.dofs[j];
             column = columns.end;
-            let mut turn = Vec3A::ZERO;
-            for (axis, delta) in self.axis[columns.clone()].iter().zip(&self.delta[columns]) {
-                turn += *axis * *delta;
-            }
-            turn *= joint.mobility();
+            let turn = joint_turn(
+                &self.axis[columns.clone()],
+                &self.delta[columns],
+                joint.mobility(),
+            );
             largest = largest.max(crate::goal::length(turn));
             self.turn[j] = turn;
         }

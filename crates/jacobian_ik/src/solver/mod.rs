@@ -774,16 +774,11 @@ impl Solver {
         let mut largest = 0.0f32;
         for (turn, moving) in self.turn.iter_mut().zip(&layout.moving) {
             let columns = moving.column..moving.column + moving.dofs;
-            *turn = Vec3A::ZERO;
-            for (axis, delta) in self.jacobian.axis[columns.clone()]
-                .iter()
-                .zip(&self.delta[columns])
-            {
-                *turn += *axis * *delta;
-            }
-            // Weighted least squares: the step in the scaled columns' variables, back
-            // in the joint's (a stiff joint's share shrinks twice: column and turn).
-            *turn *= skeleton.joints[moving.joint].mobility();
+            *turn = joint_turn(
+                &self.jacobian.axis[columns.clone()],
+                &self.delta[columns],
+                skeleton.joints[moving.joint].mobility(),
+            );
             // Robust to a huge step (a transpose factor of 1e30) whose square overflows.
             largest = largest.max(crate::goal::length(*turn));
         }
@@ -1031,6 +1026,17 @@ fn set_rotations(skeleton: &mut Skeleton, rotations: &[Quat]) {
     for (joint, rotation) in skeleton.joints.iter_mut().zip(rotations) {
         joint.rotation = *rotation;
     }
+}
+
+/// A joint's rotation vector in a step: its columns' axes times their step, back in the
+/// joint's own variable by its `mobility` (weighted least squares: a stiff joint's share
+/// shrinks twice, column and turn).
+fn joint_turn(axes: &[Vec3A], deltas: &[f32], mobility: f32) -> Vec3A {
+    let mut turn = Vec3A::ZERO;
+    for (axis, delta) in axes.iter().zip(deltas) {
+        turn += *axis * *delta;
+    }
+    turn * mobility
 }
 
 /// Evaluates `pose` for `skeleton`'s rotations and measures it (see [`measure`]).
