@@ -7,7 +7,28 @@ use bevy_ecs::entity::{EntityMapper, MapEntities};
 use bevy_ecs::prelude::*;
 use bevy_math::{Quat, Vec3};
 use bevy_reflect::prelude::*;
-use jacobian_ik::{DEFAULT_ROTATION_WEIGHT, JointLimits, JointModel, Method, SolveSettings};
+use jacobian_ik::{DEFAULT_ROTATION_WEIGHT, JointLimits, SolveSettings};
+
+/// The step method and its parameters: the solver's [`jacobian_ik::Method`] (see there
+/// for the formulas and ranges), under the plugin's name.
+///
+/// With [`IkMethod::TwoBone`] and a pole ([`IkPole`]), the pole's joint is the lower
+/// joint (the elbow) and the joint listed before it the upper one; without, the first of
+/// the effector's joints that moves it only, and the next (in a tree whose arms start at
+/// the clavicles, put a pole on each elbow). Its `stretch` lengthens both bones towards
+/// a target beyond reach: the plugin writes the translations of the lower joint and of
+/// the next joint on the path (put the wrist or ankle in the chain), and puts them back
+/// when the target comes within reach, when another method takes over, and when the
+/// solve is disabled, goes invalid or is removed (to the joints still in its list, and
+/// which hold what it wrote). What hangs below (the hand, the foot) keeps its size. The
+/// bones lengthened are the listed joints' own translations: with an unlisted joint
+/// between the lower joint and the next listed one (a twist bone, an ankle left out of a
+/// chain that ends at the toes), only the part below it lengthens.
+pub use jacobian_ik::Method as IkMethod;
+
+/// How a joint may rotate: the solver's [`jacobian_ik::JointModel`], under the plugin's
+/// name.
+pub use jacobian_ik::JointModel as IkJointModel;
 
 /// How a chain or a tree is solved: the step method and its parameters, the joint model,
 /// the blend weight. [`IkChain`] and [`IkTree`] carry one each; their builders come from
@@ -54,7 +75,7 @@ impl Default for IkSettings {
     fn default() -> Self {
         let settings = SolveSettings::default();
         Self {
-            method: settings.method.into(),
+            method: settings.method,
             joint_model: IkJointModel::default(),
             iterations: settings.max_iterations,
             tolerance: settings.tolerance,
@@ -72,7 +93,7 @@ impl IkSettings {
     /// The solver settings these fields describe.
     pub fn solve_settings(&self) -> SolveSettings {
         SolveSettings {
-            method: self.method.into(),
+            method: self.method,
             max_iterations: self.iterations,
             tolerance: self.tolerance,
             angular_tolerance: self.angular_tolerance,
@@ -410,11 +431,11 @@ impl MapEntities for IkPole {
     }
 }
 
-/// Angle limits of the joint entity it is on, relative to `rest` (see
-/// [`jacobian_ik::JointLimits`]): a hinge's angle stays in `[min, max]`; a ball or
-/// adaptive joint's `twist_axis` swings at most `swing` from rest and twists in
-/// `[min, max]`. Radians. For a rig whose rest rotations are not identity, set `rest`
-/// to the joint's rest `Transform::rotation`.
+/// Angle limits of the joint entity it is on: the solver's [`JointLimits`] as a
+/// component (a hinge's angle stays in `[min, max]`; a ball or adaptive joint's
+/// `twist_axis` swings at most `swing` from `rest` and twists in `[min, max]`; radians).
+/// For a rig whose rest rotations are not identity, measure them from the joint's rest
+/// `Transform::rotation` with [`IkJointLimits::with_rest`]. It derefs to the limits.
 ///
 /// ```
 /// use bevy_jacobian_ik::IkJointLimits;
@@ -425,68 +446,51 @@ impl MapEntities for IkPole {
 /// let shoulder = IkJointLimits::cone(Vec3::NEG_Y, 80f32.to_radians(), -1.0, 1.0);
 /// assert!(elbow.max > elbow.min && shoulder.swing > 1.0);
 /// ```
-#[derive(Component, Reflect, Clone, Copy, Debug, PartialEq)]
+#[derive(Component, Reflect, Clone, Copy, Debug, PartialEq, Default)]
 #[reflect(Component, Default, Debug)]
-pub struct IkJointLimits {
-    /// The local rotation the angles are measured from.
-    pub rest: Quat,
-    /// Smallest hinge angle or twist, radians, >= -pi.
-    pub min: f32,
-    /// Largest hinge angle or twist, radians, <= pi.
-    pub max: f32,
-    /// Ball and adaptive joints: largest swing, radians, in `[0, pi]`.
-    pub swing: f32,
-    /// Ball and adaptive joints: the twist axis in the joint's frame.
-    pub twist_axis: Vec3,
-}
-
-impl Default for IkJointLimits {
-    /// No limit at all.
-    fn default() -> Self {
-        Self::cone(Vec3::Y, PI, -PI, PI)
-    }
-}
+pub struct IkJointLimits(pub JointLimits);
 
 impl IkJointLimits {
-    /// Hinge limits `[min, max]` from the identity rotation.
+    /// Hinge limits `[min, max]` from the identity rotation ([`JointLimits::hinge`]).
     pub fn hinge(min: f32, max: f32) -> Self {
-        JointLimits::hinge(min, max).into()
+        Self(JointLimits::hinge(min, max))
     }
 
     /// A swing cone of half-angle `swing` about the rest direction of `twist_axis`, and a
-    /// twist in `[min, max]`, from the identity rotation.
+    /// twist in `[min, max]`, from the identity rotation ([`JointLimits::cone`]).
     pub fn cone(twist_axis: Vec3, swing: f32, min: f32, max: f32) -> Self {
-        JointLimits::cone(twist_axis, swing, min, max).into()
+        Self(JointLimits::cone(twist_axis, swing, min, max))
     }
 
     /// The same limits measured from `rest`.
-    pub fn with_rest(mut self, rest: Quat) -> Self {
-        self.rest = rest;
-        self
+    pub fn with_rest(self, rest: Quat) -> Self {
+        Self(self.0.with_rest(rest))
+    }
+}
+
+impl core::ops::Deref for IkJointLimits {
+    type Target = JointLimits;
+
+    fn deref(&self) -> &JointLimits {
+        &self.0
+    }
+}
+
+impl core::ops::DerefMut for IkJointLimits {
+    fn deref_mut(&mut self) -> &mut JointLimits {
+        &mut self.0
     }
 }
 
 impl From<JointLimits> for IkJointLimits {
     fn from(limits: JointLimits) -> Self {
-        Self {
-            rest: limits.rest,
-            min: limits.min,
-            max: limits.max,
-            swing: limits.swing,
-            twist_axis: limits.twist_axis,
-        }
+        Self(limits)
     }
 }
 
 impl From<IkJointLimits> for JointLimits {
     fn from(limits: IkJointLimits) -> Self {
-        Self {
-            rest: limits.rest,
-            min: limits.min,
-            max: limits.max,
-            swing: limits.swing,
-            twist_axis: limits.twist_axis,
-        }
+        limits.0
     }
 }
 
@@ -552,133 +556,6 @@ impl MapEntities for IkTarget {
     fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
         if let IkTarget::Entity(entity) = self {
             entity.map_entities(mapper);
-        }
-    }
-}
-
-/// The step method and its parameters (the reflectable mirror of
-/// [`jacobian_ik::Method`]; see there for the formulas).
-#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
-#[reflect(Default)]
-pub enum IkMethod {
-    /// `d = alpha J^T e`, alpha in radians per square metre.
-    JacobianTranspose {
-        /// Step factor, > 0.
-        alpha: f32,
-    },
-    /// Jacobian transpose with Buss's adaptive step: no parameter.
-    AdaptiveTranspose,
-    /// Pseudo-inverse by SVD with a relative singular value cut-off.
-    PseudoInverse {
-        /// Relative cut-off, in (0, 1).
-        threshold: f32,
-    },
-    /// Damped least squares with damping `lambda` in metres (for limbs shorter than the
-    /// coursework arm's 0.7 m, in proportion to their reach: see
-    /// [`jacobian_ik::Method::DampedLeastSquares`]).
-    DampedLeastSquares {
-        /// Damping, in (0, 100].
-        lambda: f32,
-    },
-    /// Damped least squares whose damping follows the error (Sugihara 2011).
-    LevenbergMarquardt {
-        /// Damping floor in metres (relative for short limbs, as `lambda`), in (0, 100].
-        bias: f32,
-    },
-    /// Selectively damped least squares (Buss & Kim 2005).
-    SelectivelyDamped {
-        /// Largest angle change per iteration, radians, in (0, pi].
-        gamma_max: f32,
-    },
-    /// The analytic two-bone limb ([`jacobian_ik::Method::TwoBone`]): each effector's
-    /// upper and lower joint posed by the law of cosines in one step, for position goals
-    /// (orientation and aim goals are rejected as invalid). With an [`IkPole`], its
-    /// joint is the lower joint (the elbow) and the joint listed before it the upper
-    /// one; without, the first of the effector's joints that moves it only, and the
-    /// next (in a tree whose arms start at the clavicles, put a pole on each elbow).
-    TwoBone {
-        /// Soft reach, a fraction of the limb's reach in [0, 1), 0 for none.
-        soft: f32,
-        /// Largest extra bone length, a fraction in [0, 10], 0 for none. A target beyond
-        /// the limb's reach lengthens both bones by the same factor: the plugin writes
-        /// the translations of the lower joint and of the next joint on the path (put
-        /// the wrist or ankle in the chain), and puts them back when the target comes
-        /// within reach, when another method takes over, and when the solve is disabled,
-        /// goes invalid or is removed (to the joints still in its list, and which hold
-        /// what it wrote). What hangs below (the hand, the foot) keeps its size. The bones
-        /// lengthened are the listed joints' own translations: with an unlisted joint
-        /// between the lower joint and the next listed one (a twist bone, an ankle left
-        /// out of a chain that ends at the toes), only the part below it lengthens.
-        stretch: f32,
-    },
-}
-
-impl Default for IkMethod {
-    fn default() -> Self {
-        Method::default().into()
-    }
-}
-
-impl IkMethod {
-    /// The coursework's transpose preset: its `16` was in degrees, so `16 pi / 180`.
-    pub const COURSEWORK_TRANSPOSE: IkMethod = IkMethod::JacobianTranspose {
-        alpha: 16.0 * PI / 180.0,
-    };
-    /// The coursework's damped least squares preset: `lambda = 0.1` m.
-    pub const COURSEWORK_DLS: IkMethod = IkMethod::DampedLeastSquares { lambda: 0.1 };
-}
-
-impl From<IkMethod> for Method {
-    fn from(method: IkMethod) -> Self {
-        match method {
-            IkMethod::JacobianTranspose { alpha } => Method::JacobianTranspose { alpha },
-            IkMethod::AdaptiveTranspose => Method::AdaptiveTranspose,
-            IkMethod::PseudoInverse { threshold } => Method::PseudoInverse { threshold },
-            IkMethod::DampedLeastSquares { lambda } => Method::DampedLeastSquares { lambda },
-            IkMethod::LevenbergMarquardt { bias } => Method::LevenbergMarquardt { bias },
-            IkMethod::SelectivelyDamped { gamma_max } => Method::SelectivelyDamped { gamma_max },
-            IkMethod::TwoBone { soft, stretch } => Method::TwoBone { soft, stretch },
-        }
-    }
-}
-
-impl From<Method> for IkMethod {
-    fn from(method: Method) -> Self {
-        match method {
-            Method::JacobianTranspose { alpha } => IkMethod::JacobianTranspose { alpha },
-            Method::AdaptiveTranspose => IkMethod::AdaptiveTranspose,
-            Method::PseudoInverse { threshold } => IkMethod::PseudoInverse { threshold },
-            Method::DampedLeastSquares { lambda } => IkMethod::DampedLeastSquares { lambda },
-            Method::LevenbergMarquardt { bias } => IkMethod::LevenbergMarquardt { bias },
-            Method::SelectivelyDamped { gamma_max } => IkMethod::SelectivelyDamped { gamma_max },
-            Method::TwoBone { soft, stretch } => IkMethod::TwoBone { soft, stretch },
-        }
-    }
-}
-
-/// How a joint may rotate (the reflectable mirror of [`jacobian_ik::JointModel`]).
-#[derive(Reflect, Clone, Copy, Debug, PartialEq, Default)]
-#[reflect(Default)]
-pub enum IkJointModel {
-    /// One column about the axis perpendicular to joint, effector and target (the
-    /// coursework's model).
-    #[default]
-    Adaptive,
-    /// Three columns about the parent's axes.
-    Ball,
-    /// One column about a fixed axis in the joint's local frame.
-    Hinge {
-        /// The axis, in the joint's local frame.
-        axis: Vec3,
-    },
-}
-
-impl From<IkJointModel> for JointModel {
-    fn from(model: IkJointModel) -> Self {
-        match model {
-            IkJointModel::Adaptive => JointModel::Adaptive,
-            IkJointModel::Ball => JointModel::Ball,
-            IkJointModel::Hinge { axis } => JointModel::Hinge { axis },
         }
     }
 }

@@ -4,7 +4,7 @@
 
 use bevy_ecs::prelude::*;
 use bevy_math::{Quat, Vec3, Vec3A};
-use jacobian_ik::{Effector, Goal, IkError, Joint, Skeleton};
+use jacobian_ik::{Effector, Goal, GoalKind, IkError, Joint, Skeleton};
 
 use crate::cache::{IkCache, PerEffector, PerJoint, Translations};
 use crate::components::{IkEffector, IkInvalid, IkOrientation, IkSettings};
@@ -360,7 +360,7 @@ fn pose(
                 &mut reads,
                 |entity, _, _| (entity == attached).then_some(()),
             )?;
-            goal.aim_from = Some(eye);
+            goal.kind = GoalKind::Aim { from: eye };
         }
         if let (Some(pole), Some(elbow)) = (effector.pole, cache.poles[k]) {
             let world = hierarchy
@@ -371,8 +371,8 @@ fn pose(
         // The effector's weight scales all of its errors; at 0 it is out of the solve.
         goal.position_weight = effector.weight;
         goal.rotation_weight *= effector.weight;
-        if effector.weight == 0.0 {
-            goal.rotation = None;
+        if effector.weight == 0.0 && goal.is_oriented() {
+            goal.kind = GoalKind::Reach;
         }
         work.goals.push(goal);
     }
@@ -425,7 +425,7 @@ pub(crate) fn measure_as_is(
                 )
                 .ok()?;
             let distance = world.transform_point3(point).distance(goal.position);
-            let angle = match (effector.orientation, goal.rotation) {
+            let angle = match (effector.orientation, goal.rotation()) {
                 (IkOrientation::LookAt { axis }, _) => {
                     let eye = world.transform_point3(effector.effector_offset);
                     let sight = Vec3::from(world.matrix3 * Vec3A::from(axis));

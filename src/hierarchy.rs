@@ -178,11 +178,11 @@ impl Hierarchy<'_, '_, '_> {
         };
         let model = settings.and_then(|j| j.model).unwrap_or(default_model);
         let limits = if self.limits {
-            self.params.limits.get(entity).ok().map(|l| (*l).into())
+            self.params.limits.get(entity).ok().map(|l| l.0)
         } else {
             None
         };
-        let mut joint = Joint::new(transform.translation, model.into())
+        let mut joint = Joint::new(transform.translation, model)
             .with_rotation(as_rotation(transform.rotation))
             .with_scale(transform.scale);
         joint.limits = limits;

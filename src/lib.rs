@@ -63,7 +63,8 @@
 //! - [`KinematicsPlugin::in_schedule`] and [`KinematicsSystems`]: when the IK runs.
 //! - [`IkState::Invalid`]: what happens with bad input (nothing panics; the joints stay
 //!   put).
-//! - [`kyle`]: the demo's Kyle-like robot as entities, for tests and examples.
+//! - `kyle` (feature `rigs`): the demo's Kyle-like robot as entities, for tests and
+//!   examples.
 //!
 //! # Features
 //!
@@ -75,6 +76,10 @@
     not(feature = "debug-draw"),
     doc = "- `debug-draw`: `KinematicsDebugPlugin` draws chains, joint axes and errors with Bevy's gizmos."
 )]
+//! - `mesh-ground`: `MeshGround`, feet grounded on Bevy meshes by a ray cast.
+//! - `rigs`: `kyle`, the demo's Kyle-like robot as entities, and the solver's rigs
+//!   (`jacobian_ik::rigs`): for tests, examples and benchmarks, not games.
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 #![cfg_attr(docsrs, feature(doc_cfg))]
 
@@ -87,6 +92,8 @@ pub mod fk;
 mod gather;
 mod ground;
 mod hierarchy;
+#[cfg(feature = "rigs")]
+#[cfg_attr(docsrs, doc(cfg(feature = "rigs")))]
 pub mod kyle;
 mod named;
 mod plugin;

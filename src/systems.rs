@@ -340,7 +340,7 @@ fn solve(
 ) -> Result<IkStatus, IkInvalid> {
     let idle = settings.weight == 0.0
         || work.goals.iter().all(|goal| {
-            goal.position_weight == 0.0 && (goal.rotation.is_none() || goal.rotation_weight == 0.0)
+            goal.position_weight == 0.0 && (!goal.is_oriented() || goal.rotation_weight == 0.0)
         });
     if idle {
         return idle_status(cache, work, solver);

@@ -16,7 +16,6 @@ use bevy::gizmos::config::GizmoConfigStore;
 use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured, save_to_disk};
 use bevy_jacobian_ik::fk::rotation_from_angles;
-use bevy_jacobian_ik::jacobian_ik::JointLimits;
 use bevy_jacobian_ik::jacobian_ik::rigs::KYLE_LEFT_ARM;
 use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{IkCache, IkGrounding, KinematicsGizmos};
@@ -416,8 +415,8 @@ impl Outcome<'_, '_> {
         let ribs = self.joint("Ribs").and_then(|e| self.transforms.get(e).ok());
         let rotation = ribs.map_or(Quat::IDENTITY, |t| t.rotation);
         let lean = rotation.angle_between(Quat::IDENTITY);
-        let limits = JointLimits::from(hands::ribs_limits());
-        let within = limits.contains(tree.settings.joint_model.into(), rotation);
+        let limits = hands::ribs_limits();
+        let within = limits.contains(tree.settings.joint_model, rotation);
         println!(
             "smoke test: the ribs turned {:.2} degrees, within their limits: {within}",
             lean.to_degrees()

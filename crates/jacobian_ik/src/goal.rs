@@ -4,14 +4,15 @@ use glam::{Affine3A, Quat, Vec3, Vec3A};
 
 use crate::IkError;
 
-/// What the end effector should reach: a position, optionally an orientation of the
-/// effector frame, and optionally a pole the chain's elbow turns towards.
+/// What the end effector should reach: a position, and what else its [`GoalKind`] asks
+/// (the effector frame's rotation, or an aim through the position instead of reaching
+/// it), with weights and optionally a pole the chain's elbow turns towards.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Goal {
-    /// Target position, world space, metres.
+    /// Target position, world space, metres (for an aim goal, the point looked at).
     pub position: Vec3,
-    /// Target world rotation of the effector frame, or `None` for position only.
-    pub rotation: Option<Quat>,
+    /// What the goal asks of the effector at `position`.
+    pub kind: GoalKind,
     /// Weight of the position rows (>= 0). Only the ratio to `rotation_weight` matters
     /// for one effector.
     pub position_weight: f32,
@@ -20,13 +21,43 @@ pub struct Goal {
     pub rotation_weight: f32,
     /// The joint that should bend towards a point (an elbow towards a pole).
     pub pole: Option<Pole>,
-    /// Aim instead of reach: an eye, in the tip joint's frame, such that the line from
-    /// it through the effector should pass through `position` (a head looking at
+}
+
+/// The kinds of goal: each one's error and Jacobian rows are worked out in one place
+/// (`EffectorError::measure` and the rows it gives the Jacobian).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum GoalKind {
+    /// Reach: the effector at the goal's position (three rows).
+    #[default]
+    Reach,
+    /// Reach and orient: the effector at the goal's position, its frame at `rotation`
+    /// (world): three position rows and three orientation rows, weighted by
+    /// [`Goal::rotation_weight`].
+    Orient {
+        /// Target world rotation of the effector frame.
+        rotation: Quat,
+    },
+    /// Aim instead of reach: the line from the eye `from` (in the tip joint's frame)
+    /// through the effector should pass through the goal's position (a head looking at
     /// something: put the effector on the line of sight). Only the sideways error
     /// counts, so the eye may move freely; the error is the target's distance from the
     /// point on the line at the target's distance (metres at the target), and the angle
-    /// of the line from the target is reported as the angle error.
-    pub aim_from: Option<Vec3>,
+    /// of the line from the target is reported as the angle error. Three rows, the
+    /// effector's motion across the line of sight.
+    Aim {
+        /// The eye, in the tip joint's frame.
+        from: Vec3,
+    },
+}
+
+impl GoalKind {
+    /// The number of Jacobian rows this kind of goal has.
+    pub const fn rows(&self) -> usize {
+        match self {
+            GoalKind::Orient { .. } => 6,
+            GoalKind::Reach | GoalKind::Aim { .. } => 3,
+        }
+    }
 }
 
 /// A pole (hint) target: at the start of each solve the joint `joint` hangs under (the
@@ -62,28 +93,48 @@ impl Goal {
     pub fn position(position: Vec3) -> Self {
         Self {
             position,
-            rotation: None,
+            kind: GoalKind::Reach,
             position_weight: 1.0,
             rotation_weight: DEFAULT_ROTATION_WEIGHT,
             pole: None,
-            aim_from: None,
         }
     }
 
-    /// The goal with a target rotation for the effector frame, weighted by `weight`
-    /// metres per radian.
+    /// The goal with a target rotation for the effector frame ([`GoalKind::Orient`]),
+    /// weighted by `weight` metres per radian.
     pub fn with_rotation(mut self, rotation: Quat, weight: f32) -> Self {
-        self.rotation = Some(rotation);
+        self.kind = GoalKind::Orient { rotation };
         self.rotation_weight = weight;
         self
     }
 
-    /// An aim goal: the line from `eye` (in the tip joint's frame) through the effector
-    /// should pass through `target`.
+    /// An aim goal ([`GoalKind::Aim`]): the line from `eye` (in the tip joint's frame)
+    /// through the effector should pass through `target`.
     pub fn aim(target: Vec3, eye: Vec3) -> Self {
         Self {
-            aim_from: Some(eye),
+            kind: GoalKind::Aim { from: eye },
             ..Self::position(target)
+        }
+    }
+
+    /// The target rotation of an orientation goal.
+    pub fn rotation(&self) -> Option<Quat> {
+        match self.kind {
+            GoalKind::Orient { rotation } => Some(rotation),
+            _ => None,
+        }
+    }
+
+    /// Whether the goal has orientation rows.
+    pub fn is_oriented(&self) -> bool {
+        matches!(self.kind, GoalKind::Orient { .. })
+    }
+
+    /// The eye of an aim goal, in the tip joint's frame.
+    pub fn eye(&self) -> Option<Vec3> {
+        match self.kind {
+            GoalKind::Aim { from } => Some(from),
+            _ => None,
         }
     }
 
@@ -98,7 +149,7 @@ impl Goal {
         if !self.position.is_finite() {
             return Err(IkError::NonFiniteTarget);
         }
-        if let Some(rotation) = self.rotation
+        if let GoalKind::Orient { rotation } = self.kind
             && !(rotation.is_finite() && rotation.length_squared() > 1e-12)
         {
             return Err(IkError::NonFiniteTarget);
@@ -115,22 +166,16 @@ impl Goal {
         };
         weight("position_weight", self.position_weight)?;
         weight("rotation_weight", self.rotation_weight)?;
-        if self.rotation.is_some() && self.position_weight + self.rotation_weight <= 0.0 {
+        if self.is_oriented() && self.position_weight + self.rotation_weight <= 0.0 {
             return Err(IkError::InvalidParameter {
                 name: "position_weight",
                 requirement: "with rotation_weight, not both 0",
             });
         }
-        if let Some(eye) = self.aim_from {
-            if !eye.is_finite() {
-                return Err(IkError::NonFiniteEffector);
-            }
-            if self.rotation.is_some() {
-                return Err(IkError::InvalidParameter {
-                    name: "aim_from",
-                    requirement: "not with a rotation goal",
-                });
-            }
+        if let GoalKind::Aim { from } = self.kind
+            && !from.is_finite()
+        {
+            return Err(IkError::NonFiniteEffector);
         }
         if let Some(pole) = self.pole
             && !pole.position.is_finite()
@@ -181,7 +226,7 @@ impl Goal {
     /// its distance to the target, or for an aim goal the chord from the target to the
     /// line of sight at the target's distance.
     pub fn position_error(&self, effector: Vec3, tip: &Affine3A) -> f32 {
-        match self.aim_from {
+        match self.eye() {
             Some(eye) => {
                 let eye = tip.transform_point3a(eye.into());
                 aim_error(eye, effector.into(), self.position.into()).1
@@ -222,20 +267,9 @@ impl EffectorError {
     /// The error of an effector at `effector` on joint frame `joint` (world), whose
     /// frame is turned by `rotation` in the joint's frame.
     pub fn measure(goal: &Goal, joint: &Affine3A, effector: Vec3A, rotation: Quat) -> Self {
-        if let Some(eye) = goal.aim_from {
-            let eye = joint.transform_point3a(eye.into());
-            let (position, distance, angle, sight) = aim_error(eye, effector, goal.position.into());
-            return Self {
-                position,
-                rotation: Vec3A::ZERO,
-                distance,
-                angle,
-                sight,
-            };
-        }
-        let position = Vec3A::from(goal.position) - effector;
-        let (rotation, angle) = match goal.rotation {
-            Some(target) => {
+        let (rotation, angle) = match goal.kind {
+            GoalKind::Reach => (Vec3A::ZERO, 0.0),
+            GoalKind::Orient { rotation: target } => {
                 let current = crate::skeleton::world_rotation(joint) * rotation;
                 let mut difference = (target * current.inverse()).normalize();
                 if difference.w < 0.0 {
@@ -244,8 +278,20 @@ impl EffectorError {
                 let rotation = Vec3A::from(difference.to_scaled_axis());
                 (rotation, rotation.length())
             }
-            None => (Vec3A::ZERO, 0.0),
+            GoalKind::Aim { from } => {
+                let eye = joint.transform_point3a(from.into());
+                let (position, distance, angle, sight) =
+                    aim_error(eye, effector, goal.position.into());
+                return Self {
+                    position,
+                    rotation: Vec3A::ZERO,
+                    distance,
+                    angle,
+                    sight,
+                };
+            }
         };
+        let position = Vec3A::from(goal.position) - effector;
         Self {
             position,
             rotation,
@@ -258,18 +304,18 @@ impl EffectorError {
     /// The squared weighted error the acceptance rule decreases.
     pub fn cost(&self, goal: &Goal) -> f32 {
         let position = (goal.position_weight * self.distance).powi(2);
-        match goal.rotation {
-            Some(_) => position + (goal.rotation_weight * self.angle).powi(2),
-            None => position,
+        if goal.is_oriented() {
+            position + (goal.rotation_weight * self.angle).powi(2)
+        } else {
+            position
         }
     }
 
     /// Whether the goal is met. A zero weight takes its error out of the goal.
     pub fn within(&self, goal: &Goal, tolerance: f32, angular_tolerance: f32) -> bool {
         let position = goal.position_weight == 0.0 || self.distance <= tolerance;
-        let rotation = goal.rotation.is_none()
-            || goal.rotation_weight == 0.0
-            || self.angle <= angular_tolerance;
+        let rotation =
+            !goal.is_oriented() || goal.rotation_weight == 0.0 || self.angle <= angular_tolerance;
         position && rotation
     }
 }

@@ -192,9 +192,9 @@ impl Layout {
                     effector: k,
                     row: self.rows,
                     position_weight: f64::from(goal.position_weight),
-                    rotation_weight: goal.rotation.map(|_| f64::from(goal.rotation_weight)),
+                    rotation_weight: goal.is_oriented().then(|| f64::from(goal.rotation_weight)),
                 });
-                self.rows += if goal.rotation.is_some() { 6 } else { 3 };
+                self.rows += goal.kind.rows();
             }
         }
         self.oriented = self.blocks.iter().any(|b| b.rotation_weight.is_some());
@@ -467,7 +467,7 @@ mod tests {
                     actual.distance(numeric) < 2e-3 * scale,
                     "column {c} (joint {j}), effector {k}: {actual} vs {numeric}"
                 );
-                if goal.rotation.is_some() {
+                if goal.is_oriented() {
                     let turn = plus.effector_rotation(k) * minus.effector_rotation(k).inverse();
                     let numeric = turn.to_scaled_axis() / (2.0 * h);
                     let actual = Vec3::new(

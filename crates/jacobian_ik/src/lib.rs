@@ -51,6 +51,9 @@
 )]
 //!   table, arms and two-hand tree), a 7-joint arm, and seeded random reachable targets,
 //!   as the tests, the benchmarks and the Bevy plugin's demo use them.
+//! - `bevy_reflect`: `Reflect` on [`Method`], [`JointModel`] and [`JointLimits`], so an
+//!   engine's inspector edits them (the Bevy plugin's components hold them as they are).
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 #![cfg_attr(docsrs, feature(doc_cfg))]
 
@@ -68,7 +71,7 @@ mod solver;
 mod two_bone;
 
 pub use error::IkError;
-pub use goal::{DEFAULT_ROTATION_WEIGHT, Goal, Pole};
+pub use goal::{DEFAULT_ROTATION_WEIGHT, Goal, GoalKind, Pole};
 pub use limits::JointLimits;
 pub use methods::{DAMPING_REACH, Method};
 pub use skeleton::{Chain, Effector, Effectors, Joint, JointModel, Joints, Skeleton};

@@ -10,6 +10,9 @@ use core::f32::consts::PI;
 
 use glam::{Quat, Vec3};
 
+#[cfg(feature = "bevy_reflect")]
+use bevy_reflect::std_traits::ReflectDefault;
+
 use crate::{IkError, JointModel};
 
 /// Angle limits of one joint, relative to `rest` (the joint's local rotation at zero).
@@ -31,6 +34,11 @@ use crate::{IkError, JointModel};
 /// assert!(clamped.angle_between(Quat::IDENTITY) < 1e-6);
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "bevy_reflect",
+    derive(bevy_reflect::Reflect),
+    reflect(Default, Debug, PartialEq)
+)]
 pub struct JointLimits {
     /// The local rotation the angles are measured from.
     pub rest: Quat,
@@ -47,6 +55,13 @@ pub struct JointLimits {
 
 /// Angles within this of a limit count as inside it (float noise after a clamp).
 const SLACK: f32 = 1e-5;
+
+impl Default for JointLimits {
+    /// No limit at all: any swing, any twist.
+    fn default() -> Self {
+        Self::cone(Vec3::Y, PI, -PI, PI)
+    }
+}
 
 impl JointLimits {
     /// Hinge limits `[min, max]` about the hinge axis, from the identity rotation.

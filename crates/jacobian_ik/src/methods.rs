@@ -10,6 +10,8 @@
 
 use core::f32::consts::PI;
 
+#[cfg(feature = "bevy_reflect")]
+use bevy_reflect::std_traits::ReflectDefault;
 use nalgebra::allocator::Allocator;
 use nalgebra::storage::Storage;
 use nalgebra::{
@@ -29,6 +31,11 @@ pub const DAMPING_REACH: f32 = 0.7;
 /// joint in one go and iterates (with Levenberg-Marquardt) only when joint limits spoil
 /// that pose.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "bevy_reflect",
+    derive(bevy_reflect::Reflect),
+    reflect(Default, Debug, PartialEq)
+)]
 pub enum Method {
     /// Jacobian transpose with a fixed factor: `d = alpha J^T e`
     /// (radians per square metre). Cheap, but `alpha` must be tuned to the chain's size.

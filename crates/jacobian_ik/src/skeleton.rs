@@ -2,6 +2,9 @@
 //! forward kinematics. A [`Chain`] builds the skeleton of a single path.
 
 use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A, Vec4};
+
+#[cfg(feature = "bevy_reflect")]
+use bevy_reflect::std_traits::ReflectDefault;
 use smallvec::SmallVec;
 
 use crate::{IkError, JointLimits};
@@ -14,6 +17,11 @@ pub type Effectors = SmallVec<[Effector; 2]>;
 
 /// How a joint may rotate, which decides the Jacobian columns it contributes.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(
+    feature = "bevy_reflect",
+    derive(bevy_reflect::Reflect),
+    reflect(Default, Debug, PartialEq)
+)]
 pub enum JointModel {
     /// One column about the axis perpendicular to the plane through the joint, the end
     /// effector and the target: `v = (s - p) x (t - p)` (the CAV coursework's model).

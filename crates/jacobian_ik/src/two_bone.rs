@@ -10,7 +10,7 @@
 use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
 
 use crate::IkError;
-use crate::goal::{Goal, Pole, length};
+use crate::goal::{Goal, GoalKind, Pole, length};
 use crate::jacobian::{Layout, Pose};
 use crate::skeleton::{Joint, JointModel, Skeleton};
 
@@ -194,7 +194,7 @@ pub(crate) fn limbs(
             })?,
             false => limb(skeleton, layout, k, None).ok_or(requirement)?,
         };
-        if goal.rotation.is_some() || goal.aim_from.is_some() {
+        if goal.kind != GoalKind::Reach {
             return Err(requirement);
         }
         // The upper joint's local transform (as the pose has it), then the bones to the

@@ -4,8 +4,8 @@
 use glam::{Affine3A, Quat, Vec3};
 use jacobian_ik::rigs::{SplitMix64, kyle_right_arm, seven_joint_arm};
 use jacobian_ik::{
-    Chain, Goal, Joint, JointLimits, JointModel, Method, Skeleton, SolveOutcome, SolveSettings,
-    Solver,
+    Chain, Goal, GoalKind, Joint, JointLimits, JointModel, Method, Skeleton, SolveOutcome,
+    SolveSettings, Solver,
 };
 
 /// The 7-joint arm with every hinge limited to `range` radians either side of its home
@@ -456,11 +456,14 @@ fn an_aim_goal_ignores_the_distance_to_the_target() {
         .unwrap();
     let sight = Vec3::from(tip_matrix(&chain).matrix3 * glam::Vec3A::Z);
     assert!(sight.z < -0.99, "{sight}");
-    // An aim goal with a rotation goal too is rejected.
+    // An aim goal cannot carry a rotation goal too (it was rejected at run time): the
+    // kinds exclude each other by type, and the last one given is the goal's.
     let both = Goal::aim(Vec3::ONE, Vec3::ZERO).with_rotation(Quat::IDENTITY, 0.2);
-    assert!(
-        Solver::default()
-            .solve(&mut chain, &[both], &SolveSettings::default())
-            .is_err()
+    assert_eq!(
+        both.kind,
+        GoalKind::Orient {
+            rotation: Quat::IDENTITY
+        }
     );
+    assert_eq!(both.eye(), None);
 }

@@ -5,8 +5,8 @@
 use glam::{Affine3A, Quat, Vec3};
 use jacobian_ik::rigs::{SplitMix64, kyle_arms_tree, kyle_right_arm, reachable_tree_targets};
 use jacobian_ik::{
-    Goal, IkError, Joint, JointLimits, JointModel, Method, Skeleton, SolveOutcome, SolveSettings,
-    Solver,
+    Goal, GoalKind, IkError, Joint, JointLimits, JointModel, Method, Skeleton, SolveOutcome,
+    SolveSettings, Solver,
 };
 
 const METHODS: [(&str, Method); 6] = [
@@ -239,7 +239,7 @@ fn both_hands_with_orientation(rest: &Skeleton) -> usize {
                 assert!(tree.effector_position(k).distance(goal.position) < 1e-3);
                 let angle = tree
                     .effector_rotation(k)
-                    .angle_between(goal.rotation.unwrap());
+                    .angle_between(goal.rotation().unwrap());
                 assert!(angle < 2e-3, "{angle}");
             }
             reached += 1;
@@ -374,7 +374,9 @@ fn bad_input_is_rejected_and_the_tree_kept() {
     ));
     // An aim goal whose eye is on its effector: no line of sight.
     let mut blind = good;
-    blind[0].aim_from = Some(rest.effectors[0].offset);
+    blind[0].kind = GoalKind::Aim {
+        from: rest.effectors[0].offset,
+    };
     check(
         &mut tree,
         &blind,

@@ -3,7 +3,8 @@
 
 use glam::{Quat, Vec3A};
 
-use super::{SolveSettings, Solver};
+use super::{SolveSettings, Solver, clamp_all};
+use crate::IkError;
 use crate::goal::{Goal, Pole};
 use crate::skeleton::{Joint, JointModel, Skeleton};
 
@@ -19,6 +20,36 @@ const SINGULAR: f32 = 0.05;
 const POLE_MAX_TURN: f32 = 0.15;
 
 impl Solver {
+    /// Swivels each limb with a pole towards it (see [`Solver::swivel`]): the swivel
+    /// keeps the effector in place, and the iterations then take up what it changes (the
+    /// effector's rotation, a clamped limit).
+    pub(super) fn swivel_poles(
+        &mut self,
+        skeleton: &mut Skeleton,
+        goals: &[Goal],
+        settings: &SolveSettings,
+        limited: bool,
+    ) -> Result<(), IkError> {
+        for (k, goal) in goals.iter().enumerate() {
+            let Some(pole) = goal.pole else {
+                continue;
+            };
+            let Some(limb) = self.limb_root(skeleton, k, pole.joint, true) else {
+                return Err(IkError::InvalidParameter {
+                    name: "pole joint",
+                    requirement: "a joint on the effector's path whose parent moves this effector only",
+                });
+            };
+            if self.swivel(skeleton, k, limb, pole, settings.max_joint_step) {
+                if limited {
+                    clamp_all(skeleton);
+                }
+                self.pose.evaluate(skeleton);
+            }
+        }
+        Ok(())
+    }
+
     /// Bends the limb of every effector that is short of a target within its reach out
     /// of a straight (singular) pose, where no step helps: with a pole, the joint above
     /// the pole's joint (see [`Solver::limb_root`]: a locked one skipped; a hinge bends
@@ -40,7 +71,7 @@ impl Solver {
         for (k, goal) in goals.iter().enumerate() {
             let error = &self.errors[k];
             if !layout.active[k]
-                || goal.aim_from.is_some()
+                || goal.eye().is_some()
                 || goal.position_weight == 0.0
                 || error.distance <= settings.tolerance
             {

@@ -106,7 +106,7 @@ impl Solver {
             || skeleton.effectors.len() != 1
             || skeleton.effectors[0].joint != n - 1
             || goal.pole.is_some()
-            || goal.aim_from.is_some()
+            || goal.eye().is_some()
             || matches!(settings.method, Method::TwoBone { .. })
         {
             return None;
@@ -162,7 +162,7 @@ impl Solver {
             settings: *settings,
             reach: 0.0,
             dofs,
-            rows: if goal.rotation.is_some() { 6 } else { 3 },
+            rows: goal.kind.rows(),
             skeleton,
         };
         let report = self.compact_iterations(&mut plain, origin);
@@ -320,7 +320,7 @@ impl Compact {
         }
         let goal = &plain.goal;
         let rows = plain.rows;
-        let oriented = goal.rotation.is_some();
+        let oriented = goal.is_oriented();
         let wp = f64::from(goal.position_weight);
         let wr = f64::from(goal.rotation_weight);
         let mut column = 0;

@@ -8,7 +8,37 @@ use crate::goal::Goal;
 use crate::skeleton::Skeleton;
 use crate::two_bone::{self, Reach};
 
+/// How the closed-form stage of a two-bone solve ended.
+pub(super) enum ClosedForm {
+    /// Every limb met the point it aimed at: the solve's report, without iterations.
+    Met(SolveReport),
+    /// Limits spoiled the pose (or a target moved off the limb's plane): the iterations
+    /// go on from it. `evaluated`: whether the pose is evaluated for every joint.
+    Iterate { evaluated: bool },
+}
+
 impl Solver {
+    /// The closed-form stage of a two-bone solve: each effector's limb found (see
+    /// [`Solver::find_limbs`]) and posed (see [`Solver::pose_limbs`]), every other joint
+    /// held out of the Jacobian.
+    pub(super) fn closed_form(
+        &mut self,
+        skeleton: &mut Skeleton,
+        goals: &[Goal],
+        settings: &SolveSettings,
+        (soft, stretch): (f32, f32),
+        same_shape: bool,
+        limited: bool,
+    ) -> Result<ClosedForm, IkError> {
+        self.find_limbs(skeleton, goals, same_shape)?;
+        let evaluated = self.pose_limbs(skeleton, goals, soft, stretch, limited)?;
+        if self.limbs_met(goals, settings) {
+            let report = self.closed_form_report(skeleton, goals, settings, same_shape);
+            return Ok(ClosedForm::Met(report));
+        }
+        Ok(ClosedForm::Iterate { evaluated })
+    }
+
     /// Fills `aimed` with the active goals as a two-bone solve iterates on them: each
     /// target replaced by the point the closed form aimed at (the target itself, unless
     /// soft reach, the limb's reach or the stretch limit hold the effector short of it).
@@ -35,7 +65,7 @@ impl Solver {
 
     /// Whether every effector is within tolerance of the point the closed form aimed at
     /// (see [`Solver::aim_two_bone`]): then there is nothing to iterate on.
-    pub(super) fn limbs_met(&self, goals: &[Goal], settings: &SolveSettings) -> bool {
+    fn limbs_met(&self, goals: &[Goal], settings: &SolveSettings) -> bool {
         goals
             .iter()
             .zip(&self.reaches)
@@ -51,7 +81,7 @@ impl Solver {
     /// a target is out of its limb's reach and not met. Position goals are measured from
     /// the effectors' positions only, which are up to date (the joints' world transforms
     /// may not be: see [`Solver::pose_limbs`]).
-    pub(super) fn closed_form_report(
+    fn closed_form_report(
         &mut self,
         skeleton: &Skeleton,
         goals: &[Goal],
@@ -85,7 +115,7 @@ impl Solver {
     /// [`Method::TwoBone`](crate::Method::TwoBone); with `same_shape`, those found for
     /// this shape before, checked against the goals and the values) and holds every other
     /// joint out of the Jacobian.
-    pub(super) fn find_limbs(
+    fn find_limbs(
         &mut self,
         skeleton: &Skeleton,
         goals: &[Goal],
@@ -117,7 +147,7 @@ impl Solver {
     /// the pose is evaluated (and a stretched limb's reach measured again); otherwise
     /// only the effectors' positions are updated, from the closed form, and the joints'
     /// world transforms are those of the pose before. Returns whether it evaluated.
-    pub(super) fn pose_limbs(
+    fn pose_limbs(
         &mut self,
         skeleton: &mut Skeleton,
         goals: &[Goal],

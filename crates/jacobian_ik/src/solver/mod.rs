@@ -158,7 +158,7 @@ impl Shape {
                 .iter()
                 .zip(goals)
                 .all(|(&(rotation, wp, wr, pole), goal)| {
-                    rotation == goal.rotation.is_some()
+                    rotation == goal.is_oriented()
                         && wp == goal.position_weight
                         && wr == goal.rotation_weight
                         && pole == goal.pole.map(|pole| pole.joint)
@@ -176,12 +176,7 @@ impl Shape {
         self.goals.clear();
         self.goals.extend(goals.iter().map(|g| {
             let pole = g.pole.map(|pole| pole.joint);
-            (
-                g.rotation.is_some(),
-                g.position_weight,
-                g.rotation_weight,
-                pole,
-            )
+            (g.is_oriented(), g.position_weight, g.rotation_weight, pole)
         }));
         self.two_bone = two_bone;
         self.laid_out = true;
@@ -261,11 +256,15 @@ impl Solver {
         let relative = self.relative_goals(goals);
         let result = self.solve_relative(skeleton, &relative, settings, same_shape, limited);
         self.relative = relative;
+        if result.is_err() {
+            // The one place a failed solve puts the skeleton back.
+            self.reset(skeleton);
+        }
         result
     }
 
     /// [`Solver::solve`] once the skeleton is checked and prepared, with `goals` relative
-    /// to the pose's origin.
+    /// to the pose's origin. On error the caller resets the skeleton.
     fn solve_relative(
         &mut self,
         skeleton: &mut Skeleton,
@@ -278,57 +277,8 @@ impl Solver {
             self.layout.paths(skeleton);
         }
         self.pose.evaluate(skeleton);
-        if let Err(error) = self.check_bones(skeleton) {
-            self.reset(skeleton);
-            return Err(error);
-        }
+        self.check_bones(skeleton)?;
         let settings = &self.resolvable(settings);
-        let two_bone = match settings.method {
-            Method::TwoBone { soft, stretch } => Some((soft, stretch)),
-            _ => None,
-        };
-        if two_bone.is_some() {
-            if let Err(error) = self.find_limbs(skeleton, goals, same_shape) {
-                self.reset(skeleton);
-                return Err(error);
-            }
-        } else {
-            self.layout.held.clear();
-        }
-        // Poles first: the swivel keeps the effector in place, and the iterations then
-        // take up what it changes (the effector's rotation, a clamped limit). The
-        // two-bone limb places its elbow itself.
-        for (k, goal) in goals.iter().enumerate() {
-            let Some(pole) = goal.pole.filter(|_| two_bone.is_none()) else {
-                continue;
-            };
-            let Some(limb) = self.limb_root(skeleton, k, pole.joint, true) else {
-                self.reset(skeleton);
-                return Err(IkError::InvalidParameter {
-                    name: "pole joint",
-                    requirement: "a joint on the effector's path whose parent moves this effector only",
-                });
-            };
-            if self.swivel(skeleton, k, limb, pole, settings.max_joint_step) {
-                if limited {
-                    clamp_all(skeleton);
-                }
-                self.pose.evaluate(skeleton);
-            }
-        }
-
-        // Whether the pose is evaluated for the skeleton as it is now.
-        let mut evaluated = true;
-        if let Some((soft, stretch)) = two_bone {
-            match self.pose_limbs(skeleton, goals, soft, stretch, limited) {
-                Ok(posed) => evaluated = posed,
-                Err(error) => {
-                    self.reset(skeleton);
-                    return Err(error);
-                }
-            }
-        }
-
         if !same_shape {
             self.roots.clear();
             for &root in &self.root {
@@ -337,9 +287,33 @@ impl Solver {
                 }
             }
         }
-        if two_bone.is_some() && self.limbs_met(goals, settings) {
-            return Ok(self.closed_form_report(skeleton, goals, settings, same_shape));
-        }
+        // The first stage: with the two-bone method the closed form poses the limbs
+        // (and is done when that meets every goal); otherwise the poles swivel their
+        // limbs. The iterations then take up whatever is left.
+        let two_bone = match settings.method {
+            Method::TwoBone { soft, stretch } => Some((soft, stretch)),
+            _ => None,
+        };
+        let evaluated = match two_bone {
+            Some((soft, stretch)) => {
+                match self.closed_form(
+                    skeleton,
+                    goals,
+                    settings,
+                    (soft, stretch),
+                    same_shape,
+                    limited,
+                )? {
+                    limbs::ClosedForm::Met(report) => return Ok(report),
+                    limbs::ClosedForm::Iterate { evaluated } => evaluated,
+                }
+            }
+            None => {
+                self.layout.held.clear();
+                self.swivel_poles(skeleton, goals, settings, limited)?;
+                true
+            }
+        };
         if !evaluated {
             // The iterations need every joint's world transform.
             self.pose.evaluate(skeleton);
@@ -383,13 +357,7 @@ impl Solver {
             let aimed = core::mem::take(&mut self.aimed);
             let result = self.solve_group(skeleton, &aimed, settings, limited);
             self.aimed = aimed;
-            let (used, mut ended) = match result {
-                Ok(result) => result,
-                Err(error) => {
-                    self.reset(skeleton);
-                    return Err(error);
-                }
-            };
+            let (used, mut ended) = result?;
             if far {
                 // The errors to report are the real targets'. A limb whose reach grows
                 // as it turns (non-uniform scale) may meet the point it aimed through
@@ -453,7 +421,7 @@ impl Solver {
     }
 
     /// Iterates on the active effectors (one root's subtree) and returns the iterations
-    /// used and how they ended. On error the caller resets the skeleton.
+    /// used and how they ended.
     fn solve_group(
         &mut self,
         skeleton: &mut Skeleton,
@@ -464,7 +432,7 @@ impl Solver {
         // Beyond the reach of the straightened path: progress can only be a creep.
         let out_of_reach = goals.iter().enumerate().any(|(k, goal)| {
             self.layout.active[k]
-                && goal.aim_from.is_none()
+                && goal.eye().is_none()
                 && goal.position_weight > 0.0
                 && Vec3A::from(goal.position).distance(self.pose.world[self.root[k]].translation)
                     > self.reach[k]
@@ -705,7 +673,7 @@ impl Solver {
             }
             let reach = self.reach[k];
             self.group_reach = self.group_reach.max(reach);
-            if goal.aim_from.is_some() || goal.position_weight == 0.0 {
+            if goal.eye().is_some() || goal.position_weight == 0.0 {
                 continue;
             }
             let root = self.pose.world[self.root[k]].translation;
@@ -961,9 +929,9 @@ impl Solver {
         self.errors.iter().map(|e| (e.distance, e.angle))
     }
 
-    /// The joints' rotations when the last solve began (before any clamp into limits):
-    /// the pose an IK result can be blended over.
-    pub fn initial_rotations(&self) -> &[Quat] {
+    /// The joints' rotations when the last solve began (before any clamp into limits).
+    #[cfg(test)]
+    pub(crate) fn initial_rotations(&self) -> &[Quat] {
         &self.initial
     }
 
@@ -1088,7 +1056,7 @@ fn check_goals(skeleton: &Skeleton, goals: &[Goal]) -> Result<(), IkError> {
     }
     // An eye on its effector has no line of sight to turn.
     for (goal, effector) in goals.iter().zip(&skeleton.effectors) {
-        if let Some(eye) = goal.aim_from
+        if let Some(eye) = goal.eye()
             && (effector.offset - eye).length_squared() <= ON_EYE * ON_EYE
         {
             return Err(IkError::InvalidParameter {
