@@ -185,6 +185,22 @@ impl Browser {
         .map(|_| ())
     }
 
+    /// The mouse wheel turned at `at` by `delta_y` pixels (down for positive).
+    pub fn wheel(&mut self, session: &str, at: [f32; 2], delta_y: f32) -> Result<(), String> {
+        self.call(
+            Some(session),
+            "Input.dispatchMouseEvent",
+            json!({
+                "type": "mouseWheel",
+                "x": at[0],
+                "y": at[1],
+                "deltaX": 0,
+                "deltaY": delta_y,
+            }),
+        )
+        .map(|_| ())
+    }
+
     /// The page as the browser shows it, a PNG.
     pub fn screenshot(&mut self, session: &str) -> Result<Vec<u8>, String> {
         let shot = self.call(

@@ -9,7 +9,10 @@
 //!   converged within 1 mm after at least `MIN_FRAMES` frames, takes a screenshot and
 //!   checks that the robot is drawn in it; then it clicks the white sphere, drags it by
 //!   its gizmo's X arrow with the mouse, and waits until the title says the sphere moved
-//!   along X and the arm reached it again. Exits with an error saying what failed.
+//!   along X and the arm reached it again; it clicks the Kinematics window's "Inspect"
+//!   button and waits until the inspector is open; last it scrolls the Kinematics window
+//!   down to the terrain's switch, clicks it, and waits until the terrain is on and both
+//!   legs' IK converged on it. Exits with an error saying what failed.
 
 mod browser;
 mod picture;
@@ -73,14 +76,25 @@ fn main() -> ExitCode {
 }
 
 /// What the page's title says: `scene1 | frame 240 | right arm Converged 0.00003 m |
-/// sphere -0.2760 0.9300 0.2200 at 560 347 x 0.99 -0.05` (the sphere's part when it is
-/// in view).
-#[derive(Debug, PartialEq)]
+/// sphere -0.2760 0.9300 0.2200 at 560 347 x 0.99 -0.05 | terrain off at 40 690 | legs
+/// Disabled Disabled | inspector closed | inspect at 160 250 | window 10 36 330 710`
+/// (the sphere's part when it is in view, a widget's place when it is visible).
+#[derive(Debug, PartialEq, Default)]
 struct PageState {
     frame: u32,
     state: String,
     error: f32,
     sphere: Option<Sphere>,
+    terrain: bool,
+    /// Where the terrain's switch is.
+    terrain_switch: Option<[f32; 2]>,
+    /// Each leg's IK state.
+    legs: Vec<String>,
+    inspector_open: bool,
+    /// Where the "Inspect" button is.
+    inspect: Option<[f32; 2]>,
+    /// The Kinematics window: its top left and bottom right corners.
+    window: Option<[f32; 4]>,
 }
 
 /// Where the white sphere is: in the world, on the screen, and which way its gizmo's X
@@ -106,18 +120,47 @@ impl PageState {
         if words.next()? != "m" {
             return None;
         }
-        let sphere = parts.next().and_then(Sphere::parse);
-        Some(Self {
+        let mut page = Self {
             frame,
             state,
             error,
-            sphere,
-        })
+            ..Self::default()
+        };
+        for part in parts {
+            let (name, rest) = part.split_once(' ').unwrap_or((part, ""));
+            match name {
+                "sphere" => page.sphere = Sphere::parse(part),
+                "terrain" => {
+                    let (state, at) = rest.split_once(' ').unwrap_or((rest, ""));
+                    page.terrain = state == "on";
+                    page.terrain_switch = spot(at);
+                }
+                "legs" => page.legs = rest.split_whitespace().map(str::to_owned).collect(),
+                "inspector" => page.inspector_open = rest == "open",
+                "inspect" => page.inspect = spot(rest),
+                "window" => {
+                    let corners = numbers(rest)?;
+                    page.window = Some(corners.try_into().ok()?);
+                }
+                _ => {}
+            }
+        }
+        Some(page)
     }
 
     fn solved(&self) -> bool {
         self.state == "Converged" && self.error <= TOLERANCE
     }
+}
+
+/// `at X Y`.
+fn spot(words: &str) -> Option<[f32; 2]> {
+    numbers(words.strip_prefix("at ")?)?.try_into().ok()
+}
+
+/// The numbers in `words`, separated by spaces.
+fn numbers(words: &str) -> Option<Vec<f32>> {
+    words.split(' ').map(|word| word.parse().ok()).collect()
 }
 
 impl Sphere {
@@ -173,6 +216,13 @@ impl Page<'_> {
                 return Ok(state);
             }
         }
+    }
+
+    /// A click (move, press, release) at `at`.
+    fn click(&mut self, at: [f32; 2]) -> Result<(), String> {
+        self.mouse("mouseMoved", at, false)?;
+        self.mouse("mousePressed", at, true)?;
+        self.mouse("mouseReleased", at, false)
     }
 
     /// The page's frame now.
@@ -274,6 +324,55 @@ fn test(
         dragged.state,
         dragged.error
     );
+
+    // The Kinematics window's "Inspect" opens the inspector on the right arm's solver.
+    let inspect = dragged.inspect.ok_or("the Inspect button is not visible")?;
+    page.click(inspect)?;
+    let clicked = page.frame()?;
+    let opened = page.wait(
+        clicked,
+        Duration::from_secs(60),
+        "the inspector open",
+        |state| state.inspector_open,
+    )?;
+    println!(
+        "Inspect at {inspect:?} opened the inspector (frame {})",
+        opened.frame
+    );
+
+    // The terrain's switch is below the window's fold: the mouse wheel over the window
+    // scrolls it into view, then a click turns the terrain on and the legs ground the
+    // feet on it.
+    let window = opened.window.ok_or("the Kinematics window is not shown")?;
+    let inside = [(window[0] + window[2]) / 2.0, (window[1] + window[3]) / 2.0];
+    page.mouse("mouseMoved", inside, false)?;
+    let mut switch = opened.terrain_switch;
+    for _ in 0..10 {
+        if switch.is_some() {
+            break;
+        }
+        page.browser.wheel(&page.session, inside, 200.0)?;
+        let now = page.frame()?;
+        switch = page
+            .wait(now + 2, Duration::from_secs(30), "two frames", |_| true)?
+            .terrain_switch;
+    }
+    let switch = switch.ok_or("the terrain's switch did not scroll into view")?;
+    page.click(switch)?;
+    let clicked = page.frame()?;
+    let grounded = page.wait(
+        clicked,
+        Duration::from_secs(120),
+        "the terrain on and both legs converged",
+        |state| {
+            state.terrain && state.legs.len() == 2 && state.legs.iter().all(|s| s == "Converged")
+        },
+    )?;
+    println!(
+        "the terrain switch at {switch:?} turned the terrain on; frame {}: legs {}",
+        grounded.frame,
+        grounded.legs.join(", ")
+    );
     Ok(())
 }
 
@@ -283,7 +382,7 @@ mod tests {
 
     #[test]
     fn the_title_is_read_as_the_demo_writes_it() {
-        let title = "scene1 | frame 240 | right arm Converged 0.00003 m | sphere -0.2760 0.9300 0.2200 at 560 347 x 0.99 -0.05";
+        let title = "scene1 | frame 240 | right arm Converged 0.00003 m | sphere -0.2760 0.9300 0.2200 at 560 347 x 0.99 -0.05 | terrain off at 40 690 | legs Disabled Disabled | inspector closed | inspect at 160 250 | window 10 36 330 710";
         let state = PageState::parse(title).unwrap();
         assert_eq!(
             state,
@@ -296,11 +395,26 @@ mod tests {
                     screen: [560.0, 347.0],
                     x_arrow: [0.99, -0.05],
                 }),
+                terrain: false,
+                terrain_switch: Some([40.0, 690.0]),
+                legs: vec!["Disabled".into(), "Disabled".into()],
+                inspector_open: false,
+                inspect: Some([160.0, 250.0]),
+                window: Some([10.0, 36.0, 330.0, 710.0]),
             }
         );
         assert!(state.solved());
-        let far = PageState::parse("scene1 | frame 300 | right arm Moving 0.01200 m").unwrap();
+        let far = PageState::parse(
+            "scene1 | frame 300 | right arm Moving 0.01200 m | terrain on | legs Converged Converged | inspector open | inspect",
+        )
+        .unwrap();
         assert!(!far.solved() && far.sphere.is_none());
+        assert!(far.terrain && far.inspector_open);
+        assert_eq!(
+            (far.terrain_switch, far.inspect, far.window),
+            (None, None, None)
+        );
+        assert_eq!(far.legs, ["Converged", "Converged"]);
         for other in [
             "scene1 | loading",
             "scene1 | frame 30 | right arm missing",

@@ -18,6 +18,7 @@ pub fn section(
     orientation: &mut IkOrientation,
     weights: &mut [f32; 2],
     two_bone: bool,
+    spots: &mut super::Spots,
 ) {
     ui.heading("Goals");
     ui.checkbox(&mut mode.limits, "joint limits")
@@ -83,6 +84,8 @@ pub fn section(
 
     ui.separator();
     ui.heading("Terrain");
-    ui.checkbox(&mut mode.terrain, "feet on the steps and the slope")
+    let terrain = ui
+        .checkbox(&mut mode.terrain, "feet on the steps and the slope")
         .on_hover_text("arrow keys walk the robot; IkGrounding plants the feet (mesh ray casts)");
+    super::Spots::note(&mut spots.terrain, ui, &terrain);
 }

@@ -140,7 +140,9 @@ pub fn enabled_row(
 ) {
     ui.horizontal(|ui| {
         ui.checkbox(enabled, "IK enabled");
-        if ui.small_button("Inspect").clicked() {
+        let inspect = ui.small_button("Inspect");
+        super::Spots::note(&mut state.spots.inspect, ui, &inspect);
+        if inspect.clicked() {
             state.inspect(solver);
         }
         if let Some(target) = target

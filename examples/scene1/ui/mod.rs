@@ -59,6 +59,30 @@ pub struct UiState {
     pub inspector_open: bool,
     pub inspected: Option<Entity>,
     methods: method::MethodMemory,
+    /// Where this frame's Kinematics window drew some of its widgets.
+    pub spots: Spots,
+}
+
+/// Where the Kinematics window and some of its widgets are on the screen (egui points,
+/// which are the page's pixels in a browser), while they are visible: the page's title
+/// gives them to the browser test, which clicks them (`web.rs`).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Spots {
+    /// The whole window.
+    pub window: Option<egui::Rect>,
+    /// The "Inspect" button beside "IK enabled".
+    pub inspect: Option<egui::Rect>,
+    /// The terrain's switch.
+    pub terrain: Option<egui::Rect>,
+}
+
+impl Spots {
+    /// Notes `response`'s rectangle in `spot` if the user can see it in `ui`.
+    pub fn note(spot: &mut Option<egui::Rect>, ui: &egui::Ui, response: &egui::Response) {
+        if ui.clip_rect().contains_rect(response.rect) {
+            *spot = Some(response.rect);
+        }
+    }
 }
 
 impl UiState {
@@ -86,7 +110,8 @@ pub fn kinematics_window(
     // Below the menu bar, also in a small browser window (egui would push the window up
     // over it to fit).
     let below_menu = ctx.available_rect();
-    egui::Window::new("Kinematics")
+    state.spots = Spots::default();
+    let window = egui::Window::new("Kinematics")
         .open(&mut open)
         .constrain_to(below_menu)
         .default_pos([10.0, 36.0])
@@ -105,6 +130,7 @@ pub fn kinematics_window(
             ui.separator();
             debug_draw::section(ui, &mut gizmos);
         });
+    state.spots.window = window.map(|window| window.response.rect);
     state.kinematics_open = open;
     Ok(())
 }

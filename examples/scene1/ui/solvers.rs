@@ -77,7 +77,14 @@ impl Solvers<'_, '_> {
         let mut weights = tree
             .as_ref()
             .map_or([1.0; 2], |(_, tree, ..)| hand_weights(tree));
-        goals::section(ui, mode, &mut orientation, &mut weights, two_bone);
+        goals::section(
+            ui,
+            mode,
+            &mut orientation,
+            &mut weights,
+            two_bone,
+            &mut state.spots,
+        );
         if orientation != chain.effector.orientation {
             chain.effector.orientation = orientation;
         }
