@@ -1,6 +1,5 @@
 //! The IK components: what to solve ([`IkChain`]) and how it went ([`IkStatus`]).
 
-use core::f32::consts::PI;
 use core::fmt;
 
 use bevy_ecs::entity::{EntityMapper, MapEntities};
