@@ -14,7 +14,8 @@ use bevy_transform::components::GlobalTransform;
 use jacobian_ik::Solver;
 
 use crate::cache::{IkCache, IkKeepSkeletons};
-use crate::components::{IkChain, IkOrientation, IkState, IkStatus, IkTree};
+use crate::components::{IkOrientation, IkState, IkStatus};
+use crate::solve::IkDefinition;
 
 /// Draws every [`IkChain`] and [`IkTree`]: its bones, each joint's rotation axes, and
 /// each effector's error vector from effector to target (for a look-at, the line of
@@ -86,7 +87,7 @@ impl Plugin for KinematicsDebugPlugin {
 /// of the last iteration), and each effector's error vector, as far as the group's
 /// [`KinematicsGizmos`] asks.
 fn draw(
-    solves: Query<(&IkStatus, &IkCache, Option<&IkChain>, Option<&IkTree>)>,
+    solves: Query<(&IkStatus, &IkCache, IkDefinition)>,
     globals: Query<&GlobalTransform>,
     mut solver: Local<Solver>,
     mut gizmos: Gizmos<KinematicsGizmos>,
@@ -99,17 +100,15 @@ fn draw(
     if keep.0 != axes {
         keep.0 = axes;
     }
-    for (status, cache, chain, tree) in &solves {
+    for (status, cache, definition) in &solves {
         if matches!(
             status.state,
             IkState::Invalid(_) | IkState::Disabled | IkState::Pending
         ) {
             continue;
         }
-        let effectors = match (chain, tree) {
-            (Some(chain), None) => core::slice::from_ref(&chain.effector),
-            (None, Some(tree)) => &tree.effectors[..],
-            _ => continue,
+        let Ok((effectors, _)) = definition.get() else {
+            continue;
         };
         let position = |entity: Entity| globals.get(entity).ok().map(|g| g.translation());
         if parts.chain {

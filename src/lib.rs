@@ -84,12 +84,12 @@
 #![cfg_attr(docsrs, feature(doc_cfg))]
 
 mod cache;
+mod claims;
 mod components;
 #[cfg(feature = "debug-draw")]
 mod debug;
 mod events;
 pub mod fk;
-mod gather;
 mod ground;
 mod hierarchy;
 #[cfg(feature = "rigs")]
@@ -97,7 +97,7 @@ mod hierarchy;
 pub mod kyle;
 mod named;
 mod plugin;
-mod systems;
+mod solve;
 mod twist;
 
 pub use cache::{IkCache, IkDriven, IkKeepSkeletons};

@@ -8,19 +8,18 @@ use bevy_ecs::schedule::ScheduleLabel;
 use bevy_transform::TransformSystems;
 
 use crate::cache::{IkCache, IkKeepSkeletons};
+use crate::claims::{claim_ik_joints, forget_removed, has_unclaimed};
 use crate::components::{
     IkChain, IkEffector, IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod,
     IkOrientation, IkPole, IkSettings, IkState, IkStatus, IkTarget, IkTree,
 };
 use crate::events::IkStateChanged;
+use crate::events::{announce_state_changes, state_changed};
 use crate::fk::{FkController, FkJoint, apply_fk_controllers};
 use crate::named::{
     IkChainByName, IkNamedEffector, IkNamedLimits, IkTreeByName, resolve_by_name, waiting_for_names,
 };
-use crate::systems::{
-    IkFrame, announce_state_changes, claim_ik_joints, forget_removed, has_dependents,
-    has_unclaimed, solve_dependent_ik, solve_ik, state_changed,
-};
+use crate::solve::{IkFrame, has_dependents, solve_dependent_ik, solve_ik};
 use crate::twist::{IkTwist, IkTwistBone, capture_twist_rests, distribute_twist};
 
 /// Adds forward and inverse kinematics: [`FkController`]s are applied, then every
@@ -59,21 +58,39 @@ impl KinematicsPlugin {
     }
 }
 
-/// The plugin's system sets, run in this order.
+/// The plugin's system sets, named after their jobs. Three run in this order:
+/// [`Prepare`](Self::Prepare), [`Solve`](Self::Solve), [`Write`](Self::Write); the
+/// others are the steps inside `Prepare` and `Write`, in the order listed.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum KinematicsSystems {
-    /// Before the solve: [`FkController`] angles are applied and captured, and
-    /// [`IkChainByName`] chains and [`IkTreeByName`] trees are found. Systems that move targets or joints for this
-    /// frame's solve go before or in here.
+    /// Before the solve: [`ApplyFk`](Self::ApplyFk), [`FindByName`](Self::FindByName),
+    /// [`Ground`](Self::Ground). Systems that move targets or joints for this frame's
+    /// solve go before or in here.
     Prepare,
+    /// In `Prepare`: [`FkController`] angles are applied and captured.
+    ApplyFk,
+    /// In `Prepare`: [`IkChainByName`] chains and [`IkTreeByName`] trees are found.
+    FindByName,
+    /// In `Prepare`: the grounding ([`IkGrounding`](crate::IkGrounding)) places the
+    /// feet's targets on the ground and lowers the pelvis.
+    Ground,
     /// Solves every [`IkChain`] and [`IkTree`] from this frame's local transforms, and
     /// writes the solved rotations to the joints' `Transform`s (but those of the chains
     /// and trees that read a joint another one turns: they wait for `Write`).
     Solve,
-    /// Solves and writes, one after the other, the chains and trees that read a joint
-    /// another one turns; marks the joints each one turns; spreads each [`IkTwist`];
-    /// then triggers [`IkStateChanged`] for every state that changed.
+    /// After the solve: [`SolveDependents`](Self::SolveDependents),
+    /// [`Claim`](Self::Claim), [`Twist`](Self::Twist), [`Announce`](Self::Announce).
     Write,
+    /// In `Write`: the chains and trees that read a joint another one turns are solved
+    /// and written, one after the other.
+    SolveDependents,
+    /// In `Write`: the joints each solve turns are marked
+    /// [`IkDriven`](crate::IkDriven).
+    Claim,
+    /// In `Write`: each [`IkTwist`] spreads its source's twist over its bones.
+    Twist,
+    /// In `Write`: [`IkStateChanged`] is triggered for every state that changed.
+    Announce,
 }
 
 impl Plugin for KinematicsPlugin {
@@ -115,6 +132,27 @@ impl Plugin for KinematicsPlugin {
             KinematicsSystems::Write,
         )
             .chain();
+        app.configure_sets(
+            self.schedule,
+            (
+                KinematicsSystems::ApplyFk,
+                KinematicsSystems::FindByName,
+                KinematicsSystems::Ground,
+            )
+                .chain()
+                .in_set(KinematicsSystems::Prepare),
+        )
+        .configure_sets(
+            self.schedule,
+            (
+                KinematicsSystems::SolveDependents,
+                KinematicsSystems::Claim,
+                KinematicsSystems::Twist,
+                KinematicsSystems::Announce,
+            )
+                .chain()
+                .in_set(KinematicsSystems::Write),
+        );
         if self.schedule == PostUpdate.intern() {
             app.configure_sets(
                 self.schedule,
@@ -129,22 +167,26 @@ impl Plugin for KinematicsPlugin {
             (
                 // Each system that has nothing to do in most frames runs only when it
                 // has: a system the executor skips costs no task (and no allocation).
-                (
-                    apply_fk_controllers.run_if(any_with_component::<FkController>),
-                    resolve_by_name.run_if(waiting_for_names),
-                )
-                    .chain()
-                    .in_set(KinematicsSystems::Prepare),
+                apply_fk_controllers
+                    .run_if(any_with_component::<FkController>)
+                    .in_set(KinematicsSystems::ApplyFk),
+                resolve_by_name
+                    .run_if(waiting_for_names)
+                    .in_set(KinematicsSystems::FindByName),
                 solve_ik.in_set(KinematicsSystems::Solve),
-                (
-                    solve_dependent_ik.run_if(has_dependents),
-                    claim_ik_joints.run_if(has_unclaimed),
-                    // After the claims, so a solve's first frame is told of the split.
-                    distribute_twist.run_if(any_with_component::<IkTwist>),
-                    announce_state_changes.run_if(state_changed),
-                )
-                    .chain()
-                    .in_set(KinematicsSystems::Write),
+                solve_dependent_ik
+                    .run_if(has_dependents)
+                    .in_set(KinematicsSystems::SolveDependents),
+                claim_ik_joints
+                    .run_if(has_unclaimed)
+                    .in_set(KinematicsSystems::Claim),
+                // After the claims, so a solve's first frame is told of the split.
+                distribute_twist
+                    .run_if(any_with_component::<IkTwist>)
+                    .in_set(KinematicsSystems::Twist),
+                announce_state_changes
+                    .run_if(state_changed)
+                    .in_set(KinematicsSystems::Announce),
             ),
         );
     }

@@ -6,8 +6,10 @@ use bevy_ecs::prelude::*;
 use bevy_math::{Quat, Vec3, Vec3A};
 use jacobian_ik::{Effector, Goal, GoalKind, IkError, Joint, Skeleton};
 
-use crate::cache::{IkCache, PerEffector, PerJoint, Translations};
-use crate::components::{IkEffector, IkInvalid, IkOrientation, IkSettings};
+use crate::cache::{
+    IkCache, PerEffector, PerJoint, Resolution, ResolvedJoints, StoredPose, Translations,
+};
+use crate::components::{IkEffector, IkInvalid, IkMethod, IkOrientation, IkSettings};
 use crate::hierarchy::{Hierarchy, MAX_DEPTH, Reads};
 
 /// An effector this close to a joint (in the joint's local units) sits on it.
@@ -57,14 +59,13 @@ pub(crate) fn gather(
             });
         }
     }
-    if changed {
-        // An edit of the component accepts whatever joints it now names.
-        cache.moved_joint = None;
-    }
-    if let Some(joint) = cache.moved_joint {
+    // (An edit of the component accepts whatever joints it now names.)
+    if let Resolution::Moved(joint) = cache.joints.state
+        && !changed
+    {
         return Err(IkInvalid::HierarchyChanged(joint));
     }
-    if changed || !cache.resolved {
+    if changed || cache.joints.state != Resolution::Resolved {
         resolve(effectors, cache, hierarchy)?;
     }
     match pose(owner, effectors, settings, cache, work, hierarchy) {
@@ -72,10 +73,10 @@ pub(crate) fn gather(
             // The hierarchy changed under the joints. The same joints (a limb moved to
             // another body) solve on; other ones (a tip-and-ancestors chain that would
             // now turn some new, unrelated parent) wait for the component to be edited.
-            let before = cache.entities.clone();
+            let before = cache.joints.entities.clone();
             resolve(effectors, cache, hierarchy)?;
-            if cache.entities != before {
-                cache.moved_joint = Some(joint);
+            if cache.joints.entities != before {
+                cache.joints.state = Resolution::Moved(joint);
                 return Err(IkInvalid::HierarchyChanged(joint));
             }
             pose(owner, effectors, settings, cache, work, hierarchy).map_err(|error| match error {
@@ -108,27 +109,28 @@ fn resolve(
     cache: &mut IkCache,
     hierarchy: &Hierarchy,
 ) -> Result<(), IkInvalid> {
-    cache.resolved = false;
+    let IkCache { joints, pose, .. } = cache;
+    joints.state = Resolution::Unresolved;
     // The input pose stored for the joints stays theirs while the joints stay the same
     // (an edit of the weight, say).
-    let previous = core::mem::take(&mut cache.entities);
-    cache.tips.clear();
-    cache.poles.clear();
+    let previous = core::mem::take(&mut joints.entities);
+    joints.tips.clear();
+    joints.poles.clear();
     for effector in effectors {
-        hierarchy.resolve_joints(&effector.joints, &mut cache.listed)?;
-        for &entity in &cache.listed {
-            if !cache.entities.contains(&entity) {
-                cache.entities.push(entity);
+        hierarchy.resolve_joints(&effector.joints, &mut joints.listed)?;
+        for &entity in &joints.listed {
+            if !joints.entities.contains(&entity) {
+                joints.entities.push(entity);
             }
         }
-        cache.tips.extend(cache.listed.last().copied());
+        joints.tips.extend(joints.listed.last().copied());
     }
 
     // Parents before children: a parent is nearer the root than its children. One
     // effector's list is in order already.
     if effectors.len() > 1 {
-        cache.by_depth.clear();
-        for &entity in &cache.entities {
+        joints.by_depth.clear();
+        for &entity in &joints.entities {
             let mut depth = 0;
             let mut current = entity;
             while let Some((_, Some(parent))) = hierarchy.local(current) {
@@ -138,42 +140,43 @@ fn resolve(
                     return Err(IkInvalid::BadTransform(entity));
                 }
             }
-            cache.by_depth.push((depth, entity));
+            joints.by_depth.push((depth, entity));
         }
-        cache.by_depth.sort_by_key(|(depth, _)| *depth);
-        cache.entities.clear();
-        cache
-            .entities
-            .extend(cache.by_depth.iter().map(|(_, entity)| *entity));
+        joints.by_depth.sort_by_key(|(depth, _)| *depth);
+        joints.entities.clear();
+        let ResolvedJoints {
+            entities, by_depth, ..
+        } = joints;
+        entities.extend(by_depth.iter().map(|(_, entity)| *entity));
     }
-    cache.parents.clear();
-    for &entity in &cache.entities {
+    joints.parents.clear();
+    for &entity in &joints.entities {
         let (_, parent) = hierarchy
             .local(entity)
             .ok_or(IkInvalid::MissingJoint(entity))?;
-        cache.parents.push(parent);
+        joints.parents.push(parent);
     }
     // Each pole's joint, as an index in the skeleton.
     for effector in effectors {
         let Some(pole) = effector.pole else {
-            cache.poles.push(None);
+            joints.poles.push(None);
             continue;
         };
-        hierarchy.resolve_joints(&effector.joints, &mut cache.listed)?;
+        hierarchy.resolve_joints(&effector.joints, &mut joints.listed)?;
         let elbow = (pole.joint >= 1)
-            .then(|| cache.listed.get(pole.joint as usize))
+            .then(|| joints.listed.get(pole.joint as usize))
             .flatten()
-            .and_then(|entity| cache.entities.iter().position(|e| e == entity))
+            .and_then(|entity| joints.entities.iter().position(|e| e == entity))
             .ok_or(IkInvalid::InvalidParameter {
                 name: "pole joint",
                 requirement: "the index of one of the effector's joints after the first",
             })?;
-        cache.poles.push(Some(elbow));
+        joints.poles.push(Some(elbow));
     }
-    if cache.entities != previous {
-        cache.stored = false;
+    if joints.entities != previous {
+        pose.forget();
     }
-    cache.resolved = true;
+    joints.state = Resolution::Resolved;
     Ok(())
 }
 
@@ -196,35 +199,56 @@ fn pose(
     work.goals.clear();
     // A resolve that failed part-way may leave a joint list the stored pose is not
     // for: stored only while the lengths agree.
-    let joints = cache.entities.len();
-    if !cache.stored || cache.written.len() != joints {
-        for rotations in [&mut cache.input, &mut cache.solved, &mut cache.written] {
-            rotations.clear();
-            rotations.resize(joints, Quat::NAN);
-        }
-        cache.stored = true;
+    cache.pose.fit(cache.joints.entities.len());
+    let stretches = keep_translations(settings, &cache.joints, &mut cache.pose);
+    cache.frame.depth = joints(settings, cache, stretches, work, hierarchy, &mut reads)?;
+    let several = effectors.len() > 1;
+    for (k, (effector, &tip)) in effectors.iter().zip(&cache.joints.tips).enumerate() {
+        let which = Which { k, tip, several };
+        let goal = goal(which, effector, &cache.joints, work, hierarchy, &mut reads)?;
+        work.goals.push(goal);
     }
-    // Only a stretch changes translations: then they are kept as the rotations are, and
-    // after it (another method, no stretch) the bones go back to the input's.
+    cache.frame.dependent = reads.depends;
+    let last = &mut cache.last;
+    last.links.clear();
+    last.links.extend(
+        work.skeleton
+            .joints
+            .iter()
+            .map(|joint| joint.parent.map_or(u32::MAX, |parent| parent as u32)),
+    );
+    last.targets.clear();
+    last.targets
+        .extend(work.goals.iter().map(|goal| goal.position));
+    Ok(())
+}
+
+/// Whether the solve's translations are kept (only a stretch changes them: then they are
+/// kept as the rotations are, and after it, with another method or no stretch, the bones
+/// go back to the input's), with room for each of `joints`' joints.
+fn keep_translations(
+    settings: &IkSettings,
+    joints: &ResolvedJoints,
+    pose: &mut StoredPose,
+) -> bool {
     let stretches = matches!(
         settings.method,
-        crate::components::IkMethod::TwoBone { stretch, .. } if stretch > 0.0
-    ) || cache.tracks_translations;
-    cache.tracks_translations = stretches;
+        IkMethod::TwoBone { stretch, .. } if stretch > 0.0
+    ) || pose.tracks_translations;
+    pose.tracks_translations = stretches;
     if stretches
-        && (cache.translations.len() != joints
-            || cache
+        && (pose.translations.len() != joints.entities.len()
+            || pose
                 .translations
                 .iter()
-                .zip(&cache.entities)
+                .zip(&joints.entities)
                 .any(|(translations, entity)| translations.joint != *entity))
     {
         // Another joint list: each joint keeps what was kept for it (a stretched bone
         // must not become the input), a new one starts from what it holds.
-        let kept = core::mem::take(&mut cache.translations);
-        cache
-            .translations
-            .extend(cache.entities.iter().map(|&joint| {
+        let kept = core::mem::take(&mut pose.translations);
+        pose.translations
+            .extend(joints.entities.iter().map(|&joint| {
                 kept.iter()
                     .find(|translations| translations.joint == joint)
                     .copied()
@@ -236,43 +260,56 @@ fn pose(
                     })
             }));
         // A joint the list no longer has keeps no bone a stretch lengthened.
-        let entities = &cache.entities;
-        cache
-            .dropped
-            .extend(kept.into_iter().filter(|translations| {
-                translations.written.is_finite()
-                    && translations.written != translations.input
-                    && !entities.contains(&translations.joint)
-            }));
+        let entities = &joints.entities;
+        pose.dropped.extend(kept.into_iter().filter(|translations| {
+            translations.written.is_finite()
+                && translations.written != translations.input
+                && !entities.contains(&translations.joint)
+        }));
     }
+    stretches
+}
+
+/// The resolved joints' local transforms into `work`'s skeleton, each from its input
+/// pose or the last result (see [`IkSettings::repeatable`]), with the input pose noted
+/// in the cache. Returns how many ancestors the first joint has.
+fn joints(
+    settings: &IkSettings,
+    cache: &mut IkCache,
+    stretches: bool,
+    work: &mut Gathered,
+    hierarchy: &Hierarchy,
+    reads: &mut Reads,
+) -> Result<usize, PoseError> {
+    let IkCache { joints, pose, .. } = cache;
     work.held.clear();
     work.read.clear();
     // The closed-form limb solves from the input pose too: the same target and pole
     // then give the same pose, whatever the last frame did.
-    let from_input = settings.repeatable
-        || matches!(settings.method, crate::components::IkMethod::TwoBone { .. });
-    for (index, &entity) in cache.entities.iter().enumerate() {
+    let from_input = settings.repeatable || matches!(settings.method, IkMethod::TwoBone { .. });
+    let mut first_depth = 0;
+    for (index, &entity) in joints.entities.iter().enumerate() {
         let (transform, parent, driver) = hierarchy
             .local_driven(entity)
             .ok_or(IkInvalid::MissingJoint(entity))?;
-        if parent != cache.parents[index] {
+        if parent != joints.parents[index] {
             return Err(PoseError::Stale(entity));
         }
         if let Some(other) = driver
-            && other != owner
+            && other != reads.owner
         {
             return Err(IkInvalid::SharedJoint(entity, other).into());
         }
         let (parent, frame) = match parent {
             // The common case: directly under the joint before it.
-            Some(parent) if index > 0 && cache.entities[index - 1] == parent => {
+            Some(parent) if index > 0 && joints.entities[index - 1] == parent => {
                 (Some(index - 1), bevy_math::Affine3A::IDENTITY)
             }
             _ => {
                 let (parent, frame, depth) =
-                    hierarchy.frame_below(parent, &cache.entities[..index], entity, &mut reads)?;
+                    hierarchy.frame_below(parent, &joints.entities[..index], entity, reads)?;
                 if index == 0 {
-                    cache.depth = depth;
+                    first_depth = depth;
                 }
                 (parent, frame)
             }
@@ -286,18 +323,18 @@ fn pose(
         // A joint that holds what IK wrote last was written by nothing else since: its
         // input is the one stored then, and IK goes on from its own last result.
         let held = transform.rotation;
-        let kept = held == cache.written[index];
+        let kept = held == pose.written[index];
         if !kept {
-            cache.input[index] = joint.rotation;
+            pose.input[index] = joint.rotation;
         }
         if from_input {
-            joint.rotation = cache.input[index];
+            joint.rotation = pose.input[index];
         } else if kept {
-            joint.rotation = cache.solved[index];
+            joint.rotation = pose.solved[index];
         }
         work.held.push(held);
         if stretches {
-            let translations = &mut cache.translations[index];
+            let translations = &mut pose.translations[index];
             translations.held = transform.translation;
             if translations.held != translations.written {
                 translations.input = translations.held;
@@ -306,89 +343,93 @@ fn pose(
         }
         work.skeleton.joints.push(joint);
     }
+    Ok(first_depth)
+}
 
-    for (k, (effector, tip)) in effectors.iter().zip(&cache.tips).enumerate() {
-        let mut goal = hierarchy.target_goal(effector.target, effector.orientation, &mut reads)?;
-        let point = hierarchy.effector_point(
+/// Which effector a goal is for: its index, its last joint, and whether the solve has
+/// others.
+#[derive(Clone, Copy)]
+struct Which {
+    k: usize,
+    tip: Entity,
+    several: bool,
+}
+
+/// An effector's frame into `work`'s skeleton, and its goal: the target, the eye of a
+/// look-at, the pole, the weights.
+fn goal(
+    Which { k, tip, several }: Which,
+    effector: &IkEffector,
+    joints: &ResolvedJoints,
+    work: &mut Gathered,
+    hierarchy: &Hierarchy,
+    reads: &mut Reads,
+) -> Result<Goal, PoseError> {
+    let mut goal = hierarchy.target_goal(effector.target, effector.orientation, reads)?;
+    let point = hierarchy.effector_point(
+        effector.end_effector,
+        effector.effector_offset,
+        effector.orientation,
+        goal.position,
+        reads,
+    )?;
+    // The effector must hang below its own joints, away from the last one (which could
+    // not move it: often the effector is that joint itself), and is fixed to the deepest
+    // joint that moves it, which may be another effector's (a hand below an arm some
+    // other effector moves): on the way up to its last joint, the first listed one it is
+    // away from (a joint the effector sits on does not move it: the one above does).
+    // With one effector that is its own last joint.
+    let entities = &joints.entities;
+    let mut deepest = None;
+    let (on_tip, _, tip_rotation) = hierarchy.effector_in_joint_frame(
+        effector.end_effector,
+        point,
+        reads,
+        |entity, point, rotation| {
+            if several
+                && deepest.is_none()
+                && point.length_squared() > ON_JOINT * ON_JOINT
+                && let Some(listed) = entities.iter().position(|e| *e == entity)
+            {
+                deepest = Some((listed, point, rotation));
+            }
+            (entity == tip).then_some(point)
+        },
+    )?;
+    if on_tip.length_squared() <= ON_JOINT * ON_JOINT {
+        return Err(IkInvalid::ZeroLengthBone(tip).into());
+    }
+    // (The tip is listed, and the effector is away from it.)
+    let (joint, offset, rotation) = deepest.unwrap_or((entities.len() - 1, on_tip, tip_rotation));
+    work.skeleton.effectors.push(Effector {
+        joint,
+        offset,
+        rotation,
+    });
+    if let IkOrientation::LookAt { .. } = effector.orientation {
+        // The eye, in the same joint's frame as the effector point.
+        let attached = joints.entities[joint];
+        let (_, eye, _) = hierarchy.effector_in_joint_frame(
             effector.end_effector,
             effector.effector_offset,
-            effector.orientation,
-            goal.position,
-            &mut reads,
+            reads,
+            |entity, _, _| (entity == attached).then_some(()),
         )?;
-        // The effector must hang below its own joints, away from the last one (which
-        // could not move it: often the effector is that joint itself), and is fixed to
-        // the deepest joint that moves it, which may be another effector's (a hand below
-        // an arm some other effector moves): on the way up to its last joint, the first
-        // listed one it is away from (a joint the effector sits on does not move it: the
-        // one above does). With one effector that is its own last joint.
-        let several = effectors.len() > 1;
-        let entities = &cache.entities;
-        let mut deepest = None;
-        let (on_tip, _, tip_rotation) = hierarchy.effector_in_joint_frame(
-            effector.end_effector,
-            point,
-            &mut reads,
-            |entity, point, rotation| {
-                if several
-                    && deepest.is_none()
-                    && point.length_squared() > ON_JOINT * ON_JOINT
-                    && let Some(listed) = entities.iter().position(|e| *e == entity)
-                {
-                    deepest = Some((listed, point, rotation));
-                }
-                (entity == *tip).then_some(point)
-            },
-        )?;
-        if on_tip.length_squared() <= ON_JOINT * ON_JOINT {
-            return Err(IkInvalid::ZeroLengthBone(*tip).into());
-        }
-        // (The tip is listed, and the effector is away from it.)
-        let (joint, offset, rotation) =
-            deepest.unwrap_or((cache.entities.len() - 1, on_tip, tip_rotation));
-        work.skeleton.effectors.push(Effector {
-            joint,
-            offset,
-            rotation,
-        });
-        if let IkOrientation::LookAt { .. } = effector.orientation {
-            // The eye, in the same joint's frame as the effector point.
-            let attached = cache.entities[joint];
-            let (_, eye, _) = hierarchy.effector_in_joint_frame(
-                effector.end_effector,
-                effector.effector_offset,
-                &mut reads,
-                |entity, _, _| (entity == attached).then_some(()),
-            )?;
-            goal.kind = GoalKind::Aim { from: eye };
-        }
-        if let (Some(pole), Some(elbow)) = (effector.pole, cache.poles[k]) {
-            let world = hierarchy
-                .world(pole.entity, &mut reads)
-                .ok_or(IkInvalid::MissingPole(pole.entity))?;
-            goal = goal.with_pole(world.translation.into(), elbow);
-        }
-        // The effector's weight scales all of its errors; at 0 it is out of the solve.
-        goal.position_weight = effector.weight;
-        goal.rotation_weight *= effector.weight;
-        if effector.weight == 0.0 && goal.is_oriented() {
-            goal.kind = GoalKind::Reach;
-        }
-        work.goals.push(goal);
+        goal.kind = GoalKind::Aim { from: eye };
     }
-    cache.dependent = reads.depends;
-    cache.links.clear();
-    cache.links.extend(
-        work.skeleton
-            .joints
-            .iter()
-            .map(|joint| joint.parent.map_or(u32::MAX, |parent| parent as u32)),
-    );
-    cache.targets.clear();
-    cache
-        .targets
-        .extend(work.goals.iter().map(|goal| goal.position));
-    Ok(())
+    if let (Some(pole), Some(elbow)) = (effector.pole, joints.poles[k]) {
+        let world = hierarchy
+            .world(pole.entity, reads)
+            .ok_or(IkInvalid::MissingPole(pole.entity))?;
+        goal = goal.with_pole(world.translation.into(), elbow);
+    }
+    // The effector's weight scales all of its errors; at 0 it is out of the solve.
+    goal.position_weight = effector.weight;
+    goal.rotation_weight *= effector.weight;
+    if effector.weight == 0.0 && goal.is_oriented() {
+        goal.kind = GoalKind::Reach;
+    }
+    Ok(goal)
 }
 
 /// The largest distance and angle of `effectors` (those that count: a weight above 0)

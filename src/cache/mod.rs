@@ -1,10 +1,17 @@
-//! The per-entity state of a solve, kept between frames so the steady-state path does
-//! not allocate: the gathered skeleton and goals, the joint entities, the result.
+//! The per-solve state kept between frames ([`IkCache`]), in parts that each have one
+//! writer: the resolved joints (`joints`), the stored pose (`pose`), this frame's write,
+//! the claims, the last results. Kept inline, so the steady-state path does not allocate.
+
+mod joints;
+mod pose;
 
 use bevy_ecs::prelude::*;
 use bevy_math::{Quat, Vec3};
 use jacobian_ik::{Goal, Skeleton};
 use smallvec::SmallVec;
+
+pub(crate) use joints::{Resolution, ResolvedJoints};
+pub(crate) use pose::{StoredPose, Translations};
 
 /// Per-joint data, inline for a limb of up to four joints: the frame reads the caches of
 /// thousands of chains in order instead of chasing a dozen heap blocks for each.
@@ -19,71 +26,71 @@ pub(crate) type PerEffector<T> = SmallVec<[T; 2]>;
 /// [`IkChain`]: crate::IkChain
 /// [`IkTree`]: crate::IkTree
 ///
+/// Its state is in parts, each written by one job of the frame (see
+/// `docs/ARCHITECTURE.md`): the resolved joints and the stored pose by the gather, this
+/// frame's write by the solve, the claims by the claim system, the results by the solve.
 /// The solver's skeleton and goals are gathered into per-thread scratch, not here (a
 /// frame of thousands of chains then reads a few cache lines of each); with
 /// [`IkKeepSkeletons`] on, a copy is kept for [`IkCache::skeleton`].
 #[derive(Component, Clone, Default, Debug)]
 pub struct IkCache {
-    /// A copy of the last solve's skeleton and goals, while [`IkKeepSkeletons`] is on.
-    pub(crate) kept: Option<Box<KeptSkeleton>>,
-    /// Each effector's target in the last solve, world space.
-    pub(crate) targets: PerEffector<Vec3>,
-    /// Each joint's parent in the skeleton of the last solve (`u32::MAX` for a root).
-    pub(crate) links: PerJoint<u32>,
-    /// The joint entities in the skeleton's order (parents first).
-    pub(crate) entities: PerJoint<Entity>,
-    /// Each effector's last joint.
-    pub(crate) tips: PerEffector<Entity>,
-    /// Each effector's distance and angle to its goal after the last solve.
-    pub(crate) errors: PerEffector<(f32, f32)>,
-    /// Whether `entities`, `parents`, `tips` and `poles` hold the resolved joint lists.
-    pub(crate) resolved: bool,
-    /// Each joint's parent entity when the joints were resolved.
-    pub(crate) parents: PerJoint<Option<Entity>>,
-    /// Each effector's pole joint, as an index in the skeleton.
-    pub(crate) poles: PerEffector<Option<usize>>,
-    /// Scratch: one effector's joints; the joints by depth.
-    pub(crate) listed: Vec<Entity>,
-    pub(crate) by_depth: Vec<(usize, Entity)>,
-    /// Each joint's input pose (what it held before IK wrote it, or this frame's
-    /// animation), the last solve's IK rotation (before the blend), and the rotation
-    /// written, while `stored`. A joint that still holds what was written was written by
-    /// nothing else since: its input is the one stored.
-    pub(crate) input: PerJoint<Quat>,
-    pub(crate) solved: PerJoint<Quat>,
-    pub(crate) written: PerJoint<Quat>,
-    /// Whether `input`, `solved` and `written` hold a solve's rotations for `entities`.
-    pub(crate) stored: bool,
-    /// With a stretching two-bone method (the only solve that changes translations),
-    /// each joint's translations, kept as the rotations are; empty otherwise (and on the
-    /// heap: the chains that never stretch carry one empty `Vec`).
-    pub(crate) translations: Vec<Translations>,
-    /// The translations of joints a stretch lengthened that the joint list no longer
-    /// has (the component was edited): given back at this frame's write, as a stopped
-    /// solve's are.
-    pub(crate) dropped: Vec<Translations>,
-    /// Whether `translations` are kept (a flag beside the others the hot loops read, so
-    /// the chains that never stretch do not load the `Vec`).
-    pub(crate) tracks_translations: bool,
-    /// Whether this frame's solve has rotations to write.
-    pub(crate) pending_write: bool,
-    /// Whether this frame gives a stretch's translations back: the solve was just
-    /// disabled or went invalid, so its joints get their input translations (those that
-    /// still hold what it wrote), and nothing else.
-    pub(crate) give_back: bool,
+    /// What resolving the entities gave.
+    pub(crate) joints: ResolvedJoints,
+    /// The input pose the blend, the grounding and the twist read, and what IK wrote.
+    pub(crate) pose: StoredPose,
+    /// This frame's write, and whether the solve waits for others.
+    pub(crate) frame: ThisFrame,
+    /// The joints marked [`IkDriven`] by this solve.
+    pub(crate) claims: Claims,
+    /// What the last solve found.
+    pub(crate) last: LastSolve,
+}
+
+/// What this frame's solve leaves for the write-back and for the systems after it: set
+/// by the solve (or the gather it runs), taken by the write.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct ThisFrame {
+    pub write: Write,
     /// Whether the gather read a transform another chain or tree turns: then this one is
     /// solved after the parallel ones, from their result.
-    pub(crate) dependent: bool,
+    pub dependent: bool,
     /// How many ancestors the first joint has (dependent solves go shallowest first).
-    pub(crate) depth: usize,
-    /// The joints marked [`IkDriven`] by this solve.
-    pub(crate) claimed: PerJoint<Entity>,
+    pub depth: usize,
+}
+
+/// What this frame writes to a solve's joints.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(crate) enum Write {
+    /// Nothing (no solve ran, or its result is what the joints hold).
+    #[default]
+    Nothing,
+    /// The solved pose (the stored pose's `written`).
+    Pose,
+    /// A stretch's translations back: the solve was just disabled or went invalid, so
+    /// its joints get their input translations (those that still hold what it wrote).
+    GiveBack,
+}
+
+/// The joints a solve has marked [`IkDriven`] as its own.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Claims {
+    pub claimed: PerJoint<Entity>,
     /// Whether the last frame's solve turns its joints (not disabled or invalid): only
     /// then does it keep them marked.
-    pub(crate) active: bool,
-    /// A joint whose parent changed so that the component now names other joints: the
-    /// solve waits for the component to be edited.
-    pub(crate) moved_joint: Option<Entity>,
+    pub active: bool,
+}
+
+/// What the last solve found, for the public accessors and the debug drawing.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct LastSolve {
+    /// A copy of the last solve's skeleton and goals, while [`IkKeepSkeletons`] is on.
+    pub kept: Option<Box<KeptSkeleton>>,
+    /// Each effector's target in the last solve, world space.
+    pub targets: PerEffector<Vec3>,
+    /// Each joint's parent in the skeleton of the last solve (`u32::MAX` for a root).
+    pub links: PerJoint<u32>,
+    /// Each effector's distance and angle to its goal after the last solve.
+    pub errors: PerEffector<(f32, f32)>,
 }
 
 /// The copy of a solve's skeleton and goals that [`IkKeepSkeletons`] keeps.
@@ -100,18 +107,6 @@ impl KeptSkeleton {
         self.goals.clear();
         self.goals.extend_from_slice(goals);
     }
-}
-
-/// One joint's translations while a stretch may change them: its input (what it held
-/// before IK wrote it), the one written, and the one it held when gathered. Each is
-/// kept with its joint entity, so a change of the joint list keeps the stretched
-/// joints' inputs (their stretched lengths never become the input).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct Translations {
-    pub joint: Entity,
-    pub input: Vec3,
-    pub written: Vec3,
-    pub held: Vec3,
 }
 
 /// On a joint entity that an [`IkChain`] or [`IkTree`] turns: which one. The plugin keeps
@@ -142,7 +137,8 @@ impl IkCache {
     ///
     /// [`IkSettings::weight`]: crate::IkSettings::weight
     pub(crate) fn input_rotation(&self, joint: Entity, held: Quat) -> Quat {
-        self.input_rotation_at(self.index_of(joint), held)
+        self.pose
+            .input_rotation_at(self.joints.index_of(joint), held)
     }
 
     /// The input rotation and translation of `joint` when it holds `rotation` and
@@ -155,27 +151,11 @@ impl IkCache {
         rotation: Quat,
         translation: Vec3,
     ) -> (Quat, Vec3) {
-        let index = self.index_of(joint);
-        let translation = index
-            .and_then(|index| self.translations.get(index))
-            .filter(|kept| kept.joint == joint && kept.written == translation)
-            .map_or(translation, |kept| kept.input);
-        (self.input_rotation_at(index, rotation), translation)
-    }
-
-    /// Where `joint` is in the joint list.
-    fn index_of(&self, joint: Entity) -> Option<usize> {
-        self.entities.iter().position(|entity| *entity == joint)
-    }
-
-    /// [`IkCache::input_rotation`] for the joint at `index` in the joint list.
-    fn input_rotation_at(&self, index: Option<usize>, held: Quat) -> Quat {
-        match index {
-            Some(index) if self.stored && self.written.get(index) == Some(&held) => {
-                self.input[index]
-            }
-            _ => held.normalize(),
-        }
+        let index = self.joints.index_of(joint);
+        (
+            self.pose.input_rotation_at(index, rotation),
+            self.pose.input_translation_at(index, joint, translation),
+        )
     }
 
     /// Notes that `joint`, which held `held`, now holds `rotation` (set by another
@@ -183,57 +163,56 @@ impl IkCache {
     /// solve wrote, the new value counts as written, so the input pose stays the stored
     /// one.
     pub(crate) fn note_rewrite(&mut self, joint: Entity, held: Quat, rotation: Quat) {
-        if let Some(index) = self.index_of(joint)
-            && self.stored
-            && self.written.get(index) == Some(&held)
-        {
-            self.written[index] = rotation;
-        }
+        let index = self.joints.index_of(joint);
+        self.pose.note_rewrite_at(index, held, rotation);
     }
 
     /// The joint entities of the last solve, every parent before its children (root
     /// first for a chain).
     pub fn joints(&self) -> &[Entity] {
-        &self.entities
+        &self.joints.entities
     }
 
     /// Each effector's distance to its target (metres) and angle to its target rotation
     /// (radians, 0 without an orientation goal) after the last solve, in the order of
     /// the effectors.
     pub fn effector_errors(&self) -> impl Iterator<Item = (f32, f32)> + '_ {
-        self.errors.iter().copied()
+        self.last.errors.iter().copied()
     }
 
     /// The bones of the last solve: each joint with the joint it hangs under, as
     /// `(parent, child)`.
     pub fn bones(&self) -> impl Iterator<Item = (Entity, Entity)> + '_ {
-        self.links
+        let entities = &self.joints.entities;
+        self.last
+            .links
             .iter()
-            .zip(&self.entities)
-            .filter_map(|(&parent, entity)| Some((*self.entities.get(parent as usize)?, *entity)))
+            .zip(entities)
+            .filter_map(|(&parent, entity)| Some((*entities.get(parent as usize)?, *entity)))
     }
 
     /// The rotations the last solve gave its joints (after the blend), in the order of
     /// [`IkCache::joints`]: what it wrote, or would have written.
     pub fn rotations(&self) -> &[Quat] {
-        &self.written
+        &self.pose.written
     }
 
     /// Each effector's last joint, in the order of the effectors.
     pub fn tips(&self) -> &[Entity] {
-        &self.tips
+        &self.joints.tips
     }
 
     /// Each effector's world-space target in the last solve.
     pub fn targets(&self) -> impl Iterator<Item = Vec3> + '_ {
-        self.targets.iter().copied()
+        self.last.targets.iter().copied()
     }
 
     /// The solver's skeleton and goals of the last solve (after it: the solved pose),
     /// while [`IkKeepSkeletons`] is on (the debug plugin turns it on to draw the axes);
     /// `None` otherwise.
     pub fn skeleton(&self) -> Option<(&Skeleton, &[Goal])> {
-        self.kept
+        self.last
+            .kept
             .as_deref()
             .map(|kept| (&kept.skeleton, &kept.goals[..]))
     }

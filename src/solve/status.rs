@@ -1,0 +1,252 @@
+//! One solve's frame, for chains and trees alike: the settings checked, the pose
+//! gathered, the solver run and blended over the input pose, and the status it ends in.
+
+use bevy_ecs::prelude::*;
+use bevy_log::warn;
+use jacobian_ik::{SolveOutcome, Solver};
+
+use super::gather::{Gathered, gather, invalid, measure_as_is};
+use super::{IkDefinitionItem, Workspace};
+use crate::cache::{IkCache, Write};
+use crate::components::{IkEffector, IkInvalid, IkMethod, IkSettings, IkState, IkStatus};
+use crate::hierarchy::Hierarchy;
+
+/// Solves one chain or tree and returns its new status; `None` when it turned out to
+/// read a joint another solve turns and `ordered` is false (it waits for that one).
+pub(super) fn next_status(
+    entity: Entity,
+    definition: &IkDefinitionItem,
+    status: IkStatus,
+    cache: &mut IkCache,
+    hierarchy: &Hierarchy,
+    work: &mut Workspace,
+    ordered: bool,
+) -> Option<IkStatus> {
+    let (effectors, settings) = match definition.get() {
+        Ok(solve) => solve,
+        Err(reason) => {
+            return Some(invalid_status(entity, status, reason, (f32::NAN, f32::NAN)));
+        }
+    };
+    let changed = definition.is_changed();
+    if !settings.enabled {
+        // Where the effectors stand, whatever moves them now.
+        let (error, angle_error) = measure_as_is(entity, effectors, hierarchy);
+        return Some(IkStatus {
+            state: IkState::Disabled,
+            iterations: 0,
+            error,
+            angle_error,
+        });
+    }
+    let Workspace { solver, gathered } = work;
+    let result = prepare(
+        entity, effectors, settings, changed, cache, gathered, hierarchy,
+    )
+    .and_then(|()| {
+        if cache.frame.dependent && !ordered {
+            return Ok(None);
+        }
+        solve(settings, cache, gathered, solver).map(Some)
+    });
+    match result {
+        Ok(next) => next,
+        Err(reason) => {
+            let measured = measure_as_is(entity, effectors, hierarchy);
+            Some(invalid_status(entity, status, reason, measured))
+        }
+    }
+}
+
+/// The status of an entity that cannot be solved, with the errors `measured` where its
+/// effectors stand (see `measure_as_is`), warning once per new reason.
+fn invalid_status(
+    entity: Entity,
+    status: IkStatus,
+    reason: IkInvalid,
+    (error, angle_error): (f32, f32),
+) -> IkStatus {
+    if status.state != IkState::Invalid(reason) {
+        warn!("IK on {entity}: {reason}");
+    }
+    IkStatus {
+        error,
+        angle_error,
+        iterations: 0,
+        state: IkState::Invalid(reason),
+    }
+}
+
+/// Checks the settings and gathers this frame's pose into `work`.
+fn prepare(
+    entity: Entity,
+    effectors: &[IkEffector],
+    settings: &IkSettings,
+    changed: bool,
+    cache: &mut IkCache,
+    work: &mut Gathered,
+    hierarchy: &Hierarchy,
+) -> Result<(), IkInvalid> {
+    settings
+        .solve_settings()
+        .validate()
+        .map_err(|e| invalid(e, &cache.joints.entities))?;
+    if !(0.0..=1.0).contains(&settings.weight) {
+        return Err(IkInvalid::InvalidParameter {
+            name: "weight",
+            requirement: "between 0 and 1",
+        });
+    }
+    gather(entity, effectors, settings, changed, cache, work, hierarchy)?;
+    if let IkMethod::TwoBone { stretch, .. } = settings.method
+        && stretch > 0.0
+    {
+        // The stretch writes the bones' translations; an effector hanging on its limb's
+        // lower joint would need its offset (a point, not a joint) lengthened instead.
+        let skeleton = &work.skeleton;
+        let on_lower = work.goals.iter().enumerate().any(|(k, goal)| {
+            skeleton
+                .two_bone_limb(k, goal.pole.map(|pole| pole.joint))
+                .is_some_and(|(_, lower)| skeleton.effectors[k].joint == lower)
+        });
+        if on_lower {
+            return Err(IkInvalid::InvalidParameter {
+                name: "stretch",
+                requirement: "a joint below the limb's lower joint in the chain (the wrist, the ankle), whose translation the stretch lengthens",
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Solves the gathered pose and blends the result over it; the status it ends in
+/// (errors measured on the pose that will be written).
+fn solve(
+    settings: &IkSettings,
+    cache: &mut IkCache,
+    work: &mut Gathered,
+    solver: &mut Solver,
+) -> Result<IkStatus, IkInvalid> {
+    let idle = settings.weight == 0.0
+        || work.goals.iter().all(|goal| {
+            goal.position_weight == 0.0 && (!goal.is_oriented() || goal.rotation_weight == 0.0)
+        });
+    if idle {
+        return idle_status(cache, work, solver);
+    }
+    let solve_settings = settings.solve_settings();
+    let skeleton = &mut work.skeleton;
+    let report = solver
+        .solve(skeleton, &work.goals, &solve_settings)
+        .map_err(|e| invalid(e, &cache.joints.entities))?;
+    let outcome = report.outcome;
+    let (mut error, mut angle_error) = (report.error, report.angle_error);
+    cache.pose.solved.clear();
+    cache
+        .pose
+        .solved
+        .extend(skeleton.joints.iter().map(|joint| joint.rotation));
+    if settings.weight < 1.0 {
+        // Over the input pose, not over what the joints hold (the last blend).
+        for (joint, input) in skeleton.joints.iter_mut().zip(&cache.pose.input) {
+            joint.rotation = input.slerp(joint.rotation, settings.weight).normalize();
+        }
+        for (joint, translations) in skeleton.joints.iter_mut().zip(&cache.pose.translations) {
+            joint.translation = translations.input.lerp(joint.translation, settings.weight);
+        }
+        (error, angle_error) = solver
+            .measure(skeleton, &work.goals)
+            .map_err(|e| invalid(e, &cache.joints.entities))?;
+        // The state stays the IK pose's: the blend holds the effector off the target by
+        // design (the errors say how far), frame after frame.
+    }
+    record_write(cache, work);
+    cache.last.errors.clear();
+    cache.last.errors.extend(solver.effector_errors());
+    Ok(IkStatus {
+        error,
+        angle_error,
+        iterations: report.iterations,
+        state: match outcome {
+            SolveOutcome::Converged => IkState::Converged,
+            SolveOutcome::Moving => IkState::Moving,
+            SolveOutcome::Stalled => IkState::Unreachable,
+        },
+    })
+}
+
+/// Notes the skeleton's rotations (and a stretch's translations) as the ones to write,
+/// and whether any differs from what its joint holds (only then is anything written).
+/// A joint whose result is the rotation it holds (a solve with nothing to do, a joint
+/// it did not turn) keeps the quaternion it holds, to the bit: it is not written, so
+/// nothing marks it changed.
+fn record_write(cache: &mut IkCache, work: &Gathered) {
+    cache.pose.written.clear();
+    cache.pose.written.extend(
+        work.skeleton
+            .joints
+            .iter()
+            .zip(work.held.iter().zip(&work.read))
+            .map(|(joint, (held, read))| {
+                if joint.rotation == *read {
+                    *held
+                } else {
+                    joint.rotation
+                }
+            }),
+    );
+    let pose = &mut cache.pose;
+    let mut differs = pose
+        .written
+        .iter()
+        .zip(&work.held)
+        .any(|(written, held)| written != held);
+    if pose.tracks_translations {
+        for (translations, joint) in pose.translations.iter_mut().zip(&work.skeleton.joints) {
+            translations.written = joint.translation;
+            differs |= translations.written != translations.held;
+        }
+    }
+    cache.frame.write = if differs { Write::Pose } else { Write::Nothing };
+}
+
+/// The status of a solve with nothing to do: the joints go back to their input pose,
+/// and every effector's real errors are measured there.
+fn idle_status(
+    cache: &mut IkCache,
+    work: &mut Gathered,
+    solver: &mut Solver,
+) -> Result<IkStatus, IkInvalid> {
+    let skeleton = &mut work.skeleton;
+    // Where IK goes on from when the weight comes back.
+    cache.pose.solved.clear();
+    cache
+        .pose
+        .solved
+        .extend(skeleton.joints.iter().map(|joint| joint.rotation));
+    for (joint, input) in skeleton.joints.iter_mut().zip(&cache.pose.input) {
+        joint.rotation = *input;
+    }
+    for (joint, translations) in skeleton.joints.iter_mut().zip(&cache.pose.translations) {
+        joint.translation = translations.input;
+    }
+    solver
+        .measure(skeleton, &work.goals)
+        .map_err(|e| invalid(e, &cache.joints.entities))?;
+    record_write(cache, work);
+    cache.last.errors.clear();
+    cache.last.errors.extend(solver.effector_errors());
+    let (error, angle_error) = cache
+        .last
+        .errors
+        .iter()
+        .fold((0.0f32, 0.0f32), |(d, a), (distance, angle)| {
+            (d.max(*distance), a.max(*angle))
+        });
+    Ok(IkStatus {
+        error,
+        angle_error,
+        iterations: 0,
+        state: IkState::Idle,
+    })
+}
