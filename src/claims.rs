@@ -8,9 +8,9 @@ use bevy_ecs::system::SystemState;
 use bevy_transform::components::Transform;
 
 use crate::cache::{IkCache, IkDriven, Write};
-use crate::components::{IkState, IkStatus};
 use crate::solve::write::give_back_translations;
 use crate::solve::{IkDefinition, IkFrame};
+use crate::status::{IkState, IkStatus};
 
 /// What [`claim_ik_joints`] reads and writes.
 type Claims<'w, 's> = (

@@ -14,8 +14,9 @@ use bevy_transform::components::GlobalTransform;
 use jacobian_ik::Solver;
 
 use crate::cache::{IkCache, IkKeepSkeletons};
-use crate::components::{IkOrientation, IkState, IkStatus};
+use crate::components::IkOrientation;
 use crate::solve::IkDefinition;
+use crate::status::{IkState, IkStatus};
 
 /// Draws every [`IkChain`] and [`IkTree`]: its bones, each joint's rotation axes, and
 /// each effector's error vector from effector to target (for a look-at, the line of

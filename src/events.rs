@@ -3,8 +3,8 @@
 use bevy_ecs::prelude::*;
 use bevy_reflect::prelude::*;
 
-use crate::components::IkState;
 use crate::solve::IkFrame;
+use crate::status::IkState;
 
 /// Triggered on an [`IkChain`] or [`IkTree`] entity when its [`IkStatus::state`]
 /// changes (from `Pending` to the first solve's state, `Converged` to `Unreachable`, to

@@ -9,9 +9,8 @@ use bevy_transform::components::Transform;
 use jacobian_ik::{Goal, Joint};
 
 use crate::cache::IkDriven;
-use crate::components::{
-    IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkOrientation, IkTarget,
-};
+use crate::components::{IkJoint, IkJointLimits, IkJointModel, IkJoints, IkOrientation, IkTarget};
+use crate::status::IkInvalid;
 
 /// Deeper hierarchies than this are treated as broken (a guard, not a real limit).
 pub(crate) const MAX_DEPTH: usize = 4096;

@@ -98,12 +98,13 @@ pub mod kyle;
 mod named;
 mod plugin;
 mod solve;
+mod status;
 mod twist;
 
 pub use cache::{IkCache, IkDriven, IkKeepSkeletons};
 pub use components::{
-    IkChain, IkEffector, IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod,
-    IkOrientation, IkPole, IkSettings, IkSolverSettings, IkState, IkStatus, IkTarget, IkTree,
+    IkChain, IkEffector, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod, IkOrientation,
+    IkPole, IkSettings, IkSolverSettings, IkTarget, IkTree,
 };
 #[cfg(feature = "debug-draw")]
 #[cfg_attr(docsrs, doc(cfg(feature = "debug-draw")))]
@@ -122,6 +123,7 @@ pub use named::{
     resolve_by_name, waiting_for_names,
 };
 pub use plugin::{KinematicsPlugin, KinematicsSystems};
+pub use status::{IkInvalid, IkState, IkStatus};
 pub use twist::{IkTwist, IkTwistBone};
 
 /// The common imports.

@@ -10,8 +10,8 @@ use bevy_transform::TransformSystems;
 use crate::cache::{IkCache, IkKeepSkeletons};
 use crate::claims::{claim_ik_joints, forget_removed, has_unclaimed};
 use crate::components::{
-    IkChain, IkEffector, IkInvalid, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod,
-    IkOrientation, IkPole, IkSettings, IkState, IkStatus, IkTarget, IkTree,
+    IkChain, IkEffector, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod, IkOrientation,
+    IkPole, IkSettings, IkTarget, IkTree,
 };
 use crate::events::IkStateChanged;
 use crate::events::{announce_state_changes, state_changed};
@@ -20,6 +20,7 @@ use crate::named::{
     IkChainByName, IkNamedEffector, IkNamedLimits, IkTreeByName, resolve_by_name, waiting_for_names,
 };
 use crate::solve::{IkFrame, has_dependents, solve_dependent_ik, solve_ik};
+use crate::status::{IkInvalid, IkState, IkStatus};
 use crate::twist::{IkTwist, IkTwistBone, capture_twist_rests, distribute_twist};
 
 /// Adds forward and inverse kinematics: [`FkController`]s are applied, then every

@@ -9,8 +9,9 @@ use jacobian_ik::{Effector, Goal, GoalKind, IkError, Joint, Skeleton};
 use crate::cache::{
     IkCache, PerEffector, PerJoint, Resolution, ResolvedJoints, StoredPose, Translations,
 };
-use crate::components::{IkEffector, IkInvalid, IkMethod, IkOrientation, IkSettings};
+use crate::components::{IkEffector, IkMethod, IkOrientation, IkSettings};
 use crate::hierarchy::{Hierarchy, MAX_DEPTH, Reads};
+use crate::status::IkInvalid;
 
 /// An effector this close to a joint (in the joint's local units) sits on it.
 const ON_JOINT: f32 = 1e-6;

@@ -24,8 +24,9 @@ pub(crate) use dependent::{has_dependents, solve_dependent_ik};
 
 use crate::cache::{IkCache, IkDriven, IkKeepSkeletons, Write};
 use crate::claims::claims_change;
-use crate::components::{IkChain, IkEffector, IkInvalid, IkSettings, IkState, IkStatus, IkTree};
+use crate::components::{IkChain, IkEffector, IkSettings, IkTree};
 use crate::hierarchy::IkHierarchy;
+use crate::status::{IkInvalid, IkState, IkStatus};
 use gather::Gathered;
 use status::next_status;
 use write::write_solved;

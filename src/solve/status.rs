@@ -8,8 +8,9 @@ use jacobian_ik::{SolveOutcome, Solver};
 use super::gather::{Gathered, gather, invalid, measure_as_is};
 use super::{IkDefinitionItem, Workspace};
 use crate::cache::{IkCache, Write};
-use crate::components::{IkEffector, IkInvalid, IkMethod, IkSettings, IkState, IkStatus};
+use crate::components::{IkEffector, IkMethod, IkSettings};
 use crate::hierarchy::Hierarchy;
+use crate::status::{IkInvalid, IkState, IkStatus};
 
 /// Solves one chain or tree and returns its new status; `None` when it turned out to
 /// read a joint another solve turns and `ordered` is false (it waits for that one).
