@@ -19,7 +19,7 @@ pub(super) struct Shape {
     /// Each goal's orientation rows (whether it has them), weights and pole joint (which
     /// names a two-bone limb).
     goals: Vec<(bool, f32, f32, Option<usize>)>,
-    /// Whether the method is [`Method::TwoBone`] (which holds the joints outside the
+    /// Whether the method is [`Method::TwoBone`](crate::Method::TwoBone) (which holds the joints outside the
     /// limbs).
     two_bone: bool,
 }
