@@ -6,7 +6,7 @@ use bevy_color::palettes::css;
 use bevy_ecs::prelude::*;
 use bevy_gizmos::config::{GizmoConfig, GizmoConfigGroup, GizmoLineConfig};
 use bevy_gizmos::prelude::{AppGizmoBuilder, Gizmos};
-use bevy_math::{Vec3, Vec3A};
+use bevy_math::Vec3;
 use bevy_reflect::prelude::*;
 use bevy_transform::TransformSystems;
 use bevy_transform::components::GlobalTransform;
@@ -15,6 +15,7 @@ use jacobian_ik::Solver;
 
 use crate::cache::{IkCache, IkKeepSkeletons};
 use crate::components::IkOrientation;
+use crate::hierarchy::line_of_sight;
 use crate::solve::IkDefinition;
 use crate::status::{IkState, IkStatus};
 
@@ -168,13 +169,12 @@ fn sight_point(
     orientation: IkOrientation,
     target: Vec3,
 ) -> Vec3 {
-    let eye = global.transform_point(offset);
     match orientation {
         IkOrientation::LookAt { axis } => {
-            let sight = (global.affine().matrix3 * Vec3A::from(axis)).normalize_or_zero();
-            eye + Vec3::from(sight) * eye.distance(target)
+            let (eye, sight) = line_of_sight(&global.affine(), offset, axis);
+            eye + Vec3::from(sight.normalize_or_zero()) * eye.distance(target)
         }
-        _ => eye,
+        _ => global.transform_point(offset),
     }
 }
 

@@ -4,7 +4,7 @@
 
 use bevy_ecs::prelude::*;
 use bevy_ecs::system::SystemParam;
-use bevy_math::{Affine3A, Quat, Vec3};
+use bevy_math::{Affine3A, Quat, Vec3, Vec3A};
 use bevy_transform::components::Transform;
 use jacobian_ik::{Goal, Joint};
 
@@ -346,17 +346,28 @@ impl Hierarchy<'_, '_, '_> {
         let world = self
             .world(end_effector, reads)
             .ok_or(IkInvalid::MissingEffector(end_effector))?;
+        let (eye, sight) = line_of_sight(&world, offset, axis);
         // The axis's world length per local unit (the effector's frame may be scaled).
-        let stretch = (world.matrix3 * axis).length();
+        let stretch = sight.length();
         if !(axis.is_finite() && stretch.is_finite() && stretch > 1e-12) {
             return Err(IkInvalid::InvalidParameter {
                 name: "look-at axis",
                 requirement: "finite and not zero",
             });
         }
-        let eye = world.transform_point3(offset);
         // A target on the eye gives no direction; aim a millimetre out, which stalls still.
         let distance = eye.distance(target).max(1e-3);
         Ok(offset + axis * (distance / stretch))
     }
+}
+
+/// A look-at's eye (the point at `offset` in the effector's frame `world`) and its line
+/// of sight (the look-at `axis` in world space, as long as the frame scales it): the one
+/// place the gather, the status of a solve that did not run and the debug drawing take
+/// them from.
+pub(crate) fn line_of_sight(world: &Affine3A, offset: Vec3, axis: Vec3) -> (Vec3, Vec3A) {
+    (
+        world.transform_point3(offset),
+        world.matrix3 * Vec3A::from(axis),
+    )
 }

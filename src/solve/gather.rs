@@ -3,14 +3,14 @@
 //! each effector's frame, target, eye and pole.
 
 use bevy_ecs::prelude::*;
-use bevy_math::{Quat, Vec3, Vec3A};
+use bevy_math::{Quat, Vec3};
 use jacobian_ik::{Effector, Goal, GoalKind, IkError, Joint, Skeleton};
 
 use crate::cache::{
     IkCache, PerEffector, PerJoint, Resolution, ResolvedJoints, StoredPose, Translations,
 };
 use crate::components::{IkEffector, IkMethod, IkOrientation, IkSettings};
-use crate::hierarchy::{Hierarchy, MAX_DEPTH, Reads};
+use crate::hierarchy::{Hierarchy, MAX_DEPTH, Reads, line_of_sight};
 use crate::status::IkInvalid;
 
 /// An effector this close to a joint (in the joint's local units) sits on it.
@@ -469,9 +469,8 @@ pub(crate) fn measure_as_is(
             let distance = world.transform_point3(point).distance(goal.position);
             let angle = match (effector.orientation, goal.rotation()) {
                 (IkOrientation::LookAt { axis }, _) => {
-                    let eye = world.transform_point3(effector.effector_offset);
-                    let sight = Vec3::from(world.matrix3 * Vec3A::from(axis));
-                    sight.angle_between(goal.position - eye)
+                    let (eye, sight) = line_of_sight(&world, effector.effector_offset, axis);
+                    Vec3::from(sight).angle_between(goal.position - eye)
                 }
                 (_, Some(rotation)) => {
                     let (_, held, _) = world.to_scale_rotation_translation();
