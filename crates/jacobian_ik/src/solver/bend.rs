@@ -23,11 +23,12 @@ impl Solver {
     /// Swivels each limb with a pole towards it (see [`Solver::swivel`]): the swivel
     /// keeps the effector in place, and the iterations then take up what it changes (the
     /// effector's rotation, a clamped limit).
+    /// Each swivel turns at most `max_turn` radians (the settings' `max_joint_step`).
     pub(super) fn swivel_poles(
         &mut self,
         skeleton: &mut Skeleton,
         goals: &[Goal],
-        settings: &SolveSettings,
+        max_turn: f32,
         limited: bool,
     ) -> Result<(), IkError> {
         for (k, goal) in goals.iter().enumerate() {
@@ -40,7 +41,7 @@ impl Solver {
                     requirement: "a joint on the effector's path whose parent moves this effector only",
                 });
             };
-            if self.swivel(skeleton, k, limb, pole, settings.max_joint_step) {
+            if self.swivel(skeleton, k, limb, pole, max_turn) {
                 if limited {
                     clamp_all(skeleton);
                 }

@@ -7,7 +7,7 @@ use glam::{Quat, Vec3A};
 
 use super::{
     CRAWL, MAX_HALVINGS, MIN_TURN, STALL_FRACTION, SolveOutcome, SolveSettings, Solver, clamp_all,
-    compact, evaluate, measure,
+    compact, evaluate,
 };
 use crate::IkError;
 use crate::goal::Goal;
@@ -33,13 +33,7 @@ impl Solver {
         limited: bool,
     ) -> Result<(u32, SolveOutcome), IkError> {
         let out_of_reach = self.out_of_reach(goals);
-        let mut cost = measure(
-            skeleton,
-            goals,
-            &self.pose,
-            &self.layout.active,
-            &mut self.errors,
-        );
+        let mut cost = self.measure_errors(skeleton, goals);
         let mut iterations = 0;
         let mut outcome = SolveOutcome::Moving;
         let mut kicked = Kicked::default();
@@ -88,13 +82,7 @@ impl Solver {
             && best < cost
         {
             set_rotations(skeleton, &self.best);
-            evaluate(
-                skeleton,
-                &mut self.pose,
-                goals,
-                &self.layout.active,
-                &mut self.errors,
-            );
+            self.evaluate_errors(skeleton, goals);
             // A crawl that found nothing better is still a crawl.
             outcome = if kicked.stalled {
                 SolveOutcome::Stalled
@@ -272,13 +260,7 @@ impl Solver {
         if limited {
             clamp_all(skeleton);
         }
-        evaluate(
-            skeleton,
-            &mut self.pose,
-            goals,
-            &self.layout.active,
-            &mut self.errors,
-        )
+        self.evaluate_errors(skeleton, goals)
     }
 
     /// Clamps each error aimed at (Buss & Kim's `D_max`: a fraction of the effector's

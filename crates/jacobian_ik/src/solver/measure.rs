@@ -103,6 +103,26 @@ impl Solver {
         Ok(self.largest_errors(goals))
     }
 
+    /// Every effector's error in the evaluated pose into `errors`; returns the weighted
+    /// cost of the active ones (see [`measure`]).
+    #[inline]
+    pub(super) fn measure_errors(&mut self, skeleton: &Skeleton, goals: &[Goal]) -> f32 {
+        measure(
+            skeleton,
+            goals,
+            &self.pose,
+            &self.layout.active,
+            &mut self.errors,
+        )
+    }
+
+    /// The pose evaluated for `skeleton`'s rotations, then [`Solver::measure_errors`].
+    #[inline]
+    pub(super) fn evaluate_errors(&mut self, skeleton: &Skeleton, goals: &[Goal]) -> f32 {
+        self.pose.evaluate(skeleton);
+        self.measure_errors(skeleton, goals)
+    }
+
     /// Every effector's errors in the evaluated pose, into `errors` (all made active).
     pub(super) fn measure_all(&mut self, skeleton: &Skeleton, goals: &[Goal]) {
         // A single root's layout has every effector active already.
@@ -114,13 +134,7 @@ impl Solver {
             active.clear();
             active.resize(skeleton.effectors.len(), true);
         }
-        measure(
-            skeleton,
-            goals,
-            &self.pose,
-            &self.layout.active,
-            &mut self.errors,
-        );
+        self.measure_errors(skeleton, goals);
     }
 
     /// The largest position and angle errors in `errors` of the effectors that count.

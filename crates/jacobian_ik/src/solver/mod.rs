@@ -258,7 +258,7 @@ impl Solver {
             }
             None => {
                 self.layout.held.clear();
-                self.swivel_poles(skeleton, goals, settings, limited)?;
+                self.swivel_poles(skeleton, goals, settings.max_joint_step, limited)?;
                 true
             }
         };
@@ -346,21 +346,14 @@ impl Solver {
             // The errors to report are the real targets'. A limb whose reach grows
             // as it turns (non-uniform scale) may meet the point it aimed through
             // and not the target: it goes on next time, from its longer reach.
-            let cost = measure(
-                skeleton,
-                goals,
-                &self.pose,
-                &self.layout.active,
-                &mut self.errors,
-            );
+            let cost = self.measure_errors(skeleton, goals);
             if cost > start {
                 // A limb that cannot point (a hinge off the target's line) came
                 // closer to that point but not to the target: its joints go back.
                 for moving in &self.layout.moving {
                     skeleton.joints[moving.joint].rotation = self.group_start[moving.joint];
                 }
-                let active = &self.layout.active;
-                evaluate(skeleton, &mut self.pose, goals, active, &mut self.errors);
+                self.evaluate_errors(skeleton, goals);
                 ended = SolveOutcome::Stalled;
             }
             if ended == SolveOutcome::Converged && !self.within(goals, settings, &self.errors) {
@@ -370,13 +363,7 @@ impl Solver {
         if closed_form {
             // The errors to report are the real targets'; the limbs met the points
             // the closed form aimed at, which is all a target out of reach gets.
-            measure(
-                skeleton,
-                goals,
-                &self.pose,
-                &self.layout.active,
-                &mut self.errors,
-            );
+            self.measure_errors(skeleton, goals);
             if ended == SolveOutcome::Converged && !self.limbs_reach(goals, settings) {
                 ended = SolveOutcome::Stalled;
             }
