@@ -29,6 +29,17 @@ pub(crate) struct Gathered {
     pub read: PerJoint<Quat>,
 }
 
+/// One chain or tree as this frame's solve reads it.
+#[derive(Clone, Copy)]
+pub(crate) struct Solve<'a> {
+    /// The entity of the chain or tree.
+    pub owner: Entity,
+    pub effectors: &'a [IkEffector],
+    pub settings: &'a IkSettings,
+    /// Whether the component was added or edited since the last solve.
+    pub changed: bool,
+}
+
 /// Builds `work`'s skeleton and goals from `effectors` of the chain or tree `owner`. A
 /// joint whose parent is not listed hangs under the nearest listed ancestor, the bones in
 /// between composed into its frame; without one it is a root on its parent's world
@@ -38,10 +49,12 @@ pub(crate) struct Gathered {
 /// or when a joint's parent is no longer the one it had (the hierarchy changed); every
 /// frame reads each joint's transform once.
 pub(crate) fn gather(
-    owner: Entity,
-    effectors: &[IkEffector],
-    settings: &IkSettings,
-    changed: bool,
+    Solve {
+        owner,
+        effectors,
+        settings,
+        changed,
+    }: Solve,
     cache: &mut IkCache,
     work: &mut Gathered,
     hierarchy: &Hierarchy,

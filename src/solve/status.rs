@@ -5,10 +5,10 @@ use bevy_ecs::prelude::*;
 use bevy_log::warn;
 use jacobian_ik::{SolveOutcome, Solver};
 
-use super::gather::{Gathered, gather, invalid, measure_as_is};
+use super::gather::{Gathered, Solve, gather, invalid, measure_as_is};
 use super::{IkDefinitionItem, Workspace};
 use crate::cache::{IkCache, Write};
-use crate::components::{IkEffector, IkMethod, IkSettings};
+use crate::components::{IkMethod, IkSettings};
 use crate::hierarchy::Hierarchy;
 use crate::status::{IkInvalid, IkState, IkStatus};
 
@@ -29,7 +29,6 @@ pub(super) fn next_status(
             return Some(invalid_status(entity, status, reason, (f32::NAN, f32::NAN)));
         }
     };
-    let changed = definition.is_changed();
     if !settings.enabled {
         // Where the effectors stand, whatever moves them now.
         let (error, angle_error) = measure_as_is(entity, effectors, hierarchy);
@@ -41,10 +40,13 @@ pub(super) fn next_status(
         });
     }
     let Workspace { solver, gathered } = work;
-    let result = prepare(
-        entity, effectors, settings, changed, cache, gathered, hierarchy,
-    )
-    .and_then(|()| {
+    let read = Solve {
+        owner: entity,
+        effectors,
+        settings,
+        changed: definition.is_changed(),
+    };
+    let result = prepare(read, cache, gathered, hierarchy).and_then(|()| {
         if cache.frame.dependent && !ordered {
             return Ok(None);
         }
@@ -80,10 +82,7 @@ fn invalid_status(
 
 /// Checks the settings and gathers this frame's pose into `work`.
 fn prepare(
-    entity: Entity,
-    effectors: &[IkEffector],
-    settings: &IkSettings,
-    changed: bool,
+    read @ Solve { settings, .. }: Solve,
     cache: &mut IkCache,
     work: &mut Gathered,
     hierarchy: &Hierarchy,
@@ -98,7 +97,7 @@ fn prepare(
             requirement: "between 0 and 1",
         });
     }
-    gather(entity, effectors, settings, changed, cache, work, hierarchy)?;
+    gather(read, cache, work, hierarchy)?;
     if let IkMethod::TwoBone { stretch, .. } = settings.method
         && stretch > 0.0
     {
