@@ -102,31 +102,43 @@ impl Plugin for KinematicsPlugin {
             .init_resource::<IkKeepSkeletons>()
             .add_observer(forget_removed::<IkChain>)
             .add_observer(forget_removed::<IkTree>)
-            .add_observer(capture_twist_rests)
-            .register_type::<IkChain>()
-            .register_type::<IkTree>()
-            .register_type::<IkEffector>()
-            .register_type::<IkSettings>()
-            .register_type::<IkJoints>()
-            .register_type::<IkTarget>()
-            .register_type::<IkMethod>()
-            .register_type::<IkJointModel>()
-            .register_type::<IkJoint>()
-            .register_type::<IkJointLimits>()
-            .register_type::<IkOrientation>()
-            .register_type::<IkPole>()
-            .register_type::<IkChainByName>()
-            .register_type::<IkTreeByName>()
-            .register_type::<IkNamedEffector>()
-            .register_type::<IkNamedLimits>()
-            .register_type::<IkStatus>()
-            .register_type::<IkState>()
-            .register_type::<IkInvalid>()
-            .register_type::<IkStateChanged>()
-            .register_type::<IkTwist>()
-            .register_type::<IkTwistBone>()
-            .register_type::<FkController>()
-            .register_type::<FkJoint>();
+            .add_observer(capture_twist_rests);
+        register_types(app);
+        self.configure_sets(app);
+        app.add_systems(
+            self.schedule,
+            (
+                // Each system that has nothing to do in most frames runs only when it
+                // has: a system the executor skips costs no task (and no allocation).
+                apply_fk_controllers
+                    .run_if(any_with_component::<FkController>)
+                    .in_set(KinematicsSystems::ApplyFk),
+                resolve_by_name
+                    .run_if(waiting_for_names)
+                    .in_set(KinematicsSystems::FindByName),
+                solve_ik.in_set(KinematicsSystems::Solve),
+                solve_dependent_ik
+                    .run_if(has_dependents)
+                    .in_set(KinematicsSystems::SolveDependents),
+                claim_ik_joints
+                    .run_if(has_unclaimed)
+                    .in_set(KinematicsSystems::Claim),
+                // After the claims, so a solve's first frame is told of the split.
+                distribute_twist
+                    .run_if(any_with_component::<IkTwist>)
+                    .in_set(KinematicsSystems::Twist),
+                announce_state_changes
+                    .run_if(state_changed)
+                    .in_set(KinematicsSystems::Announce),
+            ),
+        );
+    }
+}
+
+impl KinematicsPlugin {
+    /// The sets in their order, in `PostUpdate` after animation and before transform
+    /// propagation.
+    fn configure_sets(&self, app: &mut App) {
         let sets = (
             KinematicsSystems::Prepare,
             KinematicsSystems::Solve,
@@ -163,32 +175,33 @@ impl Plugin for KinematicsPlugin {
         } else {
             app.configure_sets(self.schedule, sets);
         }
-        app.add_systems(
-            self.schedule,
-            (
-                // Each system that has nothing to do in most frames runs only when it
-                // has: a system the executor skips costs no task (and no allocation).
-                apply_fk_controllers
-                    .run_if(any_with_component::<FkController>)
-                    .in_set(KinematicsSystems::ApplyFk),
-                resolve_by_name
-                    .run_if(waiting_for_names)
-                    .in_set(KinematicsSystems::FindByName),
-                solve_ik.in_set(KinematicsSystems::Solve),
-                solve_dependent_ik
-                    .run_if(has_dependents)
-                    .in_set(KinematicsSystems::SolveDependents),
-                claim_ik_joints
-                    .run_if(has_unclaimed)
-                    .in_set(KinematicsSystems::Claim),
-                // After the claims, so a solve's first frame is told of the split.
-                distribute_twist
-                    .run_if(any_with_component::<IkTwist>)
-                    .in_set(KinematicsSystems::Twist),
-                announce_state_changes
-                    .run_if(state_changed)
-                    .in_set(KinematicsSystems::Announce),
-            ),
-        );
     }
+}
+
+/// The reflected types, for inspectors and scenes.
+fn register_types(app: &mut App) {
+    app.register_type::<IkChain>()
+        .register_type::<IkTree>()
+        .register_type::<IkEffector>()
+        .register_type::<IkSettings>()
+        .register_type::<IkJoints>()
+        .register_type::<IkTarget>()
+        .register_type::<IkMethod>()
+        .register_type::<IkJointModel>()
+        .register_type::<IkJoint>()
+        .register_type::<IkJointLimits>()
+        .register_type::<IkOrientation>()
+        .register_type::<IkPole>()
+        .register_type::<IkChainByName>()
+        .register_type::<IkTreeByName>()
+        .register_type::<IkNamedEffector>()
+        .register_type::<IkNamedLimits>()
+        .register_type::<IkStatus>()
+        .register_type::<IkState>()
+        .register_type::<IkInvalid>()
+        .register_type::<IkStateChanged>()
+        .register_type::<IkTwist>()
+        .register_type::<IkTwistBone>()
+        .register_type::<FkController>()
+        .register_type::<FkJoint>();
 }
