@@ -184,12 +184,17 @@ impl Method {
         stretch: 0.0,
     };
 
-    /// The step method the solver iterates with: the method itself, or for
-    /// [`Method::TwoBone`] the Levenberg-Marquardt refinement.
-    pub(crate) fn iterative(self) -> Method {
+    /// The step formula the solver iterates with: the method's own, or for
+    /// [`Method::TwoBone`] the Levenberg-Marquardt refinement's.
+    pub(crate) fn iterative(self) -> Step {
         match self {
-            Method::TwoBone { .. } => Method::LEVENBERG_MARQUARDT,
-            other => other,
+            Method::JacobianTranspose { alpha } => Step::JacobianTranspose { alpha },
+            Method::AdaptiveTranspose => Step::AdaptiveTranspose,
+            Method::PseudoInverse { threshold } => Step::PseudoInverse { threshold },
+            Method::DampedLeastSquares { lambda } => Step::DampedLeastSquares { lambda },
+            Method::LevenbergMarquardt { bias } => Step::LevenbergMarquardt { bias },
+            Method::SelectivelyDamped { gamma_max } => Step::SelectivelyDamped { gamma_max },
+            Method::TwoBone { .. } => Method::LEVENBERG_MARQUARDT.iterative(),
         }
     }
 
@@ -198,15 +203,13 @@ impl Method {
     /// of the coursework's Scene1 arm, so its presets keep their meaning there) and
     /// longer, and shrink in proportion for shorter limbs, so a finger is damped as
     /// lightly for its size as the arm is (0.1 m would hold a 3 cm finger still).
-    pub(crate) fn for_reach(self, reach: f32) -> Method {
+    pub(crate) fn for_reach(self, reach: f32) -> Step {
         let scale = (reach / DAMPING_REACH).min(1.0);
         match self.iterative() {
-            Method::DampedLeastSquares { lambda } => Method::DampedLeastSquares {
+            Step::DampedLeastSquares { lambda } => Step::DampedLeastSquares {
                 lambda: lambda * scale,
             },
-            Method::LevenbergMarquardt { bias } => {
-                Method::LevenbergMarquardt { bias: bias * scale }
-            }
+            Step::LevenbergMarquardt { bias } => Step::LevenbergMarquardt { bias: bias * scale },
             other => other,
         }
     }
@@ -256,6 +259,28 @@ impl Method {
         }
     }
 
+    /// [`Step::step`] of the method's step formula ([`Method::iterative`]): the tests'
+    /// way to a step (the solver's goes through [`Method::for_reach`]).
+    #[cfg(test)]
+    pub(crate) fn step(&self, columns: &[f64], error: &[f64], delta: &mut [f32]) -> bool {
+        self.iterative().step(columns, error, delta)
+    }
+}
+
+/// A step formula: what each iteration of a [`Method`] computes (the two-bone method's
+/// refinement steps as Levenberg-Marquardt), with its damping scaled to the limb (see
+/// [`Method::for_reach`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Step {
+    JacobianTranspose { alpha: f32 },
+    AdaptiveTranspose,
+    PseudoInverse { threshold: f32 },
+    DampedLeastSquares { lambda: f32 },
+    LevenbergMarquardt { bias: f32 },
+    SelectivelyDamped { gamma_max: f32 },
+}
+
+impl Step {
     /// Writes the joint angle changes into `delta` (one per column) for the weighted
     /// Jacobian `columns` (column-major, `rows` values a column: three for a position,
     /// three more for an orientation, a block of each per effector) and the weighted
@@ -264,21 +289,19 @@ impl Method {
     /// The row count is a type: fixed-size matrices up to 24 rows (eight position
     /// effectors, or four with orientations) live on the stack; beyond that the
     /// decompositions use heap matrices.
-    /// [`Method::TwoBone`] steps as its refinement does, with Levenberg-Marquardt.
     pub(crate) fn step(&self, columns: &[f64], error: &[f64], delta: &mut [f32]) -> bool {
-        let method = self.iterative();
         macro_rules! fixed {
             ($($n:literal)*) => {
                 match error.len() {
-                    $($n => method.step_rows(Const::<$n>, columns, error, delta),)*
-                    rows => method.step_rows(Dyn(rows), columns, error, delta),
+                    $($n => self.step_rows(Const::<$n>, columns, error, delta),)*
+                    rows => self.step_rows(Dyn(rows), columns, error, delta),
                 }
             };
         }
         fixed!(3 6 9 12 15 18 21 24)
     }
 
-    /// [`Method::step`] for `rows` rows. Not inlined: each row count gets a stack frame
+    /// [`Step::step`] for `rows` rows. Not inlined: each row count gets a stack frame
     /// of its own size, instead of every step paying for the largest one's.
     #[inline(never)]
     fn step_rows<R>(&self, rows: R, columns: &[f64], error: &[f64], delta: &mut [f32]) -> bool
@@ -299,10 +322,10 @@ impl Method {
             values: columns,
         };
         match *self {
-            Method::JacobianTranspose { alpha } => {
+            Step::JacobianTranspose { alpha } => {
                 columns.transpose_times(&(e * f64::from(alpha)), delta);
             }
-            Method::AdaptiveTranspose => {
+            Step::AdaptiveTranspose => {
                 // Buss 2004, eq. 7: alpha = <e, J J^T e> / |J J^T e|^2.
                 let mut jjte = e.clone_owned() * 0.0;
                 for c in columns.iter() {
@@ -316,7 +339,7 @@ impl Method {
                 }
                 columns.transpose_times(&(e * alpha), delta);
             }
-            Method::PseudoInverse { threshold } => {
+            Step::PseudoInverse { threshold } => {
                 // d = J^T U S^-2 U^T e over the kept singular values.
                 let g = columns.gram();
                 let trace = g.trace();
@@ -338,24 +361,20 @@ impl Method {
                 }
                 columns.transpose_times(&y, delta);
             }
-            Method::DampedLeastSquares { lambda } => {
+            Step::DampedLeastSquares { lambda } => {
                 let damping = f64::from(lambda) * f64::from(lambda);
                 if !columns.damped(&e, damping, delta) {
                     return false;
                 }
             }
-            Method::LevenbergMarquardt { bias } => {
+            Step::LevenbergMarquardt { bias } => {
                 let damping = 0.5 * e.norm_squared() + f64::from(bias) * f64::from(bias);
                 if !columns.damped(&e, damping, delta) {
                     return false;
                 }
             }
-            Method::SelectivelyDamped { gamma_max } => {
+            Step::SelectivelyDamped { gamma_max } => {
                 columns.selectively_damped(&e, f64::from(gamma_max), delta);
-            }
-            // Not a step formula: `step` iterates it as Levenberg-Marquardt.
-            Method::TwoBone { .. } => {
-                return Method::LEVENBERG_MARQUARDT.step_rows(rows, columns.values, error, delta);
             }
         }
         delta.iter().fold(true, |ok, d| ok & d.is_finite())
