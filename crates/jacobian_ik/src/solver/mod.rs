@@ -228,12 +228,7 @@ impl Solver {
         self.check_bones(skeleton)?;
         let settings = &self.resolvable(settings);
         if !same_shape {
-            self.roots.clear();
-            for &root in &self.root {
-                if !self.roots.contains(&root) {
-                    self.roots.push(root);
-                }
-            }
+            self.find_roots();
         }
         // The first stage: with the two-bone method the closed form poses the limbs
         // (and is done when that meets every goal); otherwise the poles swivel their
@@ -282,11 +277,7 @@ impl Solver {
             let (used, ended) =
                 self.solve_root(skeleton, goals, settings, two_bone.is_some(), limited)?;
             iterations += used;
-            outcome = match (outcome, ended) {
-                (SolveOutcome::Stalled, _) | (_, SolveOutcome::Stalled) => SolveOutcome::Stalled,
-                (SolveOutcome::Moving, _) | (_, SolveOutcome::Moving) => SolveOutcome::Moving,
-                _ => SolveOutcome::Converged,
-            };
+            outcome = outcome.and(ended);
         }
         // Every effector's error in the final pose (with one group, the group's last
         // measure already has them all).
@@ -302,6 +293,16 @@ impl Solver {
             iterations,
             outcome,
         })
+    }
+
+    /// The distinct roots of the effectors' paths, in effector order.
+    fn find_roots(&mut self) {
+        self.roots.clear();
+        for &root in &self.root {
+            if !self.roots.contains(&root) {
+                self.roots.push(root);
+            }
+        }
     }
 
     /// Iterates on the active effectors (one root's subtree) towards the goals as aimed

@@ -81,6 +81,18 @@ pub enum SolveOutcome {
     Stalled,
 }
 
+impl SolveOutcome {
+    /// The outcome of two subtrees solved together: stalled if either stalled, else
+    /// moving if either is, else converged.
+    pub(crate) fn and(self, other: SolveOutcome) -> SolveOutcome {
+        match (self, other) {
+            (SolveOutcome::Stalled, _) | (_, SolveOutcome::Stalled) => SolveOutcome::Stalled,
+            (SolveOutcome::Moving, _) | (_, SolveOutcome::Moving) => SolveOutcome::Moving,
+            _ => SolveOutcome::Converged,
+        }
+    }
+}
+
 /// The result of a successful solve.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolveReport {
