@@ -47,9 +47,9 @@ const RADIUS: f32 = 0.06;
 /// How far a target moves a frame, metres.
 const STEP: f32 = 0.0045;
 
-/// What turns the arms.
+/// What turns the arms (here and in `frame`'s robots).
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
-enum Arms {
+pub(crate) enum Arms {
     /// `KinematicsPlugin`, reaching for the targets.
     Ik,
     /// Nothing: the arms stay put.
@@ -58,9 +58,9 @@ enum Arms {
     Turned,
 }
 
-/// A joint that [`turn_joints`] turns.
+/// A joint that the plain system of [`Arms::Turned`] turns ([`turn_joints`] here).
 #[derive(Component)]
-struct TurnedJoint;
+pub(crate) struct TurnedJoint;
 
 /// Each arm's target, circle centre, phase and fingertip; the frame number.
 #[derive(Resource)]
@@ -208,42 +208,27 @@ pub fn run(args: &[String]) {
             "| threads | arms | IK time | floor | frame with IK | frame without | frame turned | iterations per arm per frame | residual median | residual p95 |"
         );
         println!("|---|---|---|---|---|---|---|---|---|---|");
-        let exe = std::env::current_exe().expect("own path");
         let mut spawns = Vec::new();
         for threads in [1usize, 2] {
-            let mut child = vec!["--threads".to_string(), threads.to_string()];
-            child.push("--arms".into());
-            child.push(
+            // Under `ik_bench`, the mode comes first; as a binary of its own, it is not
+            // there (and ignored where it is).
+            let mut args = vec!["arms".to_string(), "--threads".into(), threads.to_string()];
+            args.push("--arms".into());
+            args.push(
                 sizes
                     .iter()
                     .map(usize::to_string)
                     .collect::<Vec<_>>()
                     .join(","),
             );
-            if smoke {
-                child.push("--smoke".into());
-            }
-            // Under `ik_bench`, the mode comes first; as a binary of its own, it is not
-            // there (and ignored where it is).
-            let mut full = vec!["arms".to_string()];
-            full.extend(child);
-            let output = Command::new(&exe)
-                .args(&full)
-                .output()
-                .expect("run the arms child");
-            for line in String::from_utf8_lossy(&output.stdout).lines() {
-                match line.strip_prefix(SPAWN_ROW) {
-                    Some(row) => spawns.push(row.to_string()),
-                    None => println!("{line}"),
+            run_child("arms", args, smoke, |stdout| {
+                for line in stdout.lines() {
+                    match line.strip_prefix(SPAWN_ROW) {
+                        Some(row) => spawns.push(row.to_string()),
+                        None => println!("{line}"),
+                    }
                 }
-            }
-            if !output.status.success() {
-                eprintln!(
-                    "arms child failed: {}",
-                    String::from_utf8_lossy(&output.stderr)
-                );
-                std::process::exit(1);
-            }
+            });
         }
         println!();
         println!(
@@ -274,6 +259,29 @@ pub fn run(args: &[String]) {
         measure(threads, count, smoke);
     }
     spawning(threads, if smoke { 100 } else { SPAWNED });
+}
+
+/// Runs this program again as the `name` child with `args` (and `--smoke` if `smoke`),
+/// gives its standard output to `stdout`, then, if the child failed, prints its error
+/// output and exits. (The other benchmarks that measure in children use it from here:
+/// this file builds as a binary of its own too.)
+pub(crate) fn run_child(name: &str, mut args: Vec<String>, smoke: bool, stdout: impl FnOnce(&str)) {
+    if smoke {
+        args.push("--smoke".into());
+    }
+    let exe = std::env::current_exe().expect("own path");
+    let output = Command::new(&exe)
+        .args(&args)
+        .output()
+        .unwrap_or_else(|error| panic!("run the {name} child: {error:?}"));
+    stdout(&String::from_utf8_lossy(&output.stdout));
+    if !output.status.success() {
+        eprintln!(
+            "{name} child failed: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        std::process::exit(1);
+    }
 }
 
 /// Chains spawned at once by the spawning rows.

@@ -9,12 +9,10 @@
 //! propagation of the turned arms costs whoever turns them, the part of the IK time no
 //! IK can avoid.
 
-use std::process::Command;
 use std::time::Instant;
 
 use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
-use bevy_jacobian_ik::kyle::spawn_kyle_skeleton;
 use bevy_jacobian_ik::{IkState, IkStatus};
 use bevy_tasks::{ComputeTaskPool, TaskPoolBuilder};
 use bevy_transform::components::Transform;
@@ -23,7 +21,9 @@ use glam::{Quat, Vec3};
 use jacobian_ik::rigs::KYLE_RIGHT_ARM;
 
 use crate::Options;
+use crate::arms::{Arms, TurnedJoint, run_child};
 use crate::harness::summarize;
+use crate::robots::spawn_robot;
 
 const START: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
 /// Radius of each target's circle, metres.
@@ -33,21 +33,6 @@ const RADIUS: f32 = 0.05;
 fn add_ik(app: &mut App) {
     app.add_plugins(bevy_jacobian_ik::KinematicsPlugin::default());
 }
-
-/// What turns the right arms of the robots.
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Arms {
-    /// `KinematicsPlugin`, reaching for the targets.
-    Ik,
-    /// Nothing: the arms stay put.
-    Still,
-    /// A plain system that sets each arm joint's rotation every frame.
-    Turned,
-}
-
-/// An arm joint that [`turn_arms`] turns.
-#[derive(Component)]
-struct TurnedJoint;
 
 /// Sets every [`TurnedJoint`]'s rotation to a small angle that changes every frame, as
 /// the IK does when its targets move.
@@ -96,11 +81,7 @@ fn app(robots: usize, speed: f32, arms: Arms) -> App {
     let side = (robots as f64).sqrt().ceil() as usize;
     let world = app.world_mut();
     for i in 0..robots {
-        let origin = Vec3::new((i % side) as f32 * 2.0, 0.0, (i / side) as f32 * 2.0);
-        let robot = world.spawn(Transform::from_translation(origin)).id();
-        let mut commands = world.commands();
-        let skeleton = spawn_kyle_skeleton(&mut commands, robot);
-        world.flush();
+        let (origin, skeleton) = spawn_robot(world, i, side);
         let phase = i as f32 * 0.7;
         let start = origin + START;
         let target = world
@@ -144,24 +125,9 @@ pub fn run(options: &Options, millimetres: f32) {
             "| threads | chains | IK time per frame | of it, the propagation floor | frame with IK | frame without | frame with turned arms | iterations per chain per frame |"
         );
         println!("|---|---|---|---|---|---|---|---|");
-        let exe = std::env::current_exe().expect("own path");
         for threads in [1usize, 2] {
-            let mut args = vec![mode.clone(), "--threads".into(), threads.to_string()];
-            if options.smoke {
-                args.push("--smoke".into());
-            }
-            let output = Command::new(&exe)
-                .args(&args)
-                .output()
-                .expect("run the frame child");
-            print!("{}", String::from_utf8_lossy(&output.stdout));
-            if !output.status.success() {
-                eprintln!(
-                    "frame child failed: {}",
-                    String::from_utf8_lossy(&output.stderr)
-                );
-                std::process::exit(1);
-            }
+            let args = vec![mode.clone(), "--threads".into(), threads.to_string()];
+            run_child("frame", args, options.smoke, |stdout| print!("{stdout}"));
         }
         println!();
         return;

@@ -16,6 +16,7 @@ mod harness;
 mod limb;
 mod peers;
 mod rapier;
+mod robots;
 mod scale;
 mod svg;
 mod tree;
@@ -27,7 +28,8 @@ use std::time::Instant;
 use glam::{Affine3A, Quat, Vec3};
 use jacobian_ik::rigs::{kyle_right_arm, reachable_targets, seven_joint_arm};
 use jacobian_ik::{
-    Chain, Goal, Joint, JointModel, Method, Skeleton, SolveOutcome, SolveSettings, Solver,
+    Chain, Goal, Joint, JointModel, Method, Skeleton, SolveOutcome, SolveReport, SolveSettings,
+    Solver,
 };
 
 use harness::{Summary, fit_exponent, summarize};
@@ -201,37 +203,16 @@ fn convergence(options: &Options) {
     for (arm, rest) in &arms {
         let targets = reachable_targets(rest, count, 2026);
         for (name, method) in METHODS {
-            let cap = match method {
-                Method::JacobianTranspose { .. } => 1000,
-                Method::AdaptiveTranspose => 200,
-                _ => 100,
-            };
-            let settings = SolveSettings {
-                method,
-                max_iterations: cap,
-                tolerance: 1e-3,
-                ..SolveSettings::default()
-            };
-            let mut solver = Solver::default();
-            let mut iterations = Vec::new();
-            let mut times = Vec::new();
-            let mut successes = 0;
-            for target in &targets {
-                let mut chain = rest.clone();
-                let start = Instant::now();
-                let report = solver
-                    .solve(&mut chain, &[Goal::position(*target)], &settings)
-                    .unwrap();
-                let elapsed = start.elapsed().as_secs_f64();
-                times.push(elapsed);
-                if report.outcome == SolveOutcome::Converged {
-                    successes += 1;
-                    iterations.push(f64::from(report.iterations));
-                }
-            }
+            let settings = convergence_settings(method);
+            let solves = timed_solves(rest, &targets, |solver, chain, target| {
+                solver
+                    .solve(chain, &[Goal::position(*target)], &settings)
+                    .unwrap()
+            });
             println!(
-                "| {arm} | {name} | {cap} | {} |",
-                convergence_cells(successes, count, &mut iterations, &mut times)
+                "| {arm} | {name} | {} | {} |",
+                settings.max_iterations,
+                convergence_cells(&solves)
             );
         }
     }
@@ -240,19 +221,56 @@ fn convergence(options: &Options) {
     );
 }
 
+/// The settings of a convergence table's row: `method` to 1 mm, capped at 1,000
+/// iterations for the fixed transpose, 200 for the adaptive one and 100 for the others.
+pub(crate) fn convergence_settings(method: Method) -> SolveSettings {
+    let cap = match method {
+        Method::JacobianTranspose { .. } => 1000,
+        Method::AdaptiveTranspose => 200,
+        _ => 100,
+    };
+    SolveSettings {
+        method,
+        max_iterations: cap,
+        tolerance: 1e-3,
+        ..SolveSettings::default()
+    }
+}
+
+/// One solver solves a copy of `rest` towards each of `problems` by `solve`: each
+/// report with the time (seconds) of its `solve` call, which is all that is timed.
+pub(crate) fn timed_solves<P>(
+    rest: &Skeleton,
+    problems: &[P],
+    mut solve: impl FnMut(&mut Solver, &mut Skeleton, &P) -> SolveReport,
+) -> Vec<(SolveReport, f64)> {
+    let mut solver = Solver::default();
+    let mut solves = Vec::new();
+    for problem in problems {
+        let mut skeleton = rest.clone();
+        let start = Instant::now();
+        let report = solve(&mut solver, &mut skeleton, problem);
+        let elapsed = start.elapsed().as_secs_f64();
+        solves.push((report, elapsed));
+    }
+    solves
+}
+
 /// The success, iteration and time cells of a convergence table row: iterations over the
-/// successful solves, times (seconds) over all.
-pub(crate) fn convergence_cells(
-    successes: usize,
-    count: usize,
-    iterations: &mut [f64],
-    times: &mut [f64],
-) -> String {
-    let iterations = summarize(iterations);
-    let times = summarize(times);
+/// successful solves, times over all.
+pub(crate) fn convergence_cells(solves: &[(SolveReport, f64)]) -> String {
+    let mut iterations: Vec<f64> = solves
+        .iter()
+        .filter(|(report, _)| report.outcome == SolveOutcome::Converged)
+        .map(|(report, _)| f64::from(report.iterations))
+        .collect();
+    let mut times: Vec<f64> = solves.iter().map(|&(_, time)| time).collect();
+    let successes = iterations.len();
+    let iterations = summarize(&mut iterations);
+    let times = summarize(&mut times);
     format!(
         "{:.1}% | {:.1} | {:.0} | {:.2} µs | {:.2} µs",
-        100.0 * successes as f64 / count as f64,
+        100.0 * successes as f64 / solves.len() as f64,
         iterations.mean,
         iterations.p95,
         times.mean * 1e6,

@@ -7,15 +7,15 @@ use std::time::Instant;
 
 use glam::{Quat, Vec3};
 use jacobian_ik::rigs::{kyle_right_arm, reachable_targets, seven_joint_arm};
-use jacobian_ik::{Chain, Goal, JointModel, Method, Skeleton, SolveOutcome, SolveSettings, Solver};
+use jacobian_ik::{Chain, Goal, JointModel, Method, Skeleton, SolveOutcome, SolveSettings};
 use k::nalgebra::{Isometry3, Quaternion, Translation3, Unit, UnitQuaternion, Vector3};
 use k::prelude::*;
 use k::{Constraints, JacobianIkSolver, JointType, NodeBuilder};
 
-use crate::Options;
 use crate::harness::summarize;
 use crate::limb::{Hinge, Line, hinges, line};
 use crate::rapier::{self, RapierArm};
+use crate::{Options, timed_solves};
 
 /// rapier3d tuned for 1 mm on these arms: damping 0.1 (its default is 1.0; 0.02 to 0.4
 /// all end near 85% at 100 iterations) and 1000 iterations, which its success needs.
@@ -177,18 +177,16 @@ pub fn run(options: &Options) {
             max_iterations: 100,
             ..SolveSettings::default()
         };
-        let mut solver = Solver::default();
-        let mut times = Vec::new();
-        let mut successes = 0;
-        for target in &targets {
-            let mut chain = rest.clone();
-            let start = Instant::now();
-            let report = solver
-                .solve(&mut chain, &[Goal::position(*target)], &settings)
-                .expect("valid");
-            times.push(start.elapsed().as_secs_f64());
-            successes += usize::from(report.outcome == SolveOutcome::Converged);
-        }
+        let solves = timed_solves(rest, &targets, |solver, chain, target| {
+            solver
+                .solve(chain, &[Goal::position(*target)], &settings)
+                .expect("valid")
+        });
+        let successes = solves
+            .iter()
+            .filter(|(report, _)| report.outcome == SolveOutcome::Converged)
+            .count();
+        let mut times: Vec<f64> = solves.iter().map(|&(_, time)| time).collect();
         let ours = row(
             name,
             "ours (Levenberg-Marquardt)",

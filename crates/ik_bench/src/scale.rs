@@ -3,20 +3,20 @@
 //! scaling, and heap allocations per frame (a counting allocator).
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::process::Command;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use bevy_app::App;
 use bevy_ecs::schedule::{ExecutorKind, ScheduleLabel};
-use bevy_jacobian_ik::kyle::spawn_kyle_skeleton;
 use bevy_jacobian_ik::{IkState, IkStatus, KinematicsPlugin};
 use bevy_tasks::{ComputeTaskPool, TaskPoolBuilder};
 use bevy_transform::components::Transform;
 use glam::Vec3;
 
 use crate::Options;
+use crate::arms::run_child;
 use crate::harness::{fit_exponent, summarize};
+use crate::robots::spawn_robot;
 
 struct Counting;
 
@@ -92,42 +92,28 @@ pub fn run(options: &Options, kind: Kind) {
             }
         }
         println!("|---|---|---|---|---|---|");
-        let exe = std::env::current_exe().expect("own path");
         let mut series = Vec::new();
         for threads in [1usize, 2] {
-            let mut args = vec![
+            let args = vec![
                 kind.mode().to_string(),
                 "--threads".into(),
                 threads.to_string(),
             ];
-            if options.smoke {
-                args.push("--smoke".into());
-            }
-            let output = Command::new(&exe)
-                .args(&args)
-                .output()
-                .expect("run the scale child");
-            let text = String::from_utf8_lossy(&output.stdout);
             let mut points = Vec::new();
-            for line in text.lines() {
-                println!("{line}");
-                let cells: Vec<&str> = line.split('|').map(str::trim).collect();
-                if let (Some(n), Some(ms)) = (
-                    cells.get(2).and_then(|c| c.parse::<f64>().ok()),
-                    cells
-                        .get(3)
-                        .and_then(|c| c.split(' ').next()?.parse::<f64>().ok()),
-                ) {
-                    points.push((n, ms));
+            run_child("scale", args, options.smoke, |stdout| {
+                for line in stdout.lines() {
+                    println!("{line}");
+                    let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+                    if let (Some(n), Some(ms)) = (
+                        cells.get(2).and_then(|c| c.parse::<f64>().ok()),
+                        cells
+                            .get(3)
+                            .and_then(|c| c.split(' ').next()?.parse::<f64>().ok()),
+                    ) {
+                        points.push((n, ms));
+                    }
                 }
-            }
-            if !output.status.success() {
-                eprintln!(
-                    "scale child failed: {}",
-                    String::from_utf8_lossy(&output.stderr)
-                );
-                std::process::exit(1);
-            }
+            });
             let exponent = fit_exponent(
                 &points.iter().map(|p| p.0).collect::<Vec<_>>(),
                 &points.iter().map(|p| p.1).collect::<Vec<_>>(),
@@ -191,11 +177,7 @@ fn measure(threads: usize, robots: usize, smoke: bool, kind: Kind) {
     let mut targets = Vec::with_capacity(robots);
     let side = (robots as f64).sqrt().ceil() as usize;
     for i in 0..robots {
-        let origin = Vec3::new((i % side) as f32 * 2.0, 0.0, (i / side) as f32 * 2.0);
-        let robot = world.spawn(Transform::from_translation(origin)).id();
-        let mut commands = world.commands();
-        let skeleton = spawn_kyle_skeleton(&mut commands, robot);
-        world.flush();
+        let (origin, skeleton) = spawn_robot(world, i, side);
         let target = world
             .spawn(Transform::from_translation(origin + START))
             .id();

@@ -38,30 +38,26 @@ pub fn write(
         r#"<rect width="100%" height="100%" fill="white"/><text x="{}" y="22" font-size="15">{title}</text>"#,
         left
     );
-    // Grid lines and labels at 1, 2 and 5 times each power of ten.
-    for y in ticks(ly0, ly1) {
-        let _ = writeln!(
-            out,
-            r##"<line x1="{left}" x2="{}" y1="{:.1}" y2="{:.1}" stroke="#ddd"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##,
-            width - right,
-            sy(y),
-            sy(y),
-            left - 6.0,
-            sy(y) + 4.0,
-            label(y)
-        );
-    }
-    for x in ticks(lx0, lx1) {
-        let _ = writeln!(
-            out,
-            r##"<line y1="{top}" y2="{}" x1="{:.1}" x2="{:.1}" stroke="#ddd"/><text y="{}" x="{:.1}" text-anchor="middle">{}</text>"##,
-            height - bottom,
-            sx(x),
-            sx(x),
-            height - bottom + 16.0,
-            sx(x),
-            label(x)
-        );
+    // Grid lines and labels at 1, 2 and 5 times each power of ten: across the plot at
+    // the y ticks, labelled on its left, and up it at the x ticks, labelled below it.
+    // Each tick: where its line crosses the other axis, where its label stands (on the
+    // line's axis, then on the other one) and the label.
+    let rows: Vec<_> = ticks(ly0, ly1)
+        .map(|y| (sy(y), (left - 6.0, sy(y) + 4.0), label(y)))
+        .collect();
+    let columns: Vec<_> = ticks(lx0, lx1)
+        .map(|x| (sx(x), (height - bottom + 16.0, sx(x)), label(x)))
+        .collect();
+    for ([a, b], (from, to), anchor, lines) in [
+        (["x", "y"], (left, width - right), "end", rows),
+        (["y", "x"], (top, height - bottom), "middle", columns),
+    ] {
+        for (at, (along, across), text) in lines {
+            let _ = writeln!(
+                out,
+                r##"<line {a}1="{from}" {a}2="{to}" {b}1="{at:.1}" {b}2="{at:.1}" stroke="#ddd"/><text {a}="{along}" {b}="{across:.1}" text-anchor="{anchor}">{text}</text>"##
+            );
+        }
     }
     let _ = writeln!(
         out,

@@ -1,11 +1,9 @@
 //! Several effectors: both of Kyle's hands solved together on a shared ribs joint.
 
-use std::time::Instant;
-
 use jacobian_ik::rigs::{kyle_arms_tree, reachable_tree_targets};
-use jacobian_ik::{Goal, JointModel, Method, SolveOutcome, SolveSettings, Solver};
+use jacobian_ik::{Goal, JointModel};
 
-use crate::{METHODS, Options, convergence_cells};
+use crate::{METHODS, Options, convergence_cells, convergence_settings, timed_solves};
 
 /// Success rate, iterations and time per solve of both hands over seeded target pairs
 /// both hands reach together (the ribs turned by at most 0.5 rad, the arm joints by at
@@ -23,36 +21,20 @@ pub fn run(options: &Options) {
     ] {
         let rest = kyle_arms_tree(model, true);
         let targets = reachable_tree_targets(&rest, count, 2026, 0.5, 1.5);
+        // Each pair's goals are made before the timing.
+        let goals: Vec<[Goal; 2]> = targets
+            .iter()
+            .map(|pair| [Goal::position(pair[0]), Goal::position(pair[1])])
+            .collect();
         for (name, method) in METHODS {
-            let cap = match method {
-                Method::JacobianTranspose { .. } => 1000,
-                Method::AdaptiveTranspose => 200,
-                _ => 100,
-            };
-            let settings = SolveSettings {
-                method,
-                max_iterations: cap,
-                tolerance: 1e-3,
-                ..SolveSettings::default()
-            };
-            let mut solver = Solver::default();
-            let mut iterations = Vec::new();
-            let mut times = Vec::new();
-            let mut successes = 0;
-            for pair in &targets {
-                let goals = [Goal::position(pair[0]), Goal::position(pair[1])];
-                let mut tree = rest.clone();
-                let start = Instant::now();
-                let report = solver.solve(&mut tree, &goals, &settings).unwrap();
-                times.push(start.elapsed().as_secs_f64());
-                if report.outcome == SolveOutcome::Converged {
-                    successes += 1;
-                    iterations.push(f64::from(report.iterations));
-                }
-            }
+            let settings = convergence_settings(method);
+            let solves = timed_solves(&rest, &goals, |solver, tree, goals| {
+                solver.solve(tree, goals, &settings).unwrap()
+            });
             println!(
-                "| Kyle arms + ribs ({label}) | {name} | {cap} | {} |",
-                convergence_cells(successes, count, &mut iterations, &mut times)
+                "| Kyle arms + ribs ({label}) | {name} | {} | {} |",
+                settings.max_iterations,
+                convergence_cells(&solves)
             );
         }
     }

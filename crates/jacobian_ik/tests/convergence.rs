@@ -87,81 +87,61 @@ fn check(label: &str, rest: &Skeleton, method: Method, cap: u32, min_success: f6
     );
 }
 
-/// (label, method, iteration cap, minimum success rate)
-type Case = (&'static str, Method, u32, f64);
+/// The arms, in the order of [`CASES`]' columns.
+#[derive(Clone, Copy)]
+enum Arm {
+    /// Kyle's right arm with the coursework's joint model: one adaptive axis per joint.
+    AdaptiveKyle,
+    /// Kyle's right arm with ball joints.
+    BallKyle,
+    /// The 7-joint hinge arm.
+    SevenJoints,
+}
 
-fn check_all(rig: &str, rest: &Skeleton, cases: &[Case]) {
-    for &(label, method, cap, min_success) in cases {
-        check(&format!("{rig}, {label}"), rest, method, cap, min_success);
+/// (label, method, iteration cap, minimum success rate on each arm: the Kyle arm with
+/// adaptive joints, the Kyle arm with ball joints, the 7-joint hinge arm; `None` where
+/// that arm is not checked at that cap)
+#[rustfmt::skip]
+const CASES: [(&str, Method, u32, [Option<f64>; 3]); 8] = [
+    ("Levenberg-Marquardt", Method::LEVENBERG_MARQUARDT, 50, [Some(1.0), Some(1.0), Some(1.0)]),
+    // Damped methods crawl on the targets that need an almost straight arm (on the
+    // adaptive arm): damping is strongest in the stretch direction there.
+    ("DLS lambda 0.1", Method::COURSEWORK_DLS, 50, [Some(0.96), Some(1.0), Some(0.99)]),
+    ("DLS lambda 0.1", Method::COURSEWORK_DLS, 200, [Some(0.99), None, None]),
+    ("SDLS", Method::SDLS, 50, [Some(0.955), Some(1.0), Some(0.99)]),
+    ("SDLS", Method::SDLS, 200, [Some(0.99), None, None]),
+    ("pseudo-inverse", Method::PSEUDO_INVERSE, 50, [Some(0.93), Some(1.0), Some(0.99)]),
+    ("adaptive transpose", Method::AdaptiveTranspose, 200, [Some(0.99), Some(0.99), Some(0.945)]),
+    ("transpose alpha 16 deg", Method::COURSEWORK_TRANSPOSE, 1000, [Some(0.955), Some(0.955), Some(0.84)]),
+];
+
+/// Checks every case of [`CASES`] that has a minimum for `arm`.
+fn check_all(arm: Arm) {
+    let (rig, rest) = match arm {
+        Arm::AdaptiveKyle => ("Kyle arm (adaptive)", kyle_right_arm(JointModel::Adaptive)),
+        Arm::BallKyle => ("Kyle arm (ball)", kyle_right_arm(JointModel::Ball)),
+        Arm::SevenJoints => ("7-joint hinge arm", seven_joint_arm()),
+    };
+    for (label, method, cap, minimums) in CASES {
+        if let Some(min_success) = minimums[arm as usize] {
+            check(&format!("{rig}, {label}"), &rest, method, cap, min_success);
+        }
     }
 }
 
 #[test]
 fn every_method_converges_on_the_coursework_right_arm() {
-    // The coursework's joint model: one adaptive axis per joint.
-    check_all(
-        "Kyle arm (adaptive)",
-        &kyle_right_arm(JointModel::Adaptive),
-        &[
-            ("Levenberg-Marquardt", Method::LEVENBERG_MARQUARDT, 50, 1.0),
-            // Damped methods crawl on the targets that need an almost straight arm:
-            // damping is strongest in the stretch direction there.
-            ("DLS lambda 0.1", Method::COURSEWORK_DLS, 50, 0.96),
-            ("DLS lambda 0.1", Method::COURSEWORK_DLS, 200, 0.99),
-            ("SDLS", Method::SDLS, 50, 0.955),
-            ("SDLS", Method::SDLS, 200, 0.99),
-            ("pseudo-inverse", Method::PSEUDO_INVERSE, 50, 0.93),
-            ("adaptive transpose", Method::AdaptiveTranspose, 200, 0.99),
-            (
-                "transpose alpha 16 deg",
-                Method::COURSEWORK_TRANSPOSE,
-                1000,
-                0.955,
-            ),
-        ],
-    );
+    check_all(Arm::AdaptiveKyle);
 }
 
 #[test]
 fn every_method_converges_on_the_right_arm_with_ball_joints() {
-    check_all(
-        "Kyle arm (ball)",
-        &kyle_right_arm(JointModel::Ball),
-        &[
-            ("Levenberg-Marquardt", Method::LEVENBERG_MARQUARDT, 50, 1.0),
-            ("DLS lambda 0.1", Method::COURSEWORK_DLS, 50, 1.0),
-            ("SDLS", Method::SDLS, 50, 1.0),
-            ("pseudo-inverse", Method::PSEUDO_INVERSE, 50, 1.0),
-            ("adaptive transpose", Method::AdaptiveTranspose, 200, 0.99),
-            (
-                "transpose alpha 16 deg",
-                Method::COURSEWORK_TRANSPOSE,
-                1000,
-                0.955,
-            ),
-        ],
-    );
+    check_all(Arm::BallKyle);
 }
 
 #[test]
 fn every_method_converges_on_the_seven_joint_arm() {
-    check_all(
-        "7-joint hinge arm",
-        &seven_joint_arm(),
-        &[
-            ("Levenberg-Marquardt", Method::LEVENBERG_MARQUARDT, 50, 1.0),
-            ("DLS lambda 0.1", Method::COURSEWORK_DLS, 50, 0.99),
-            ("SDLS", Method::SDLS, 50, 0.99),
-            ("pseudo-inverse", Method::PSEUDO_INVERSE, 50, 0.99),
-            ("adaptive transpose", Method::AdaptiveTranspose, 200, 0.945),
-            (
-                "transpose alpha 16 deg",
-                Method::COURSEWORK_TRANSPOSE,
-                1000,
-                0.84,
-            ),
-        ],
-    );
+    check_all(Arm::SevenJoints);
 }
 
 #[test]

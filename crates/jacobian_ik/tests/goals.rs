@@ -8,6 +8,9 @@ use jacobian_ik::{
     SolveSettings, Solver,
 };
 
+mod common;
+use common::random_turn;
+
 /// The 7-joint arm with every hinge limited to `range` radians either side of its home
 /// rotation.
 fn limited_seven_joint_arm(range: f32) -> Skeleton {
@@ -28,15 +31,7 @@ fn random_pose(chain: &Skeleton, range: f32, random: &mut SplitMix64) -> Skeleto
             JointModel::Hinge { axis } => {
                 Quat::from_axis_angle(axis.normalize(), random.range(-range, range))
             }
-            JointModel::Ball | JointModel::Adaptive => {
-                let axis = Vec3::new(
-                    random.range(-1.0, 1.0),
-                    random.range(-1.0, 1.0),
-                    random.range(-1.0, 1.0),
-                )
-                .normalize_or(Vec3::X);
-                Quat::from_axis_angle(axis, random.range(0.0, range))
-            }
+            JointModel::Ball | JointModel::Adaptive => random_turn(random, range),
         };
         joint.rotation = (joint.rotation * turn).normalize();
     }

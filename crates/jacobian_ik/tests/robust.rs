@@ -10,13 +10,10 @@ use jacobian_ik::{
     SolveReport, SolveSettings, Solver,
 };
 
-const METHODS: [(&str, Method); 5] = [
-    ("adaptive transpose", Method::AdaptiveTranspose),
-    ("pseudo-inverse", Method::PSEUDO_INVERSE),
-    ("DLS", Method::COURSEWORK_DLS),
-    ("LM", Method::LEVENBERG_MARQUARDT),
-    ("SDLS", Method::SDLS),
-];
+mod common;
+
+/// Every method but the coursework's fixed transpose.
+const METHODS: &[(&str, Method)] = common::METHODS.split_first().unwrap().1;
 
 /// A straight chain of `joints` joints along `direction`, `link` metres apart, with the
 /// effector one link beyond the last.
@@ -71,7 +68,7 @@ fn a_straight_limb_bends_for_targets_on_its_line() {
     for model in models {
         let rest = straight(3, 0.3, Vec3::X, model);
         for along in [0.05, 0.3, 0.45, 0.6, 0.85] {
-            for (name, method) in METHODS {
+            for &(name, method) in METHODS {
                 // Frames of 100 iterations: the transpose crawls near full stretch, but
                 // it is moving, not stuck.
                 let target = Vec3::X * along;
@@ -99,7 +96,7 @@ fn targets_just_off_a_straight_limbs_line_are_reached() {
     // 0.40 m short there).
     let rest = straight(3, 0.3, Vec3::X, JointModel::Ball);
     for off in [0.01, 0.02, 0.03] {
-        for (name, method) in METHODS {
+        for &(name, method) in METHODS {
             let target = Vec3::new(0.5, off, 0.0);
             let mut arm = rest.clone();
             let report = Solver::default()
@@ -125,7 +122,7 @@ fn a_nearly_straight_limb_and_a_straight_leg_bend_too() {
         ("nearly straight arm", elbow, Vec3::X * 0.5),
         ("straight leg", leg, Vec3::NEG_Y * 0.7),
     ] {
-        for (name, method) in METHODS {
+        for &(name, method) in METHODS {
             let mut limb = rest.clone();
             let report = Solver::default()
                 .solve(&mut limb, &[Goal::position(target)], &settings(method, 100))
@@ -186,7 +183,7 @@ fn far_targets_are_pointed_at(rest: Skeleton) {
     let direction = Vec3::new(-1.0, 0.3, 0.5).normalize();
     let mut worst = 0.0f32;
     for distance in [10.0, 1e3, 1e4, 3e4, 1e6, 1e20] {
-        for (name, method) in METHODS {
+        for &(name, method) in METHODS {
             // A few frames: the transpose is still closing in after the first.
             let target = root + direction * distance;
             let mut arm = rest.clone();
@@ -468,7 +465,7 @@ fn a_limb_far_from_the_origin_solves_as_precisely_as_at_it() {
             })
             .count()
     };
-    for (name, method) in METHODS {
+    for &(name, method) in METHODS {
         let home = reached(Vec3::ZERO, method);
         for distance in [1e3, 1e4, 1e5] {
             let away = reached(Vec3::new(distance, 0.3 * distance, -0.5 * distance), method);

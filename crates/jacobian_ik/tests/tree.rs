@@ -9,25 +9,8 @@ use jacobian_ik::{
     SolveSettings, Solver,
 };
 
-const METHODS: [(&str, Method); 6] = [
-    ("transpose", Method::COURSEWORK_TRANSPOSE),
-    ("adaptive transpose", Method::AdaptiveTranspose),
-    ("pseudo-inverse", Method::PSEUDO_INVERSE),
-    ("DLS", Method::COURSEWORK_DLS),
-    ("LM", Method::LEVENBERG_MARQUARDT),
-    ("SDLS", Method::SDLS),
-];
-
-/// A random rotation of at most `range` radians.
-fn random_turn(random: &mut SplitMix64, range: f32) -> Quat {
-    let axis = Vec3::new(
-        random.range(-1.0, 1.0),
-        random.range(-1.0, 1.0),
-        random.range(-1.0, 1.0),
-    )
-    .normalize_or(Vec3::X);
-    Quat::from_axis_angle(axis, random.range(0.0, range))
-}
+mod common;
+use common::{METHODS, random_turn};
 
 /// Target pairs both hands reach at once: the fingertips of random poses (a root joint
 /// turned by at most 0.5 rad when it is the spine, every arm joint by at most 1.5 rad).
@@ -386,53 +369,51 @@ fn bad_input_is_rejected_and_the_tree_kept() {
         },
         &mut solver,
     );
-    // A zero or NaN hinge axis is named as such.
-    for axis in [Vec3::ZERO, Vec3::new(f32::NAN, 1.0, 0.0)] {
-        let mut hinge = rest.clone();
-        hinge.joints[2].model = JointModel::Hinge { axis };
-        check(
-            &mut hinge,
-            &good,
+    // Broken copies of the tree, each with the error that names what is broken.
+    let broken = |edit: fn(&mut Skeleton)| {
+        let mut tree = rest.clone();
+        edit(&mut tree);
+        tree
+    };
+    let cases = [
+        // A zero or NaN hinge axis is named as such.
+        (
+            broken(|tree| tree.joints[2].model = JointModel::Hinge { axis: Vec3::ZERO }),
             IkError::DegenerateAxis { joint: 2 },
-            &mut solver,
-        );
+        ),
+        (
+            broken(|tree| {
+                tree.joints[2].model = JointModel::Hinge {
+                    axis: Vec3::new(f32::NAN, 1.0, 0.0),
+                }
+            }),
+            IkError::DegenerateAxis { joint: 2 },
+        ),
+        // A base whose scale collapses to zero leaves nothing to move.
+        (
+            broken(|tree| tree.joints[0].frame *= Affine3A::from_scale(Vec3::ZERO)),
+            IkError::DegenerateScale { joint: 0 },
+        ),
+        (
+            broken(|tree| tree.effectors[0].offset = Vec3::ZERO),
+            IkError::ZeroLengthBone { joint: 3 },
+        ),
+        (
+            broken(|tree| tree.joints[2].rotation = Quat::from_xyzw(f32::NAN, 0.0, 0.0, 1.0)),
+            IkError::NonFiniteJoint { joint: 2 },
+        ),
+        (
+            broken(|tree| tree.joints[0].frame = Affine3A::from_translation(Vec3::INFINITY)),
+            IkError::NonFiniteBase,
+        ),
+        (
+            broken(|tree| tree.joints[4].frame = Affine3A::from_scale(Vec3::new(1.0, 0.0, 1.0))),
+            IkError::DegenerateScale { joint: 4 },
+        ),
+    ];
+    for (mut tree, expected) in cases {
+        check(&mut tree, &good, expected, &mut solver);
     }
-    // A base whose scale collapses to zero leaves nothing to move.
-    let mut collapsed = rest.clone();
-    collapsed.joints[0].frame *= Affine3A::from_scale(Vec3::ZERO);
-    check(
-        &mut collapsed,
-        &good,
-        IkError::DegenerateScale { joint: 0 },
-        &mut solver,
-    );
-    let mut on_joint = rest.clone();
-    on_joint.effectors[0].offset = Vec3::ZERO;
-    check(
-        &mut on_joint,
-        &good,
-        IkError::ZeroLengthBone { joint: 3 },
-        &mut solver,
-    );
-    let mut broken = rest.clone();
-    broken.joints[2].rotation = Quat::from_xyzw(f32::NAN, 0.0, 0.0, 1.0);
-    check(
-        &mut broken,
-        &good,
-        IkError::NonFiniteJoint { joint: 2 },
-        &mut solver,
-    );
-    let mut bad_base = rest.clone();
-    bad_base.joints[0].frame = Affine3A::from_translation(Vec3::INFINITY);
-    check(&mut bad_base, &good, IkError::NonFiniteBase, &mut solver);
-    let mut collapsed = rest.clone();
-    collapsed.joints[4].frame = Affine3A::from_scale(Vec3::new(1.0, 0.0, 1.0));
-    check(
-        &mut collapsed,
-        &good,
-        IkError::DegenerateScale { joint: 4 },
-        &mut solver,
-    );
     assert_eq!(
         solver.solve(&mut Skeleton::default(), &[], &settings),
         Err(IkError::EmptyChain)

@@ -2,6 +2,8 @@
 //! targets, the bend plane from a pole or the pose, the pole's fade, determinism, soft
 //! reach, stretch, limits, trees, scaled and mirrored frames, and what it rejects.
 
+use std::fmt::Display;
+
 use glam::{Affine3A, Quat, Vec3};
 use jacobian_ik::rigs::{SplitMix64, kyle_right_arm, reachable_targets};
 use jacobian_ik::{
@@ -43,6 +45,34 @@ fn solve(limb: &mut Skeleton, goals: &[Goal], method: Method) -> SolveReport {
     Solver::default()
         .solve(limb, goals, &settings(method))
         .unwrap()
+}
+
+/// A solved limb and its report.
+type Solved = (Skeleton, SolveReport);
+
+/// A copy of `rest` solved by `method` towards `goal`, asserting that the solve ended
+/// `outcome` (a failure names `case`).
+fn solved(
+    rest: &Skeleton,
+    goal: Goal,
+    method: Method,
+    outcome: SolveOutcome,
+    case: impl Display,
+) -> Solved {
+    let mut limb = rest.clone();
+    let report = solve(&mut limb, &[goal], method);
+    assert_eq!(report.outcome, outcome, "{case}: {report:?}");
+    (limb, report)
+}
+
+/// [`solved`], which must converge.
+fn converged(rest: &Skeleton, goal: Goal, method: Method, case: impl Display) -> Solved {
+    solved(rest, goal, method, SolveOutcome::Converged, case)
+}
+
+/// [`solved`], which must stall.
+fn stalled(rest: &Skeleton, goal: Goal, method: Method, case: impl Display) -> Solved {
+    solved(rest, goal, method, SolveOutcome::Stalled, case)
 }
 
 /// `v` without its component along `axis` (unit).
@@ -131,13 +161,8 @@ fn the_elbow_goes_to_the_poles_side_in_the_plane_through_the_pole() {
         if reject(pole - hip, axis).length() < 0.3 * (pole - hip).length() {
             continue;
         }
-        let mut limb = rest.clone();
-        let report = solve(
-            &mut limb,
-            &[Goal::position(target).with_pole(pole, 1)],
-            Method::TWO_BONE,
-        );
-        assert_eq!(report.outcome, SolveOutcome::Converged);
+        let goal = Goal::position(target).with_pole(pole, 1);
+        let (limb, _) = converged(&rest, goal, Method::TWO_BONE, target);
         let side = elbow_side(&limb, 0, 1, target);
         let towards = reject(pole - hip, axis).normalize();
         assert!(side.dot(towards) > 1.0 - 1e-4, "{side} vs {towards}");
@@ -181,9 +206,8 @@ fn a_straight_limb_bends_about_its_hinge_or_deterministically() {
         hip + Vec3::new(0.0, -0.7, 0.0),
         hip + Vec3::new(0.2, -0.5, 0.0),
     ] {
-        let mut limb = straight.clone();
-        let report = solve(&mut limb, &[Goal::position(target)], Method::TWO_BONE);
-        assert_eq!(report.outcome, SolveOutcome::Converged);
+        let goal = Goal::position(target);
+        let (limb, _) = converged(&straight, goal, Method::TWO_BONE, target);
         let knee = limb.joint_positions()[1];
         assert!(knee.z.abs() < 1e-5, "{knee}");
         assert!(reject(knee - hip, (target - hip).normalize()).length() > 0.1);
@@ -259,13 +283,8 @@ fn swept_elbows(rest: &Skeleton, pole: Vec3, across: Vec3, range: f32) -> Vec<(V
     (-steps..=steps)
         .map(|step| {
             let target = hip + along * 0.6 + across * (step as f32 * 1e-3);
-            let mut limb = rest.clone();
-            let report = solve(
-                &mut limb,
-                &[Goal::position(target).with_pole(pole, 1)],
-                Method::TWO_BONE,
-            );
-            assert_eq!(report.outcome, SolveOutcome::Converged);
+            let goal = Goal::position(target).with_pole(pole, 1);
+            let (limb, _) = converged(rest, goal, Method::TWO_BONE, target);
             (target, limb.joint_positions()[1])
         })
         .collect()
@@ -382,9 +401,7 @@ fn stretch_lengthens_both_bones_up_to_its_limit() {
     };
     // 5% beyond the reach: the bones lengthen by 5% and the ankle gets there.
     let target = hip + direction * reach * 1.05;
-    let mut limb = rest.clone();
-    let report = solve(&mut limb, &[Goal::position(target)], method);
-    assert_eq!(report.outcome, SolveOutcome::Converged, "{report:?}");
+    let (limb, _) = converged(&rest, Goal::position(target), method, "5% beyond");
     assert!(limb.effector_position(0).distance(target) < 1e-5);
     let (thigh, shin) = bones(&limb);
     assert!((thigh / THIGH - 1.05).abs() < 1e-5 && (shin / SHIN - 1.05).abs() < 1e-5);
@@ -401,9 +418,7 @@ fn stretch_lengthens_both_bones_up_to_its_limit() {
     );
     // 20% beyond: the bones stop at 1.1 times their length, short of it.
     let target = hip + direction * reach * 1.2;
-    let mut limb = rest.clone();
-    let report = solve(&mut limb, &[Goal::position(target)], method);
-    assert_eq!(report.outcome, SolveOutcome::Stalled, "{report:?}");
+    let (limb, report) = stalled(&rest, Goal::position(target), method, "20% beyond");
     let (thigh, shin) = bones(&limb);
     assert!((thigh / THIGH - 1.1).abs() < 1e-5 && (shin / SHIN - 1.1).abs() < 1e-5);
     let short = limb.effector_position(0).distance(target);
@@ -454,13 +469,7 @@ fn stretch_lengthens_the_two_bones_and_keeps_the_foot() {
         let direction = (straight.effector_position(0) - hip).normalize();
         for beyond in [1.01, 1.04, 1.07] {
             let target = hip + direction * reach * beyond;
-            let mut limb = rest.clone();
-            let report = solve(&mut limb, &[Goal::position(target)], method);
-            assert_eq!(
-                report.outcome,
-                SolveOutcome::Converged,
-                "{beyond}: {report:?}"
-            );
+            let (limb, report) = converged(&rest, Goal::position(target), method, beyond);
             let missed = limb.effector_position(0).distance(target);
             assert!(missed < 1e-5, "{hinge_knee} {beyond}: {missed}");
             assert_eq!(report.iterations, 0);
@@ -475,9 +484,7 @@ fn stretch_lengthens_the_two_bones_and_keeps_the_foot() {
         }
         // Well beyond: the bones stop at 1.1 and the toes end short, honestly.
         let target = hip + direction * reach * 1.3;
-        let mut limb = rest.clone();
-        let report = solve(&mut limb, &[Goal::position(target)], method);
-        assert_eq!(report.outcome, SolveOutcome::Stalled, "{report:?}");
+        let (limb, report) = stalled(&rest, Goal::position(target), method, 1.3);
         let thigh = limb.joints[1].translation.length() / THIGH;
         assert!((thigh - 1.1).abs() < 1e-5, "{thigh}");
         let short = limb.effector_position(0).distance(target);
@@ -498,26 +505,14 @@ fn a_locked_joint_stays_still_and_the_other_one_reaches_what_it_can() {
         let mut posed = rest.clone();
         posed.joints[other].rotation *= Quat::from_rotation_x(0.3) * Quat::from_rotation_z(0.2);
         let target = posed.effector_position(0);
-        let mut limb = stiff.clone();
-        let report = solve(&mut limb, &[Goal::position(target)], method);
-        assert_eq!(
-            report.outcome,
-            SolveOutcome::Converged,
-            "{locked}: {report:?}"
-        );
+        let (limb, _) = converged(&stiff, Goal::position(target), method, locked);
         assert!(limb.effector_position(0).distance(target) < 1e-5);
         assert_eq!(limb.joints[locked].rotation, rest.joints[locked].rotation);
         // One the free joint cannot reach (nearer the hip than a knee bent as it is
         // allows, or off the circle the knee sweeps): out of reach, the locked joint
         // still, and no farther than the closed form of a free limb got.
         let target = hip + Vec3::new(0.1, -0.5, 0.2);
-        let mut limb = stiff.clone();
-        let report = solve(&mut limb, &[Goal::position(target)], method);
-        assert_eq!(
-            report.outcome,
-            SolveOutcome::Stalled,
-            "{locked}: {report:?}"
-        );
+        let (limb, report) = stalled(&stiff, Goal::position(target), method, locked);
         assert_eq!(limb.joints[locked].rotation, rest.joints[locked].rotation);
         let missed = limb.effector_position(0).distance(target);
         assert!(
@@ -542,9 +537,7 @@ fn soft_reach_with_stretch_keeps_the_effector_on_the_target() {
         // From the start of the soft zone to the end of the stretch.
         let d = reach * (0.8 + i as f32 * 0.005);
         let target = hip + direction * d;
-        let mut limb = rest.clone();
-        let report = solve(&mut limb, &[Goal::position(target)], method);
-        assert_eq!(report.outcome, SolveOutcome::Converged, "{d}: {report:?}");
+        let (limb, _) = converged(&rest, Goal::position(target), method, d);
         assert!(limb.effector_position(0).distance(target) < 1e-5);
         let factor = bones(&limb).0 / THIGH;
         assert!(
@@ -800,9 +793,8 @@ fn targets_out_of_reach_are_pointed_at_and_stalled() {
     ] {
         let direction = direction.normalize();
         let target = hip + direction * d;
-        let mut limb = rest.clone();
-        let report = solve(&mut limb, &[Goal::position(target)], Method::TWO_BONE);
-        assert_eq!(report.outcome, SolveOutcome::Stalled, "{d}: {report:?}");
+        let goal = Goal::position(target);
+        let (limb, _) = stalled(&rest, goal, Method::TWO_BONE, d);
         for joint in &limb.joints {
             assert!(joint.rotation.is_finite() && joint.rotation.is_normalized());
         }
@@ -1342,6 +1334,12 @@ fn a_pole_on_the_elbow_makes_the_limb_below_a_clavicle() {
     assert_eq!(arms, rest);
 }
 
+/// The methods whose swivel towards a pole is checked on the arms with clavicles.
+const SWIVELLING: [Method; 2] = [
+    Method::LEVENBERG_MARQUARDT,
+    Method::DampedLeastSquares { lambda: 0.05 },
+];
+
 /// `rest` (the arms with clavicles) after 30 solves of `method` as 30 frames (each
 /// swivels a little more) towards a random target in front of and below each shoulder
 /// (up to `across` to either side, 0.1 to `forward` in front), with a pole behind each
@@ -1377,6 +1375,28 @@ fn swivelled_arms(
     (arms, targets, poles)
 }
 
+/// 20 [`swivelled_arms`] of `rest` for each of [`SWIVELLING`]: asserts that both hands
+/// reach their targets (to 0.1 mm; a failure names `case`, the method and the arm), then
+/// gives `check` the method, the arms, the targets and the poles.
+fn check_swivels(
+    rest: &Skeleton,
+    random: &mut SplitMix64,
+    (across, forward): (f32, f32),
+    case: &str,
+    mut check: impl FnMut(Method, &Skeleton, [Vec3; 2], [Vec3; 2]),
+) {
+    for method in SWIVELLING {
+        for _ in 0..20 {
+            let (arms, targets, poles) = swivelled_arms(rest, method, random, across, forward);
+            for (k, target) in targets.iter().enumerate() {
+                let reached = arms.effector_position(k).distance(*target);
+                assert!(reached < 1e-4, "{case} {method:?}, arm {k}: {reached}");
+            }
+            check(method, &arms, targets, poles);
+        }
+    }
+}
+
 #[test]
 fn every_method_swivels_the_joint_above_the_poles_elbow() {
     // A locked spine and locked clavicles: only the shoulders below them can swivel the
@@ -1388,20 +1408,19 @@ fn every_method_swivels_the_joint_above_the_poles_elbow() {
         for j in locked {
             rest.joints[j].stiffness = 1.0;
         }
-        for method in [
-            Method::LEVENBERG_MARQUARDT,
-            Method::DampedLeastSquares { lambda: 0.05 },
-        ] {
-            for _ in 0..20 {
-                let (arms, targets, poles) = swivelled_arms(&rest, method, &mut random, 0.3, 0.35);
+        let case = format!("{locked:?}");
+        check_swivels(
+            &rest,
+            &mut random,
+            (0.3, 0.35),
+            &case,
+            |method, arms, targets, poles| {
                 for k in 0..2 {
-                    let reached = arms.effector_position(k).distance(targets[k]);
-                    assert!(reached < 1e-4, "{locked:?} {method:?}, arm {k}: {reached}");
-                    // The elbow's side of the line from the shoulder (where the arm
-                    // hangs) to the target.
+                    // The elbow's side of the line from the shoulder (where the arm hangs) to
+                    // the target.
                     let shoulder = arms.joint_positions()[2 + 4 * k];
                     let axis = (targets[k] - shoulder).normalize();
-                    let side = elbow_side(&arms, 2 + 4 * k, 3 + 4 * k, targets[k]);
+                    let side = elbow_side(arms, 2 + 4 * k, 3 + 4 * k, targets[k]);
                     let towards = reject(poles[k] - shoulder, axis).normalize();
                     let cos = side.dot(towards);
                     assert!(cos > 0.9, "{locked:?} {method:?}, arm {k}: {cos}");
@@ -1412,8 +1431,8 @@ fn every_method_swivels_the_joint_above_the_poles_elbow() {
                         "joint {j}"
                     );
                 }
-            }
-        }
+            },
+        );
     }
 }
 
@@ -1434,10 +1453,7 @@ fn a_straight_arm_below_a_locked_clavicle_bends_at_its_elbow_towards_the_pole() 
         effector.offset = Vec3::new(0.0, -0.15, 0.0);
     }
     let points = rest.joint_positions();
-    for method in [
-        Method::LEVENBERG_MARQUARDT,
-        Method::DampedLeastSquares { lambda: 0.05 },
-    ] {
+    for method in SWIVELLING {
         let goals = [0, 1].map(|k| {
             let shoulder = points[2 + 4 * k];
             // On the straight arm's line, at 80% of its reach: singular there.
@@ -1480,15 +1496,13 @@ fn a_hinge_above_the_elbow_keeps_its_axis_and_the_joint_above_it_swivels() {
         rest.joints[shoulder].model = JointModel::Hinge { axis: Vec3::X };
     }
     let mut random = SplitMix64::new(47);
-    for method in [
-        Method::LEVENBERG_MARQUARDT,
-        Method::DampedLeastSquares { lambda: 0.05 },
-    ] {
-        for _ in 0..20 {
-            let (arms, targets, poles) = swivelled_arms(&rest, method, &mut random, 0.2, 0.3);
+    check_swivels(
+        &rest,
+        &mut random,
+        (0.2, 0.3),
+        "hinged shoulders",
+        |method, arms, targets, poles| {
             for k in 0..2 {
-                let reached = arms.effector_position(k).distance(targets[k]);
-                assert!(reached < 1e-4, "{method:?}, arm {k}: {reached}");
                 // A hinge's rotation from its rest one (the identity) is about its axis.
                 let turn = arms.joints[2 + 4 * k].rotation;
                 let off_axis = Vec3::new(turn.x, turn.y, turn.z).cross(Vec3::X).length();
@@ -1500,6 +1514,6 @@ fn a_hinge_above_the_elbow_keeps_its_axis_and_the_joint_above_it_swivels() {
                 let cos = side.dot(towards);
                 assert!(cos > 0.9, "{method:?}, arm {k}: {cos}");
             }
-        }
-    }
+        },
+    );
 }
