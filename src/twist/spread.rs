@@ -228,8 +228,9 @@ impl Split<'_> {
     }
 
     /// The joints up from the source, its parent first, each with its child on the line
-    /// (the source's parent with the source), at most `LINE_DEPTH` of them.
-    fn line(&self, joints: &TwistJoints) -> SmallVec<[(Entity, Entity); 4]> {
+    /// (the source's parent with the source), at most `LINE_DEPTH` of them, inline (a
+    /// line of a rig's depth does not allocate every frame).
+    fn line(&self, joints: &TwistJoints) -> SmallVec<[(Entity, Entity); LINE_DEPTH]> {
         let mut line = SmallVec::new();
         let mut child = self.twist.source;
         let mut joint = self.parent;
