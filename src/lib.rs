@@ -113,7 +113,7 @@ pub use fk::{FkController, FkJoint};
 #[cfg(feature = "mesh-ground")]
 #[cfg_attr(docsrs, doc(cfg(feature = "mesh-ground")))]
 pub use ground::MeshGround;
-pub use ground::{GroundCast, GroundHit, IkFoot, IkGrounding, IkGroundingPlugin};
+pub use ground::{GroundCast, GroundHit, IkFoot, IkGrounding, IkGroundingPlugin, IkGroundingState};
 pub use hierarchy::IkHierarchy;
 /// The engine-independent solver this plugin runs.
 pub use jacobian_ik;

@@ -12,7 +12,9 @@ use bevy::time::TimeUpdateStrategy;
 use bevy_jacobian_ik::jacobian_ik::rigs;
 use bevy_jacobian_ik::kyle::KyleSkeleton;
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::{GroundCast, GroundHit, IkFoot, IkGrounding, IkGroundingPlugin};
+use bevy_jacobian_ik::{
+    GroundCast, GroundHit, IkFoot, IkGrounding, IkGroundingPlugin, IkGroundingState,
+};
 
 /// The ground: `height` under each point, with the plane's `normal` (a step is two
 /// levels, a slope one tilted plane through the origin).
@@ -88,6 +90,13 @@ impl Standing {
 
     fn grounding(&self) -> &IkGrounding {
         self.app.world().get::<IkGrounding>(self.robot).unwrap()
+    }
+
+    fn grounding_state(&self) -> &IkGroundingState {
+        self.app
+            .world()
+            .get::<IkGroundingState>(self.robot)
+            .unwrap()
     }
 
     fn world(&self, entity: Entity) -> GlobalTransform {
@@ -195,7 +204,7 @@ fn feet_stand_on_a_step_and_the_pelvis_drops_for_the_lower_one() {
         (root - (root_rest(&standing) - Vec3::Y * 0.08)).length() < 1e-4,
         "{root}"
     );
-    assert!((standing.grounding().pelvis_offset() + 0.08).abs() < 1e-5);
+    assert!((standing.grounding_state().pelvis_offset() + 0.08).abs() < 1e-5);
     for (sole, normal) in standing.soles() {
         let ground = terrain.height(sole.x, sole.z);
         assert!((sole.y - ground).abs() < 1e-3, "sole {sole} over {ground}");
@@ -247,7 +256,7 @@ fn feet_on_a_slope_turn_to_its_normal_and_stand_still() {
         let d = v.y + (v.y * v.y - (v.length_squared() - reach * reach)).sqrt();
         by_hand = by_hand.min(ground.min(d));
     }
-    let offset = standing.grounding().pelvis_offset();
+    let offset = standing.grounding_state().pelvis_offset();
     assert!((offset - by_hand).abs() < 1e-4, "{offset} vs {by_hand}");
     let root = standing.world(standing.joint("Root")).translation();
     assert!((root - (root_rest(&standing) + Vec3::Y * by_hand)).length() < 1e-4);
@@ -319,8 +328,8 @@ fn feet_over_nothing_follow_the_animation_and_the_pelvis_stays() {
     let mut standing = standing(terrain, |_| {});
     let rest = leg_rotations(&standing);
     standing.run(30);
-    assert!(!standing.grounding().grounded(0) && !standing.grounding().grounded(1));
-    assert_eq!(standing.grounding().pelvis_offset(), 0.0);
+    assert!(!standing.grounding_state().grounded(0) && !standing.grounding_state().grounded(1));
+    assert_eq!(standing.grounding_state().pelvis_offset(), 0.0);
     let root = standing.world(standing.joint("Root")).translation();
     assert!(root.distance(root_rest(&standing)) < 1e-6);
     let now = leg_rotations(&standing);
@@ -341,7 +350,7 @@ fn a_step_down_is_taken_smoothly() {
         },
     );
     standing.run(10);
-    assert_eq!(standing.grounding().pelvis_offset(), 0.0);
+    assert_eq!(standing.grounding_state().pelvis_offset(), 0.0);
     // The ground under the right foot drops 10 cm at once.
     standing.app.insert_resource(Terrain::Step {
         right: -0.1,
@@ -350,7 +359,7 @@ fn a_step_down_is_taken_smoothly() {
     let mut last = 0.0;
     for frame in 0..60 {
         standing.run(1);
-        let offset = standing.grounding().pelvis_offset();
+        let offset = standing.grounding_state().pelvis_offset();
         // Each frame a part of the way (1 - e^(-1/6) of what is left), never past.
         let expected = -0.1 * (1.0 - (-(frame + 1) as f32 / 6.0).exp());
         assert!(
@@ -372,7 +381,7 @@ fn disabled_grounding_puts_the_pelvis_back() {
         |_| {},
     );
     standing.run(30);
-    assert!(standing.grounding().pelvis_offset() < -0.09);
+    assert!(standing.grounding_state().pelvis_offset() < -0.09);
     standing
         .app
         .world_mut()
@@ -528,7 +537,7 @@ fn a_second_grounding_plugin_adds_nothing() {
     );
     standing.run(30);
     assert_eq!(standing.app.world().resource::<Casts>().0, 0);
-    assert!((standing.grounding().pelvis_offset() + 0.08).abs() < 1e-5);
+    assert!((standing.grounding_state().pelvis_offset() + 0.08).abs() < 1e-5);
 }
 
 #[test]
@@ -546,7 +555,7 @@ fn a_leg_switched_off_after_its_solve_is_grounded_from_its_stored_input() {
     let target = standing.grounding().feet[1].target;
     let transform = |standing: &Standing| *standing.app.world().get::<Transform>(target).unwrap();
     let before = transform(&standing);
-    let offset = standing.grounding().pelvis_offset();
+    let offset = standing.grounding_state().pelvis_offset();
     let knee = standing.joint("Left_Knee_Joint_01");
     let bent = standing
         .app
@@ -573,7 +582,7 @@ fn a_leg_switched_off_after_its_solve_is_grounded_from_its_stored_input() {
                 && common::turn_between(now.rotation, before.rotation) < 1e-5,
             "frame {frame}: {before:?} became {now:?}"
         );
-        assert!((standing.grounding().pelvis_offset() - offset).abs() < 1e-6);
+        assert!((standing.grounding_state().pelvis_offset() - offset).abs() < 1e-6);
     }
 }
 
@@ -706,12 +715,12 @@ fn mesh_ground_finds_the_floor_under_the_feet_and_not_the_robots_own_meshes() {
     for _ in 0..5 {
         app.update();
     }
-    let grounding = app.world().get::<IkGrounding>(robot).unwrap();
-    assert!(grounding.grounded(0) && grounding.grounded(1));
+    let state = app.world().get::<IkGroundingState>(robot).unwrap();
+    assert!(state.grounded(0) && state.grounded(1));
     assert!(
-        (grounding.pelvis_offset() + 0.06).abs() < 1e-4,
+        (state.pelvis_offset() + 0.06).abs() < 1e-4,
         "{}",
-        grounding.pelvis_offset()
+        state.pelvis_offset()
     );
     for side in ["Right", "Left"] {
         let ankle = skeleton.joint(&format!("{side}_Ankle_Joint_01")).unwrap();

@@ -18,7 +18,7 @@ use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured, save_to_dis
 use bevy_jacobian_ik::fk::rotation_from_angles;
 use bevy_jacobian_ik::jacobian_ik::rigs::KYLE_LEFT_ARM;
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::{IkCache, IkGrounding, KinematicsGizmos};
+use bevy_jacobian_ik::{IkCache, IkGroundingState, KinematicsGizmos};
 use transform_gizmo_bevy::GizmoTarget;
 
 use super::hands::{self, BothHands, LeftTarget};
@@ -297,7 +297,7 @@ struct Outcome<'w, 's> {
     targets: Query<'w, 's, &'static GlobalTransform, With<Target>>,
     left_targets: Query<'w, 's, &'static GlobalTransform, With<LeftTarget>>,
     legs: Query<'w, 's, &'static IkStatus, With<Leg>>,
-    groundings: Query<'w, 's, &'static IkGrounding>,
+    groundings: Query<'w, 's, &'static IkGroundingState>,
 }
 
 /// Checks the session's outcome once the screenshot is saved, then exits.
@@ -480,7 +480,7 @@ impl Outcome<'_, '_> {
         let drop = self
             .groundings
             .single()
-            .map_or(0.0, IkGrounding::pelvis_offset);
+            .map_or(0.0, IkGroundingState::pelvis_offset);
         println!("smoke test: the pelvis dropped {drop:.4} m");
         if (drop + terrain::STEP_HEIGHT).abs() > 0.005 {
             failures.push(format!("the pelvis dropped {drop} m"));
