@@ -206,6 +206,14 @@ impl<C: GroundCast> IkGroundingPlugin<C> {
     }
 }
 
+/// A grounding inserted (again) starts over: the pelvis it finds is its input, and the
+/// feet's smoothing starts from the ground.
+fn start_over(inserted: On<Insert, IkGrounding>, mut states: Query<&mut IkGroundingState>) {
+    if let Ok(mut state) = states.get_mut(inserted.entity) {
+        *state.bypass_change_detection() = IkGroundingState::default();
+    }
+}
+
 /// The caster of the [`IkGroundingPlugin`] added first (its type's name).
 #[derive(Resource)]
 struct GroundCaster(&'static str);
@@ -221,11 +229,10 @@ impl<C: GroundCast> Plugin for IkGroundingPlugin<C> {
         app.insert_resource(GroundCaster(caster))
             .register_type::<IkGrounding>()
             .register_type::<IkFoot>()
+            .add_observer(start_over)
             .add_systems(
                 self.schedule,
-                ground_feet::<C>
-                    .in_set(KinematicsSystems::Prepare)
-                    .after(crate::named::resolve_by_name),
+                ground_feet::<C>.in_set(KinematicsSystems::Ground),
             );
     }
 
