@@ -218,10 +218,13 @@ impl Page<'_> {
         }
     }
 
-    /// A click (move, press, release) at `at`.
+    /// A click on a widget of egui's at `at`: the pointer moved there (and two frames
+    /// to hover), then the button pressed and released at once. egui counts a press
+    /// held longer than 0.8 s as no click, and on SwiftShader two frames take longer.
     fn click(&mut self, at: [f32; 2]) -> Result<(), String> {
         self.mouse("mouseMoved", at, false)?;
-        self.mouse("mousePressed", at, true)?;
+        self.browser
+            .mouse(&self.session, "mousePressed", at, "left", 1)?;
         self.mouse("mouseReleased", at, false)
     }
 
