@@ -7,10 +7,10 @@ use bevy_ecs::prelude::*;
 use bevy_ecs::system::SystemState;
 use bevy_transform::components::Transform;
 
-use crate::cache::{IkCache, IkDriven, Write};
+use crate::cache::{IkCache, IkDriven};
 use crate::solve::write::give_back_translations;
 use crate::solve::{IkDefinition, IkFrame};
-use crate::status::{IkState, IkStatus};
+use crate::status::IkStatus;
 
 /// What [`claim_ik_joints`] reads and writes.
 type Claims<'w, 's> = (
@@ -19,32 +19,6 @@ type Claims<'w, 's> = (
     Query<'w, 's, &'static mut IkCache>,
     Query<'w, 's, &'static IkDriven>,
 );
-
-/// Whether the joints `cache`'s solve should mark as its own differ from the ones it has
-/// marked, after a frame that ended in `next`: a solve that turns its joints claims them;
-/// a disabled or invalid one lets them go, so that another chain or tree may take them
-/// (and one that just stopped gives a stretch's translations back, see
-/// [`Write::GiveBack`]).
-pub(crate) fn claims_change(cache: &mut IkCache, next: Option<IkStatus>) -> bool {
-    let active =
-        next.is_some_and(|next| !matches!(next.state, IkState::Invalid(_) | IkState::Disabled));
-    // A solve that stops turning its joints gives back the bones a stretch lengthened:
-    // animation seldom keys translations, so nothing else would.
-    // (Only a solve that did not run this frame stops: it has nothing else to write.)
-    if cache.claims.active
-        && !active
-        && cache.pose.tracks_translations
-        && cache.pose.translations.iter().any(|t| t.written != t.input)
-    {
-        cache.frame.write = Write::GiveBack;
-    }
-    cache.claims.active = active;
-    if cache.claims.active {
-        cache.claims.claimed != cache.joints.entities
-    } else {
-        !cache.claims.claimed.is_empty()
-    }
-}
 
 /// Marks the joints of solves that changed them with [`IkDriven`] (and unmarks the ones
 /// they left). A joint another live solve already turns stays with it: the newcomer is

@@ -13,6 +13,8 @@ use smallvec::SmallVec;
 pub(crate) use joints::{Resolution, ResolvedJoints};
 pub(crate) use pose::{StoredPose, Translations};
 
+use crate::status::{IkState, IkStatus};
+
 /// Per-joint data, inline for a limb of up to four joints: the frame reads the caches of
 /// thousands of chains in order instead of chasing a dozen heap blocks for each.
 pub(crate) type PerJoint<T> = SmallVec<[T; 4]>;
@@ -165,6 +167,32 @@ impl IkCache {
     pub(crate) fn note_rewrite(&mut self, joint: Entity, held: Quat, rotation: Quat) {
         let index = self.joints.index_of(joint);
         self.pose.note_rewrite_at(index, held, rotation);
+    }
+
+    /// Whether the joints this solve should mark as its own differ from the ones it has
+    /// marked (see `claims.rs`), after a frame that ended in `next`: a solve that turns its joints claims them;
+    /// a disabled or invalid one lets them go, so that another chain or tree may take them
+    /// (and one that just stopped gives a stretch's translations back, see
+    /// [`Write::GiveBack`]).
+    pub(crate) fn claims_change(&mut self, next: Option<IkStatus>) -> bool {
+        let active =
+            next.is_some_and(|next| !matches!(next.state, IkState::Invalid(_) | IkState::Disabled));
+        // A solve that stops turning its joints gives back the bones a stretch lengthened:
+        // animation seldom keys translations, so nothing else would.
+        // (Only a solve that did not run this frame stops: it has nothing else to write.)
+        if self.claims.active
+            && !active
+            && self.pose.tracks_translations
+            && self.pose.translations.iter().any(|t| t.written != t.input)
+        {
+            self.frame.write = Write::GiveBack;
+        }
+        self.claims.active = active;
+        if self.claims.active {
+            self.claims.claimed != self.joints.entities
+        } else {
+            !self.claims.claimed.is_empty()
+        }
     }
 
     /// The joint entities of the last solve, every parent before its children (root

@@ -9,7 +9,6 @@ use super::status::next_status;
 use super::write::write_cache;
 use super::{IkFrame, IkSolveItem, Solves, Workspace, keep_skeleton, update_status};
 use crate::cache::{IkKeepSkeletons, Write};
-use crate::claims::claims_change;
 use crate::hierarchy::IkHierarchy;
 
 /// Solves the chains and trees that read a joint another one turns (an arm chain on a
@@ -52,7 +51,7 @@ pub(crate) fn solve_dependent_ik(
             if let Some((before, now)) = update_status(&mut status, next) {
                 frame.changes.push((entity, before, now));
             }
-            if claims_change(cache, next) {
+            if cache.claims_change(next) {
                 frame.unclaimed.push(entity);
             }
         }

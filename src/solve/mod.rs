@@ -23,7 +23,6 @@ use jacobian_ik::Solver;
 pub(crate) use dependent::{has_dependents, solve_dependent_ik};
 
 use crate::cache::{IkCache, IkDriven, IkKeepSkeletons, Write};
-use crate::claims::claims_change;
 use crate::components::{IkChain, IkEffector, IkSettings, IkTree};
 use crate::hierarchy::IkHierarchy;
 use crate::status::{IkInvalid, IkState, IkStatus};
@@ -186,7 +185,7 @@ fn solve_parallel(
         });
         if cache.frame.dependent {
             lists.scope(|lists| lists.dependents.push((cache.frame.depth, entity)));
-        } else if claims_change(cache, next) || !cache.pose.dropped.is_empty() {
+        } else if cache.claims_change(next) || !cache.pose.dropped.is_empty() {
             // (Written one solve after the other, as are the bones it dropped.)
             lists.scope(|lists| lists.unclaimed.push(entity));
         }
