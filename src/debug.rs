@@ -20,8 +20,8 @@ use crate::solve::IkDefinition;
 use crate::status::{IkState, IkStatus};
 
 /// Draws every [`IkChain`](crate::IkChain) and [`IkTree`](crate::IkTree): its bones, each
-/// joint's rotation axes, and each effector's error vector from effector to target (for a look-at, the line of
-/// sight, and the error from where it looks to the target). What is drawn, and how, is
+/// joint's rotation axes, and each effector's error vector from effector to target (for
+/// a look-at, the line of sight, and the error from where it looks to the target). What is drawn, and how, is
 /// the [`KinematicsGizmos`] config group's, in Bevy's `GizmoConfigStore`.
 #[derive(Default, Debug, Clone, Copy)]
 pub struct KinematicsDebugPlugin;
