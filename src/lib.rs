@@ -92,6 +92,7 @@ mod events;
 pub mod fk;
 mod ground;
 mod hierarchy;
+mod humanoid;
 #[cfg(feature = "rigs")]
 #[cfg_attr(docsrs, doc(cfg(feature = "rigs")))]
 pub mod kyle;
@@ -116,6 +117,10 @@ pub use fk::{FkController, FkJoint};
 pub use ground::MeshGround;
 pub use ground::{GroundCast, GroundHit, IkFoot, IkGrounding, IkGroundingPlugin, IkGroundingState};
 pub use hierarchy::IkHierarchy;
+pub use humanoid::{
+    HumanoidBone, HumanoidBones, IkHumanoid, IkHumanoidBoneName, IkHumanoidError, IkHumanoidGoal,
+    IkHumanoidPart, IkHumanoidState,
+};
 /// The engine-independent solver this plugin runs.
 pub use jacobian_ik;
 pub use named::{

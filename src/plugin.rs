@@ -65,13 +65,16 @@ impl KinematicsPlugin {
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum KinematicsSystems {
     /// Before the solve: [`ApplyFk`](Self::ApplyFk), [`FindByName`](Self::FindByName),
-    /// [`Ground`](Self::Ground). Systems that move targets or joints for this frame's
+    /// [`Humanoid`](Self::Humanoid), [`Ground`](Self::Ground). Systems that move targets or joints for this frame's
     /// solve go before or in here.
     Prepare,
     /// In `Prepare`: [`FkController`] angles are applied and captured.
     ApplyFk,
     /// In `Prepare`: [`IkChainByName`] chains and [`IkTreeByName`] trees are found.
     FindByName,
+    /// In `Prepare`: each [`IkHumanoid`](crate::IkHumanoid) finds its bones and builds its
+    /// solves, passes its goals on to them and moves its pelvis.
+    Humanoid,
     /// In `Prepare`: the grounding ([`IkGrounding`](crate::IkGrounding)) places the
     /// feet's targets on the ground and lowers the pelvis.
     Ground,
@@ -105,6 +108,7 @@ impl Plugin for KinematicsPlugin {
             .add_observer(capture_twist_rests);
         register_types(app);
         self.configure_sets(app);
+        crate::humanoid::add_systems(app, self.schedule);
         app.add_systems(
             self.schedule,
             (
@@ -150,6 +154,7 @@ impl KinematicsPlugin {
             (
                 KinematicsSystems::ApplyFk,
                 KinematicsSystems::FindByName,
+                KinematicsSystems::Humanoid,
                 KinematicsSystems::Ground,
             )
                 .chain()

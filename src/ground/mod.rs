@@ -166,6 +166,11 @@ impl IkGroundingState {
     pub fn grounded(&self, index: usize) -> bool {
         self.feet.get(index).is_some_and(|foot| foot.grounded)
     }
+
+    /// The pelvis translation the grounding wrote last, while it holds it.
+    pub(crate) fn written_pelvis(&self) -> Option<Vec3> {
+        self.pelvis_written
+    }
 }
 
 /// One foot's smoothed offset along up and tilt.

@@ -393,6 +393,9 @@ fn goal(
     // other effector moves): on the way up to its last joint, the first listed one it is
     // away from (a joint the effector sits on does not move it: the one above does).
     // With one effector that is its own last joint.
+    // A goal that orients or aims the effector is moved by the joint it sits on too (a
+    // hand's rotation, a head's aim): that one may be its last.
+    let turns = effector.orientation != IkOrientation::Free;
     let entities = &joints.entities;
     let mut deepest = None;
     let (on_tip, _, tip_rotation) = hierarchy.effector_in_joint_frame(
@@ -402,7 +405,7 @@ fn goal(
         |entity, point, rotation| {
             if several
                 && deepest.is_none()
-                && point.length_squared() > ON_JOINT * ON_JOINT
+                && (turns || point.length_squared() > ON_JOINT * ON_JOINT)
                 && let Some(listed) = entities.iter().position(|e| *e == entity)
             {
                 deepest = Some((listed, point, rotation));
@@ -410,10 +413,10 @@ fn goal(
             (entity == tip).then_some(point)
         },
     )?;
-    if on_tip.length_squared() <= ON_JOINT * ON_JOINT {
+    if !turns && on_tip.length_squared() <= ON_JOINT * ON_JOINT {
         return Err(IkInvalid::ZeroLengthBone(tip).into());
     }
-    // (The tip is listed, and the effector is away from it.)
+    // (The tip is listed, and the effector is away from it or turned by it.)
     let (joint, offset, rotation) = deepest.unwrap_or((entities.len() - 1, on_tip, tip_rotation));
     work.skeleton.effectors.push(Effector {
         joint,

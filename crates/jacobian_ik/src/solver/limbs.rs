@@ -191,7 +191,7 @@ impl Solver {
         if limited || stretched {
             self.pose.evaluate(skeleton);
             if stretched {
-                self.check_bones(skeleton)?;
+                self.check_bones(skeleton, goals)?;
             }
             return Ok(true);
         }

@@ -5,7 +5,7 @@ use glam::Quat;
 
 use super::{ON_EYE, SolveSettings, Solver, clamp_all};
 use crate::IkError;
-use crate::goal::{EffectorError, Goal};
+use crate::goal::{EffectorError, Goal, GoalKind};
 use crate::jacobian::Pose;
 use crate::skeleton::Skeleton;
 
@@ -63,9 +63,14 @@ impl Solver {
         Ok(limited)
     }
 
-    /// Rejects an effector on its own joint (which could not move it), and records each
-    /// effector's reach and root.
-    pub(super) fn check_bones(&mut self, skeleton: &Skeleton) -> Result<(), IkError> {
+    /// Rejects an effector on its own joint with a goal of position only (the joint could
+    /// not move it; one that orients or aims turns it), and records each effector's reach
+    /// and root.
+    pub(super) fn check_bones(
+        &mut self,
+        skeleton: &Skeleton,
+        goals: &[Goal],
+    ) -> Result<(), IkError> {
         self.reach.clear();
         self.root.clear();
         let world = &self.pose.world;
@@ -78,8 +83,12 @@ impl Solver {
                 joint = parent;
             }
             // Consecutive joints may coincide (a ball joint split into hinges, a twist
-            // bone): their columns stay well defined. The last bone may not vanish.
-            if last <= 1e-6 * reach {
+            // bone): their columns stay well defined. The last bone may not vanish, but
+            // for a goal that turns the effector (a hand's rotation, a head's aim).
+            let turns = goals
+                .get(k)
+                .is_some_and(|goal| goal.kind != GoalKind::Reach);
+            if last <= 1e-6 * reach && !turns {
                 return Err(IkError::ZeroLengthBone {
                     joint: effector.joint,
                 });

@@ -225,7 +225,7 @@ impl Solver {
             self.layout.paths(skeleton);
         }
         self.pose.evaluate(skeleton);
-        self.check_bones(skeleton)?;
+        self.check_bones(skeleton, goals)?;
         let settings = &self.resolvable(settings);
         if !same_shape {
             self.find_roots();

@@ -1,0 +1,296 @@
+//! Full-body IK for a humanoid in one component: [`IkHumanoid`] on a character's root
+//! finds the bones by name and builds the body's solves from the pieces the plugin has
+//! (a tree over the spine for the hands and the head, a chain for each leg, the
+//! grounding). Its rooms:
+//!
+//! - here: the components ([`IkHumanoid`], its [`IkHumanoidGoal`]s, the bone map, and the
+//!   state it keeps in [`IkHumanoidState`]) and the systems' wiring;
+//! - `bones`: which bone a name means ([`HumanoidBone::from_name`]) and the bones found
+//!   below a root;
+//! - `rig`: the solves built from the bones, the goals passed on to them each frame, the
+//!   pelvis that follows its goal.
+
+mod bones;
+mod rig;
+
+use bevy_app::prelude::*;
+use bevy_ecs::entity::{EntityMapper, MapEntities};
+use bevy_ecs::intern::Interned;
+use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::ScheduleLabel;
+use bevy_math::{Quat, Vec3};
+use bevy_reflect::prelude::*;
+
+pub use bones::{HumanoidBone, HumanoidBones, IkHumanoidError};
+
+use crate::plugin::KinematicsSystems;
+
+/// One goal of an [`IkHumanoid`]: where a hand, a foot, the head or the pelvis should go.
+#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+#[reflect(Debug, PartialEq)]
+pub struct IkHumanoidGoal {
+    /// The entity whose world position (and rotation, with `rotation_weight`) is the goal.
+    pub target: Entity,
+    /// How much of the goal is laid over the animated pose, in `[0, 1]`: 0 leaves the
+    /// limb to the animation, as if the goal were not there. Goals that share joints (the
+    /// hands and the head on the spine) are solved together: their solve is blended by
+    /// the largest of their weights, and each counts in it in proportion to its own.
+    pub weight: f32,
+    /// Metres of position error one radian of rotation error is worth, >= 0: the bone's
+    /// world rotation should match the target's. 0: position only.
+    pub rotation_weight: f32,
+    /// For a hand or a foot: the entity the elbow or the knee bends towards, or `None`
+    /// for the way the rest pose bends it.
+    pub pole: Option<Entity>,
+}
+
+impl IkHumanoidGoal {
+    /// A position goal at `target`, weight 1.
+    pub fn new(target: Entity) -> Self {
+        Self {
+            target,
+            weight: 1.0,
+            rotation_weight: 0.0,
+            pole: None,
+        }
+    }
+
+    /// The same goal with the bone's rotation matched to the target's, `rotation_weight`
+    /// metres a radian.
+    pub fn with_rotation(mut self, rotation_weight: f32) -> Self {
+        self.rotation_weight = rotation_weight;
+        self
+    }
+
+    /// The same goal with another weight in `[0, 1]`.
+    pub fn with_weight(mut self, weight: f32) -> Self {
+        self.weight = weight;
+        self
+    }
+
+    /// The same goal with the elbow or knee bending towards `pole`.
+    pub fn with_pole(mut self, pole: Entity) -> Self {
+        self.pole = Some(pole);
+        self
+    }
+}
+
+impl Default for IkHumanoidGoal {
+    fn default() -> Self {
+        Self::new(Entity::PLACEHOLDER)
+    }
+}
+
+impl MapEntities for IkHumanoidGoal {
+    fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
+        self.target.map_entities(mapper);
+        if let Some(pole) = &mut self.pole {
+            pole.map_entities(mapper);
+        }
+    }
+}
+
+/// A bone named explicitly, overriding (or completing) what the names say.
+#[derive(Reflect, Clone, Debug, PartialEq)]
+#[reflect(Debug, PartialEq)]
+pub struct IkHumanoidBoneName {
+    /// The bone.
+    pub bone: HumanoidBone,
+    /// The `Name` of its joint, below the character's root.
+    pub name: String,
+}
+
+impl IkHumanoidBoneName {
+    /// `bone` is the joint named `name`.
+    pub fn new(bone: HumanoidBone, name: impl Into<String>) -> Self {
+        Self {
+            bone,
+            name: name.into(),
+        }
+    }
+}
+
+/// A humanoid character as one full-body IK rig. Put it on the character's root (the
+/// entity a controller moves, whose origin stands on the ground; a glTF scene's root
+/// works): it finds the humanoid's bones below it by their names (Mixamo, VRM and Unity,
+/// Blender and Unreal styles: [`HumanoidBone::from_name`]; `bone_map` overrides or
+/// completes them), and builds the solves:
+///
+/// - one [`IkTree`](crate::IkTree) from the spine up, for the hands, the head and the
+///   look-at: the spine's joints are shared, so the spine bends (as stiff as
+///   `spine_stiffness` says) when a hand or the head reaches beyond the arms or the neck;
+/// - an [`IkChain`](crate::IkChain) for each leg, from the thigh to the foot;
+/// - with `grounding`, an [`IkGrounding`](crate::IkGrounding) on the root for the feet
+///   without a goal of their own (it needs an
+///   [`IkGroundingPlugin`](crate::IkGroundingPlugin)).
+///
+/// The elbows and knees are hinges that bend the way the rest pose bends them (a
+/// straight rest pose: elbows forward, knees backward, from the character's facing,
+/// which is worked out from the legs and the head), from straight to 150 degrees; a goal's
+/// `pole` turns the limb towards it. The pelvis follows its goal by translation (and
+/// rotation) before the solves. Each goal is optional, each has a weight; the solves run
+/// after animation and blend over the animated pose, so a weight of 0 leaves the
+/// animation as it is.
+///
+/// The solves are entities of their own, children of nothing, marked
+/// [`IkHumanoidPart`]; [`IkHumanoidState`] has them and the bones found, or the error
+/// that stops the rig (a missing bone, named). Until the bones are found nothing moves.
+///
+/// ```
+/// use bevy_ecs::prelude::*;
+/// use bevy_jacobian_ik::{IkHumanoid, IkHumanoidGoal};
+///
+/// # let mut world = World::new();
+/// # let [ball, head_target] = core::array::from_fn(|_| world.spawn_empty().id());
+/// // The right hand reaches for the ball, its rotation free; the head looks at it.
+/// let humanoid = IkHumanoid {
+///     right_hand: Some(IkHumanoidGoal::new(ball)),
+///     look_at: Some(IkHumanoidGoal::new(ball).with_weight(0.5)),
+///     grounding: true,
+///     ..Default::default()
+/// };
+/// # let _ = (humanoid, head_target);
+/// ```
+#[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[reflect(Component, Default, Debug)]
+#[require(IkHumanoidState)]
+pub struct IkHumanoid {
+    /// The head's position (and rotation) goal.
+    pub head: Option<IkHumanoidGoal>,
+    /// A point the head faces (its forward in the rest pose turns towards it).
+    pub look_at: Option<IkHumanoidGoal>,
+    /// The left hand's goal (the wrist joint's position).
+    pub left_hand: Option<IkHumanoidGoal>,
+    /// The right hand's goal.
+    pub right_hand: Option<IkHumanoidGoal>,
+    /// The left foot's goal (the ankle joint's position). Without one, and with
+    /// `grounding`, the foot is grounded.
+    pub left_foot: Option<IkHumanoidGoal>,
+    /// The right foot's goal.
+    pub right_foot: Option<IkHumanoidGoal>,
+    /// The pelvis's goal: the hips move towards the target's position (and rotation,
+    /// with its `rotation_weight` above 0) by its weight.
+    pub pelvis: Option<IkHumanoidGoal>,
+    /// Feet without a goal of their own stand on the ground, and the pelvis drops for the
+    /// lower one ([`IkGrounding`](crate::IkGrounding) with its defaults).
+    pub grounding: bool,
+    /// How much each spine joint resists turning, in `[0, 1]` (see
+    /// [`IkJoint::stiffness`](crate::IkJoint::stiffness)); the neck takes half of it.
+    pub spine_stiffness: f32,
+    /// All of the IK over the animated pose, in `[0, 1]`: each goal's weight is
+    /// multiplied by it (0: the animation alone).
+    pub weight: f32,
+    /// Iterations per frame of each solve, >= 1.
+    pub iterations: u32,
+    /// Distance at which a goal counts as reached, metres.
+    pub tolerance: f32,
+    /// Bones named explicitly, overriding what the names say.
+    pub bone_map: Vec<IkHumanoidBoneName>,
+}
+
+impl Default for IkHumanoid {
+    fn default() -> Self {
+        Self {
+            head: None,
+            look_at: None,
+            left_hand: None,
+            right_hand: None,
+            left_foot: None,
+            right_foot: None,
+            pelvis: None,
+            grounding: false,
+            spine_stiffness: 0.6,
+            weight: 1.0,
+            iterations: 20,
+            tolerance: 1e-4,
+            bone_map: Vec::new(),
+        }
+    }
+}
+
+impl MapEntities for IkHumanoid {
+    fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
+        for goal in [
+            &mut self.head,
+            &mut self.look_at,
+            &mut self.left_hand,
+            &mut self.right_hand,
+            &mut self.left_foot,
+            &mut self.right_foot,
+            &mut self.pelvis,
+        ]
+        .into_iter()
+        .flatten()
+        {
+            goal.map_entities(mapper);
+        }
+    }
+}
+
+/// On each solve an [`IkHumanoid`] builds: the humanoid's root.
+#[derive(Component, Reflect, Clone, Copy, Debug, PartialEq)]
+#[reflect(Component, Debug)]
+pub struct IkHumanoidPart(pub Entity);
+
+/// What an [`IkHumanoid`] keeps, added next to it: the bones found and the solves built
+/// from them, or why they are not (yet) built.
+#[derive(Component, Clone, Debug, Default)]
+pub struct IkHumanoidState {
+    rig: Option<rig::Built>,
+    error: Option<IkHumanoidError>,
+    frames_waited: u32,
+    pelvis: Pelvis,
+}
+
+/// The pelvis's local pose before the humanoid moved it, and the one it wrote.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Pelvis {
+    input: (Vec3, Quat),
+    written: Option<(Vec3, Quat)>,
+}
+
+impl IkHumanoidState {
+    /// The bones found, once the rig is built.
+    pub fn bones(&self) -> Option<&HumanoidBones> {
+        self.rig.as_ref().map(|rig| &rig.bones)
+    }
+
+    /// Why the rig is not built: the first bone missing, or a bone that hangs in the
+    /// wrong place. `None` once it is built (and before the first try).
+    pub fn error(&self) -> Option<&IkHumanoidError> {
+        self.error.as_ref()
+    }
+
+    /// The entity of the tree for the hands and the head, once built.
+    pub fn upper_body(&self) -> Option<Entity> {
+        self.rig.as_ref().map(|rig| rig.upper)
+    }
+
+    /// The entities of the left and right legs' chains, once built.
+    pub fn legs(&self) -> Option<[Entity; 2]> {
+        self.rig.as_ref().map(|rig| rig.legs.map(|leg| leg.chain))
+    }
+}
+
+/// Adds [`IkHumanoid`]'s systems to the [`KinematicsPlugin`](crate::KinematicsPlugin)'s
+/// schedule, in [`KinematicsSystems::Humanoid`].
+pub(crate) fn add_systems(app: &mut App, schedule: Interned<dyn ScheduleLabel>) {
+    app.register_type::<IkHumanoid>()
+        .register_type::<IkHumanoidGoal>()
+        .register_type::<IkHumanoidBoneName>()
+        .register_type::<IkHumanoidPart>()
+        .register_type::<HumanoidBone>()
+        .register_type::<IkHumanoidError>()
+        .add_observer(rig::take_apart)
+        .add_systems(
+            schedule,
+            (
+                rig::build_humanoids.run_if(rig::humanoid_to_build),
+                rig::pass_goals,
+                rig::follow_pelvis,
+            )
+                .chain()
+                .run_if(any_with_component::<IkHumanoid>)
+                .in_set(KinematicsSystems::Humanoid),
+        );
+}

@@ -1,0 +1,792 @@
+//! `IkHumanoid`: bones found in the common naming schemes, goals reached, the animation
+//! left as it is at weight 0, clear errors for rigs that lack a bone, no NaN.
+
+mod common;
+
+use std::time::Duration;
+
+use bevy::ecs::system::SystemParam;
+use bevy::math::Affine3A;
+use bevy::prelude::*;
+use bevy::time::TimeUpdateStrategy;
+use bevy_jacobian_ik::prelude::*;
+use bevy_jacobian_ik::{
+    GroundCast, GroundHit, HumanoidBone, IkGroundingPlugin, IkHumanoid, IkHumanoidBoneName,
+    IkHumanoidError, IkHumanoidGoal, IkHumanoidPart, IkHumanoidState,
+};
+
+use HumanoidBone as B;
+
+/// A naming scheme of the test rigs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Scheme {
+    /// Mixamo's names, under an `Armature` scaled by 0.01 (centimetres), as Mixamo's
+    /// glTF exports are.
+    Mixamo,
+    /// VRM's humanoid names; beside the skeleton, a mesh node named `Head`.
+    Vrm,
+    /// Blender's Rigify deform bones (`DEF-upper_arm.L` and its `.001` twist segment):
+    /// the pelvis is `DEF-spine`, found as the joint both thighs hang from.
+    Rigify,
+    /// Names no scheme knows (`bone_7`), given by the bone map.
+    Custom,
+}
+
+const SCHEMES: [Scheme; 4] = [Scheme::Mixamo, Scheme::Vrm, Scheme::Rigify, Scheme::Custom];
+
+/// What a joint of the test humanoid is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Kind {
+    Bone(HumanoidBone),
+    HeadEnd,
+    Twist(bool),
+    Finger(bool),
+}
+
+/// One joint of the test humanoid: what it is, its parent (an index into the table), and
+/// its rest position in the character's frame, metres.
+struct Joint {
+    kind: Kind,
+    parent: Option<usize>,
+    position: Vec3,
+}
+
+/// The humanoid, facing +Z with its left at +X: hips at 1 m, the arms out in a T with
+/// the elbows bent 10 degrees forward, the knees bent a little forward.
+fn table(scheme: Scheme) -> Vec<Joint> {
+    let mut joints = Vec::new();
+    let mut add = |kind, parent, position: Vec3| {
+        joints.push(Joint {
+            kind,
+            parent,
+            position,
+        });
+        joints.len() - 1
+    };
+    let bone = Kind::Bone;
+    let hips = add(bone(B::Hips), None, Vec3::new(0.0, 1.0, 0.0));
+    let spine = add(bone(B::Spine), Some(hips), Vec3::new(0.0, 1.1, -0.01));
+    let chest = add(bone(B::Chest), Some(spine), Vec3::new(0.0, 1.25, -0.02));
+    let upper_chest = add(bone(B::UpperChest), Some(chest), Vec3::new(0.0, 1.4, -0.02));
+    let neck = add(bone(B::Neck), Some(upper_chest), Vec3::new(0.0, 1.55, 0.0));
+    let head = add(bone(B::Head), Some(neck), Vec3::new(0.0, 1.65, 0.02));
+    add(Kind::HeadEnd, Some(head), Vec3::new(0.0, 1.85, 0.02));
+    for left in [true, false] {
+        let side = |l, r| if left { l } else { r };
+        let x = |x: f32| if left { x } else { -x };
+        let bent = 10f32.to_radians();
+        let elbow = Vec3::new(x(0.45), 1.45, -0.02);
+        let wrist = elbow + Vec3::new(x(0.26 * bent.cos()), 0.0, 0.26 * bent.sin());
+        let shoulder = add(
+            bone(side(B::LeftShoulder, B::RightShoulder)),
+            Some(upper_chest),
+            Vec3::new(x(0.05), 1.47, -0.02),
+        );
+        let upper_arm = add(
+            bone(side(B::LeftUpperArm, B::RightUpperArm)),
+            Some(shoulder),
+            Vec3::new(x(0.17), 1.45, -0.02),
+        );
+        // Rigify splits the upper arm into two deform bones.
+        let above_elbow = if scheme == Scheme::Rigify {
+            add(
+                Kind::Twist(left),
+                Some(upper_arm),
+                Vec3::new(x(0.31), 1.45, -0.02),
+            )
+        } else {
+            upper_arm
+        };
+        let lower_arm = add(
+            bone(side(B::LeftLowerArm, B::RightLowerArm)),
+            Some(above_elbow),
+            elbow,
+        );
+        let hand = add(
+            bone(side(B::LeftHand, B::RightHand)),
+            Some(lower_arm),
+            wrist,
+        );
+        add(
+            Kind::Finger(left),
+            Some(hand),
+            wrist + Vec3::new(x(0.08), 0.0, 0.01),
+        );
+        let upper_leg = add(
+            bone(side(B::LeftUpperLeg, B::RightUpperLeg)),
+            Some(hips),
+            Vec3::new(x(0.1), 0.95, 0.0),
+        );
+        let lower_leg = add(
+            bone(side(B::LeftLowerLeg, B::RightLowerLeg)),
+            Some(upper_leg),
+            Vec3::new(x(0.1), 0.52, 0.02),
+        );
+        let foot = add(
+            bone(side(B::LeftFoot, B::RightFoot)),
+            Some(lower_leg),
+            Vec3::new(x(0.1), 0.08, 0.0),
+        );
+        add(
+            bone(side(B::LeftToes, B::RightToes)),
+            Some(foot),
+            Vec3::new(x(0.1), 0.02, 0.14),
+        );
+    }
+    joints
+}
+
+/// The name of joint `index` (of `kind`) in `scheme`.
+fn name(scheme: Scheme, index: usize, kind: Kind) -> String {
+    let bone_name = |bone: HumanoidBone| -> [&str; 3] {
+        match bone {
+            B::Hips => ["Hips", "hips", "DEF-spine"],
+            B::Spine => ["Spine", "spine", "DEF-spine.001"],
+            B::Chest => ["Spine1", "chest", "DEF-spine.002"],
+            B::UpperChest => ["Spine2", "upperChest", "DEF-spine.003"],
+            B::Neck => ["Neck", "neck", "DEF-neck"],
+            B::Head => ["Head", "head", "DEF-head"],
+            B::LeftShoulder => ["LeftShoulder", "leftShoulder", "DEF-shoulder.L"],
+            B::LeftUpperArm => ["LeftArm", "leftUpperArm", "DEF-upper_arm.L"],
+            B::LeftLowerArm => ["LeftForeArm", "leftLowerArm", "DEF-forearm.L"],
+            B::LeftHand => ["LeftHand", "leftHand", "DEF-hand.L"],
+            B::RightShoulder => ["RightShoulder", "rightShoulder", "DEF-shoulder.R"],
+            B::RightUpperArm => ["RightArm", "rightUpperArm", "DEF-upper_arm.R"],
+            B::RightLowerArm => ["RightForeArm", "rightLowerArm", "DEF-forearm.R"],
+            B::RightHand => ["RightHand", "rightHand", "DEF-hand.R"],
+            B::LeftUpperLeg => ["LeftUpLeg", "leftUpperLeg", "DEF-thigh.L"],
+            B::LeftLowerLeg => ["LeftLeg", "leftLowerLeg", "DEF-shin.L"],
+            B::LeftFoot => ["LeftFoot", "leftFoot", "DEF-foot.L"],
+            B::LeftToes => ["LeftToeBase", "leftToes", "DEF-toe.L"],
+            B::RightUpperLeg => ["RightUpLeg", "rightUpperLeg", "DEF-thigh.R"],
+            B::RightLowerLeg => ["RightLeg", "rightLowerLeg", "DEF-shin.R"],
+            B::RightFoot => ["RightFoot", "rightFoot", "DEF-foot.R"],
+            B::RightToes => ["RightToeBase", "rightToes", "DEF-toe.R"],
+        }
+    };
+    let names: [String; 3] = match kind {
+        Kind::Bone(bone) => bone_name(bone).map(str::to_owned),
+        Kind::HeadEnd => ["HeadTop_End", "head_end", "DEF-head.end"].map(str::to_owned),
+        Kind::Twist(left) => {
+            let side = if left { "L" } else { "R" };
+            ["-".into(), "-".into(), format!("DEF-upper_arm.{side}.001")]
+        }
+        Kind::Finger(left) => {
+            let (side, s) = if left { ("Left", "L") } else { ("Right", "R") };
+            [
+                format!("{side}HandIndex1"),
+                format!("{}IndexProximal", side.to_lowercase()),
+                format!("DEF-f_index.01.{s}"),
+            ]
+        }
+    };
+    match scheme {
+        Scheme::Mixamo => format!("mixamorig:{}", names[0]),
+        Scheme::Vrm => names[1].clone(),
+        Scheme::Rigify => names[2].clone(),
+        Scheme::Custom => format!("bone_{index}"),
+    }
+}
+
+/// A rest rotation for joint `index`, different for each joint and far from the
+/// identity (as a rig exported from Blender or Maya has).
+fn rest_rotation(index: usize) -> Quat {
+    let i = index as f32;
+    Quat::from_euler(
+        EulerRot::XYZ,
+        (i * 1.3).sin(),
+        (i * 0.7).cos(),
+        (i * 2.1).sin() * 0.5,
+    )
+}
+
+/// A flat ground at `LEFT_GROUND` under x > 0 and at 0 under x < 0.
+#[derive(SystemParam)]
+struct SplitGround<'s> {
+    _none: Local<'s, ()>,
+}
+
+const LEFT_GROUND: f32 = 0.06;
+
+impl GroundCast for SplitGround<'static> {
+    fn cast(
+        _caster: &mut SplitGround<'_>,
+        _character: Entity,
+        origin: Vec3,
+        direction: Dir3,
+        max_distance: f32,
+    ) -> Option<GroundHit> {
+        let height = if origin.x > 0.0 { LEFT_GROUND } else { 0.0 };
+        let distance = (origin.y - height) / -direction.y;
+        (direction.y < 0.0 && (0.0..=max_distance).contains(&distance)).then(|| GroundHit {
+            point: origin + direction * distance,
+            normal: Vec3::Y,
+        })
+    }
+}
+
+/// A test humanoid in its app: the character's root, its joints (as the table lists
+/// them) and their rest positions.
+struct Body {
+    app: App,
+    root: Entity,
+    joints: Vec<Entity>,
+    table: Vec<Joint>,
+    scheme: Scheme,
+}
+
+impl Body {
+    /// The humanoid named as `scheme` names it, at the origin, 60 frames a second.
+    fn new(scheme: Scheme) -> Body {
+        let mut app = common::app();
+        app.insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f32(
+            1.0 / 60.0,
+        )));
+        let table = table(scheme);
+        let world = app.world_mut();
+        let root = world
+            .spawn((Name::new("Character"), Transform::default()))
+            .id();
+        // Mixamo's skeleton is in centimetres under a scaled armature.
+        let (armature, scale) = if scheme == Scheme::Mixamo {
+            let armature = world
+                .spawn((
+                    Name::new("Armature"),
+                    Transform::from_scale(Vec3::splat(0.01)),
+                    ChildOf(root),
+                ))
+                .id();
+            (armature, 0.01)
+        } else {
+            (root, 1.0)
+        };
+        if scheme == Scheme::Vrm {
+            world.spawn((
+                Name::new("Head"),
+                Transform::from_xyz(0.0, 1.7, 0.0),
+                ChildOf(root),
+            ));
+        }
+        let mut joints = Vec::new();
+        let mut frames: Vec<Affine3A> = Vec::new();
+        for (index, joint) in table.iter().enumerate() {
+            let (parent, parent_frame) = match joint.parent {
+                Some(parent) => (joints[parent], frames[parent]),
+                None => (armature, Affine3A::from_scale(Vec3::splat(scale))),
+            };
+            let translation = parent_frame.inverse().transform_point3(joint.position);
+            let local =
+                Transform::from_translation(translation).with_rotation(rest_rotation(index));
+            frames.push(parent_frame * local.compute_affine());
+            let entity = world
+                .spawn((
+                    Name::new(name(scheme, index, joint.kind)),
+                    local,
+                    ChildOf(parent),
+                ))
+                .id();
+            joints.push(entity);
+        }
+        Body {
+            app,
+            root,
+            joints,
+            table,
+            scheme,
+        }
+    }
+
+    /// The bone map a rig of `scheme` needs: every bone, for `Custom`.
+    fn bone_map(&self) -> Vec<IkHumanoidBoneName> {
+        if self.scheme != Scheme::Custom {
+            return Vec::new();
+        }
+        self.table
+            .iter()
+            .enumerate()
+            .filter_map(|(index, joint)| match joint.kind {
+                Kind::Bone(bone) => Some(IkHumanoidBoneName::new(bone, format!("bone_{index}"))),
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn bone(&self, bone: HumanoidBone) -> Entity {
+        let index = self
+            .table
+            .iter()
+            .position(|joint| joint.kind == Kind::Bone(bone))
+            .unwrap();
+        self.joints[index]
+    }
+
+    /// The bone's rest position.
+    fn rest(&self, bone: HumanoidBone) -> Vec3 {
+        let index = self
+            .table
+            .iter()
+            .position(|joint| joint.kind == Kind::Bone(bone))
+            .unwrap();
+        self.table[index].position
+    }
+
+    /// A target entity at `position` (and `rotation`).
+    fn target(&mut self, position: Vec3, rotation: Quat) -> Entity {
+        self.app
+            .world_mut()
+            .spawn(Transform::from_translation(position).with_rotation(rotation))
+            .id()
+    }
+
+    /// `IkHumanoid` on the root, with the bone map and `humanoid`'s goals.
+    fn humanoid(&mut self, humanoid: IkHumanoid) {
+        let humanoid = match self.scheme {
+            Scheme::Custom => IkHumanoid {
+                bone_map: self.bone_map(),
+                ..humanoid
+            },
+            _ => humanoid,
+        };
+        self.app.world_mut().entity_mut(self.root).insert(humanoid);
+    }
+
+    fn humanoid_mut(&mut self) -> Mut<'_, IkHumanoid> {
+        self.app
+            .world_mut()
+            .get_mut::<IkHumanoid>(self.root)
+            .unwrap()
+    }
+
+    fn state(&self) -> &IkHumanoidState {
+        self.app.world().get::<IkHumanoidState>(self.root).unwrap()
+    }
+
+    fn run(&mut self, frames: usize) {
+        for _ in 0..frames {
+            self.app.update();
+        }
+    }
+
+    fn global(&self, entity: Entity) -> GlobalTransform {
+        *self.app.world().get::<GlobalTransform>(entity).unwrap()
+    }
+
+    fn position(&self, bone: HumanoidBone) -> Vec3 {
+        self.global(self.bone(bone)).translation()
+    }
+
+    /// Every joint's local transform.
+    fn pose(&self) -> Vec<Transform> {
+        self.joints
+            .iter()
+            .map(|joint| *self.app.world().get::<Transform>(*joint).unwrap())
+            .collect()
+    }
+
+    fn parts(&mut self) -> usize {
+        let world = self.app.world_mut();
+        world.query::<&IkHumanoidPart>().iter(world).count()
+    }
+}
+
+/// Bit patterns, so that equality is to the bit (and NaN equals itself).
+fn bits(pose: &[Transform]) -> Vec<[u32; 10]> {
+    pose.iter()
+        .map(|t| {
+            let mut bits = [0; 10];
+            let values = t
+                .translation
+                .to_array()
+                .into_iter()
+                .chain(t.rotation.to_array());
+            for (bit, value) in bits.iter_mut().zip(values.chain(t.scale.to_array())) {
+                *bit = value.to_bits();
+            }
+            bits
+        })
+        .collect()
+}
+
+#[test]
+fn bones_are_found_in_each_naming_scheme() {
+    for scheme in SCHEMES {
+        let mut body = Body::new(scheme);
+        body.humanoid(IkHumanoid::default());
+        body.run(1);
+        let state = body.state();
+        assert_eq!(state.error(), None, "{scheme:?}");
+        let bones = state
+            .bones()
+            .unwrap_or_else(|| panic!("{scheme:?}: no bones"));
+        for joint in &body.table {
+            if let Kind::Bone(bone) = joint.kind {
+                assert_eq!(
+                    bones.get(bone),
+                    Some(body.bone(bone)),
+                    "{scheme:?}: {bone:?}"
+                );
+            }
+        }
+        let spine = [B::Spine, B::Chest, B::UpperChest].map(|bone| body.bone(bone));
+        assert_eq!(bones.spine, spine, "{scheme:?}");
+        // The rig's solves: the upper body's tree and the two legs.
+        let upper = body.state().upper_body().unwrap();
+        assert_eq!(
+            body.app
+                .world()
+                .get::<IkTree>(upper)
+                .unwrap()
+                .effectors
+                .len(),
+            4
+        );
+        for leg in body.state().legs().unwrap() {
+            assert!(body.app.world().get::<IkChain>(leg).is_some());
+        }
+        assert_eq!(body.parts(), 3, "{scheme:?}");
+    }
+}
+
+#[test]
+fn every_reachable_goal_is_reached_within_a_millimetre() {
+    for scheme in SCHEMES {
+        let mut body = Body::new(scheme);
+        let head_turn = Quat::from_rotation_y(0.25) * Quat::from_rotation_x(0.1);
+        body.run(1);
+        let head_rest = body.global(body.bone(B::Head)).rotation();
+        let goals = [
+            (
+                B::LeftHand,
+                body.rest(B::LeftHand) + Vec3::new(-0.12, -0.25, 0.2),
+            ),
+            (
+                B::RightHand,
+                body.rest(B::RightHand) + Vec3::new(0.05, 0.1, 0.25),
+            ),
+            (B::Head, body.rest(B::Head) + Vec3::new(0.0, -0.03, 0.05)),
+            (
+                B::LeftFoot,
+                body.rest(B::LeftFoot) + Vec3::new(0.0, 0.15, 0.1),
+            ),
+            (
+                B::RightFoot,
+                body.rest(B::RightFoot) + Vec3::new(0.02, 0.05, -0.1),
+            ),
+        ];
+        let targets = goals.map(|(bone, at)| {
+            let rotation = if bone == B::Head {
+                head_turn * head_rest
+            } else {
+                Quat::IDENTITY
+            };
+            body.target(at, rotation)
+        });
+        body.humanoid(IkHumanoid {
+            left_hand: Some(IkHumanoidGoal::new(targets[0])),
+            right_hand: Some(IkHumanoidGoal::new(targets[1])),
+            head: Some(IkHumanoidGoal::new(targets[2]).with_rotation(0.3)),
+            left_foot: Some(IkHumanoidGoal::new(targets[3])),
+            right_foot: Some(IkHumanoidGoal::new(targets[4])),
+            ..default()
+        });
+        body.run(60);
+        for (bone, at) in goals {
+            let error = body.position(bone).distance(at);
+            assert!(error < 1e-3, "{scheme:?}: {bone:?} {error} m off");
+        }
+        let angle = body
+            .global(body.bone(B::Head))
+            .rotation()
+            .angle_between(head_turn * head_rest);
+        assert!(angle < 0.01, "{scheme:?}: the head is {angle} rad off");
+        // The knee bends forward, as a humanoid's does, for the raised left foot.
+        let knee = body.position(B::LeftLowerLeg);
+        assert!(
+            knee.z > body.rest(B::LeftLowerLeg).z + 0.05,
+            "{scheme:?}: knee at {knee}"
+        );
+    }
+}
+
+#[test]
+fn the_head_looks_at_its_point() {
+    let mut body = Body::new(Scheme::Vrm);
+    let point = Vec3::new(0.6, 1.2, 1.0);
+    let target = body.target(point, Quat::IDENTITY);
+    body.run(1);
+    let rest = body.global(body.bone(B::Head)).rotation();
+    body.humanoid(IkHumanoid {
+        look_at: Some(IkHumanoidGoal::new(target)),
+        ..default()
+    });
+    body.run(60);
+    let head = body.global(body.bone(B::Head));
+    // The body's forward in the rest pose: from its left (+X) and its up (from the hips
+    // to the head), as the head turned it since.
+    let up = (body.rest(B::Head) - body.rest(B::Hips)).normalize();
+    let forward = head.rotation() * rest.inverse() * Vec3::X.cross(up).normalize();
+    let angle = forward.angle_between(point - head.translation());
+    assert!(angle < 0.01, "the head looks {angle} rad away");
+}
+
+/// A stand-in for the animation: every joint's rotation set each frame, in `Update`.
+#[derive(Resource)]
+struct Animated {
+    joints: Vec<(Entity, Quat)>,
+    frame: u32,
+}
+
+impl Animated {
+    /// Joint `index`'s rotation in `frame`: glTF-like, not quite of unit length.
+    fn rotation(&self, index: usize, frame: u32) -> Quat {
+        let t = frame as f32 * 0.05;
+        let sway = Quat::from_rotation_z((t + index as f32).sin() * 0.1);
+        Quat::from_vec4(Vec4::from((self.joints[index].1 * sway).to_array()) * 0.99999994)
+    }
+}
+
+fn animate(mut animated: ResMut<Animated>, mut joints: Query<&mut Transform>) {
+    animated.frame += 1;
+    for (index, (joint, _)) in animated.joints.iter().enumerate() {
+        if let Ok(mut transform) = joints.get_mut(*joint) {
+            transform.rotation = animated.rotation(index, animated.frame);
+        }
+    }
+}
+
+#[test]
+fn weight_zero_gives_the_animation_back_to_the_bit() {
+    let mut body = Body::new(Scheme::Mixamo);
+    let rests: Vec<_> = body
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(index, joint)| (*joint, rest_rotation(index)))
+        .collect();
+    body.app
+        .insert_resource(Animated {
+            joints: rests,
+            frame: 0,
+        })
+        .add_systems(Update, animate);
+    let hand = body.rest(B::RightHand) + Vec3::new(0.0, 0.2, 0.2);
+    let foot = body.rest(B::LeftFoot) + Vec3::new(0.0, 0.1, 0.1);
+    let [hand, foot] = [hand, foot].map(|at| body.target(at, Quat::IDENTITY));
+    body.humanoid(IkHumanoid {
+        right_hand: Some(IkHumanoidGoal::new(hand)),
+        left_foot: Some(IkHumanoidGoal::new(foot)),
+        weight: 0.0,
+        ..default()
+    });
+    // What the animation alone gives in the next frame.
+    let animation = |body: &mut Body| {
+        let animated = body.app.world().resource::<Animated>();
+        let mut pose = body.pose();
+        for (index, transform) in pose.iter_mut().enumerate() {
+            transform.rotation = animated.rotation(index, animated.frame + 1);
+        }
+        pose
+    };
+    for _ in 0..20 {
+        let expected = animation(&mut body);
+        body.run(1);
+        assert_eq!(bits(&body.pose()), bits(&expected));
+    }
+    body.humanoid_mut().weight = 1.0;
+    body.run(20);
+    let expected = animation(&mut body);
+    body.run(1);
+    assert_ne!(bits(&body.pose()), bits(&expected), "the IK does something");
+    // The hand's goal alone off: the right arm goes back to the animation.
+    body.humanoid_mut().right_hand.as_mut().unwrap().weight = 0.0;
+    body.run(1);
+    let expected = animation(&mut body);
+    body.run(1);
+    let pose = bits(&body.pose());
+    for bone in [
+        B::RightShoulder,
+        B::RightUpperArm,
+        B::RightLowerArm,
+        B::RightHand,
+        B::Spine,
+    ] {
+        let index = body
+            .joints
+            .iter()
+            .position(|j| *j == body.bone(bone))
+            .unwrap();
+        assert_eq!(pose[index], bits(&expected)[index], "{bone:?}");
+    }
+    body.humanoid_mut().weight = 0.0;
+    for _ in 0..5 {
+        let expected = animation(&mut body);
+        body.run(1);
+        assert_eq!(bits(&body.pose()), bits(&expected));
+    }
+}
+
+#[test]
+fn a_missing_bone_is_named_and_nothing_moves() {
+    for (scheme, bone) in [
+        (Scheme::Vrm, B::LeftHand),
+        (Scheme::Mixamo, B::Head),
+        (Scheme::Rigify, B::RightUpperLeg),
+    ] {
+        let mut body = Body::new(scheme);
+        let lost_joint = body.bone(bone);
+        body.app
+            .world_mut()
+            .entity_mut(lost_joint)
+            .insert(Name::new("something else"));
+        let target = body.target(Vec3::new(0.3, 1.2, 0.4), Quat::IDENTITY);
+        body.humanoid(IkHumanoid {
+            right_hand: Some(IkHumanoidGoal::new(target)),
+            head: Some(IkHumanoidGoal::new(target)),
+            ..default()
+        });
+        body.run(1);
+        let before = bits(&body.pose());
+        body.run(10);
+        assert_eq!(
+            body.state().error(),
+            Some(&IkHumanoidError::MissingBone(bone)),
+            "{scheme:?}"
+        );
+        assert!(
+            body.state()
+                .error()
+                .unwrap()
+                .to_string()
+                .contains(&format!("{bone:?}"))
+        );
+        assert_eq!(bits(&body.pose()), before, "{scheme:?}: nothing moves");
+        assert_eq!(body.parts(), 0);
+    }
+}
+
+#[test]
+fn a_bone_map_name_not_in_the_rig_is_an_error() {
+    let mut body = Body::new(Scheme::Vrm);
+    body.humanoid(IkHumanoid {
+        bone_map: vec![IkHumanoidBoneName::new(B::LeftHand, "leftPalm")],
+        ..default()
+    });
+    body.run(2);
+    assert_eq!(
+        body.state().error(),
+        Some(&IkHumanoidError::NoSuchJoint {
+            bone: B::LeftHand,
+            name: "leftPalm".into()
+        })
+    );
+    // Mapped to the finger, the hand is the finger.
+    let finger = body.joints[body
+        .table
+        .iter()
+        .position(|joint| joint.kind == Kind::Finger(true))
+        .unwrap()];
+    body.humanoid_mut().bone_map = vec![IkHumanoidBoneName::new(B::LeftHand, "leftIndexProximal")];
+    body.run(1);
+    assert_eq!(body.state().error(), None);
+    assert_eq!(body.state().bones().unwrap().get(B::LeftHand), Some(finger));
+}
+
+#[test]
+fn bad_input_leaves_no_nan_and_the_pose_in_place() {
+    let mut body = Body::new(Scheme::Rigify);
+    let bad = body.target(Vec3::new(f32::NAN, 1.0, 0.0), Quat::IDENTITY);
+    let good = body.target(
+        body.rest(B::LeftFoot) + Vec3::new(0.0, 0.1, 0.1),
+        Quat::IDENTITY,
+    );
+    body.humanoid(IkHumanoid {
+        right_hand: Some(IkHumanoidGoal::new(bad)),
+        left_hand: Some(IkHumanoidGoal::new(good).with_weight(f32::NAN)),
+        left_foot: Some(IkHumanoidGoal::new(good)),
+        pelvis: Some(IkHumanoidGoal::new(bad)),
+        ..default()
+    });
+    body.run(1);
+    let upper_before: Vec<_> = bits(&body.pose());
+    body.run(30);
+    for transform in body.pose() {
+        assert!(transform.translation.is_finite() && transform.rotation.is_finite());
+    }
+    let upper = body.state().upper_body().unwrap();
+    let status = body.app.world().get::<IkStatus>(upper).unwrap();
+    assert!(matches!(status.state, IkState::Invalid(_)), "{status:?}");
+    // The upper body stayed where it was; the leg with its good goal reached.
+    let hand = body
+        .joints
+        .iter()
+        .position(|j| *j == body.bone(B::RightLowerArm))
+        .unwrap();
+    assert_eq!(bits(&body.pose())[hand], upper_before[hand]);
+    let foot = body.rest(B::LeftFoot) + Vec3::new(0.0, 0.1, 0.1);
+    assert!(body.position(B::LeftFoot).distance(foot) < 1e-3);
+}
+
+#[test]
+fn the_pelvis_follows_its_goal_and_comes_back() {
+    let mut body = Body::new(Scheme::Mixamo);
+    let hips = body.rest(B::Hips);
+    let goal = hips + Vec3::new(0.05, -0.1, 0.05);
+    let target = body.target(goal, Quat::IDENTITY);
+    let [left, right] = [B::LeftFoot, B::RightFoot].map(|foot| {
+        let at = body.rest(foot);
+        body.target(at, Quat::IDENTITY)
+    });
+    body.humanoid(IkHumanoid {
+        pelvis: Some(IkHumanoidGoal::new(target)),
+        left_foot: Some(IkHumanoidGoal::new(left)),
+        right_foot: Some(IkHumanoidGoal::new(right)),
+        ..default()
+    });
+    body.run(30);
+    assert!(body.position(B::Hips).distance(goal) < 1e-4);
+    // The feet stay planted on their goals.
+    for foot in [B::LeftFoot, B::RightFoot] {
+        assert!(
+            body.position(foot).distance(body.rest(foot)) < 1e-3,
+            "{foot:?}"
+        );
+    }
+    body.humanoid_mut().pelvis.as_mut().unwrap().weight = 0.5;
+    body.run(2);
+    assert!(body.position(B::Hips).distance(hips.lerp(goal, 0.5)) < 1e-4);
+    body.humanoid_mut().pelvis = None;
+    body.run(2);
+    assert!(body.position(B::Hips).distance(hips) < 1e-5);
+}
+
+#[test]
+fn grounded_feet_stand_on_the_ground() {
+    let mut body = Body::new(Scheme::Vrm);
+    body.app
+        .add_plugins(IkGroundingPlugin::<SplitGround>::default());
+    body.humanoid(IkHumanoid {
+        grounding: true,
+        ..default()
+    });
+    body.run(90);
+    let ankle = body.rest(B::LeftFoot).y;
+    let (left, right) = (body.position(B::LeftFoot), body.position(B::RightFoot));
+    assert!(
+        (left.y - (ankle + LEFT_GROUND)).abs() < 1e-3,
+        "left ankle at {left}"
+    );
+    assert!((right.y - ankle).abs() < 1e-3, "right ankle at {right}");
+    // Taking the humanoid off takes its solves and its grounding with it.
+    body.app
+        .world_mut()
+        .entity_mut(body.root)
+        .remove::<IkHumanoid>();
+    body.run(1);
+    assert_eq!(body.parts(), 0);
+    assert!(
+        body.app
+            .world()
+            .get::<bevy_jacobian_ik::IkGrounding>(body.root)
+            .is_none()
+    );
+}
