@@ -462,3 +462,45 @@ fn an_aim_goal_ignores_the_distance_to_the_target() {
     );
     assert_eq!(both.eye(), None);
 }
+
+#[test]
+fn an_effector_on_its_joint_is_turned_by_it_for_a_rotation_or_an_aim() {
+    // A forearm and a wrist, the effector on the wrist joint itself: the wrist cannot move
+    // it, but it can turn it (a hand's rotation goal, a head's aim).
+    let arm = || {
+        Chain::new(Affine3A::from_translation(Vec3::Y), Vec3::ZERO)
+            .with_joint(Joint::new(Vec3::ZERO, JointModel::Ball))
+            .with_joint(Joint::new(Vec3::X * 0.3, JointModel::Ball))
+            .build()
+    };
+    let settings = SolveSettings {
+        max_iterations: 50,
+        ..Default::default()
+    };
+    let at = Vec3::new(0.2, 1.1, 0.2);
+    let rotation = Quat::from_rotation_y(0.8) * Quat::from_rotation_x(0.3);
+    let mut turned = arm();
+    let report = Solver::default()
+        .solve(
+            &mut turned,
+            &[Goal::position(at).with_rotation(rotation, 0.3)],
+            &settings,
+        )
+        .unwrap();
+    assert_eq!(report.outcome, SolveOutcome::Converged, "{report:?}");
+    let tip = tip_matrix(&turned);
+    assert!(Vec3::from(tip.translation).distance(at) < 1e-3);
+    assert!(Quat::from_mat3a(&tip.matrix3).angle_between(rotation) < 2e-3);
+    // An aim through the joint, from an eye behind it.
+    let mut aimed = arm();
+    let target = Vec3::new(1.0, 2.0, 1.0);
+    let report = Solver::default()
+        .solve(&mut aimed, &[Goal::aim(target, Vec3::X * -0.1)], &settings)
+        .unwrap();
+    assert_eq!(report.outcome, SolveOutcome::Converged, "{report:?}");
+    // A position alone is still no goal for it.
+    let error = Solver::default()
+        .solve(&mut arm(), &[Goal::position(at)], &settings)
+        .unwrap_err();
+    assert_eq!(error, jacobian_ik::IkError::ZeroLengthBone { joint: 1 });
+}
