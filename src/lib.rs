@@ -119,7 +119,7 @@ pub use ground::{GroundCast, GroundHit, IkFoot, IkGrounding, IkGroundingPlugin, 
 pub use hierarchy::IkHierarchy;
 pub use humanoid::{
     HumanoidBone, HumanoidBones, IkHumanoid, IkHumanoidBoneName, IkHumanoidError, IkHumanoidGoal,
-    IkHumanoidPart, IkHumanoidState,
+    IkHumanoidPart, IkHumanoidState, IkHumanoidStepping,
 };
 /// The engine-independent solver this plugin runs.
 pub use jacobian_ik;

@@ -12,7 +12,7 @@ use bevy::time::TimeUpdateStrategy;
 use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{
     GroundCast, GroundHit, HumanoidBone, IkGroundingPlugin, IkHumanoid, IkHumanoidBoneName,
-    IkHumanoidError, IkHumanoidGoal, IkHumanoidPart, IkHumanoidState,
+    IkHumanoidError, IkHumanoidGoal, IkHumanoidPart, IkHumanoidState, IkHumanoidStepping,
 };
 
 use HumanoidBone as B;
@@ -789,4 +789,132 @@ fn grounded_feet_stand_on_the_ground() {
             .get::<bevy_jacobian_ik::IkGrounding>(body.root)
             .is_none()
     );
+}
+
+#[test]
+fn with_head_and_hands_only_the_feet_stay_planted_and_step_after_the_body() {
+    let mut body = Body::new(Scheme::Mixamo);
+    let rests = [B::Head, B::LeftHand, B::RightHand].map(|bone| body.rest(bone));
+    let targets = rests.map(|at| body.target(at, Quat::IDENTITY));
+    let stepping = IkHumanoidStepping::default();
+    body.humanoid(IkHumanoid {
+        head: Some(IkHumanoidGoal::new(targets[0])),
+        left_hand: Some(IkHumanoidGoal::new(targets[1])),
+        right_hand: Some(IkHumanoidGoal::new(targets[2])),
+        stepping: Some(stepping),
+        ..default()
+    });
+    body.run(5);
+    // The player walks forward (+Z) and a little to the left, 5 mm a frame (0.3 m/s) for
+    // two seconds; then stands.
+    let walk = Vec3::new(0.0015, 0.0, 0.005);
+    let mut steps = [0, 0];
+    let mut was_stepping = None;
+    let mut head_error = 0.0f32;
+    let mut hand_error = 0.0f32;
+    let mut slide = 0.0f32;
+    let mut feet = [B::LeftFoot, B::RightFoot].map(|foot| body.position(foot));
+    for frame in 1..=180 {
+        if frame <= 120 {
+            for (target, rest) in targets.iter().zip(rests) {
+                body.app
+                    .world_mut()
+                    .get_mut::<Transform>(*target)
+                    .unwrap()
+                    .translation = rest + walk * frame as f32;
+            }
+        }
+        body.run(1);
+        let stepping_now = body.state().stepping();
+        for (index, foot) in [B::LeftFoot, B::RightFoot].into_iter().enumerate() {
+            let at = body.position(foot);
+            // A planted foot (one not stepping this frame or the last) does not slide.
+            if stepping_now != Some(foot) && was_stepping != Some(foot) {
+                slide = slide.max(at.distance(feet[index]));
+            }
+            if stepping_now == Some(foot) && was_stepping != Some(foot) {
+                steps[index] += 1;
+            }
+            feet[index] = at;
+        }
+        was_stepping = stepping_now;
+        // The hands keep up; the head as far as the legs let the pelvis stand.
+        for (target, bone) in targets.iter().zip([B::Head, B::LeftHand, B::RightHand]) {
+            let at = body.global(*target).translation();
+            let error = body.position(bone).distance(at);
+            if bone == B::Head {
+                head_error = head_error.max(error);
+            } else {
+                hand_error = hand_error.max(error);
+            }
+        }
+    }
+    println!("steps {steps:?}, head at most {head_error} m off, hands {hand_error}, slide {slide}");
+    // 60 cm walked in steps of at most 25 cm: each foot stepped, twice or more.
+    assert!(steps[0] >= 2 && steps[1] >= 2, "steps {steps:?}");
+    // A planted foot held (0.12 mm here); the hands reached (0.06 mm).
+    assert!(slide < 1e-3, "a planted foot slid {slide} m in a frame");
+    assert!(hand_error < 1e-3, "a hand was {hand_error} m off");
+    // While a foot lags behind, the legs hold the pelvis lower than the head would have
+    // it, by at most the drop that starts a step (3.7 cm here, the legs near straight).
+    assert!(head_error < 0.05, "the head was {head_error} m off");
+    // Standing, the head is reached again.
+    let head = body.global(targets[0]).translation();
+    assert!(body.position(B::Head).distance(head) < 1e-3);
+    // Standing again, the feet are under the body, where the rest pose has them.
+    let moved = walk * 120.0;
+    for foot in [B::LeftFoot, B::RightFoot] {
+        let off = body.position(foot) - (body.rest(foot) + moved);
+        assert!(
+            Vec3::new(off.x, 0.0, off.z).length() <= stepping.length * 0.2 + 1e-3,
+            "the {foot:?} is {off} from under the body"
+        );
+        assert!(
+            off.y.abs() < 2e-3,
+            "the {foot:?} stands {off} off the ground"
+        );
+    }
+}
+
+#[test]
+fn the_feet_step_when_the_body_turns_too_far() {
+    let mut body = Body::new(Scheme::Vrm);
+    body.run(1);
+    let hips = body.global(body.bone(B::Hips));
+    let target = body.target(hips.translation(), hips.rotation());
+    let stepping = IkHumanoidStepping::default();
+    body.humanoid(IkHumanoid {
+        pelvis: Some(IkHumanoidGoal::new(target).with_rotation(1.0)),
+        stepping: Some(stepping),
+        ..default()
+    });
+    body.run(5);
+    let mut stepped = [false, false];
+    // The pelvis turns 90 degrees to the left over a second, on the spot.
+    for frame in 1..=150 {
+        let turn =
+            Quat::from_rotation_y(std::f32::consts::FRAC_PI_2 * (frame as f32 / 60.0).min(1.0));
+        body.app
+            .world_mut()
+            .get_mut::<Transform>(target)
+            .unwrap()
+            .rotation = turn * hips.rotation();
+        body.run(1);
+        match body.state().stepping() {
+            Some(B::LeftFoot) => stepped[0] = true,
+            Some(B::RightFoot) => stepped[1] = true,
+            _ => {}
+        }
+    }
+    assert_eq!(stepped, [true, true]);
+    // The feet stand turned with the body, about where it wants them.
+    let turn = Quat::from_rotation_y(std::f32::consts::FRAC_PI_2);
+    for foot in [B::LeftFoot, B::RightFoot] {
+        let wanted = hips.translation() + turn * (body.rest(foot) - body.rest(B::Hips));
+        let off = body.position(foot) - wanted;
+        assert!(
+            Vec3::new(off.x, 0.0, off.z).length() <= stepping.length * 0.2 + 1e-3,
+            "the {foot:?} is {off} from where the body wants it"
+        );
+    }
 }

@@ -7,9 +7,11 @@
 //!   state it keeps in [`IkHumanoidState`]) and the systems' wiring;
 //! - `bones`: which bone a name means ([`HumanoidBone::from_name`]) and the bones found
 //!   below a root;
-//! - `rig`: the solves built from the bones, the goals passed on to them each frame, the
-//!   pelvis that follows its goal.
+//! - `rig`: the solves built from the bones, and the goals passed on to them each frame;
+//! - `body`: the body that follows its goals: the pelvis, and the feet that stay planted
+//!   and step.
 
+mod body;
 mod bones;
 mod rig;
 
@@ -86,6 +88,36 @@ impl MapEntities for IkHumanoidGoal {
         self.target.map_entities(mapper);
         if let Some(pole) = &mut self.pole {
             pole.map_entities(mapper);
+        }
+    }
+}
+
+/// How an [`IkHumanoid`]'s feet step after the body (the VR case: a head and hands
+/// tracked, the legs left to the IK). Each foot without a goal of its own stays planted
+/// where it stands; when the body has left one further than `length` from where it would
+/// stand under the hips (or turned it more than `turn`), that foot steps there, one foot
+/// at a time, in `time` seconds along an arc `height` high.
+#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+#[reflect(Default, Debug, PartialEq)]
+pub struct IkHumanoidStepping {
+    /// How far a foot may be left behind before it steps, metres (measured along the
+    /// ground).
+    pub length: f32,
+    /// How high the foot lifts at the middle of a step, metres.
+    pub height: f32,
+    /// How long a step takes, seconds.
+    pub time: f32,
+    /// How far the body may turn from a foot before it steps, radians.
+    pub turn: f32,
+}
+
+impl Default for IkHumanoidStepping {
+    fn default() -> Self {
+        Self {
+            length: 0.25,
+            height: 0.08,
+            time: 0.3,
+            turn: 0.6,
         }
     }
 }
@@ -174,6 +206,10 @@ pub struct IkHumanoid {
     /// Feet without a goal of their own stand on the ground, and the pelvis drops for the
     /// lower one ([`IkGrounding`](crate::IkGrounding) with its defaults).
     pub grounding: bool,
+    /// Feet without a goal of their own stay planted and step after the body, and the
+    /// pelvis (without a goal of its own) follows the head's goal: the VR case. Over
+    /// grounding, where both are on.
+    pub stepping: Option<IkHumanoidStepping>,
     /// How much each spine joint resists turning, in `[0, 1]` (see
     /// [`IkJoint::stiffness`](crate::IkJoint::stiffness)); the neck takes half of it.
     pub spine_stiffness: f32,
@@ -199,6 +235,7 @@ impl Default for IkHumanoid {
             right_foot: None,
             pelvis: None,
             grounding: false,
+            stepping: None,
             spine_stiffness: 0.6,
             weight: 1.0,
             iterations: 20,
@@ -240,6 +277,7 @@ pub struct IkHumanoidState {
     error: Option<IkHumanoidError>,
     frames_waited: u32,
     pelvis: Pelvis,
+    feet: body::Feet,
 }
 
 /// The pelvis's local pose before the humanoid moved it, and the one it wrote.
@@ -266,6 +304,12 @@ impl IkHumanoidState {
         self.rig.as_ref().map(|rig| rig.upper)
     }
 
+    /// The foot taking a step now ([`HumanoidBone::LeftFoot`] or
+    /// [`HumanoidBone::RightFoot`]), with stepping.
+    pub fn stepping(&self) -> Option<HumanoidBone> {
+        self.feet.stepping()
+    }
+
     /// The entities of the left and right legs' chains, once built.
     pub fn legs(&self) -> Option<[Entity; 2]> {
         self.rig.as_ref().map(|rig| rig.legs.map(|leg| leg.chain))
@@ -278,6 +322,7 @@ pub(crate) fn add_systems(app: &mut App, schedule: Interned<dyn ScheduleLabel>) 
     app.register_type::<IkHumanoid>()
         .register_type::<IkHumanoidGoal>()
         .register_type::<IkHumanoidBoneName>()
+        .register_type::<IkHumanoidStepping>()
         .register_type::<IkHumanoidPart>()
         .register_type::<HumanoidBone>()
         .register_type::<IkHumanoidError>()
@@ -287,7 +332,8 @@ pub(crate) fn add_systems(app: &mut App, schedule: Interned<dyn ScheduleLabel>) 
             (
                 rig::build_humanoids.run_if(rig::humanoid_to_build),
                 rig::pass_goals,
-                rig::follow_pelvis,
+                body::follow_pelvis,
+                body::plant_feet,
             )
                 .chain()
                 .run_if(any_with_component::<IkHumanoid>)

@@ -8,13 +8,14 @@ use bevy_log::warn;
 use bevy_math::{Affine3A, Quat, Vec3, Vec3A};
 use bevy_transform::components::Transform;
 
+use super::body::RestPose;
 use super::bones::{HumanoidBone as B, HumanoidBones, Rig};
 use super::{IkHumanoid, IkHumanoidBoneName, IkHumanoidGoal, IkHumanoidPart, IkHumanoidState};
 use crate::components::{
     IkChain, IkEffector, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkOrientation, IkPole,
     IkSolverSettings, IkTarget, IkTree,
 };
-use crate::ground::{IkFoot, IkGrounding, IkGroundingState};
+use crate::ground::{IkFoot, IkGrounding};
 use crate::hierarchy::IkHierarchy;
 use crate::named::NAME_WAIT_FRAMES;
 
@@ -50,9 +51,16 @@ pub(crate) struct Built {
     reaches: [Reach; 4],
     /// The joints given an [`IkJoint`] (and limits), which are taken off again.
     joints: Vec<Entity>,
+    /// The rest pose, for the body's following.
+    pub rest: RestPose,
+    /// The character's forward in the rest pose, world space.
+    pub forward: Vec3,
+    /// The targets the planted feet's legs reach for, with stepping.
+    pub plants: Option<[Entity; 2]>,
     /// What it was built from: it is built again when they change.
     bone_map: Vec<IkHumanoidBoneName>,
     grounding: bool,
+    stepping: bool,
 }
 
 /// An effector's joints: from the first joint down to the `end` bone (a hand, a foot, the
@@ -100,7 +108,9 @@ pub(crate) struct Leg {
 impl Built {
     /// Whether `humanoid` asks for another rig than this one.
     fn is_for(&self, humanoid: &IkHumanoid) -> bool {
-        self.bone_map == humanoid.bone_map && self.grounding == humanoid.grounding
+        self.bone_map == humanoid.bone_map
+            && self.grounding == humanoid.grounding
+            && self.stepping == humanoid.stepping.is_some()
     }
 
     /// The upper body's tree with `humanoid`'s goals: blended by the largest of their
@@ -151,7 +161,8 @@ impl Built {
         let effector = &mut chain.effector;
         chain.settings.iterations = humanoid.iterations;
         chain.settings.tolerance = humanoid.tolerance;
-        match (goal, leg.grounded) {
+        let planted = self.plants.map(|plants| plants[side]);
+        match (goal, planted.or(leg.grounded)) {
             (Some(goal), _) => {
                 chain.settings.weight = goal.weight * humanoid.weight;
                 effector.target = goal.target.into();
@@ -161,6 +172,16 @@ impl Built {
                     .reach
                     .joints(effector.orientation != IkOrientation::Free);
                 effector.pole = pole(Some(goal), leg.knee);
+            }
+            (None, Some(target)) if planted.is_some() => {
+                chain.settings.weight = humanoid.weight;
+                effector.target = target.into();
+                effector.effector_offset = Vec3::ZERO;
+                effector.orientation = IkOrientation::MatchTarget {
+                    weight: GROUND_TILT_WEIGHT,
+                };
+                effector.joints = leg.reach.joints(true);
+                effector.pole = None;
             }
             (None, Some(target)) => {
                 chain.settings.weight = humanoid.weight;
@@ -270,9 +291,11 @@ pub(crate) fn build_humanoids(world: &mut World, state: &mut SystemState<BuildPa
             Ok(bones) => {
                 let built = build(&mut commands, root, humanoid, bones, &hierarchy);
                 let state = &mut *humanoid_state;
-                state.rig = Some(built);
-                state.error = None;
-                state.frames_waited = 0;
+                *state = IkHumanoidState {
+                    rig: Some(built),
+                    pelvis: state.pelvis,
+                    ..IkHumanoidState::default()
+                };
             }
             Err(error) => {
                 let state = humanoid_state.bypass_change_detection();
@@ -499,6 +522,42 @@ fn build(
             .entity(root)
             .insert(IkGrounding::new(bones.bone(B::Hips), feet));
     }
+    let root_frame = world_of(hierarchy, root);
+    let in_root = |bone| {
+        let (_, rotation, translation) = (root_frame.inverse()
+            * world_of(hierarchy, bones.bone(bone)))
+        .to_scale_rotation_translation();
+        (translation, rotation.normalize())
+    };
+    let (hips, hips_rotation) = in_root(B::Hips);
+    let [(left, left_rotation), (right, right_rotation)] = [B::LeftFoot, B::RightFoot].map(in_root);
+    let thigh = |bone| in_root(bone).0;
+    let leg = |[upper, lower, end]: [B; 3]| {
+        thigh(upper).distance(thigh(lower)) + thigh(lower).distance(thigh(end))
+    };
+    let rest = RestPose {
+        hips,
+        hips_rotation,
+        head: in_root(B::Head).0,
+        feet: [left, right],
+        feet_rotation: [left_rotation, right_rotation],
+        thighs: [thigh(B::LeftUpperLeg), thigh(B::RightUpperLeg)],
+        legs: [
+            leg([B::LeftUpperLeg, B::LeftLowerLeg, B::LeftFoot]),
+            leg([B::RightUpperLeg, B::RightLowerLeg, B::RightFoot]),
+        ],
+    };
+    let plants = humanoid.stepping.map(|_| {
+        ["left", "right"].map(|side| {
+            commands
+                .spawn((
+                    Name::new(format!("IkHumanoid {side} foot planted")),
+                    IkHumanoidPart(root),
+                    Transform::default(),
+                ))
+                .id()
+        })
+    });
     Built {
         bones,
         upper,
@@ -507,14 +566,22 @@ fn build(
         elbows,
         reaches,
         joints,
+        rest,
+        forward: facing.forward,
+        plants,
         bone_map: humanoid.bone_map.clone(),
         grounding: humanoid.grounding,
+        stepping: humanoid.stepping.is_some(),
     }
 }
 
 /// Despawns a rig's solves and targets and takes its joints' models off.
 fn take_apart_rig(commands: &mut Commands, root: Entity, rig: &Built) {
-    let targets = rig.legs.iter().filter_map(|leg| leg.grounded);
+    let targets = rig
+        .legs
+        .iter()
+        .filter_map(|leg| leg.grounded)
+        .chain(rig.plants.into_iter().flatten());
     for part in [rig.upper]
         .into_iter()
         .chain(rig.legs.iter().map(|leg| leg.chain))
@@ -572,76 +639,6 @@ pub(crate) fn pass_goals(
             if let Ok(mut chain) = chains.get_mut(leg.chain) {
                 let passed = rig.leg_chain(side, &humanoid, chain.clone());
                 chain.set_if_neq(passed);
-            }
-        }
-    }
-}
-
-/// Moves each humanoid's hips towards its pelvis goal, from their input pose (the
-/// animation's, or the one they held before the humanoid moved them), and back to it when
-/// the goal goes.
-pub(crate) fn follow_pelvis(
-    mut humanoids: Query<(&IkHumanoid, &mut IkHumanoidState, Option<&IkGroundingState>)>,
-    mut transforms: ParamSet<(IkHierarchy, Query<&mut Transform>)>,
-) {
-    for (humanoid, mut state, grounding) in &mut humanoids {
-        let Some(hips) = state.bones().and_then(|bones| bones.get(B::Hips)) else {
-            continue;
-        };
-        let state = state.bypass_change_detection();
-        let goal = humanoid
-            .pelvis
-            .filter(|goal| goal.weight * humanoid.weight > 0.0);
-        let goal_pose = goal.and_then(|goal| {
-            let hierarchy = transforms.p0();
-            let target = hierarchy.world(goal.target)?;
-            let parent = hierarchy
-                .local(hips)
-                .and_then(|(_, parent)| parent)
-                .and_then(|parent| hierarchy.world(parent))
-                .unwrap_or(Affine3A::IDENTITY);
-            let (_, rotation, translation) =
-                (parent.inverse() * target).to_scale_rotation_translation();
-            (translation.is_finite() && rotation.is_finite()).then_some((
-                goal,
-                translation,
-                rotation,
-            ))
-        });
-        let mut query = transforms.p1();
-        let Ok(mut transform) = query.get_mut(hips) else {
-            continue;
-        };
-        let current = (transform.translation, transform.rotation);
-        let ours = state.pelvis.written.is_some_and(|(translation, rotation)| {
-            rotation == current.1
-                && (translation == current.0
-                    || grounding.and_then(IkGroundingState::written_pelvis) == Some(current.0))
-        });
-        if !ours {
-            state.pelvis.input = current;
-        }
-        let (input_translation, input_rotation) = state.pelvis.input;
-        match goal_pose {
-            Some((goal, translation, rotation)) => {
-                let weight = (goal.weight * humanoid.weight).min(1.0);
-                let translation = input_translation.lerp(translation, weight);
-                let rotation = if goal.rotation_weight > 0.0 {
-                    input_rotation.slerp(rotation, weight).normalize()
-                } else {
-                    input_rotation
-                };
-                if (transform.translation, transform.rotation) != (translation, rotation) {
-                    transform.translation = translation;
-                    transform.rotation = rotation;
-                }
-                state.pelvis.written = Some((translation, rotation));
-            }
-            None => {
-                if ours && state.pelvis.written.take().is_some() {
-                    transform.translation = input_translation;
-                    transform.rotation = input_rotation;
-                }
             }
         }
     }
