@@ -7,12 +7,14 @@
 //!   state it keeps in [`IkHumanoidState`]) and the systems' wiring;
 //! - `bones`: which bone a name means ([`HumanoidBone::from_name`]) and the bones found
 //!   below a root;
-//! - `rig`: the solves built from the bones, and the goals passed on to them each frame;
+//! - `build`: the rig built from the bones: the joints' models, the solves, the rest pose;
+//! - `rig`: the rig, and the goals passed on to its solves each frame;
 //! - `body`: the body that follows its goals: the pelvis, and the feet that stay planted
 //!   and step.
 
 mod body;
 mod bones;
+mod build;
 mod rig;
 
 use bevy_app::prelude::*;
@@ -330,7 +332,7 @@ pub(crate) fn add_systems(app: &mut App, schedule: Interned<dyn ScheduleLabel>) 
         .add_systems(
             schedule,
             (
-                rig::build_humanoids.run_if(rig::humanoid_to_build),
+                build::build_humanoids.run_if(build::humanoid_to_build),
                 rig::pass_goals,
                 body::follow_pelvis,
                 body::plant_feet,
