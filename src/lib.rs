@@ -77,8 +77,9 @@
     doc = "- `debug-draw`: `KinematicsDebugPlugin` draws chains, joint axes and errors with Bevy's gizmos."
 )]
 //! - `mesh-ground`: `MeshGround`, feet grounded on Bevy meshes by a ray cast.
-//! - `rigs`: `kyle`, the demo's Kyle-like robot as entities, and the solver's rigs
-//!   (`jacobian_ik::rigs`): for tests, examples and benchmarks, not games.
+//! - `rigs`: `kyle`, the demo's Kyle-like robot as entities, `mannequin`, a humanoid in
+//!   the common naming schemes, and the solver's rigs (`jacobian_ik::rigs`): for tests,
+//!   examples and benchmarks, not games.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 #![cfg_attr(docsrs, feature(doc_cfg))]
@@ -96,6 +97,9 @@ mod humanoid;
 #[cfg(feature = "rigs")]
 #[cfg_attr(docsrs, doc(cfg(feature = "rigs")))]
 pub mod kyle;
+#[cfg(feature = "rigs")]
+#[cfg_attr(docsrs, doc(cfg(feature = "rigs")))]
+pub mod mannequin;
 mod named;
 mod plugin;
 mod solve;
