@@ -183,17 +183,11 @@ fn bones_are_found_in_each_naming_scheme() {
         }
         let spine = [B::Spine, B::Chest, B::UpperChest].map(|bone| body.bone(bone));
         assert_eq!(bones.spine, spine, "{scheme:?}");
-        // The rig's solves: the upper body's tree and the two legs.
+        // The rig's solves: the upper body's tree (without goals, one effector that
+        // idles) and the two legs.
         let upper = body.state().upper_body().unwrap();
-        assert_eq!(
-            body.app
-                .world()
-                .get::<IkTree>(upper)
-                .unwrap()
-                .effectors
-                .len(),
-            4
-        );
+        let tree = body.app.world().get::<IkTree>(upper).unwrap();
+        assert_eq!((tree.effectors.len(), tree.settings.weight), (1, 0.0));
         for leg in body.state().legs().unwrap() {
             assert!(body.app.world().get::<IkChain>(leg).is_some());
         }

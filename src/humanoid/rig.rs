@@ -8,7 +8,7 @@ use super::body::RestPose;
 use super::bones::HumanoidBones;
 use super::{IkHumanoid, IkHumanoidBoneName, IkHumanoidGoal, IkHumanoidPart, IkHumanoidState};
 use crate::components::{
-    IkChain, IkJoint, IkJointLimits, IkJoints, IkOrientation, IkPole, IkTarget, IkTree,
+    IkChain, IkEffector, IkJoint, IkJointLimits, IkJoints, IkOrientation, IkPole, IkTarget, IkTree,
 };
 use crate::ground::IkGrounding;
 
@@ -115,27 +115,42 @@ impl Built {
         tree.settings.weight = largest;
         tree.settings.iterations = humanoid.iterations;
         tree.settings.tolerance = humanoid.tolerance;
-        for (index, effector) in tree.effectors.iter_mut().enumerate() {
-            let goal = goals[index];
-            effector.weight = if largest > 0.0 {
-                weights[index] / largest
-            } else {
-                weights[index]
-            };
-            effector.target = goal.map_or(IkTarget::Point(Vec3::ZERO), |goal| goal.target.into());
-            effector.orientation = match index {
-                LOOK_AT => IkOrientation::LookAt {
-                    axis: self.look_axis,
-                },
-                _ => orientation(goal),
-            };
-            effector.joints =
-                self.reaches[index].joints(effector.orientation != IkOrientation::Free);
-            effector.pole = match index {
-                LEFT_HAND | RIGHT_HAND => pole(goal, self.elbows[index]),
-                _ => None,
-            };
-        }
+        // Only the goals there are: an effector out of the solve would still cost its
+        // rows. Without any, the left hand's stands in, at weight 0 (the tree idles).
+        let present = (0..goals.len()).filter(|index| goals[*index].is_some());
+        let indices: Vec<usize> = match present.clone().count() {
+            0 => vec![LEFT_HAND],
+            _ => present.collect(),
+        };
+        tree.effectors = indices
+            .into_iter()
+            .map(|index| {
+                let goal = goals[index];
+                let orientation = match index {
+                    LOOK_AT => IkOrientation::LookAt {
+                        axis: self.look_axis,
+                    },
+                    _ => orientation(goal),
+                };
+                let reach = self.reaches[index];
+                IkEffector {
+                    joints: reach.joints(orientation != IkOrientation::Free),
+                    end_effector: reach.end,
+                    target: goal.map_or(IkTarget::Point(Vec3::ZERO), |goal| goal.target.into()),
+                    orientation,
+                    pole: match index {
+                        LEFT_HAND | RIGHT_HAND => pole(goal, self.elbows[index]),
+                        _ => None,
+                    },
+                    weight: if largest > 0.0 {
+                        weights[index] / largest
+                    } else {
+                        weights[index]
+                    },
+                    ..IkEffector::default()
+                }
+            })
+            .collect();
         tree
     }
 

@@ -178,7 +178,7 @@ fn scene(count: usize, arms: Arms) -> App {
 }
 
 /// Median, 10th and 90th percentiles of `samples` (sorted in place).
-fn spread(samples: &mut [f64]) -> (f64, f64, f64) {
+pub(crate) fn spread(samples: &mut [f64]) -> (f64, f64, f64) {
     samples.sort_by(f64::total_cmp);
     let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
     (at(0.5), at(0.1), at(0.9))

@@ -13,6 +13,7 @@
 mod arms;
 mod frame;
 mod harness;
+mod humanoids;
 mod limb;
 mod peers;
 mod rapier;
@@ -75,6 +76,7 @@ fn main() {
         "scale-trees" => scale::run(&options, scale::Kind::Trees),
         "peers" => peers::run(&options),
         "arms" => arms::run(&args),
+        "humanoids" => humanoids::run(&args),
         "steady" => steady(&options),
         "frame" => frame::run(&options, 4.5),
         m if m.starts_with("frame-") => match m["frame-".len()..].parse() {
@@ -95,11 +97,12 @@ fn main() {
             frame::run(&options, 4.5);
             frame::run(&options, 1.5);
             arms::run(&args);
+            humanoids::run(&args);
             steady(&options);
         }
         other => {
             eprintln!(
-                "unknown mode {other}: kernel, convergence, tree, two-bone, peers, scale, scale-trees, frame-MM, arms, steady or all"
+                "unknown mode {other}: kernel, convergence, tree, two-bone, peers, scale, scale-trees, frame-MM, arms, humanoids, steady or all"
             );
             std::process::exit(2);
         }

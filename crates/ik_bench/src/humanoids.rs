@@ -1,0 +1,278 @@
+//! Full-body humanoids in a whole Bevy frame (`-- humanoids`): `N` mannequins (Mixamo's
+//! names, the skeleton in centimetres under a scaled armature, rest rotations far from
+//! the identity), each an `IkHumanoid` with a head goal (position and rotation), two hand
+//! goals moving along circles, and both feet grounded on a flat floor.
+//!
+//! As in `-- arms`, the app with the plugin and the same app without it run one frame
+//! each in turn; the IK time is the median of the paired differences. The variants split
+//! it: the upper body alone (head and hands, no grounding), the grounded legs alone (no
+//! goal for the upper body), and the ground casts' own time (summed inside the caster, a
+//! plane: a physics engine's ray cast costs more).
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use bevy_app::prelude::*;
+use bevy_ecs::prelude::*;
+use bevy_ecs::system::SystemParam;
+use bevy_jacobian_ik::mannequin::{Scheme, spawn_mannequin};
+use bevy_jacobian_ik::{
+    GroundCast, GroundHit, HumanoidBone as B, IkGroundingPlugin, IkHumanoid, IkHumanoidGoal,
+    IkStatus, KinematicsPlugin,
+};
+use bevy_math::{Dir3, Quat, Vec3};
+use bevy_tasks::{ComputeTaskPool, TaskPoolBuilder};
+use bevy_transform::TransformPlugin;
+use bevy_transform::components::Transform;
+
+use crate::arms::{run_child, spread};
+
+/// Nanoseconds spent inside the ground caster.
+static CAST_NANOS: AtomicU64 = AtomicU64::new(0);
+
+/// A flat floor at height 0, timed.
+#[derive(SystemParam)]
+struct Floor<'s> {
+    _none: Local<'s, ()>,
+}
+
+impl GroundCast for Floor<'static> {
+    fn cast(
+        _caster: &mut Floor<'_>,
+        _character: Entity,
+        origin: Vec3,
+        direction: Dir3,
+        max_distance: f32,
+    ) -> Option<GroundHit> {
+        let start = Instant::now();
+        let distance = origin.y / -direction.y;
+        let hit =
+            (direction.y < 0.0 && (0.0..=max_distance).contains(&distance)).then(|| GroundHit {
+                point: origin + direction * distance,
+                normal: Vec3::Y,
+            });
+        CAST_NANOS.fetch_add(start.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        hit
+    }
+}
+
+/// Which goals each humanoid has.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Goals {
+    /// Head, hands and grounded feet.
+    Full,
+    /// Head and hands.
+    Upper,
+    /// Grounded feet.
+    Legs,
+}
+
+/// Each humanoid's goal targets and their paths' centres.
+#[derive(Resource)]
+struct Targets {
+    goals: Vec<[(Entity, Vec3); 3]>,
+    frame: u32,
+}
+
+/// Moves the hands along circles (3 mm a frame) and the head back and forth.
+fn move_targets(mut targets: ResMut<Targets>, mut transforms: Query<&mut Transform>) {
+    targets.frame += 1;
+    let t = targets.frame as f32 / 60.0;
+    for (index, goals) in targets.goals.iter().enumerate() {
+        let phase = index as f32 * 0.37;
+        let circle = |speed: f32| {
+            let a = t * speed + phase;
+            Vec3::new(a.cos(), a.sin(), 0.5 * a.cos()) * 0.08
+        };
+        let offsets = [
+            Vec3::new(0.0, -0.02, 0.03 * (t * 2.0 + phase).sin()),
+            circle(2.2),
+            circle(-2.4),
+        ];
+        for ((entity, centre), offset) in goals.iter().zip(offsets) {
+            if let Ok(mut transform) = transforms.get_mut(*entity) {
+                transform.translation = *centre + offset;
+            }
+        }
+    }
+}
+
+/// `count` humanoids on a grid 2 m apart, with the plugin if `ik`.
+fn app(count: usize, goals: Goals, ik: bool) -> App {
+    let mut app = App::new();
+    app.add_plugins(TransformPlugin);
+    if ik {
+        app.add_plugins((
+            KinematicsPlugin::default(),
+            IkGroundingPlugin::<Floor>::default(),
+        ));
+    }
+    let side = (count as f64).sqrt().ceil() as usize;
+    let world = app.world_mut();
+    let mut all = Vec::with_capacity(count);
+    for i in 0..count {
+        let origin = Vec3::new((i % side) as f32 * 2.0, 0.0, (i / side) as f32 * 2.0);
+        let root = world.spawn(Transform::from_translation(origin)).id();
+        let mannequin = spawn_mannequin(&mut world.commands(), root, Scheme::Mixamo);
+        world.flush();
+        let head_rest = Quat::from_rotation_y(0.2);
+        let targets = [
+            (B::Head, Vec3::new(0.0, -0.03, 0.05)),
+            (B::LeftHand, Vec3::new(-0.15, -0.2, 0.25)),
+            (B::RightHand, Vec3::new(0.15, -0.2, 0.25)),
+        ]
+        .map(|(bone, offset)| {
+            let centre = origin + mannequin.rest(bone) + offset;
+            let target = world.spawn(Transform::from_translation(centre)).id();
+            (target, centre)
+        });
+        if ik {
+            let upper = goals != Goals::Legs;
+            let goal = |index: usize| upper.then(|| IkHumanoidGoal::new(targets[index].0));
+            world
+                .entity_mut(targets[0].0)
+                .insert(Transform::from_translation(targets[0].1).with_rotation(head_rest));
+            world.entity_mut(root).insert(IkHumanoid {
+                head: goal(0).map(|goal| goal.with_rotation(0.3)),
+                left_hand: goal(1),
+                right_hand: goal(2),
+                grounding: goals != Goals::Upper,
+                ..Default::default()
+            });
+        }
+        all.push(targets);
+    }
+    app.insert_resource(Targets {
+        goals: all,
+        frame: 0,
+    })
+    .add_systems(Update, move_targets);
+    app.finish();
+    app.cleanup();
+    app
+}
+
+/// The table, one child process per thread count, or with `--threads N` its rows.
+pub fn run(args: &[String]) {
+    let value = |flag: &str| {
+        args.iter()
+            .position(|a| a == flag)
+            .and_then(|i| args.get(i + 1))
+    };
+    let smoke = args.iter().any(|a| a == "--smoke");
+    let sizes: Vec<usize> = match value("--humanoids") {
+        Some(list) => list.split(',').filter_map(|n| n.parse().ok()).collect(),
+        None if smoke => vec![1, 10],
+        None => vec![1, 100, 1_000],
+    };
+    let Some(threads) = value("--threads").and_then(|t| t.parse::<usize>().ok()) else {
+        println!("## Full-body humanoids in a whole frame (`-- humanoids`)\n");
+        println!(
+            "N mannequins (Mixamo's names, centimetres under a scaled armature), each an `IkHumanoid` with a head goal (position and rotation) and two hand goals moving 3 mm a frame, both feet grounded on a flat floor. IK time: the median over the frames of the frame with the plugin minus the frame without it just after; per variant. Casts: the time inside the ground caster (a plane), per frame. Residual: the largest of each humanoid's solves' errors, median and p95.\n"
+        );
+        println!(
+            "| threads | humanoids | IK time, full body | per humanoid | upper body alone | grounded legs alone | ground casts | frame without | iterations a solve a frame | residual median, p95 |"
+        );
+        println!("|---|---|---|---|---|---|---|---|---|---|");
+        for threads in [1usize, 2] {
+            let list = sizes
+                .iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join(",");
+            let args = vec![
+                "humanoids".to_string(),
+                "--threads".into(),
+                threads.to_string(),
+                "--humanoids".into(),
+                list,
+            ];
+            run_child("humanoids", args, smoke, |stdout| print!("{stdout}"));
+        }
+        println!();
+        return;
+    };
+    ComputeTaskPool::get_or_init(|| TaskPoolBuilder::new().num_threads(threads).build());
+    for &count in &sizes {
+        measure(threads, count, smoke);
+    }
+}
+
+/// What [`time`] measured.
+struct Timed {
+    /// The IK time, median of the paired differences, seconds.
+    ik: f64,
+    /// The time inside the caster a frame, seconds.
+    casts: f64,
+    /// The frame without the plugin, median, seconds.
+    bare: f64,
+    /// Every solve's error, every frame.
+    errors: Vec<f64>,
+    /// Iterations a solve a frame.
+    iterations: f64,
+}
+
+/// The IK time of `goals` at `count` humanoids, and what goes with it.
+fn time(count: usize, goals: Goals, smoke: bool) -> Timed {
+    let mut with = app(count, goals, true);
+    let mut without = app(count, goals, false);
+    let (warm_up, frames) = if smoke {
+        (5, 10)
+    } else {
+        (60, (20_000 / count.max(1)).clamp(100, 2_000))
+    };
+    let mut differences = Vec::new();
+    let mut plain = Vec::new();
+    let mut casts = Duration::ZERO;
+    let mut errors = Vec::new();
+    let mut iterations = 0u64;
+    let mut statuses = with.world_mut().query::<&IkStatus>();
+    for frame in 0..(warm_up + frames) {
+        CAST_NANOS.store(0, Ordering::Relaxed);
+        let start = Instant::now();
+        with.update();
+        let ik = start.elapsed().as_secs_f64();
+        let cast = CAST_NANOS.load(Ordering::Relaxed);
+        let start = Instant::now();
+        without.update();
+        let bare = start.elapsed().as_secs_f64();
+        if frame >= warm_up {
+            differences.push(ik - bare);
+            plain.push(bare);
+            casts += Duration::from_nanos(cast);
+            errors.extend(statuses.iter(with.world()).map(|s| f64::from(s.error)));
+            iterations += statuses
+                .iter(with.world())
+                .map(|s| u64::from(s.iterations))
+                .sum::<u64>();
+        }
+    }
+    let solves = errors.len().max(1) as f64;
+    Timed {
+        ik: spread(&mut differences).0,
+        casts: casts.as_secs_f64() / frames as f64,
+        bare: spread(&mut plain).0,
+        errors,
+        iterations: iterations as f64 / solves,
+    }
+}
+
+fn measure(threads: usize, count: usize, smoke: bool) {
+    let mut full = time(count, Goals::Full, smoke);
+    let upper = time(count, Goals::Upper, smoke);
+    let legs = time(count, Goals::Legs, smoke);
+    let (median, _, _) = spread(&mut full.errors);
+    let p95 = full.errors[((full.errors.len() - 1) as f64 * 0.95).round() as usize];
+    println!(
+        "| {threads} | {count} | {:.3} ms | {:.1} µs | {:.3} ms | {:.3} ms | {:.3} ms | {:.3} ms | {:.2} | {:.3} mm, {:.3} mm |",
+        full.ik * 1e3,
+        full.ik * 1e6 / count as f64,
+        upper.ik * 1e3,
+        legs.ik * 1e3,
+        full.casts * 1e3,
+        full.bare * 1e3,
+        full.iterations,
+        median * 1e3,
+        p95 * 1e3,
+    );
+}
