@@ -80,7 +80,8 @@ pub enum IkInvalid {
     /// ones it was solving (a tip-and-ancestors chain would turn the new parent). Edit
     /// the component (or touch it with `set_changed`) to solve the joints it now names.
     HierarchyChanged(Entity),
-    /// The end effector sits on this tip joint, which therefore cannot move it.
+    /// The end effector sits on this tip joint, which therefore cannot move it (a goal of
+    /// position only: one that orients or aims the effector is turned by the joint).
     ZeroLengthBone(Entity),
     /// A parameter is out of range.
     InvalidParameter {

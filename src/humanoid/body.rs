@@ -127,6 +127,11 @@ pub(crate) fn follow_pelvis(
         let Some(rig) = &state.rig else {
             continue;
         };
+        let follows_head = humanoid.stepping.is_some() && humanoid.head.is_some();
+        if humanoid.pelvis.is_none() && !follows_head && state.pelvis.written.is_none() {
+            // No goal for the pelvis, and nothing of the humanoid's to put back.
+            continue;
+        }
         let hips = rig.bones.bone(B::Hips);
         let hierarchy = transforms.p0();
         let root_frame = hierarchy.world(root).unwrap_or(Affine3A::IDENTITY);

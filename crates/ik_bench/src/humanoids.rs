@@ -8,6 +8,8 @@
 //! it: the upper body alone (head and hands, no grounding), the grounded legs alone (no
 //! goal for the upper body), and the ground casts' own time (summed inside the caster, a
 //! plane: a physics engine's ray cast costs more).
+//!
+//! `--profile` runs only the full body's app with the plugin, many frames, for a profiler.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
@@ -22,8 +24,8 @@ use bevy_jacobian_ik::{
 };
 use bevy_math::{Dir3, Quat, Vec3};
 use bevy_tasks::{ComputeTaskPool, TaskPoolBuilder};
-use bevy_transform::TransformPlugin;
 use bevy_transform::components::Transform;
+use bevy_transform::{TransformPlugin, TransformSystems};
 
 use crate::arms::{run_child, spread};
 
@@ -97,10 +99,39 @@ fn move_targets(mut targets: ResMut<Targets>, mut transforms: Query<&mut Transfo
     }
 }
 
-/// `count` humanoids on a grid 2 m apart, with the plugin if `ik`.
-fn app(count: usize, goals: Goals, ik: bool) -> App {
+/// What turns the humanoids' joints.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Turns {
+    /// `KinematicsPlugin`, reaching for the goals.
+    Ik,
+    /// Nothing.
+    Still,
+    /// A stand-in for an animation: a system that sets every joint's rotation every frame.
+    Animated,
+}
+
+/// Every joint of every mannequin, with its rest rotation.
+#[derive(Resource)]
+struct Joints(Vec<(Entity, Quat)>);
+
+/// Sways every joint about its rest rotation, a little more each frame.
+fn animate(targets: Res<Targets>, joints: Res<Joints>, mut transforms: Query<&mut Transform>) {
+    let t = targets.frame as f32 / 60.0;
+    for (index, (joint, rest)) in joints.0.iter().enumerate() {
+        if let Ok(mut transform) = transforms.get_mut(*joint) {
+            transform.rotation = *rest * Quat::from_rotation_z(0.05 * (t + index as f32).sin());
+        }
+    }
+}
+
+/// `count` humanoids on a grid 2 m apart, their joints turned as `turns` says.
+fn app(count: usize, goals: Goals, turns: Turns) -> App {
+    let ik = turns == Turns::Ik;
     let mut app = App::new();
     app.add_plugins(TransformPlugin);
+    if turns == Turns::Animated {
+        app.add_systems(PostUpdate, animate.before(TransformSystems::Propagate));
+    }
     if ik {
         app.add_plugins((
             KinematicsPlugin::default(),
@@ -110,11 +141,17 @@ fn app(count: usize, goals: Goals, ik: bool) -> App {
     let side = (count as f64).sqrt().ceil() as usize;
     let world = app.world_mut();
     let mut all = Vec::with_capacity(count);
+    let mut joints = Vec::new();
     for i in 0..count {
         let origin = Vec3::new((i % side) as f32 * 2.0, 0.0, (i / side) as f32 * 2.0);
         let root = world.spawn(Transform::from_translation(origin)).id();
         let mannequin = spawn_mannequin(&mut world.commands(), root, Scheme::Mixamo);
         world.flush();
+        for joint in &mannequin.joints {
+            if let Some(transform) = world.get::<Transform>(*joint) {
+                joints.push((*joint, transform.rotation));
+            }
+        }
         let head_rest = Quat::from_rotation_y(0.2);
         let targets = [
             (B::Head, Vec3::new(0.0, -0.03, 0.05)),
@@ -146,6 +183,7 @@ fn app(count: usize, goals: Goals, ik: bool) -> App {
         goals: all,
         frame: 0,
     })
+    .insert_resource(Joints(joints))
     .add_systems(Update, move_targets);
     app.finish();
     app.cleanup();
@@ -168,12 +206,12 @@ pub fn run(args: &[String]) {
     let Some(threads) = value("--threads").and_then(|t| t.parse::<usize>().ok()) else {
         println!("## Full-body humanoids in a whole frame (`-- humanoids`)\n");
         println!(
-            "N mannequins (Mixamo's names, centimetres under a scaled armature), each an `IkHumanoid` with a head goal (position and rotation) and two hand goals moving 3 mm a frame, both feet grounded on a flat floor. IK time: the median over the frames of the frame with the plugin minus the frame without it just after; per variant. Casts: the time inside the ground caster (a plane), per frame. Residual: the largest of each humanoid's solves' errors, median and p95.\n"
+            "N mannequins (Mixamo's names, centimetres under a scaled armature), each an `IkHumanoid` with a head goal (position and rotation) and two hand goals moving 3 mm a frame, both feet grounded on a flat floor. IK time: the median over the frames of the frame with the plugin minus the frame without it just after; per variant. Floor: the same for an app without the plugin whose system turns every joint every frame, as an animation does (what propagating a turned skeleton costs, IK or not). Casts: the time inside the ground caster (a plane), per frame. Residual: the largest of each humanoid's solves' errors, median and p95.\n"
         );
         println!(
-            "| threads | humanoids | IK time, full body | per humanoid | upper body alone | grounded legs alone | ground casts | frame without | iterations a solve a frame | residual median, p95 |"
+            "| threads | humanoids | IK time, full body | per humanoid | floor: an animation's propagation | upper body alone | grounded legs alone | ground casts | frame without | iterations a solve a frame | residual median, p95 |"
         );
-        println!("|---|---|---|---|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|---|---|---|---|---|");
         for threads in [1usize, 2] {
             let list = sizes
                 .iter()
@@ -193,6 +231,16 @@ pub fn run(args: &[String]) {
         return;
     };
     ComputeTaskPool::get_or_init(|| TaskPoolBuilder::new().num_threads(threads).build());
+    if args.iter().any(|a| a == "--profile") {
+        // Only the full body with the plugin, many frames, for a profiler.
+        for &count in &sizes {
+            let mut app = app(count, Goals::Full, Turns::Ik);
+            for _ in 0..(200_000 / count.max(1)).clamp(100, 20_000) {
+                app.update();
+            }
+        }
+        return;
+    }
     for &count in &sizes {
         measure(threads, count, smoke);
     }
@@ -206,6 +254,8 @@ struct Timed {
     casts: f64,
     /// The frame without the plugin, median, seconds.
     bare: f64,
+    /// The animated frame without the plugin minus the frame without, median, seconds.
+    floor: f64,
     /// Every solve's error, every frame.
     errors: Vec<f64>,
     /// Iterations a solve a frame.
@@ -214,8 +264,10 @@ struct Timed {
 
 /// The IK time of `goals` at `count` humanoids, and what goes with it.
 fn time(count: usize, goals: Goals, smoke: bool) -> Timed {
-    let mut with = app(count, goals, true);
-    let mut without = app(count, goals, false);
+    let mut with = app(count, goals, Turns::Ik);
+    let mut without = app(count, goals, Turns::Still);
+    let mut animated = app(count, goals, Turns::Animated);
+    let mut floors = Vec::new();
     let (warm_up, frames) = if smoke {
         (5, 10)
     } else {
@@ -236,8 +288,12 @@ fn time(count: usize, goals: Goals, smoke: bool) -> Timed {
         let start = Instant::now();
         without.update();
         let bare = start.elapsed().as_secs_f64();
+        let start = Instant::now();
+        animated.update();
+        let swayed = start.elapsed().as_secs_f64();
         if frame >= warm_up {
             differences.push(ik - bare);
+            floors.push(swayed - bare);
             plain.push(bare);
             casts += Duration::from_nanos(cast);
             errors.extend(statuses.iter(with.world()).map(|s| f64::from(s.error)));
@@ -252,6 +308,7 @@ fn time(count: usize, goals: Goals, smoke: bool) -> Timed {
         ik: spread(&mut differences).0,
         casts: casts.as_secs_f64() / frames as f64,
         bare: spread(&mut plain).0,
+        floor: spread(&mut floors).0,
         errors,
         iterations: iterations as f64 / solves,
     }
@@ -264,9 +321,10 @@ fn measure(threads: usize, count: usize, smoke: bool) {
     let (median, _, _) = spread(&mut full.errors);
     let p95 = full.errors[((full.errors.len() - 1) as f64 * 0.95).round() as usize];
     println!(
-        "| {threads} | {count} | {:.3} ms | {:.1} µs | {:.3} ms | {:.3} ms | {:.3} ms | {:.3} ms | {:.2} | {:.3} mm, {:.3} mm |",
+        "| {threads} | {count} | {:.3} ms | {:.1} µs | {:.3} ms | {:.3} ms | {:.3} ms | {:.3} ms | {:.3} ms | {:.2} | {:.3} mm, {:.3} mm |",
         full.ik * 1e3,
         full.ik * 1e6 / count as f64,
+        full.floor * 1e3,
         upper.ik * 1e3,
         legs.ik * 1e3,
         full.casts * 1e3,

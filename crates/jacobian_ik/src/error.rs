@@ -30,7 +30,9 @@ pub enum IkError {
         joint: usize,
     },
     /// The last bone, from the tip joint to the end effector, has zero length, so the
-    /// tip joint cannot move the effector (often: the effector is the tip joint itself).
+    /// tip joint cannot move the effector (often: the effector is the tip joint itself),
+    /// and its goal is of position only (one that orients or aims it is turned by the
+    /// joint).
     ZeroLengthBone {
         /// Index of the tip joint.
         joint: usize,
