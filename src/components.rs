@@ -1,7 +1,7 @@
 //! The IK components: what to solve ([`IkChain`], [`IkTree`]), how ([`IkSettings`]), and
 //! the joints' own ([`IkJoint`], [`IkJointLimits`]). How it went is in `status`.
 
-use bevy_ecs::entity::{EntityMapper, MapEntities};
+use bevy_ecs::entity::MapEntities;
 use bevy_ecs::prelude::*;
 use bevy_math::{Quat, Vec3};
 use bevy_reflect::prelude::*;
@@ -108,40 +108,40 @@ pub trait IkSolverSettings: Sized {
     /// The settings being built.
     fn settings_mut(&mut self) -> &mut IkSettings;
 
-    /// With another method.
-    fn with_method(mut self, method: impl Into<IkMethod>) -> Self {
-        self.settings_mut().method = method.into();
+    /// With the settings as `edit` leaves them.
+    fn with_settings(mut self, edit: impl FnOnce(&mut IkSettings)) -> Self {
+        edit(self.settings_mut());
         self
+    }
+
+    /// With another method.
+    fn with_method(self, method: impl Into<IkMethod>) -> Self {
+        self.with_settings(|settings| settings.method = method.into())
     }
 
     /// With another default joint model.
-    fn with_joint_model(mut self, model: IkJointModel) -> Self {
-        self.settings_mut().joint_model = model;
-        self
+    fn with_joint_model(self, model: IkJointModel) -> Self {
+        self.with_settings(|settings| settings.joint_model = model)
     }
 
     /// With another iteration budget per frame.
-    fn with_iterations(mut self, iterations: u32) -> Self {
-        self.settings_mut().iterations = iterations;
-        self
+    fn with_iterations(self, iterations: u32) -> Self {
+        self.with_settings(|settings| settings.iterations = iterations)
     }
 
     /// With another tolerance in metres.
-    fn with_tolerance(mut self, tolerance: f32) -> Self {
-        self.settings_mut().tolerance = tolerance;
-        self
+    fn with_tolerance(self, tolerance: f32) -> Self {
+        self.with_settings(|settings| settings.tolerance = tolerance)
     }
 
     /// Blended over the joints' input pose with `weight` in `[0, 1]`.
-    fn with_weight(mut self, weight: f32) -> Self {
-        self.settings_mut().weight = weight;
-        self
+    fn with_weight(self, weight: f32) -> Self {
+        self.with_settings(|settings| settings.weight = weight)
     }
 
     /// Solved from the input pose every frame (see [`IkSettings::repeatable`]).
-    fn repeatable(mut self) -> Self {
-        self.settings_mut().repeatable = true;
-        self
+    fn repeatable(self) -> Self {
+        self.with_settings(|settings| settings.repeatable = true)
     }
 }
 
@@ -273,22 +273,26 @@ impl IkTree {
 
 /// One end effector of an [`IkChain`] or [`IkTree`]: its joints, the entity that should
 /// reach the target, the target, how it should face it, and how much it counts.
-#[derive(Reflect, Clone, Debug, PartialEq)]
+#[derive(Reflect, MapEntities, Clone, Debug, PartialEq)]
 #[reflect(Default)]
 pub struct IkEffector {
     /// This effector's joints, root first; in a tree, joints also listed by another
     /// effector are shared with it.
+    #[entities]
     pub joints: IkJoints,
     /// The entity whose position (plus `effector_offset`) should reach the target: the
     /// last joint or any of its descendants (a fingertip, a tool).
+    #[entities]
     pub end_effector: Entity,
     /// Offset from the end effector entity, in its local frame.
     pub effector_offset: Vec3,
     /// Where the effector should go.
+    #[entities]
     pub target: IkTarget,
     /// Whether the effector's rotation should match a rotation too, or aim.
     pub orientation: IkOrientation,
     /// A pole (hint) entity the limb's elbow bends towards, or `None`.
+    #[entities]
     pub pole: Option<IkPole>,
     /// Weight of this effector's errors (position, and rotation on top of the
     /// orientation's own weight), >= 0: when the effectors cannot all reach their
@@ -361,17 +365,6 @@ impl IkEffector {
     }
 }
 
-impl MapEntities for IkEffector {
-    fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
-        self.joints.map_entities(mapper);
-        self.end_effector.map_entities(mapper);
-        self.target.map_entities(mapper);
-        if let Some(pole) = &mut self.pole {
-            pole.map_entities(mapper);
-        }
-    }
-}
-
 /// Whether the end effector's rotation is part of the goal.
 #[derive(Reflect, Clone, Copy, Debug, PartialEq, Default)]
 #[reflect(Default)]
@@ -416,19 +409,14 @@ impl IkOrientation {
 /// turn) turns about the line from it to the effector so that `joint` points towards
 /// `entity`; the iterations then restore whatever else the goal asks for.
 /// With [`IkMethod::TwoBone`], those two joints are the limb.
-#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+#[derive(Reflect, MapEntities, Clone, Copy, Debug, PartialEq)]
 pub struct IkPole {
     /// The entity whose world position is the pole.
+    #[entities]
     pub entity: Entity,
     /// Index in the effector's joint list of the joint that points at the pole (the
     /// elbow), >= 1.
     pub joint: u32,
-}
-
-impl MapEntities for IkPole {
-    fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
-        self.entity.map_entities(mapper);
-    }
 }
 
 /// Angle limits of the joint entity it is on: the solver's [`JointLimits`] as a
@@ -495,14 +483,15 @@ impl From<IkJointLimits> for JointLimits {
 }
 
 /// Which entities form the chain.
-#[derive(Reflect, Clone, Debug, PartialEq)]
+#[derive(Reflect, MapEntities, Clone, Debug, PartialEq)]
 pub enum IkJoints {
     /// These joints, root first; each must be the child of the one before.
-    Listed(Vec<Entity>),
+    Listed(#[entities] Vec<Entity>),
     /// The `tip` joint and its `ancestors` nearest ancestors, as the coursework chose
     /// "the wrist and its links".
     TipAndAncestors {
         /// The last joint of the chain.
+        #[entities]
         tip: Entity,
         /// How many of its ancestors also belong to the chain.
         ancestors: u32,
@@ -521,21 +510,12 @@ impl<const N: usize> From<[Entity; N]> for IkJoints {
     }
 }
 
-impl MapEntities for IkJoints {
-    fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
-        match self {
-            IkJoints::Listed(joints) => joints.map_entities(mapper),
-            IkJoints::TipAndAncestors { tip, .. } => tip.map_entities(mapper),
-        }
-    }
-}
-
 /// Where the end effector should go.
-#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+#[derive(Reflect, MapEntities, Clone, Copy, Debug, PartialEq)]
 pub enum IkTarget {
     /// The world position of this entity, computed from its and its ancestors'
     /// `Transform`s of this frame (moving it in `Update` takes effect the same frame).
-    Entity(Entity),
+    Entity(#[entities] Entity),
     /// A fixed point in world space.
     Point(Vec3),
 }
@@ -549,14 +529,6 @@ impl From<Entity> for IkTarget {
 impl From<Vec3> for IkTarget {
     fn from(point: Vec3) -> Self {
         IkTarget::Point(point)
-    }
-}
-
-impl MapEntities for IkTarget {
-    fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
-        if let IkTarget::Entity(entity) = self {
-            entity.map_entities(mapper);
-        }
     }
 }
 

@@ -1,6 +1,6 @@
 //! Forward kinematics: joints posed by typed X/Y/Z angles, as in the coursework's window.
 
-use bevy_ecs::entity::{EntityMapper, MapEntities};
+use bevy_ecs::entity::MapEntities;
 use bevy_ecs::prelude::*;
 use bevy_log::warn;
 use bevy_math::{Quat, Vec3};
@@ -28,18 +28,13 @@ pub struct FkController {
 }
 
 /// One joint posed by forward kinematics.
-#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+#[derive(Reflect, MapEntities, Clone, Copy, Debug, PartialEq)]
 pub struct FkJoint {
     /// The joint entity.
+    #[entities]
     pub joint: Entity,
     /// Rotation about X, Y and Z in degrees (X applied first).
     pub angles: Vec3,
-}
-
-impl MapEntities for FkJoint {
-    fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
-        self.joint.map_entities(mapper);
-    }
 }
 
 impl FkController {

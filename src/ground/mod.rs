@@ -17,7 +17,7 @@ mod input_pose;
 use core::marker::PhantomData;
 
 use bevy_app::prelude::*;
-use bevy_ecs::entity::{EntityMapper, MapEntities};
+use bevy_ecs::entity::MapEntities;
 use bevy_ecs::intern::Interned;
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ScheduleLabel;
@@ -33,29 +33,24 @@ use crate::plugin::KinematicsSystems;
 use feet::ground_feet;
 
 /// One foot of an [`IkGrounding`].
-#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+#[derive(Reflect, MapEntities, Clone, Copy, Debug, PartialEq)]
 #[reflect(Debug)]
 pub struct IkFoot {
     /// The entity with the leg's [`IkChain`](crate::IkChain) or
     /// [`IkTree`](crate::IkTree): its joints' input pose (the animation's) places the
     /// foot before grounding.
+    #[entities]
     pub leg: Entity,
     /// The ankle joint (the leg's end effector).
+    #[entities]
     pub ankle: Entity,
     /// The leg's target entity, which the grounding moves: the leg's effector should be
     /// the `sole` point of the ankle, with an orientation goal
     /// ([`IkOrientation::MatchTarget`](crate::IkOrientation::MatchTarget)) for the tilt.
+    #[entities]
     pub target: Entity,
     /// The sole under the ankle, in the ankle's frame (the leg's effector offset).
     pub sole: Vec3,
-}
-
-impl MapEntities for IkFoot {
-    fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
-        self.leg.map_entities(mapper);
-        self.ankle.map_entities(mapper);
-        self.target.map_entities(mapper);
-    }
 }
 
 /// Feet on uneven ground, on a character entity (the one a controller moves, whose

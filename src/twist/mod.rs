@@ -9,7 +9,7 @@ mod spread;
 
 pub(crate) use spread::{capture_twist_rests, distribute_twist};
 
-use bevy_ecs::entity::{EntityMapper, MapEntities};
+use bevy_ecs::entity::MapEntities;
 use bevy_ecs::prelude::*;
 use bevy_log::warn;
 use bevy_math::{Quat, Vec3};
@@ -17,19 +17,14 @@ use bevy_reflect::prelude::*;
 
 /// One twist bone of an [`IkTwist`]: the joint and the part of the source's twist it
 /// carries, in `[0, 1]`.
-#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+#[derive(Reflect, MapEntities, Clone, Copy, Debug, PartialEq)]
 #[reflect(Debug)]
 pub struct IkTwistBone {
     /// The twist bone.
+    #[entities]
     pub joint: Entity,
     /// The part of the source's twist it turns by (0: none, 1: all of it).
     pub fraction: f32,
-}
-
-impl MapEntities for IkTwistBone {
-    fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
-        self.joint.map_entities(mapper);
-    }
 }
 
 /// Spreads the twist of the `source` joint (a wrist) about its bone (from its parent to
