@@ -11,7 +11,7 @@ use core::f32::consts::PI;
 use glam::{Quat, Vec3};
 
 #[cfg(feature = "bevy_reflect")]
-use bevy_reflect::std_traits::ReflectDefault;
+use bevy_reflect::{Reflect, std_traits::ReflectDefault};
 
 use crate::{IkError, JointModel};
 
@@ -34,11 +34,8 @@ use crate::{IkError, JointModel};
 /// assert!(clamped.angle_between(Quat::IDENTITY) < 1e-6);
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(
-    feature = "bevy_reflect",
-    derive(bevy_reflect::Reflect),
-    reflect(Default, Debug, PartialEq)
-)]
+#[cfg_attr(feature = "bevy_reflect", derive(Reflect))]
+#[cfg_attr(feature = "bevy_reflect", reflect(Default, Debug, PartialEq))]
 pub struct JointLimits {
     /// The local rotation the angles are measured from.
     pub rest: Quat,

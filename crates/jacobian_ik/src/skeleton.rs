@@ -4,7 +4,7 @@
 use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A, Vec4};
 
 #[cfg(feature = "bevy_reflect")]
-use bevy_reflect::std_traits::ReflectDefault;
+use bevy_reflect::{Reflect, std_traits::ReflectDefault};
 use smallvec::SmallVec;
 
 use crate::{IkError, JointLimits};
@@ -17,11 +17,8 @@ pub type Effectors = SmallVec<[Effector; 2]>;
 
 /// How a joint may rotate, which decides the Jacobian columns it contributes.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
-#[cfg_attr(
-    feature = "bevy_reflect",
-    derive(bevy_reflect::Reflect),
-    reflect(Default, Debug, PartialEq)
-)]
+#[cfg_attr(feature = "bevy_reflect", derive(Reflect))]
+#[cfg_attr(feature = "bevy_reflect", reflect(Default, Debug, PartialEq))]
 pub enum JointModel {
     /// One column about the axis perpendicular to the plane through the joint, the end
     /// effector and the target: `v = (s - p) x (t - p)` (the CAV coursework's model).

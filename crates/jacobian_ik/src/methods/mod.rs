@@ -11,7 +11,7 @@
 use core::f32::consts::PI;
 
 #[cfg(feature = "bevy_reflect")]
-use bevy_reflect::std_traits::ReflectDefault;
+use bevy_reflect::{Reflect, std_traits::ReflectDefault};
 use nalgebra::allocator::Allocator;
 use nalgebra::storage::Storage;
 use nalgebra::{
@@ -31,11 +31,8 @@ pub const DAMPING_REACH: f32 = 0.7;
 /// joint in one go and iterates (with Levenberg-Marquardt) only when joint limits spoil
 /// that pose.
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(
-    feature = "bevy_reflect",
-    derive(bevy_reflect::Reflect),
-    reflect(Default, Debug, PartialEq)
-)]
+#[cfg_attr(feature = "bevy_reflect", derive(Reflect))]
+#[cfg_attr(feature = "bevy_reflect", reflect(Default, Debug, PartialEq))]
 pub enum Method {
     /// Jacobian transpose with a fixed factor: `d = alpha J^T e`
     /// (radians per square metre). Cheap, but `alpha` must be tuned to the chain's size.
