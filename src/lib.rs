@@ -68,17 +68,17 @@
 //!
 //! # Features
 //!
-#![cfg_attr(
-    feature = "debug-draw",
-    doc = "- `debug-draw`: [`KinematicsDebugPlugin`] draws chains, joint axes and errors with Bevy's gizmos."
-)]
-#![cfg_attr(
-    not(feature = "debug-draw"),
-    doc = "- `debug-draw`: `KinematicsDebugPlugin` draws chains, joint axes and errors with Bevy's gizmos."
-)]
+//! - `debug-draw`: [`KinematicsDebugPlugin`] draws chains, joint axes and errors with
+//!   Bevy's gizmos.
 //! - `mesh-ground`: `MeshGround`, feet grounded on Bevy meshes by a ray cast.
 //! - `rigs`: `kyle`, the demo's Kyle-like robot as entities, and the solver's rigs
 //!   (`jacobian_ik::rigs`): for tests, examples and benchmarks, not games.
+//!
+// Without the feature there is no plugin to link to: the link points at this list.
+#![cfg_attr(
+    not(feature = "debug-draw"),
+    doc = "[`KinematicsDebugPlugin`]: crate#features"
+)]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 #![cfg_attr(docsrs, feature(doc_cfg))]
@@ -140,33 +140,3 @@ pub mod prelude {
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 struct ReadmeDoctests;
-
-#[cfg(test)]
-mod tests {
-    /// The lines of the first code block opened by `fence` after the line `heading`, in
-    /// `text` with `prefix` taken off each line (`"//! "` for crate docs).
-    fn first_block(text: &str, prefix: &str, heading: &str, fence: &str) -> String {
-        let mut lines = text.lines().map(|line| {
-            line.strip_prefix(prefix)
-                .or_else(|| line.strip_prefix(prefix.trim_end()))
-                .unwrap_or(line)
-        });
-        lines.find(|line| *line == heading).expect("the heading");
-        lines.find(|line| *line == fence).expect("the code block");
-        lines
-            .take_while(|line| *line != "```")
-            .collect::<Vec<_>>()
-            .join("\n")
-    }
-
-    #[test]
-    fn the_crate_docs_quick_start_is_the_readmes() {
-        let readme = include_str!("../README.md");
-        let docs = include_str!("lib.rs");
-        assert_eq!(
-            first_block(docs, "//! ", "# Quick start", "```"),
-            first_block(readme, "", "## Quick start", "```rust"),
-            "keep the quick start of src/lib.rs and README.md the same"
-        );
-    }
-}

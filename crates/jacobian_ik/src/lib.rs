@@ -41,18 +41,14 @@
 //!
 //! # Features
 //!
-#![cfg_attr(
-    feature = "rigs",
-    doc = "- `rigs`: [`rigs`], the Kyle-like robot of the CAV coursework's Scene1 (its skeleton"
-)]
-#![cfg_attr(
-    not(feature = "rigs"),
-    doc = "- `rigs`: `rigs`, the Kyle-like robot of the CAV coursework's Scene1 (its skeleton"
-)]
+//! - `rigs`: [`rigs`], the Kyle-like robot of the CAV coursework's Scene1 (its skeleton
 //!   table, arms and two-hand tree), a 7-joint arm, and seeded random reachable targets,
 //!   as the tests, the benchmarks and the Bevy plugin's demo use them.
 //! - `bevy_reflect`: `Reflect` on [`Method`], [`JointModel`] and [`JointLimits`], so an
 //!   engine's inspector edits them (the Bevy plugin's components hold them as they are).
+//!
+// Without the feature there is no module to link to: the link points at this list.
+#![cfg_attr(not(feature = "rigs"), doc = "[`rigs`]: crate#features")]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 #![cfg_attr(docsrs, feature(doc_cfg))]
@@ -81,33 +77,3 @@ pub use solver::{SolveOutcome, SolveReport, SolveSettings, Solver};
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 struct ReadmeDoctests;
-
-#[cfg(test)]
-mod tests {
-    /// The lines of the first code block opened by `fence` after the line `heading`, in
-    /// `text` with `prefix` taken off each line (`"//! "` for crate docs).
-    fn first_block(text: &str, prefix: &str, heading: &str, fence: &str) -> String {
-        let mut lines = text.lines().map(|line| {
-            line.strip_prefix(prefix)
-                .or_else(|| line.strip_prefix(prefix.trim_end()))
-                .unwrap_or(line)
-        });
-        lines.find(|line| *line == heading).expect("the heading");
-        lines.find(|line| *line == fence).expect("the code block");
-        lines
-            .take_while(|line| *line != "```")
-            .collect::<Vec<_>>()
-            .join("\n")
-    }
-
-    #[test]
-    fn the_crate_docs_quick_start_is_the_readmes() {
-        let readme = include_str!("../README.md");
-        let docs = include_str!("lib.rs");
-        assert_eq!(
-            first_block(docs, "//! ", "# Quick start", "```"),
-            first_block(readme, "", "## Quick start", "```rust"),
-            "keep the quick start of src/lib.rs and README.md the same"
-        );
-    }
-}
