@@ -9,7 +9,10 @@ use jacobian_ik::rigs::{
     kyle_right_finger_tip_offset,
 };
 
-use crate::{FkController, IkChain, IkEffector, IkJoints, IkTarget, IkTree};
+use crate::{
+    FkController, IkChain, IkEffector, IkJointModel, IkJoints, IkOrientation, IkSolverSettings,
+    IkTarget, IkTree,
+};
 
 /// A side of the robot (its own right and left).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -96,6 +99,22 @@ impl KyleSkeleton {
             self.hand_effector(Side::Right, WRIST_TO_RIBS, right),
             self.hand_effector(Side::Left, WRIST_TO_RIBS, left),
         ])
+    }
+
+    /// The head's look-at: a chain of the neck and the head (ball joints), turning the
+    /// face (+Z) towards `target`.
+    pub fn head_look_chain(&self, target: impl Into<IkTarget>) -> IkChain {
+        let head = self.expect("Head");
+        IkChain::new(
+            IkJoints::TipAndAncestors {
+                tip: head,
+                ancestors: 1,
+            },
+            head,
+            target,
+        )
+        .with_joint_model(IkJointModel::Ball)
+        .with_orientation(IkOrientation::LookAt { axis: Vec3::Z })
     }
 
     /// Scene1's FK controller: shoulder, elbow and wrist of the left arm.

@@ -101,17 +101,7 @@ pub fn neck_limits() -> IkJointLimits {
 /// The head's look-at: a chain of the neck and the head, turning the face (+Z) towards
 /// `target`. Disabled until switched on.
 pub fn head_look_chain(skeleton: &KyleSkeleton, target: Entity) -> IkChain {
-    let head = skeleton.joint("Head").expect("the head");
-    let mut chain = IkChain::new(
-        IkJoints::TipAndAncestors {
-            tip: head,
-            ancestors: 1,
-        },
-        head,
-        target,
-    )
-    .with_joint_model(IkJointModel::Ball)
-    .with_orientation(IkOrientation::LookAt { axis: Vec3::Z });
+    let mut chain = skeleton.head_look_chain(target);
     chain.settings.enabled = false;
     chain
 }
