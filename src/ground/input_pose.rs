@@ -30,17 +30,17 @@ pub(super) struct InputPose<'a, 'w, 's, 'q> {
 }
 
 impl InputPose<'_, '_, '_, '_> {
-    /// `entity`'s local transform in the input pose, its rotation there and its parent,
-    /// with the input stored in `fallback` for a joint no solve turns now (its solve
-    /// switched off, say, after writing it).
+    /// `entity`'s local transform in the input pose and its parent, with the input stored
+    /// in `fallback` for a joint no solve turns now (its solve switched off, say, after
+    /// writing it).
     fn local_or(
         &self,
         entity: Entity,
         fallback: Option<&IkCache>,
-    ) -> Option<(Affine3A, Quat, Option<Entity>)> {
+    ) -> Option<(Affine3A, Option<Entity>)> {
         let (transform, parent, owner) = self.hierarchy.local_driven(entity)?;
-        let (local, rotation) = self.input_of(entity, transform, owner, fallback);
-        Some((local, rotation, parent))
+        let (local, _) = self.input_of(entity, transform, owner, fallback);
+        Some((local, parent))
     }
 
     /// The input local transform (and rotation) of `entity`, which holds `transform` and
@@ -101,7 +101,7 @@ pub(super) fn input_leg(
         if locals.len() > MAX_DEPTH {
             return None;
         }
-        let (local, _, parent) = input.local_or(current, leg)?;
+        let (local, parent) = input.local_or(current, leg)?;
         let solved = leg.is_some_and(|cache| cache.joints().contains(&current));
         locals.push((local, solved));
         current = parent?;
