@@ -100,51 +100,13 @@ impl Solver {
         goals: &[Goal],
         settings: &SolveSettings,
     ) -> Option<SolveReport> {
-        let n = skeleton.joints.len();
         let [goal] = goals else { return None };
-        if !(1..=COMPACT_JOINTS).contains(&n)
-            || skeleton.effectors.len() != 1
-            || skeleton.effectors[0].joint != n - 1
-            || goal.pole.is_some()
-            || goal.eye().is_some()
-            || matches!(settings.method, Method::TwoBone { .. })
-        {
+        if !plain(skeleton, goal, settings) {
             return None;
         }
-        let c = &mut self.compact;
-        let mut dofs = [0; COMPACT_JOINTS];
-        let mut valid = true;
-        let mut unnormalised = false;
-        for (j, joint) in skeleton.joints.iter().enumerate() {
-            let line = if j == 0 {
-                joint.parent.is_none()
-            } else {
-                joint.parent == Some(j - 1)
-            };
-            if !line || joint.limits.is_some() {
-                return None;
-            }
-            dofs[j] = joint.model.dofs();
-            c.hinge[j] = match joint.model {
-                JointModel::Hinge { axis } => {
-                    // (The general checks name a bad axis.)
-                    if !(axis.is_finite() && axis.length_squared() > 1e-12) {
-                        return None;
-                    }
-                    Vec3A::from(axis).normalize()
-                }
-                _ => Vec3A::ZERO,
-            };
-            valid &= joint.values_pass();
-            c.given[j] = joint.rotation;
-            unnormalised |= (joint.rotation.length_squared() - 1.0).abs() > 1e-6;
-        }
-        let effector = skeleton.effectors[0];
-        valid &= Vec3A::from(effector.offset).is_finite()
-            & glam::Vec4::from(effector.rotation).is_finite()
-            & (effector.rotation.length_squared() > 1e-12);
+        let (dofs, unnormalised) = self.compact.take_in(skeleton)?;
         // (The general checks name what is wrong.)
-        if !valid || goal.validate().is_err() {
+        if goal.validate().is_err() {
             return None;
         }
         if unnormalised {
@@ -165,8 +127,8 @@ impl Solver {
             rows: goal.kind.rows(),
             skeleton,
         };
-        let report = self.compact_iterations(&mut plain, origin);
-        match report {
+        let n = plain.skeleton.joints.len();
+        match self.compact_iterations(&mut plain, origin) {
             Some(report) => {
                 self.initial.clear();
                 self.initial.extend_from_slice(&self.compact.given[..n]);
@@ -184,40 +146,11 @@ impl Solver {
     /// The iterations of [`Solver::solve_compact`] once the input is taken in; `None` to
     /// leave the solve to the general loop.
     fn compact_iterations(&mut self, plain: &mut Plain, origin: Vec3A) -> Option<SolveReport> {
-        let n = plain.skeleton.joints.len();
         self.compact.evaluate(plain.skeleton, origin);
-        let c = &self.compact;
-        let world = &c.world;
-        // The chain's reach; a last bone of no length is an error the general checks
-        // name.
-        let last = c.effector.distance(world[n - 1].translation);
-        let mut reach = last;
-        // (Summed from the effector up, as the general checks do.)
-        for j in (1..n).rev() {
-            reach += world[j].translation.distance(world[j - 1].translation);
-        }
-        if last <= 1e-6 * reach {
-            return None;
-        }
-        plain.reach = reach;
-        let root = world[0].translation;
-        let extent = root.abs().max_element() + reach;
-        plain.settings.tolerance = plain.settings.tolerance.max(POSITION_RESOLUTION * extent);
-        plain.settings.angular_tolerance = plain.settings.angular_tolerance.max(ANGULAR_RESOLUTION);
+        self.compact.take_reach(plain)?;
         let goal = plain.goal;
         let settings = plain.settings;
-        if goal.position_weight > 0.0 {
-            let offset = Vec3A::from(goal.position) - root;
-            // Far (aimed at through a nearer point) or out of reach (progress is a
-            // creep, with its own acceptance rule): the general loop's cases.
-            if crate::goal::length(offset) > FAR * reach
-                || Vec3A::from(goal.position).distance(root) > reach
-            {
-                return None;
-            }
-        }
-        let rotation = plain.skeleton.effectors[0].rotation;
-        let mut errors = EffectorError::measure(&goal, &world[n - 1], c.effector, rotation);
+        let mut errors = self.compact.errors(plain);
         let mut cost = errors.cost(&goal).sqrt();
         let mut iterations = 0;
         let mut outcome = SolveOutcome::Moving;
@@ -231,31 +164,13 @@ impl Solver {
             }
             let mut aim = errors;
             if let Some(fraction) = settings.error_clamp {
-                clamp(&mut aim, fraction, reach);
+                clamp(&mut aim, fraction, plain.reach);
             }
             self.compact.build(plain, &aim);
             let largest_turn = self.compact.step(plain, &aim)?;
-            // Accept the step only if the error shrinks; otherwise halve it.
-            let mut scale = 1.0;
-            let mut accepted = None;
-            for _ in 0..=MAX_HALVINGS {
-                if scale * largest_turn < MIN_TURN && scale < 1.0 {
-                    break;
-                }
-                self.compact.rotate(plain.skeleton, scale);
-                self.compact.evaluate(plain.skeleton, origin);
-                let c = &self.compact;
-                let trial = EffectorError::measure(&goal, &c.world[n - 1], c.effector, rotation);
-                let candidate = trial.cost(&goal).sqrt();
-                if candidate < cost {
-                    accepted = Some((candidate, trial));
-                    break;
-                }
-                scale *= 0.5;
-            }
             // No progress, or a crawl short of the target: the general loop bends the
             // limb out of its singular pose.
-            let (candidate, trial) = accepted?;
+            let (candidate, trial) = self.compact.halve(plain, origin, largest_turn, cost)?;
             let crawling = cost - candidate < CRAWL * cost;
             cost = candidate;
             errors = trial;
@@ -278,7 +193,131 @@ impl Solver {
     }
 }
 
+/// Whether the shape of `skeleton`, `goal` and `settings` is one the compact path takes:
+/// one effector at the end of a short chain, no pole, no aim, an iterative method.
+fn plain(skeleton: &Skeleton, goal: &Goal, settings: &SolveSettings) -> bool {
+    let n = skeleton.joints.len();
+    (1..=COMPACT_JOINTS).contains(&n)
+        && skeleton.effectors.len() == 1
+        && skeleton.effectors[0].joint == n - 1
+        && goal.pole.is_none()
+        && goal.eye().is_none()
+        && !matches!(settings.method, Method::TwoBone { .. })
+}
+
 impl Compact {
+    /// Takes in the joints of a plain chain: each joint's columns and hinge axis, the
+    /// rotations given; with whether some rotation is off unit length. `None` when the
+    /// chain is not plain (not a line, limits, a bad axis) or a value is bad (the general
+    /// checks name what is wrong).
+    fn take_in(&mut self, skeleton: &Skeleton) -> Option<([usize; COMPACT_JOINTS], bool)> {
+        let mut dofs = [0; COMPACT_JOINTS];
+        let mut valid = true;
+        let mut unnormalised = false;
+        for (j, joint) in skeleton.joints.iter().enumerate() {
+            let line = if j == 0 {
+                joint.parent.is_none()
+            } else {
+                joint.parent == Some(j - 1)
+            };
+            if !line || joint.limits.is_some() {
+                return None;
+            }
+            dofs[j] = joint.model.dofs();
+            self.hinge[j] = match joint.model {
+                JointModel::Hinge { axis } => {
+                    // (The general checks name a bad axis.)
+                    if !(axis.is_finite() && axis.length_squared() > 1e-12) {
+                        return None;
+                    }
+                    Vec3A::from(axis).normalize()
+                }
+                _ => Vec3A::ZERO,
+            };
+            valid &= joint.values_pass();
+            self.given[j] = joint.rotation;
+            unnormalised |= (joint.rotation.length_squared() - 1.0).abs() > 1e-6;
+        }
+        let effector = skeleton.effectors[0];
+        valid &= Vec3A::from(effector.offset).is_finite()
+            & glam::Vec4::from(effector.rotation).is_finite()
+            & (effector.rotation.length_squared() > 1e-12);
+        valid.then_some((dofs, unnormalised))
+    }
+
+    /// The chain's reach in the evaluated pose into `plain`, with the tolerances no finer
+    /// than `f32` resolves there; `None` for the general loop's cases (a last bone of no
+    /// length, a far target or one out of reach).
+    fn take_reach(&self, plain: &mut Plain) -> Option<()> {
+        let n = plain.skeleton.joints.len();
+        let world = &self.world;
+        // The chain's reach; a last bone of no length is an error the general checks
+        // name.
+        let last = self.effector.distance(world[n - 1].translation);
+        let mut reach = last;
+        // (Summed from the effector up, as the general checks do.)
+        for j in (1..n).rev() {
+            reach += world[j].translation.distance(world[j - 1].translation);
+        }
+        if last <= 1e-6 * reach {
+            return None;
+        }
+        plain.reach = reach;
+        let root = world[0].translation;
+        let extent = root.abs().max_element() + reach;
+        let settings = &mut plain.settings;
+        settings.tolerance = settings.tolerance.max(POSITION_RESOLUTION * extent);
+        settings.angular_tolerance = settings.angular_tolerance.max(ANGULAR_RESOLUTION);
+        let goal = &plain.goal;
+        if goal.position_weight > 0.0 {
+            let offset = Vec3A::from(goal.position) - root;
+            // Far (aimed at through a nearer point) or out of reach (progress is a
+            // creep, with its own acceptance rule): the general loop's cases.
+            if crate::goal::length(offset) > FAR * reach
+                || Vec3A::from(goal.position).distance(root) > reach
+            {
+                return None;
+            }
+        }
+        Some(())
+    }
+
+    /// The effector's errors in the evaluated pose.
+    #[inline]
+    fn errors(&self, plain: &Plain) -> EffectorError {
+        let n = plain.skeleton.joints.len();
+        let rotation = plain.skeleton.effectors[0].rotation;
+        EffectorError::measure(&plain.goal, &self.world[n - 1], self.effector, rotation)
+    }
+
+    /// The step taken from the saved rotations, halved until the error shrinks below
+    /// `cost`: the new cost and errors (the pose then evaluated there), or `None` when no
+    /// step of a useful size makes progress.
+    #[inline]
+    fn halve(
+        &mut self,
+        plain: &mut Plain,
+        origin: Vec3A,
+        largest_turn: f32,
+        cost: f32,
+    ) -> Option<(f32, EffectorError)> {
+        let mut scale = 1.0;
+        for _ in 0..=MAX_HALVINGS {
+            if scale * largest_turn < MIN_TURN && scale < 1.0 {
+                break;
+            }
+            self.rotate(plain.skeleton, scale);
+            self.evaluate(plain.skeleton, origin);
+            let trial = self.errors(plain);
+            let candidate = trial.cost(&plain.goal).sqrt();
+            if candidate < cost {
+                return Some((candidate, trial));
+            }
+            scale *= 0.5;
+        }
+        None
+    }
+
     /// Forward kinematics of the chain, relative to `origin` (the general pose's).
     fn evaluate(&mut self, skeleton: &Skeleton, origin: Vec3A) {
         let mut previous = Affine3A::IDENTITY;
