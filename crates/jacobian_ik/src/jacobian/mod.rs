@@ -261,9 +261,28 @@ impl Jacobian {
         aim: &[EffectorError],
         locked: Option<&[bool]>,
     ) {
+        self.effectors_in_joint_frames(skeleton, pose, layout);
+        for moving in &layout.moving {
+            let j = moving.joint;
+            let joint = &skeleton.joints[j];
+            let linear = pose.parent_world[j].matrix3;
+            let axes = self.joint_axes(joint, moving, linear, layout, goals, aim);
+            // A stiff joint's columns are scaled by its mobility (weighted least squares;
+            // its turn is scaled again in the step); a locked joint's are zero.
+            let mobility = if locked.is_some_and(|locked| locked[j]) {
+                0.0
+            } else {
+                joint.mobility()
+            };
+            self.joint_columns(moving, &axes, linear, mobility, layout, aim);
+        }
+    }
+
+    /// The backward pass: each effector in the parent frame of every joint above it, from
+    /// the joints' local matrices (relative vectors only).
+    #[inline]
+    fn effectors_in_joint_frames(&mut self, skeleton: &Skeleton, pose: &Pose, layout: &Layout) {
         let n = layout.joints;
-        // Backward pass: each effector in the parent frame of every joint above it, from
-        // the joints' local matrices (relative vectors only).
         for block in &layout.blocks {
             let k = block.effector;
             let effector = &skeleton.effectors[k];
@@ -281,65 +300,85 @@ impl Jacobian {
                 joint = bone.parent;
             }
         }
+    }
 
-        let rows = layout.rows;
-        for moving in &layout.moving {
-            let j = moving.joint;
-            let joint = &skeleton.joints[j];
-            let linear = pose.parent_world[j].matrix3;
-            let mut axes = [Vec3A::ZERO; 3];
-            match joint.model {
-                JointModel::Adaptive => {
-                    axes[0] = self.adaptive_axis(layout, goals, aim, linear, j);
-                }
-                JointModel::Ball => axes = [Vec3A::X, Vec3A::Y, Vec3A::Z],
-                // (A unit rotation of a unit axis: unit to rounding.)
-                JointModel::Hinge { .. } => axes[0] = joint.rotation * moving.hinge,
+    /// The rotation axes of one moving `joint`'s columns (in its parent frame, whose
+    /// linear part is `linear`); as many as its columns.
+    #[inline]
+    fn joint_axes(
+        &self,
+        joint: &Joint,
+        moving: &Moving,
+        linear: Mat3A,
+        layout: &Layout,
+        goals: &[Goal],
+        aim: &[EffectorError],
+    ) -> [Vec3A; 3] {
+        let mut axes = [Vec3A::ZERO; 3];
+        match joint.model {
+            JointModel::Adaptive => {
+                axes[0] = self.adaptive_axis(layout, goals, aim, linear, moving.joint);
             }
-            // A stiff joint's columns are scaled by its mobility (weighted least
-            // squares; its turn is scaled again in the step).
-            let mobility = joint.mobility();
-            let free = !locked.is_some_and(|locked| locked[j]) && mobility > 0.0;
-            // A rotation axis is a pseudovector: under a mirrored parent frame (negative
-            // determinant) the world turns the other way about the mapped axis.
-            let handedness = if layout.oriented && linear.determinant() < 0.0 {
-                -1.0
+            JointModel::Ball => axes = [Vec3A::X, Vec3A::Y, Vec3A::Z],
+            // (A unit rotation of a unit axis: unit to rounding.)
+            JointModel::Hinge { .. } => axes[0] = joint.rotation * moving.hinge,
+        }
+        axes
+    }
+
+    /// The columns of one moving joint about `axes`, scaled by its `mobility` (none for
+    /// zero: the rows are written as zeros).
+    #[inline]
+    fn joint_columns(
+        &mut self,
+        moving: &Moving,
+        axes: &[Vec3A; 3],
+        linear: Mat3A,
+        mobility: f32,
+        layout: &Layout,
+        aim: &[EffectorError],
+    ) {
+        let (n, rows, j) = (layout.joints, layout.rows, moving.joint);
+        let free = mobility > 0.0;
+        // A rotation axis is a pseudovector: under a mirrored parent frame (negative
+        // determinant) the world turns the other way about the mapped axis.
+        let handedness = if layout.oriented && linear.determinant() < 0.0 {
+            -1.0
+        } else {
+            1.0
+        };
+        for (c, axis) in (moving.column..).zip(&axes[..moving.dofs]) {
+            self.axis[c] = *axis;
+            let column = &mut self.values[c * rows..(c + 1) * rows];
+            let angular = if layout.oriented && free {
+                (linear * *axis).normalize_or_zero() * (handedness * mobility)
             } else {
-                1.0
+                Vec3A::ZERO
             };
-            for (c, axis) in (moving.column..).zip(&axes[..moving.dofs]) {
-                self.axis[c] = *axis;
-                let column = &mut self.values[c * rows..(c + 1) * rows];
-                let angular = if layout.oriented && free {
-                    (linear * *axis).normalize_or_zero() * (handedness * mobility)
-                } else {
-                    Vec3A::ZERO
-                };
-                for block in &layout.blocks {
-                    if !layout.moves(block.effector, j) {
-                        continue;
+            for block in &layout.blocks {
+                if !layout.moves(block.effector, j) {
+                    continue;
+                }
+                // A locked joint's rows are written as zeros.
+                let mut moved = Vec3A::ZERO;
+                if free {
+                    let r = self.to_effector[block.effector * n + j];
+                    moved = linear * axis.cross(r) * mobility;
+                    // An aim goal moves its effector across the line of sight only.
+                    let sight = aim[block.effector].sight;
+                    if sight != Vec3A::ZERO {
+                        moved -= sight * sight.dot(moved);
                     }
-                    // A locked joint's rows are written as zeros.
-                    let mut moved = Vec3A::ZERO;
-                    if free {
-                        let r = self.to_effector[block.effector * n + j];
-                        moved = linear * axis.cross(r) * mobility;
-                        // An aim goal moves its effector across the line of sight only.
-                        let sight = aim[block.effector].sight;
-                        if sight != Vec3A::ZERO {
-                            moved -= sight * sight.dot(moved);
-                        }
-                    }
-                    let rows = &mut column[block.row..];
-                    let wp = block.position_weight;
-                    rows[0] = wp * f64::from(moved.x);
-                    rows[1] = wp * f64::from(moved.y);
-                    rows[2] = wp * f64::from(moved.z);
-                    if let Some(wr) = block.rotation_weight {
-                        rows[3] = wr * f64::from(angular.x);
-                        rows[4] = wr * f64::from(angular.y);
-                        rows[5] = wr * f64::from(angular.z);
-                    }
+                }
+                let rows = &mut column[block.row..];
+                let wp = block.position_weight;
+                rows[0] = wp * f64::from(moved.x);
+                rows[1] = wp * f64::from(moved.y);
+                rows[2] = wp * f64::from(moved.z);
+                if let Some(wr) = block.rotation_weight {
+                    rows[3] = wr * f64::from(angular.x);
+                    rows[4] = wr * f64::from(angular.y);
+                    rows[5] = wr * f64::from(angular.z);
                 }
             }
         }
