@@ -238,15 +238,8 @@ impl Solver {
             _ => None,
         };
         let evaluated = match two_bone {
-            Some((soft, stretch)) => {
-                match self.closed_form(
-                    skeleton,
-                    goals,
-                    settings,
-                    (soft, stretch),
-                    same_shape,
-                    limited,
-                )? {
+            Some(two_bone) => {
+                match self.closed_form(skeleton, goals, settings, two_bone, same_shape, limited)? {
                     limbs::ClosedForm::Met(report) => return Ok(report),
                     limbs::ClosedForm::Iterate { evaluated } => evaluated,
                 }
@@ -257,10 +250,40 @@ impl Solver {
                 true
             }
         };
+        let closed_form = two_bone.is_some();
         if !evaluated {
             // The iterations need every joint's world transform.
             self.pose.evaluate(skeleton);
         }
+        let (iterations, outcome) =
+            self.iterate_roots(skeleton, goals, settings, same_shape, closed_form, limited)?;
+        // Every effector's error in the final pose (with one group, the group's last
+        // measure already has them all).
+        if self.roots.len() > 1 {
+            self.measure_all(skeleton, goals);
+        } else if !same_shape {
+            self.shape.record(skeleton, goals, closed_form);
+        }
+        let (error, angle_error) = self.largest_errors(goals);
+        Ok(SolveReport {
+            error,
+            angle_error,
+            iterations,
+            outcome,
+        })
+    }
+
+    /// The iterations, root after root (each root's subtree a group of its own): the
+    /// iterations used in all, and how they ended.
+    fn iterate_roots(
+        &mut self,
+        skeleton: &mut Skeleton,
+        goals: &[Goal],
+        settings: &SolveSettings,
+        same_shape: bool,
+        closed_form: bool,
+        limited: bool,
+    ) -> Result<(u32, SolveOutcome), IkError> {
         let mut iterations = 0;
         let mut outcome = SolveOutcome::Converged;
         for group in 0..self.roots.len() {
@@ -274,25 +297,11 @@ impl Solver {
                     .extend(self.root.iter().map(|r| *r == root));
                 self.select(skeleton, goals);
             }
-            let (used, ended) =
-                self.solve_root(skeleton, goals, settings, two_bone.is_some(), limited)?;
+            let (used, ended) = self.solve_root(skeleton, goals, settings, closed_form, limited)?;
             iterations += used;
             outcome = outcome.and(ended);
         }
-        // Every effector's error in the final pose (with one group, the group's last
-        // measure already has them all).
-        if self.roots.len() > 1 {
-            self.measure_all(skeleton, goals);
-        } else if !same_shape {
-            self.shape.record(skeleton, goals, two_bone.is_some());
-        }
-        let (error, angle_error) = self.largest_errors(goals);
-        Ok(SolveReport {
-            error,
-            angle_error,
-            iterations,
-            outcome,
-        })
+        Ok((iterations, outcome))
     }
 
     /// The distinct roots of the effectors' paths, in effector order.
