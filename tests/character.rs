@@ -11,7 +11,7 @@ use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{
     IkInvalid, IkNamedEffector, IkNamedLimits, IkStateChanged, IkTreeByName, IkTwist, IkTwistBone,
 };
-use common::Scene;
+use common::{Scene, TestApp};
 
 const START: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
 
@@ -25,18 +25,22 @@ fn arm_scene(target: Vec3, settings: impl FnOnce(IkChain) -> IkChain) -> Scene {
 
 /// The right arm's joints' local transforms (shoulder, elbow, wrist).
 fn arm_transforms(scene: &Scene) -> [Transform; 3] {
-    rigs::KYLE_RIGHT_ARM.map(|name| {
-        *scene
-            .app
-            .world()
-            .get::<Transform>(scene.joint(name))
-            .unwrap()
-    })
+    rigs::KYLE_RIGHT_ARM.map(|name| *scene.app.component::<Transform>(scene.joint(name)))
 }
 
 /// The right arm's joint rotations.
 fn arm(scene: &Scene) -> [Quat; 3] {
     arm_transforms(scene).map(|transform| transform.rotation)
+}
+
+/// The arm reaching for `START` at full weight, after 10 frames; its joints' rotations
+/// before and after.
+fn solved_arm() -> (Scene, [Quat; 3], [Quat; 3]) {
+    let mut scene = arm_scene(START, |chain| chain);
+    let rest = arm(&scene);
+    scene.run(10);
+    let solved = arm(&scene);
+    (scene, rest, solved)
 }
 
 /// Rotations that move every unit vector by less than `tolerance`.
@@ -48,10 +52,7 @@ fn same_rotation(a: Quat, b: Quat, tolerance: f32) -> bool {
 
 #[test]
 fn half_weight_stays_the_halfway_pose_frame_after_frame_without_animation() {
-    let mut full = arm_scene(START, |chain| chain);
-    let rest = arm(&full);
-    full.run(10);
-    let solved = arm(&full);
+    let (full, rest, solved) = solved_arm();
     assert_eq!(full.status().state, IkState::Converged);
 
     let mut half = arm_scene(START, |chain| chain.with_weight(0.5));
@@ -80,10 +81,7 @@ fn half_weight_stays_the_halfway_pose_frame_after_frame_without_animation() {
 
 #[test]
 fn weight_zero_gives_the_input_pose_back_and_weight_one_goes_on_from_the_ik_pose() {
-    let mut scene = arm_scene(START, |chain| chain);
-    let rest = arm(&scene);
-    scene.run(10);
-    let solved = arm(&scene);
+    let (mut scene, rest, solved) = solved_arm();
     assert_ne!(solved, rest);
     scene.ik_mut::<IkChain>().settings.weight = 0.0;
     scene.run(1);
@@ -214,9 +212,9 @@ fn a_stiff_spine_leans_less_while_both_hands_reach() {
             .world_mut()
             .entity_mut(ribs)
             .insert(IkJoint::default().with_stiffness(stiffness));
-        let rest = scene.app.world().get::<Transform>(ribs).unwrap().rotation;
+        let rest = scene.app.component::<Transform>(ribs).rotation;
         scene.run(10);
-        let leaned = scene.app.world().get::<Transform>(ribs).unwrap().rotation;
+        let leaned = scene.app.component::<Transform>(ribs).rotation;
         (scene.status(), leaned.angle_between(rest))
     };
     let (free, free_lean) = run(0.0);
@@ -360,17 +358,15 @@ fn a_tree_by_name_gets_its_limits_measured_from_the_spawned_pose() {
         }
     );
     assert_eq!(tree.effectors[1].target, IkTarget::Entity(left));
-    let limits = *app.world().get::<IkJointLimits>(elbow).unwrap();
+    let limits = *app.component::<IkJointLimits>(elbow);
     assert_eq!(limits.rest, spawned);
-    for _ in 0..20 {
-        app.update();
-    }
+    app.run_frames(20);
     // The elbow stays within its cone about the spawned pose (around the identity, the
     // limits would have pulled it 0.5 rad back), and the free left arm reaches.
-    let bent = app.world().get::<Transform>(elbow).unwrap().rotation;
+    let bent = app.component::<Transform>(elbow).rotation;
     assert!(bent.angle_between(spawned) <= swing + 0.1 + 1e-3);
     assert_ne!(bent, spawned, "the elbow moved within its limits");
-    let cache = app.world().get::<bevy_jacobian_ik::IkCache>(robot).unwrap();
+    let cache = app.component::<bevy_jacobian_ik::IkCache>(robot);
     let (left_error, _) = cache.effector_errors().nth(1).unwrap();
     assert!(left_error < 1e-3, "{left_error}");
     assert!(common::fingertip(app.world(), &skeleton, Side::Left).distance(left_target) < 1e-3);
@@ -390,9 +386,7 @@ fn twisted_reach(spread: bool) -> ((f32, f32), IkStatus, f32, Vec<Quat>) {
     let [_, forearm, wrist] = rigs::KYLE_RIGHT_ARM.map(|name| scene.joint(name));
     let axis = scene
         .app
-        .world()
-        .get::<Transform>(wrist)
-        .unwrap()
+        .component::<Transform>(wrist)
         .translation
         .normalize();
     // The elbow bends about an axis across the forearm only: the twist about the
@@ -417,9 +411,7 @@ fn twisted_reach(spread: bool) -> ((f32, f32), IkStatus, f32, Vec<Quat>) {
     scene.app.update();
     let hand = scene
         .app
-        .world()
-        .get::<GlobalTransform>(wrist)
-        .unwrap()
+        .component::<GlobalTransform>(wrist)
         .compute_transform();
     let tip = scene.fingertip(Side::Right);
     for (joint, _) in joints.iter().zip(pose) {
@@ -438,12 +430,7 @@ fn twisted_reach(spread: bool) -> ((f32, f32), IkStatus, f32, Vec<Quat>) {
         scene.app.world_mut().spawn(twist);
     }
     scene.run(10);
-    let rendered = scene
-        .app
-        .world()
-        .get::<GlobalTransform>(wrist)
-        .unwrap()
-        .rotation();
+    let rendered = scene.app.component::<GlobalTransform>(wrist).rotation();
     let poses: Vec<Quat> = (0..30)
         .map(|_| {
             scene.run(1);
@@ -511,12 +498,7 @@ fn an_animated_twist_is_spread_by_fractions_over_in_line_and_side_bones() {
             twist_the_wrist.in_set(bevy::app::AnimationSystems),
         );
         let [_, forearm, wrist] = rigs::KYLE_RIGHT_ARM.map(|name| scene.joint(name));
-        let wrist_at = scene
-            .app
-            .world()
-            .get::<Transform>(wrist)
-            .unwrap()
-            .translation;
+        let wrist_at = scene.app.component::<Transform>(wrist).translation;
         let side = scene
             .app
             .world_mut()
@@ -609,12 +591,7 @@ fn a_tree_edited_into_an_error_and_mended_solves_on() {
         joint: 3,
     });
     scene.run(20);
-    assert_eq!(
-        scene.status().state,
-        IkState::Converged,
-        "{:?}",
-        scene.status()
-    );
+    scene.assert_state(IkState::Converged);
     assert!(scene.all_transforms_finite());
 }
 
@@ -627,9 +604,7 @@ fn arm_translations(scene: &Scene) -> [Vec3; 3] {
 fn joint_position(scene: &Scene, name: &str) -> Vec3 {
     scene
         .app
-        .world()
-        .get::<GlobalTransform>(scene.joint(name))
-        .unwrap()
+        .component::<GlobalTransform>(scene.joint(name))
         .translation()
 }
 
@@ -940,12 +915,7 @@ fn a_pole_on_each_elbow_gives_the_both_hands_tree_its_arms_as_two_bone_limbs() {
         }
     }
     scene.run(2);
-    assert_eq!(
-        scene.status().state,
-        IkState::Converged,
-        "{:?}",
-        scene.status()
-    );
+    scene.assert_state(IkState::Converged);
     for (side, target) in [Side::Right, Side::Left].into_iter().zip(targets) {
         let reached = scene.fingertip(side).distance(target);
         assert!(reached < 1e-3, "{side:?}: {reached}");
@@ -971,10 +941,5 @@ fn a_pole_on_each_elbow_gives_the_both_hands_tree_its_arms_as_two_bone_limbs() {
 
 /// The local rotation of a Kyle joint.
 fn rotation_of(scene: &Scene, name: &str) -> Quat {
-    scene
-        .app
-        .world()
-        .get::<Transform>(scene.joint(name))
-        .unwrap()
-        .rotation
+    scene.app.component::<Transform>(scene.joint(name)).rotation
 }

@@ -18,6 +18,7 @@ use bevy::winit::WinitPlugin;
 use bevy_jacobian_ik::jacobian_ik::rigs::{KYLE_RIGHT_ARM, KYLE_RIGHT_EFFECTOR, KYLE_SKELETON};
 use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{IkTwist, IkTwistBone};
+use common::TestApp;
 
 #[derive(Resource)]
 struct Root(Entity);
@@ -95,11 +96,11 @@ fn the_gltf_rig_is_found_by_name_and_its_hand_reaches_targets() {
     let armature = named(&mut app, "Armature");
     let ribs = named(&mut app, "Ribs");
     assert_eq!(
-        app.world().get::<Transform>(armature).unwrap().scale,
+        app.component::<Transform>(armature).scale,
         Vec3::splat(0.01)
     );
     assert_eq!(
-        app.world().get::<Transform>(ribs).unwrap().scale,
+        app.component::<Transform>(ribs).scale,
         Vec3::new(1.0, 1.25, 0.8)
     );
     // The spawned joints stand where the skeleton table says (the arm may have moved).
@@ -108,11 +109,7 @@ fn the_gltf_rig_is_found_by_name_and_its_hand_reaches_targets() {
         .filter(|j| !j.name.starts_with("Right_"))
     {
         let entity = named(&mut app, joint.name);
-        let at = app
-            .world()
-            .get::<GlobalTransform>(entity)
-            .unwrap()
-            .translation();
+        let at = app.component::<GlobalTransform>(entity).translation();
         assert!(
             at.distance(joint.rest_position) < 1e-4,
             "{} at {at} instead of {}",
@@ -136,19 +133,10 @@ fn the_gltf_rig_is_found_by_name_and_its_hand_reaches_targets() {
     };
     for step in 0..12 {
         let goal = gltf_rig::circle(step as f32 * 0.4);
-        app.world_mut()
-            .get_mut::<Transform>(target)
-            .unwrap()
-            .translation = goal;
-        for _ in 0..3 {
-            app.update();
-        }
-        let status = *app.world().get::<IkStatus>(root).unwrap();
-        let tip = app
-            .world()
-            .get::<GlobalTransform>(effector)
-            .unwrap()
-            .translation();
+        app.component_mut::<Transform>(target).translation = goal;
+        app.run_frames(3);
+        let status = *app.component::<IkStatus>(root);
+        let tip = app.component::<GlobalTransform>(effector).translation();
         assert_eq!(status.state, IkState::Converged, "step {step}: {status:?}");
         assert!(
             tip.distance(goal) < 1e-3,
@@ -164,25 +152,13 @@ fn the_gltf_rig_is_found_by_name_and_its_hand_reaches_targets() {
     // The IK off, the wrist turned by 1 rad about the forearm every frame (as an
     // animation would): the forearm takes half of the whole twist, and the hand holds
     // still from frame to frame, through the sheared frames below Ribs.
-    app.world_mut()
-        .get_mut::<IkChain>(root)
-        .unwrap()
-        .settings
-        .enabled = false;
-    let axis = app
-        .world()
-        .get::<Transform>(wrist)
-        .unwrap()
-        .translation
-        .normalize();
+    app.component_mut::<IkChain>(root).settings.enabled = false;
+    let axis = app.component::<Transform>(wrist).translation.normalize();
     let mut hands = Vec::new();
     for _ in 0..4 {
-        app.world_mut()
-            .get_mut::<Transform>(wrist)
-            .unwrap()
-            .rotation = Quat::from_axis_angle(axis, 1.0);
+        app.component_mut::<Transform>(wrist).rotation = Quat::from_axis_angle(axis, 1.0);
         app.update();
-        hands.push(*app.world().get::<GlobalTransform>(wrist).unwrap());
+        hands.push(*app.component::<GlobalTransform>(wrist));
     }
     let (f, w) = common::forearm_and_wrist_twist(app.world(), forearm, wrist);
     assert!((f - w).abs() < 1e-3, "forearm {f} rad, wrist {w} rad");

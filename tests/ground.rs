@@ -12,69 +12,9 @@ use bevy::time::TimeUpdateStrategy;
 use bevy_jacobian_ik::jacobian_ik::rigs;
 use bevy_jacobian_ik::kyle::KyleSkeleton;
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::{
-    GroundCast, GroundHit, IkFoot, IkGrounding, IkGroundingPlugin, IkGroundingState,
-};
-
-/// The ground: `height` under each point, with the plane's `normal` (a step is two
-/// levels, a slope one tilted plane through the origin).
-#[derive(Resource, Clone, Copy)]
-enum Terrain {
-    /// Ground at `right` under x < 0 (the robot's right foot), at `left` elsewhere.
-    Step { right: f32, left: f32 },
-    /// The plane through (0, `height`, 0) with this normal.
-    Slope { height: f32, normal: Vec3 },
-}
-
-impl Terrain {
-    /// The ground under `origin` along `direction` (straight down here), within `max`.
-    fn hit(&self, origin: Vec3, direction: Dir3, max: f32) -> Option<GroundHit> {
-        let (point_on, normal) = match *self {
-            Terrain::Step { right, left } => {
-                let height = if origin.x < 0.0 { right } else { left };
-                (Vec3::new(0.0, height, 0.0), Vec3::Y)
-            }
-            Terrain::Slope { height, normal } => (Vec3::new(0.0, height, 0.0), normal.normalize()),
-        };
-        let along = direction.dot(normal);
-        if along.abs() < 1e-6 {
-            return None;
-        }
-        let distance = (point_on - origin).dot(normal) / along;
-        (0.0..=max).contains(&distance).then(|| GroundHit {
-            point: origin + direction * distance,
-            normal,
-        })
-    }
-
-    /// The height of the ground under (x, z).
-    fn height(&self, x: f32, z: f32) -> f32 {
-        self.hit(Vec3::new(x, 100.0, z), Dir3::NEG_Y, 1000.0)
-            .unwrap()
-            .point
-            .y
-    }
-}
-
-#[derive(SystemParam)]
-struct TestGround<'w> {
-    terrain: Res<'w, Terrain>,
-}
-
-impl GroundCast for TestGround<'static> {
-    fn cast(
-        caster: &mut TestGround<'_>,
-        _character: Entity,
-        origin: Vec3,
-        direction: Dir3,
-        max_distance: f32,
-    ) -> Option<GroundHit> {
-        caster.terrain.hit(origin, direction, max_distance)
-    }
-}
-
-/// The ankle's height above the sole in the rest pose (the skeleton table's).
-const ANKLE: f32 = 0.11;
+use bevy_jacobian_ik::{GroundCast, GroundHit, IkGrounding, IkGroundingPlugin, IkGroundingState};
+use common::TestApp;
+use common::ground::{ANKLE, Terrain, TestGround, leg_feet};
 
 struct Standing {
     app: App,
@@ -89,18 +29,15 @@ impl Standing {
     }
 
     fn grounding(&self) -> &IkGrounding {
-        self.app.world().get::<IkGrounding>(self.robot).unwrap()
+        self.app.component::<IkGrounding>(self.robot)
     }
 
     fn grounding_state(&self) -> &IkGroundingState {
-        self.app
-            .world()
-            .get::<IkGroundingState>(self.robot)
-            .unwrap()
+        self.app.component::<IkGroundingState>(self.robot)
     }
 
     fn world(&self, entity: Entity) -> GlobalTransform {
-        *self.app.world().get::<GlobalTransform>(entity).unwrap()
+        *self.app.component::<GlobalTransform>(entity)
     }
 
     /// The sole of each foot (right, left) and the sole's normal, rendered.
@@ -115,9 +52,7 @@ impl Standing {
     }
 
     fn run(&mut self, frames: u32) {
-        for _ in 0..frames {
-            self.app.update();
-        }
+        self.app.run_frames(frames);
     }
 }
 
@@ -143,36 +78,10 @@ fn standing_with(
     plugins(&mut app);
     let world = app.world_mut();
     let (robot, skeleton) = common::spawn_robot(world, Transform::default());
-    let mut feet = Vec::new();
-    let mut legs = [Entity::PLACEHOLDER; 2];
-    for (index, side) in ["Right", "Left"].into_iter().enumerate() {
-        let joint = |part: &str| skeleton.joint(&format!("{side}_{part}_Joint_01")).unwrap();
-        let (thigh, knee, ankle) = (joint("Thigh"), joint("Knee"), joint("Ankle"));
-        let target = world.spawn(Transform::default()).id();
-        // The knee bends forward only, about its X axis.
-        world.entity_mut(knee).insert((
-            IkJoint::new(IkJointModel::Hinge { axis: Vec3::X }),
-            IkJointLimits::hinge(0.0, 2.4),
-        ));
-        let sole = Vec3::new(0.0, -ANKLE, 0.0);
-        let leg = world
-            .spawn(
-                IkChain::new(vec![thigh, knee, ankle], ankle, target)
-                    .with_effector_offset(sole)
-                    .with_orientation(IkOrientation::MatchTarget { weight: 0.5 })
-                    .with_method(IkMethod::LevenbergMarquardt { bias: 0.01 })
-                    .with_iterations(60)
-                    .with_joint_model(IkJointModel::Ball),
-            )
-            .id();
-        legs[index] = leg;
-        feet.push(IkFoot {
-            leg,
-            ankle,
-            target,
-            sole,
-        });
-    }
+    let feet = leg_feet(world, &skeleton, |leg| {
+        leg.with_method(IkMethod::LevenbergMarquardt { bias: 0.01 })
+    });
+    let legs = [feet[0].leg, feet[1].leg];
     let mut ground = IkGrounding::new(skeleton.joint("Root").unwrap(), feet);
     grounding(&mut ground);
     world.entity_mut(robot).insert(ground);
@@ -184,6 +93,20 @@ fn standing_with(
     }
 }
 
+/// The right foot's ground 8 cm lower than the left's, the left's 3 cm up.
+const STEP: Terrain = Terrain::Step {
+    right: -0.08,
+    left: 0.03,
+};
+
+/// The robot standing on [`STEP`] after 90 frames, grounded as [`IkGrounding::new`] sets
+/// it up.
+fn standing_on_the_step() -> Standing {
+    let mut standing = standing(STEP, |_| {});
+    standing.run(90);
+    standing
+}
+
 /// The Root joint's rest translation (the skeleton table's).
 fn root_rest(standing: &Standing) -> Vec3 {
     rigs::kyle_joint("Root").unwrap().rest_position + standing.world(standing.robot).translation()
@@ -191,13 +114,7 @@ fn root_rest(standing: &Standing) -> Vec3 {
 
 #[test]
 fn feet_stand_on_a_step_and_the_pelvis_drops_for_the_lower_one() {
-    // The right foot's ground 8 cm lower than the left's, the left's 3 cm up.
-    let terrain = Terrain::Step {
-        right: -0.08,
-        left: 0.03,
-    };
-    let mut standing = standing(terrain, |_| {});
-    standing.run(90);
+    let standing = standing_on_the_step();
     // By hand: the lowest foot needs the pelvis 8 cm down.
     let root = standing.world(standing.joint("Root")).translation();
     assert!(
@@ -206,12 +123,12 @@ fn feet_stand_on_a_step_and_the_pelvis_drops_for_the_lower_one() {
     );
     assert!((standing.grounding_state().pelvis_offset() + 0.08).abs() < 1e-5);
     for (sole, normal) in standing.soles() {
-        let ground = terrain.height(sole.x, sole.z);
+        let ground = STEP.height(sole.x, sole.z);
         assert!((sole.y - ground).abs() < 1e-3, "sole {sole} over {ground}");
         assert!(normal.angle_between(Vec3::Y).to_degrees() < 2.0);
     }
     for leg in standing.legs {
-        let status = standing.app.world().get::<IkStatus>(leg).unwrap();
+        let status = standing.app.component::<IkStatus>(leg);
         assert_eq!(status.state, IkState::Converged, "{status:?}");
     }
 }
@@ -226,7 +143,7 @@ fn feet_on_a_slope_turn_to_its_normal_and_stand_still() {
     let mut standing = standing(terrain, |_| {});
     standing.run(90);
     for leg in standing.legs {
-        let status = standing.app.world().get::<IkStatus>(leg).unwrap();
+        let status = standing.app.component::<IkStatus>(leg);
         assert_eq!(status.state, IkState::Converged, "{status:?}");
     }
     let soles = standing.soles();
@@ -266,7 +183,7 @@ fn feet_on_a_slope_turn_to_its_normal_and_stand_still() {
     let pose = |standing: &Standing| -> Vec<Transform> {
         joints
             .iter()
-            .map(|e| *standing.app.world().get::<Transform>(*e).unwrap())
+            .map(|e| *standing.app.component::<Transform>(*e))
             .collect()
     };
     let before = pose(&standing);
@@ -307,12 +224,7 @@ fn leg_rotations(standing: &Standing) -> Vec<Quat> {
         .flat_map(|side| {
             ["Thigh", "Knee", "Ankle"].map(|part| {
                 let joint = standing.joint(&format!("{side}_{part}_Joint_01"));
-                standing
-                    .app
-                    .world()
-                    .get::<Transform>(joint)
-                    .unwrap()
-                    .rotation
+                standing.app.component::<Transform>(joint).rotation
             })
         })
         .collect()
@@ -384,9 +296,7 @@ fn disabled_grounding_puts_the_pelvis_back() {
     assert!(standing.grounding_state().pelvis_offset() < -0.09);
     standing
         .app
-        .world_mut()
-        .get_mut::<IkGrounding>(standing.robot)
-        .unwrap()
+        .component_mut::<IkGrounding>(standing.robot)
         .enabled = false;
     standing.run(1);
     let root = standing.world(standing.joint("Root")).translation();
@@ -438,16 +348,11 @@ fn soles_with_turned(
     }
     standing.run(90);
     for solve in solves {
-        let status = standing.app.world().get::<IkStatus>(solve).unwrap();
+        let status = standing.app.component::<IkStatus>(solve);
         assert_eq!(status.state, IkState::Converged, "{status:?}");
     }
     let turned = turn.map_or(0.0, |(joint, rest)| {
-        let now = standing
-            .app
-            .world()
-            .get::<Transform>(joint)
-            .unwrap()
-            .rotation;
+        let now = standing.app.component::<Transform>(joint).rotation;
         now.angle_between(rest)
     });
     (standing.soles(), turned)
@@ -460,17 +365,13 @@ fn a_joint_another_solve_turns_leaves_the_feet_where_the_animation_puts_them() {
     // the pelvis leaning everything back (flat ground too): each turned by a
     // solve other than the legs'. The feet stay where they stand without the turn (the
     // grounding reads the input pose, not last frame's result).
-    let step = Terrain::Step {
-        right: -0.08,
-        left: 0.03,
-    };
     let flat = Terrain::Step {
         right: 0.0,
         left: 0.0,
     };
     let angle = 5f32.to_radians();
     for (terrain, turned) in [
-        (step, ("Hip", "Right_Thigh_Joint_01", Vec3::Z, angle)),
+        (STEP, ("Hip", "Right_Thigh_Joint_01", Vec3::Z, angle)),
         (flat, ("Root", "Ribs", Vec3::X, angle)),
         // A bone above the pelvis, at the robot's origin, leaning the whole body 3
         // degrees back: the feet stay, the legs bend.
@@ -525,10 +426,7 @@ fn a_second_grounding_plugin_adds_nothing() {
     // The test's caster first, then one that counts its casts: the second plugin is
     // refused, so no ray goes through it, and the feet are grounded once.
     let mut standing = standing_with(
-        Terrain::Step {
-            right: -0.08,
-            left: 0.03,
-        },
+        STEP,
         |app| {
             app.init_resource::<Casts>()
                 .add_plugins(IkGroundingPlugin::<CountingGround>::default());
@@ -546,29 +444,17 @@ fn a_leg_switched_off_after_its_solve_is_grounded_from_its_stored_input() {
     // bend it wrote (nothing else writes them), and no solve marks them any more. The
     // grounding still finds that foot where the animation (the rest pose) puts it, from
     // the leg's stored input, not from the bend: its target stays where it was.
-    let terrain = Terrain::Step {
-        right: -0.08,
-        left: 0.03,
-    };
-    let mut standing = standing(terrain, |_| {});
-    standing.run(90);
+    let mut standing = standing_on_the_step();
     let target = standing.grounding().feet[1].target;
-    let transform = |standing: &Standing| *standing.app.world().get::<Transform>(target).unwrap();
+    let transform = |standing: &Standing| *standing.app.component::<Transform>(target);
     let before = transform(&standing);
     let offset = standing.grounding_state().pelvis_offset();
     let knee = standing.joint("Left_Knee_Joint_01");
-    let bent = standing
-        .app
-        .world()
-        .get::<Transform>(knee)
-        .unwrap()
-        .rotation;
+    let bent = standing.app.component::<Transform>(knee).rotation;
     assert!(common::turn_between(bent, Quat::IDENTITY) > 0.1, "{bent}");
     standing
         .app
-        .world_mut()
-        .get_mut::<IkChain>(standing.legs[1])
-        .unwrap()
+        .component_mut::<IkChain>(standing.legs[1])
         .settings
         .enabled = false;
     for frame in 0..30 {
@@ -679,43 +565,13 @@ fn mesh_ground_finds_the_floor_under_the_feet_and_not_the_robots_own_meshes() {
     let (robot, skeleton) = common::spawn_robot(world, Transform::default());
     let ankle = skeleton.joint("Right_Ankle_Joint_01").unwrap();
     world.spawn((Mesh3d(shoe), Transform::default(), aabbs[1], ChildOf(ankle)));
-    let mut feet = Vec::new();
-    for side in ["Right", "Left"] {
-        let joint = |part: &str| skeleton.joint(&format!("{side}_{part}_Joint_01")).unwrap();
-        let target = world.spawn(Transform::default()).id();
-        let sole = Vec3::new(0.0, -ANKLE, 0.0);
-        world.entity_mut(joint("Knee")).insert((
-            IkJoint::new(IkJointModel::Hinge { axis: Vec3::X }),
-            IkJointLimits::hinge(0.0, 2.4),
-        ));
-        let leg = world
-            .spawn(
-                IkChain::new(
-                    vec![joint("Thigh"), joint("Knee"), joint("Ankle")],
-                    joint("Ankle"),
-                    target,
-                )
-                .with_effector_offset(sole)
-                .with_orientation(IkOrientation::MatchTarget { weight: 0.5 })
-                .with_iterations(60)
-                .with_joint_model(IkJointModel::Ball),
-            )
-            .id();
-        feet.push(IkFoot {
-            leg,
-            ankle: joint("Ankle"),
-            target,
-            sole,
-        });
-    }
+    let feet = leg_feet(world, &skeleton, |leg| leg);
     world
         .entity_mut(robot)
         .insert(IkGrounding::new(skeleton.joint("Root").unwrap(), feet).with_smoothing(0.0));
     // Propagate once so the meshes' global transforms are where they stand.
-    for _ in 0..5 {
-        app.update();
-    }
-    let state = app.world().get::<IkGroundingState>(robot).unwrap();
+    app.run_frames(5);
+    let state = app.component::<IkGroundingState>(robot);
     assert!(state.grounded(0) && state.grounded(1));
     assert!(
         (state.pelvis_offset() + 0.06).abs() < 1e-4,
@@ -725,9 +581,7 @@ fn mesh_ground_finds_the_floor_under_the_feet_and_not_the_robots_own_meshes() {
     for side in ["Right", "Left"] {
         let ankle = skeleton.joint(&format!("{side}_Ankle_Joint_01")).unwrap();
         let sole = app
-            .world()
-            .get::<GlobalTransform>(ankle)
-            .unwrap()
+            .component::<GlobalTransform>(ankle)
             .transform_point(Vec3::new(0.0, -ANKLE, 0.0));
         assert!((sole.y + 0.06).abs() < 1e-3, "{side} sole at {sole}");
     }

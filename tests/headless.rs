@@ -7,7 +7,7 @@ use bevy::prelude::*;
 use bevy_jacobian_ik::kyle::{KyleSkeleton, Side};
 use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{IkDriven, IkInvalid, IkKeepSkeletons, jacobian_ik::rigs};
-use common::{Frame, Scene, spawn_robot};
+use common::{Frame, Scene, TestApp, spawn_robot};
 
 const START: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
 
@@ -35,16 +35,14 @@ impl Scene {
 
     fn target_position(&self) -> Vec3 {
         self.app
-            .world()
-            .get::<GlobalTransform>(self.target())
-            .unwrap()
+            .component::<GlobalTransform>(self.target())
             .translation()
     }
 
     fn arm_transforms(&self) -> Vec<Transform> {
         rigs::KYLE_RIGHT_ARM
             .iter()
-            .map(|name| *self.app.world().get::<Transform>(self.joint(name)).unwrap())
+            .map(|name| *self.app.component::<Transform>(self.joint(name)))
             .collect()
     }
 }
@@ -206,9 +204,7 @@ fn status_moves_through_its_states() {
     }
     let shoulder = scene
         .app
-        .world()
-        .get::<GlobalTransform>(scene.joint(rigs::KYLE_RIGHT_ARM[0]))
-        .unwrap()
+        .component::<GlobalTransform>(scene.joint(rigs::KYLE_RIGHT_ARM[0]))
         .translation();
     let best = Vec3::new(-2.0, 1.5, 1.0).distance(shoulder)
         - rigs::kyle_right_arm(Default::default()).reach(0);
@@ -258,7 +254,7 @@ fn a_reparented_joint_is_reported_until_the_chain_is_edited() {
         .world_mut()
         .entity_mut(forearm)
         .insert(ChildOf(left_upper));
-    let left_before = *scene.app.world().get::<Transform>(left_upper).unwrap();
+    let left_before = *scene.app.component::<Transform>(left_upper);
     let target = scene.target();
     scene.transform_mut(target).translation += Vec3::new(0.05, 0.05, 0.0);
     for _ in 0..3 {
@@ -268,7 +264,7 @@ fn a_reparented_joint_is_reported_until_the_chain_is_edited() {
             IkState::Invalid(IkInvalid::HierarchyChanged(forearm))
         );
         assert_eq!(
-            *scene.app.world().get::<Transform>(left_upper).unwrap(),
+            *scene.app.component::<Transform>(left_upper),
             left_before,
             "the new, unrelated parent is not turned"
         );
@@ -463,9 +459,7 @@ fn targets_on_a_joint_or_on_the_effector_are_handled() {
         scene.chain_mut().settings.enabled = true;
         let joint = scene
             .app
-            .world()
-            .get::<GlobalTransform>(scene.joint(name))
-            .unwrap()
+            .component::<GlobalTransform>(scene.joint(name))
             .translation();
         assert!(joint.length() > 0.5, "rest pose propagated");
         scene.chain_mut().effector.target = IkTarget::Point(joint);
@@ -522,15 +516,10 @@ fn fk_angles_pose_the_left_arm_as_computed_by_hand() {
 
     // Adding the controller captures the current (rest) angles and moves nothing.
     scene.app.update();
-    let controller = scene.app.world().get::<FkController>(arm).unwrap().clone();
+    let controller = scene.app.component::<FkController>(arm).clone();
     assert!(!controller.capture);
     assert!(controller.joints.iter().all(|j| j.angles.length() < 1e-4));
-    let at_rest = scene
-        .app
-        .world()
-        .get::<GlobalTransform>(wrist)
-        .unwrap()
-        .translation();
+    let at_rest = scene.app.component::<GlobalTransform>(wrist).translation();
     assert!(at_rest.distance(rest_wrist) < 1e-5);
 
     for angles in [
@@ -539,7 +528,7 @@ fn fk_angles_pose_the_left_arm_as_computed_by_hand() {
         [Vec3::new(-80.0, 15.0, -35.0), Vec3::new(0.0, -90.0, 10.0)],
     ] {
         {
-            let mut controller = scene.app.world_mut().get_mut::<FkController>(arm).unwrap();
+            let mut controller = scene.app.component_mut::<FkController>(arm);
             controller.joints[0].angles = angles[0];
             controller.joints[1].angles = angles[1];
             controller.joints[2].angles = Vec3::new(10.0, 20.0, 30.0);
@@ -549,43 +538,26 @@ fn fk_angles_pose_the_left_arm_as_computed_by_hand() {
         assert!(
             scene
                 .app
-                .world()
-                .get::<GlobalTransform>(wrist)
-                .unwrap()
+                .component::<GlobalTransform>(wrist)
                 .translation()
                 .distance(wrist_by_hand(angles))
                 > 1e-3
                 || angles[0] == Vec3::ZERO
         );
-        scene
-            .app
-            .world_mut()
-            .get_mut::<FkController>(arm)
-            .unwrap()
-            .apply = true;
+        scene.app.component_mut::<FkController>(arm).apply = true;
         scene.app.update();
-        let posed = scene
-            .app
-            .world()
-            .get::<GlobalTransform>(wrist)
-            .unwrap()
-            .translation();
+        let posed = scene.app.component::<GlobalTransform>(wrist).translation();
         let expected = wrist_by_hand(angles);
         assert!(
             posed.distance(expected) < 1e-5,
             "{angles:?}: {posed} vs {expected}"
         );
-        assert!(!scene.app.world().get::<FkController>(arm).unwrap().apply);
+        assert!(!scene.app.component::<FkController>(arm).apply);
 
         // Reading the angles back gives the typed ones.
-        scene
-            .app
-            .world_mut()
-            .get_mut::<FkController>(arm)
-            .unwrap()
-            .capture = true;
+        scene.app.component_mut::<FkController>(arm).capture = true;
         scene.app.update();
-        let read = scene.app.world().get::<FkController>(arm).unwrap().clone();
+        let read = scene.app.component::<FkController>(arm).clone();
         for (joint, typed) in
             read.joints
                 .iter()
@@ -600,11 +572,9 @@ fn fk_angles_pose_the_left_arm_as_computed_by_hand() {
     // Non-finite angles leave the joint alone.
     let before = *scene
         .app
-        .world()
-        .get::<Transform>(scene.joint(rigs::KYLE_LEFT_ARM[0]))
-        .unwrap();
+        .component::<Transform>(scene.joint(rigs::KYLE_LEFT_ARM[0]));
     {
-        let mut controller = scene.app.world_mut().get_mut::<FkController>(arm).unwrap();
+        let mut controller = scene.app.component_mut::<FkController>(arm);
         controller.joints[0].angles = Vec3::new(f32::NAN, 0.0, 0.0);
         controller.apply = true;
     }
@@ -612,9 +582,7 @@ fn fk_angles_pose_the_left_arm_as_computed_by_hand() {
     assert_eq!(
         *scene
             .app
-            .world()
-            .get::<Transform>(scene.joint(rigs::KYLE_LEFT_ARM[0]))
-            .unwrap(),
+            .component::<Transform>(scene.joint(rigs::KYLE_LEFT_ARM[0])),
         before
     );
     assert!(scene.all_transforms_finite());
@@ -637,16 +605,11 @@ fn many_chains_solve_together() {
         first_arm.get_or_insert(skeleton.right_arm_chain(target + Vec3::new(0.0, 0.05, 0.0)));
         arms.push(rigs::KYLE_RIGHT_ARM.map(|name| skeleton.joint(name).unwrap()));
     }
-    for _ in 0..5 {
-        app.update();
-    }
+    app.run_frames(5);
     for chain in &chains {
-        assert_eq!(
-            app.world().get::<IkStatus>(*chain).unwrap().state,
-            IkState::Converged
-        );
+        assert_eq!(app.component::<IkStatus>(*chain).state, IkState::Converged);
     }
-    let state = |app: &App, chain: Entity| app.world().get::<IkStatus>(chain).unwrap().state;
+    let state = |app: &App, chain: Entity| app.component::<IkStatus>(chain).state;
     // Whether robot `robot`'s arm is marked as turned by `chain`. (This replaces
     // `IkWorkers::writes_in_parallel`, gone with the plugin's worker pool: the joints
     // now say which chain turns them.)
@@ -660,9 +623,7 @@ fn many_chains_solve_together() {
         "no shared joint: every arm is its own chain's"
     );
     let sharing = app.world_mut().spawn(first_arm.unwrap()).id();
-    for _ in 0..5 {
-        app.update();
-    }
+    app.run_frames(5);
     assert_eq!(
         state(&app, sharing),
         IkState::Invalid(IkInvalid::SharedJoint(arms[0][0], chains[0])),
@@ -670,26 +631,15 @@ fn many_chains_solve_together() {
     );
     assert!(turned_by(&app, 0, chains[0]));
     for chain in &chains[1..] {
-        assert_eq!(
-            app.world().get::<IkStatus>(*chain).unwrap().state,
-            IkState::Converged
-        );
+        assert_eq!(app.component::<IkStatus>(*chain).state, IkState::Converged);
     }
     // Two chains on the first arm, and nothing breaks.
-    assert!(
-        app.world()
-            .get::<IkStatus>(sharing)
-            .unwrap()
-            .error
-            .is_finite()
-    );
+    assert!(app.component::<IkStatus>(sharing).error.is_finite());
     let mut transforms = app.world_mut().query::<&Transform>();
     assert!(transforms.iter(app.world()).all(|t| t.is_finite()));
     // Without the second chain the first one has its arm to itself.
     app.world_mut().despawn(sharing);
-    for _ in 0..3 {
-        app.update();
-    }
+    app.run_frames(3);
     assert!(turned_by(&app, 0, chains[0]));
     assert_eq!(state(&app, chains[0]), IkState::Converged);
     // A copy of a chain (its cache cloned too) while another chain goes, so that the
@@ -701,37 +651,21 @@ fn many_chains_solve_together() {
         world.flush();
         copied
     };
-    for _ in 0..3 {
-        app.update();
-    }
+    app.run_frames(3);
     assert_eq!(
         state(&app, copied),
         IkState::Invalid(IkInvalid::SharedJoint(arms[3][0], chains[3])),
         "the copy shares the arm of the chain it copies"
     );
     app.world_mut().despawn(copied);
-    for _ in 0..3 {
-        app.update();
-    }
+    app.run_frames(3);
     // The copy's cloned cache took none of the arm's marks with it.
     assert!(turned_by(&app, 3, chains[3]));
     assert_eq!(state(&app, chains[3]), IkState::Converged);
     // A chain moved onto another robot's arm is noticed too.
-    let second_arm = app
-        .world()
-        .get::<IkChain>(chains[1])
-        .unwrap()
-        .effector
-        .joints
-        .clone();
-    app.world_mut()
-        .get_mut::<IkChain>(chains[2])
-        .unwrap()
-        .effector
-        .joints = second_arm;
-    for _ in 0..3 {
-        app.update();
-    }
+    let second_arm = app.component::<IkChain>(chains[1]).effector.joints.clone();
+    app.component_mut::<IkChain>(chains[2]).effector.joints = second_arm;
+    app.run_frames(3);
     assert_eq!(
         state(&app, chains[2]),
         IkState::Invalid(IkInvalid::SharedJoint(arms[1][0], chains[1]))
@@ -752,7 +686,7 @@ fn a_joint_override_makes_the_elbow_a_hinge() {
     assert!(scene.run_until(IkState::Converged, 10).is_some());
     scene.run(60);
     // The elbow only ever turned about its local Z axis (its rest rotation is identity).
-    let rotation = scene.app.world().get::<Transform>(elbow).unwrap().rotation;
+    let rotation = scene.app.component::<Transform>(elbow).rotation;
     assert!(
         rotation.x.abs() < 1e-5 && rotation.y.abs() < 1e-5,
         "{rotation:?}"
@@ -776,12 +710,7 @@ fn limit_right_arm(scene: &mut Scene, swing: f32, twist: f32) -> Vec<IkJointLimi
             .get(index + 1)
             .copied()
             .unwrap_or(scene.joint(rigs::KYLE_RIGHT_EFFECTOR));
-        let bone = scene
-            .app
-            .world()
-            .get::<Transform>(next)
-            .unwrap()
-            .translation;
+        let bone = scene.app.component::<Transform>(next).translation;
         let limit = IkJointLimits::cone(bone, swing, -twist, twist);
         scene.app.world_mut().entity_mut(*joint).insert(limit);
         limits.push(limit);
@@ -796,7 +725,7 @@ fn joint_limits_hold_every_frame_and_reachable_targets_are_still_reached() {
     let joints = right_arm(&scene);
     let inside = |scene: &Scene| {
         joints.iter().zip(&limits).all(|(joint, limit)| {
-            let rotation = scene.app.world().get::<Transform>(*joint).unwrap().rotation;
+            let rotation = scene.app.component::<Transform>(*joint).rotation;
             jacobian_ik::JointLimits::from(*limit)
                 .contains(jacobian_ik::JointModel::Adaptive, rotation)
         })
@@ -845,7 +774,7 @@ fn an_orientation_goal_matches_the_target_entity_rotation() {
         scene.transform_mut(*joint).rotation = turn;
     }
     scene.app.update();
-    let goal = *scene.app.world().get::<GlobalTransform>(effector).unwrap();
+    let goal = *scene.app.component::<GlobalTransform>(effector);
     let goal_position = scene.fingertip(Side::Right);
     let goal_rotation = goal.rotation();
     for joint in joints {
@@ -856,12 +785,7 @@ fn an_orientation_goal_matches_the_target_entity_rotation() {
         Transform::from_translation(goal_position).with_rotation(goal_rotation);
     scene.chain_mut().settings.enabled = true;
     assert!(scene.run_until(IkState::Converged, 10).is_some());
-    let reached = scene
-        .app
-        .world()
-        .get::<GlobalTransform>(effector)
-        .unwrap()
-        .rotation();
+    let reached = scene.app.component::<GlobalTransform>(effector).rotation();
     assert!(scene.fingertip(Side::Right).distance(goal_position) < 1e-3);
     assert!(
         reached.angle_between(goal_rotation) < 2e-3,
@@ -880,9 +804,7 @@ fn a_pole_entity_turns_the_elbow_towards_it() {
         scene.app.update();
         let shoulder_at = scene
             .app
-            .world()
-            .get::<GlobalTransform>(shoulder)
-            .unwrap()
+            .component::<GlobalTransform>(shoulder)
             .translation();
         let pole = scene
             .app
@@ -895,12 +817,7 @@ fn a_pole_entity_turns_the_elbow_towards_it() {
         });
         scene.run(40);
         assert_eq!(scene.status().state, IkState::Converged);
-        let elbow_at = scene
-            .app
-            .world()
-            .get::<GlobalTransform>(elbow)
-            .unwrap()
-            .translation();
+        let elbow_at = scene.app.component::<GlobalTransform>(elbow).translation();
         let axis = (scene.fingertip(Side::Right) - shoulder_at).normalize();
         let reject = |v: Vec3| v - axis * axis.dot(v);
         let bend = reject(elbow_at - shoulder_at).normalize();
@@ -1081,7 +998,7 @@ fn weight_blends_over_an_animation_player_driving_the_same_joints() {
         let joints = right_arm(&scene);
         let mut clip = AnimationClip::default();
         for (joint, rotation) in joints.iter().zip(pose) {
-            let name = scene.app.world().get::<Name>(*joint).unwrap().clone();
+            let name = scene.app.component::<Name>(*joint).clone();
             clip.add_curve_to_target(
                 AnimationTargetId::from_name(&name),
                 AnimatableCurve::new(
@@ -1160,7 +1077,7 @@ fn a_straight_arm_bends_for_targets_on_its_line_and_on_its_joints() {
         let mut state = IkState::Pending;
         for _ in 0..5 {
             app.update();
-            state = app.world().get::<IkStatus>(chain).unwrap().state;
+            state = app.component::<IkStatus>(chain).state;
             assert_ne!(
                 state,
                 IkState::Unreachable,
@@ -1171,11 +1088,7 @@ fn a_straight_arm_bends_for_targets_on_its_line_and_on_its_joints() {
             }
         }
         assert_eq!(state, IkState::Converged, "target {along} m along the arm");
-        let at = app
-            .world()
-            .get::<GlobalTransform>(hand)
-            .unwrap()
-            .translation();
+        let at = app.component::<GlobalTransform>(hand).translation();
         assert!(at.distance(target) < 1e-3, "{at} for {target}");
     }
 }

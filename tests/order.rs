@@ -9,7 +9,7 @@ use bevy::prelude::*;
 use bevy_jacobian_ik::kyle::Side;
 use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{IkDriven, IkInvalid};
-use common::{Path, fingertip, spawn_robot};
+use common::{Path, TestApp, fingertip, spawn_robot};
 
 /// Where `Ribs` stands in the rest pose (the robot at the origin), and the neck's
 /// distance from it.
@@ -84,9 +84,7 @@ fn an_arm_on_a_spine_chain_is_solved_from_the_spine_it_hangs_from() {
     }
     // The ribs really turned under the arm, and the arm kept up.
     let turned = app
-        .world()
-        .get::<Transform>(ribs)
-        .unwrap()
+        .component::<Transform>(ribs)
         .rotation
         .angle_between(Quat::IDENTITY);
     assert!(turned > 0.05, "the ribs turned {turned} rad");
@@ -158,9 +156,7 @@ fn a_removed_chain_leaves_no_status_cache_or_marks() {
     let (_, skeleton) = spawn_robot(world, Transform::default());
     let target = world.spawn(Transform::from_xyz(-0.42, 1.12, 0.28)).id();
     let chain = world.spawn(skeleton.right_arm_chain(target)).id();
-    for _ in 0..3 {
-        app.update();
-    }
+    app.run_frames(3);
     let shoulder = skeleton.joint("Right_Upper_Arm_Joint_01").unwrap();
     assert_eq!(
         app.world().get::<IkDriven>(shoulder).map(IkDriven::owner),
@@ -185,27 +181,19 @@ fn a_disabled_chain_lets_its_joints_go_to_the_one_that_takes_over() {
     let right = world.spawn(Transform::from_xyz(-0.42, 1.12, 0.28)).id();
     let left = world.spawn(Transform::from_xyz(0.4, 1.2, 0.3)).id();
     let chain = world.spawn(skeleton.right_arm_chain(right)).id();
-    for _ in 0..3 {
-        app.update();
-    }
-    let state = |app: &App, entity: Entity| app.world().get::<IkStatus>(entity).unwrap().state;
+    app.run_frames(3);
+    let state = |app: &App, entity: Entity| app.component::<IkStatus>(entity).state;
     assert_eq!(state(&app, chain), IkState::Converged);
-    app.world_mut()
-        .get_mut::<IkChain>(chain)
-        .unwrap()
-        .settings
-        .enabled = false;
+    app.component_mut::<IkChain>(chain).settings.enabled = false;
     let tree = app
         .world_mut()
         .spawn(skeleton.both_hands_tree(right, left))
         .id();
-    for _ in 0..6 {
-        app.update();
-    }
+    app.run_frames(6);
     assert_eq!(state(&app, chain), IkState::Disabled);
     assert_eq!(state(&app, tree), IkState::Converged);
     let hands = [Side::Right, Side::Left].map(|side| fingertip(app.world(), &skeleton, side));
-    let targets = [right, left].map(|t| app.world().get::<Transform>(t).unwrap().translation);
+    let targets = [right, left].map(|t| app.component::<Transform>(t).translation);
     assert!(hands[0].distance(targets[0]) < 1e-3 && hands[1].distance(targets[1]) < 1e-3);
     let shoulder = skeleton.joint("Right_Upper_Arm_Joint_01").unwrap();
     assert_eq!(
@@ -213,14 +201,8 @@ fn a_disabled_chain_lets_its_joints_go_to_the_one_that_takes_over() {
         Some(tree)
     );
 
-    app.world_mut()
-        .get_mut::<IkChain>(chain)
-        .unwrap()
-        .settings
-        .enabled = true;
-    for _ in 0..2 {
-        app.update();
-    }
+    app.component_mut::<IkChain>(chain).settings.enabled = true;
+    app.run_frames(2);
     assert!(matches!(
         state(&app, chain),
         IkState::Invalid(IkInvalid::SharedJoint(_, owner)) if owner == tree
@@ -246,28 +228,20 @@ fn an_edited_chain_marks_the_joints_it_now_turns_and_no_others() {
     let marked = |app: &App| {
         joints.map(|joint| app.world().get::<IkDriven>(joint).map(IkDriven::owner) == Some(chain))
     };
-    for _ in 0..3 {
-        app.update();
-    }
+    app.run_frames(3);
     assert_eq!(marked(&app), [false, true, true, true]);
     for (ancestors, expected) in [
         (3, [true, true, true, true]),
         (1, [false, false, true, true]),
         (2, [false, true, true, true]),
     ] {
-        app.world_mut()
-            .get_mut::<IkChain>(chain)
-            .unwrap()
-            .effector
-            .joints = IkJoints::TipAndAncestors {
+        app.component_mut::<IkChain>(chain).effector.joints = IkJoints::TipAndAncestors {
             tip: joints[3],
             ancestors,
         };
-        for _ in 0..2 {
-            app.update();
-        }
+        app.run_frames(2);
         assert_eq!(marked(&app), expected, "{ancestors} ancestors");
-        let status = app.world().get::<IkStatus>(chain).unwrap();
+        let status = app.component::<IkStatus>(chain);
         assert!(!matches!(status.state, IkState::Invalid(_)), "{status:?}");
     }
 }

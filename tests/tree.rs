@@ -8,7 +8,7 @@ use bevy_jacobian_ik::IkInvalid;
 use bevy_jacobian_ik::jacobian_ik::{JointModel, rigs};
 use bevy_jacobian_ik::kyle::{KyleSkeleton, Side};
 use bevy_jacobian_ik::prelude::*;
-use common::{Path, Scene, fingertip, spawn_robot};
+use common::{Scene, TestApp, fingertip, spawn_robot};
 
 const RIGHT: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
 const LEFT: Vec3 = Vec3::new(0.4, 1.2, 0.3);
@@ -57,11 +57,7 @@ impl Scene {
 
     fn target(&self, index: usize) -> Vec3 {
         let target = self.targets[index];
-        self.app
-            .world()
-            .get::<Transform>(target)
-            .unwrap()
-            .translation
+        self.app.component::<Transform>(target).translation
     }
 
     /// Runs `frames` frames; in each one whose status is converged, the rendered hands are
@@ -84,7 +80,7 @@ impl Scene {
     fn rotations(&self) -> Vec<Quat> {
         self.skeleton
             .joints()
-            .map(|(_, joint)| self.app.world().get::<Transform>(joint).unwrap().rotation)
+            .map(|(_, joint)| self.app.component::<Transform>(joint).rotation)
             .collect()
     }
 }
@@ -135,14 +131,9 @@ fn the_ribs_lean_to_reach_further_than_the_arm() {
     let mut scene = scene(4, [far, left_rest]);
     scene.tree_mut().settings.joint_model = IkJointModel::Ball;
     scene.run(10);
-    assert_eq!(
-        scene.status().state,
-        IkState::Converged,
-        "{:?}",
-        scene.status()
-    );
+    scene.assert_state(IkState::Converged);
     let ribs = scene.joint("Ribs");
-    let rotation = scene.app.world().get::<Transform>(ribs).unwrap().rotation;
+    let rotation = scene.app.component::<Transform>(ribs).rotation;
     assert!(rotation.angle_between(Quat::IDENTITY) > 0.1);
 
     // With the arms alone (two ancestors each) the right hand stops short, and the left
@@ -186,7 +177,7 @@ fn limits_on_a_shared_joint_hold() {
     let mut scene = scene(4, targets);
     let ribs = scene.joint("Ribs");
     scene.run(20);
-    let free = scene.app.world().get::<Transform>(ribs).unwrap().rotation;
+    let free = scene.app.component::<Transform>(ribs).rotation;
     assert!(free.angle_between(Quat::IDENTITY) > 0.2, "{free}");
 
     let mut scene = self::scene(4, targets);
@@ -196,7 +187,7 @@ fn limits_on_a_shared_joint_hold() {
     let model = JointModel::Adaptive;
     for _ in 0..20 {
         scene.app.update();
-        let rotation = scene.app.world().get::<Transform>(ribs).unwrap().rotation;
+        let rotation = scene.app.component::<Transform>(ribs).rotation;
         assert!(limits.contains(model, rotation), "{rotation}");
     }
     // Targets the hands reach with the ribs inside their limits are still reached.
@@ -226,7 +217,7 @@ fn effectors_whose_joints_start_at_different_depths_share_the_joints_above() {
     assert!(converged_frames > 0);
     assert_eq!(scene.status().state, IkState::Converged);
     let ribs = scene.joint("Ribs");
-    let rotation = scene.app.world().get::<Transform>(ribs).unwrap().rotation;
+    let rotation = scene.app.component::<Transform>(ribs).rotation;
     assert!(rotation.angle_between(Quat::IDENTITY) > 0.1);
     // Ribs, right shoulder and arm, left arm: the left shoulder is not a joint.
     assert_eq!(scene.cache().joints().len(), 8);
@@ -252,12 +243,7 @@ fn an_effector_below_another_effectors_joints_moves_with_them() {
     }
     scene.tree_mut().effectors[1].weight = 0.0;
     scene.run(10);
-    assert_eq!(
-        scene.status().state,
-        IkState::Converged,
-        "{:?}",
-        scene.status()
-    );
+    scene.assert_state(IkState::Converged);
     assert!(scene.fingertips()[0].distance(RIGHT) < 1e-3);
 }
 
@@ -337,12 +323,7 @@ fn a_hand_and_its_finger_as_two_effectors() {
         target,
     );
     scene.run(10);
-    assert_eq!(
-        scene.status().state,
-        IkState::Converged,
-        "{:?}",
-        scene.status()
-    );
+    scene.assert_state(IkState::Converged);
     let world = scene.app.world();
     let at = world.get::<GlobalTransform>(wrist).unwrap().translation();
     assert!(at.distance(wrist_target) < 1e-3);
@@ -358,17 +339,12 @@ fn a_weightless_effector_with_an_orientation_goal_is_out_of_the_solve() {
     scene.tree_mut().effectors[1].weight = 0.0;
     scene.tree_mut().effectors[1].orientation = IkOrientation::MATCH_TARGET;
     scene.run(5);
-    assert_eq!(
-        scene.status().state,
-        IkState::Converged,
-        "{:?}",
-        scene.status()
-    );
+    scene.assert_state(IkState::Converged);
     assert!(scene.fingertips()[0].distance(RIGHT) < 1e-3);
     // Nothing pulls the left arm's own joints: they stay as they were.
     for name in rigs::KYLE_LEFT_ARM {
         let joint = scene.joint(name);
-        let rotation = scene.app.world().get::<Transform>(joint).unwrap().rotation;
+        let rotation = scene.app.component::<Transform>(joint).rotation;
         assert!(
             common::turn_between(rotation, Quat::IDENTITY) < 1e-6,
             "{name}: {rotation}"
@@ -521,7 +497,7 @@ fn a_tree_can_be_disabled_and_blended() {
     assert_eq!(scene.status().state, IkState::Disabled);
     let wrist = scene.joint(rigs::KYLE_RIGHT_ARM[2]);
     assert_eq!(
-        scene.app.world().get::<Transform>(wrist).unwrap().rotation,
+        scene.app.component::<Transform>(wrist).rotation,
         Quat::IDENTITY
     );
     // Half weight: the pose halfway from the input pose (the rest pose, as nothing
@@ -535,7 +511,7 @@ fn a_tree_can_be_disabled_and_blended() {
     scene.run(30);
     let held = scene.status().error;
     assert!(held > 0.5 * first, "{held} of {first}");
-    let rotation = |scene: &Scene| scene.app.world().get::<Transform>(wrist).unwrap().rotation;
+    let rotation = |scene: &Scene| scene.app.component::<Transform>(wrist).rotation;
     let settled = rotation(&scene);
     scene.run(3);
     assert_eq!(rotation(&scene), settled);
@@ -568,9 +544,7 @@ fn many_robots_each_with_a_tree_solve_in_one_frame() {
         let tree = world.spawn(hands_tree(&skeleton, 4, &targets)).id();
         robots.push((skeleton, tree, targets));
     }
-    for _ in 0..3 {
-        app.update();
-    }
+    app.run_frames(3);
     for (skeleton, tree, targets) in &robots {
         let world = app.world();
         assert_eq!(
@@ -588,7 +562,7 @@ fn many_robots_each_with_a_tree_solve_in_one_frame() {
 /// The angle between the head's +Z axis (its face) and the direction to `target`.
 fn head_aim_error(scene: &Scene, target: Vec3) -> f32 {
     let head = scene.joint("Head");
-    let global = scene.app.world().get::<GlobalTransform>(head).unwrap();
+    let global = scene.app.component::<GlobalTransform>(head);
     let facing = global.affine().matrix3 * bevy::math::Vec3A::Z;
     Vec3::from(facing).angle_between(target - global.translation())
 }
@@ -601,33 +575,13 @@ fn the_head_looks_at_a_moving_target_as_a_chain_and_in_the_tree() {
     }
     // As a chain of the neck and the head, beside the tree of both hands.
     let mut scene = scene(4, [RIGHT, LEFT]);
-    let head = scene.joint("Head");
-    let look = scene
-        .app
-        .world_mut()
-        .spawn(Transform::from_translation(path(0)))
-        .id();
-    let chain = IkChain::new(
-        IkJoints::TipAndAncestors {
-            tip: head,
-            ancestors: 1,
-        },
-        head,
-        look,
-    )
-    .with_joint_model(IkJointModel::Ball)
-    .with_orientation(IkOrientation::LookAt { axis: Vec3::Z });
+    let look = scene.spawn_on_path(path);
+    let chain = scene.skeleton.head_look_chain(look);
     let chain = scene.app.world_mut().spawn(chain).id();
-    scene.app.world_mut().entity_mut(look).insert(Path(path));
     for frame in 0..40 {
         scene.app.update();
-        let status = *scene.app.world().get::<IkStatus>(chain).unwrap();
-        let target = scene
-            .app
-            .world()
-            .get::<Transform>(look)
-            .unwrap()
-            .translation;
+        let status = *scene.app.component::<IkStatus>(chain);
+        let target = scene.app.component::<Transform>(look).translation;
         if frame > 2 {
             assert_eq!(status.state, IkState::Converged, "{status:?}");
             // 1 mm at about a metre.
@@ -639,12 +593,7 @@ fn the_head_looks_at_a_moving_target_as_a_chain_and_in_the_tree() {
     let far = beyond_right_reach(0.05);
     let mut scene = self::scene(4, [far, LEFT]);
     let head = scene.joint("Head");
-    let look = scene
-        .app
-        .world_mut()
-        .spawn(Transform::from_translation(path(0)))
-        .id();
-    scene.app.world_mut().entity_mut(look).insert(Path(path));
+    let look = scene.spawn_on_path(path);
     {
         let mut tree = scene.tree_mut();
         tree.settings.joint_model = IkJointModel::Ball;
@@ -665,12 +614,7 @@ fn the_head_looks_at_a_moving_target_as_a_chain_and_in_the_tree() {
         scene.app.update();
         if scene.status().state == IkState::Converged {
             converged += 1;
-            let target = scene
-                .app
-                .world()
-                .get::<Transform>(look)
-                .unwrap()
-                .translation;
+            let target = scene.app.component::<Transform>(look).translation;
             assert!(head_aim_error(&scene, target) < 2e-3);
             let tips = scene.fingertips();
             assert!(tips[0].distance(far) < 1e-3 && tips[1].distance(LEFT) < 1e-3);
@@ -679,9 +623,7 @@ fn the_head_looks_at_a_moving_target_as_a_chain_and_in_the_tree() {
     assert!(converged > 30, "{converged}");
     let ribs = scene
         .app
-        .world()
-        .get::<Transform>(scene.joint("Ribs"))
-        .unwrap()
+        .component::<Transform>(scene.joint("Ribs"))
         .rotation;
     assert!(ribs.angle_between(Quat::IDENTITY) > 0.05);
 }

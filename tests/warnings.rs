@@ -11,7 +11,7 @@ use bevy::log::tracing_subscriber::layer::{Context, Layer, SubscriberExt};
 use bevy::log::tracing_subscriber::registry;
 use bevy::prelude::*;
 use bevy_jacobian_ik::prelude::*;
-use common::spawn_robot;
+use common::{TestApp, spawn_robot};
 
 struct CountWarnings(Arc<AtomicUsize>);
 
@@ -36,53 +36,27 @@ fn one_warning_per_reason() {
     let chain = world.spawn(skeleton.right_arm_chain(target)).id();
     let count = || warnings.load(Ordering::SeqCst);
 
-    for _ in 0..5 {
-        app.update();
-    }
+    app.run_frames(5);
     assert_eq!(count(), 0);
 
-    app.world_mut()
-        .get_mut::<IkChain>(chain)
-        .unwrap()
-        .settings
-        .method = IkMethod::DampedLeastSquares { lambda: -1.0 };
-    for _ in 0..10 {
-        app.update();
-    }
+    app.component_mut::<IkChain>(chain).settings.method =
+        IkMethod::DampedLeastSquares { lambda: -1.0 };
+    app.run_frames(10);
     assert_eq!(
         count(),
         1,
         "one warning for the bad lambda, not one a frame"
     );
 
-    app.world_mut()
-        .get_mut::<IkChain>(chain)
-        .unwrap()
-        .effector
-        .target = IkTarget::Point(Vec3::NAN);
-    app.world_mut()
-        .get_mut::<IkChain>(chain)
-        .unwrap()
-        .settings
-        .method = IkMethod::default();
-    for _ in 0..10 {
-        app.update();
-    }
+    app.component_mut::<IkChain>(chain).effector.target = IkTarget::Point(Vec3::NAN);
+    app.component_mut::<IkChain>(chain).settings.method = IkMethod::default();
+    app.run_frames(10);
     assert_eq!(count(), 2, "a new reason warns once more");
 
-    app.world_mut()
-        .get_mut::<IkChain>(chain)
-        .unwrap()
-        .effector
-        .target = IkTarget::Point(target);
-    for _ in 0..10 {
-        app.update();
-    }
+    app.component_mut::<IkChain>(chain).effector.target = IkTarget::Point(target);
+    app.run_frames(10);
     assert_eq!(count(), 2);
-    assert_eq!(
-        app.world().get::<IkStatus>(chain).unwrap().state,
-        IkState::Converged
-    );
+    assert_eq!(app.component::<IkStatus>(chain).state, IkState::Converged);
 
     // A chain by name whose names never appear (a typo: the joint is `..._01`) is
     // reported once.

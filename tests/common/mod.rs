@@ -5,6 +5,8 @@
 //! Each test binary that says `mod common;` compiles its own copy; items some binary does
 //! not use are marked `#[allow(dead_code)]`.
 
+pub mod ground;
+
 use bevy::ecs::component::Mutable;
 use bevy::prelude::*;
 use bevy::transform::TransformPlugin;
@@ -47,6 +49,34 @@ pub fn app_with(task_pools: TaskPoolPlugin) -> App {
     .init_resource::<Frame>()
     .add_systems(Update, move_targets);
     app
+}
+
+/// The tests' one-liners on an app: one entity's component read or changed (the entity
+/// has it: the call panics otherwise), frames run.
+#[allow(dead_code)]
+pub trait TestApp {
+    /// The `T` of `entity`.
+    fn component<T: Component>(&self, entity: Entity) -> &T;
+    /// The `T` of `entity`, to change it.
+    fn component_mut<T: Component<Mutability = Mutable>>(&mut self, entity: Entity) -> Mut<'_, T>;
+    /// Runs `frames` frames.
+    fn run_frames(&mut self, frames: u32);
+}
+
+impl TestApp for App {
+    fn component<T: Component>(&self, entity: Entity) -> &T {
+        self.world().get::<T>(entity).unwrap()
+    }
+
+    fn component_mut<T: Component<Mutability = Mutable>>(&mut self, entity: Entity) -> Mut<'_, T> {
+        self.world_mut().get_mut::<T>(entity).unwrap()
+    }
+
+    fn run_frames(&mut self, frames: u32) {
+        for _ in 0..frames {
+            self.update();
+        }
+    }
 }
 
 /// Spawns a robot entity with `transform` and the Kyle-like skeleton below it.
@@ -113,21 +143,21 @@ impl Scene {
     }
 
     pub fn status(&self) -> IkStatus {
-        *self.app.world().get::<IkStatus>(self.ik).unwrap()
+        *self.app.component::<IkStatus>(self.ik)
     }
 
     /// The IK entity's `T` (its `IkChain` or `IkTree`).
     pub fn ik<T: Component>(&self) -> &T {
-        self.app.world().get::<T>(self.ik).unwrap()
+        self.app.component::<T>(self.ik)
     }
 
     pub fn ik_mut<T: Component<Mutability = Mutable>>(&mut self) -> Mut<'_, T> {
-        self.app.world_mut().get_mut::<T>(self.ik).unwrap()
+        self.app.component_mut::<T>(self.ik)
     }
 
     /// The local transform of `entity`, to move it.
     pub fn transform_mut(&mut self, entity: Entity) -> Mut<'_, Transform> {
-        self.app.world_mut().get_mut::<Transform>(entity).unwrap()
+        self.app.component_mut::<Transform>(entity)
     }
 
     /// What the last solve gathered and found.
@@ -140,17 +170,28 @@ impl Scene {
         fingertip(self.app.world(), &self.skeleton, side)
     }
 
+    /// Spawns a target that follows `path`, from where the path starts.
+    pub fn spawn_on_path(&mut self, path: fn(u32) -> Vec3) -> Entity {
+        let start = Transform::from_translation(path(0));
+        self.app.world_mut().spawn((start, Path(path))).id()
+    }
+
     /// Makes target `index` follow `path`.
     pub fn set_path(&mut self, index: usize, path: fn(u32) -> Vec3) {
         let target = self.targets[index];
         self.app.world_mut().entity_mut(target).insert(Path(path));
     }
 
+    /// Asserts that the state is `state` (the message shows the whole status).
+    #[track_caller]
+    pub fn assert_state(&self, state: IkState) {
+        let status = self.status();
+        assert_eq!(status.state, state, "{status:?}");
+    }
+
     /// Runs `frames` frames.
     pub fn run(&mut self, frames: u32) {
-        for _ in 0..frames {
-            self.app.update();
-        }
+        self.app.run_frames(frames);
     }
 
     /// Runs frames until the state is `state` (at most `frames`); returns the frames used.
