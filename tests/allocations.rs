@@ -1,9 +1,10 @@
 //! What the plugin's IK systems allocate per frame once warmed up: chains and trees
-//! chasing targets that move every frame, and FK controllers applied every frame, run by
-//! `KinematicsPlugin` in an app with `MinimalPlugins` and `TransformPlugin`. The plugin's
-//! own code allocates nothing; what is counted are the tasks Bevy allocates to run its
-//! systems and their parallel iterations. (Its own test binary: it counts every
-//! allocation of the process.)
+//! chasing targets that move every frame, chains whose wrist's twist an `IkTwist` spreads
+//! over the forearm, legs grounded on a step by `IkGrounding`, and FK controllers applied
+//! every frame, run by `KinematicsPlugin` in an app with `MinimalPlugins` and
+//! `TransformPlugin`. The plugin's own code allocates nothing; what is counted are the
+//! tasks Bevy allocates to run its systems and their parallel iterations. (Its own test
+//! binary: it counts every allocation of the process.)
 //!
 //! Bevy's compute pool has two threads, so the solve and the write-back of `solve_ik`
 //! iterate in parallel batches. Counted are the allocations from the start of
@@ -12,20 +13,27 @@
 //! may allocate on their own at any time, e.g. starting late on a cold machine).
 
 mod common;
+// The counting allocator, shared with the solver's allocation test.
+#[path = "../crates/jacobian_ik/tests/counting/mod.rs"]
+mod counting;
 
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
+use std::time::Duration;
+
 use bevy::ecs::schedule::ExecutorKind;
 use bevy::prelude::*;
 use bevy::tasks::ComputeTaskPool;
+use bevy::time::TimeUpdateStrategy;
 use bevy::transform::TransformSystems;
+use bevy_jacobian_ik::jacobian_ik::rigs::KYLE_RIGHT_ARM;
 use bevy_jacobian_ik::prelude::*;
+use bevy_jacobian_ik::{IkGrounding, IkGroundingPlugin, IkGroundingState, IkTwist, IkTwistBone};
+use common::ground::{Terrain, TestGround, leg_feet};
 use common::spawn_robot;
-
-struct Counting;
+use counting::Counting;
 
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
@@ -46,22 +54,8 @@ fn count() {
     }
 }
 
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: Counting = Counting(count);
 
 /// Runs first in the IK systems' frame.
 fn start_counting() {
@@ -90,10 +84,19 @@ fn task_pools(threads: usize) -> TaskPoolPlugin {
     }
 }
 
-/// Runs the scene (400 robots with a right-arm chain and a left-arm FK controller, 100
-/// with both hands as a tree) until steady, then counts the allocations of each of 300
-/// IK frames: (count, frames) pairs, fewest first.
+/// Runs the scene (400 robots with a right-arm chain and a left-arm FK controller, every
+/// fourth right arm's twist spread over its forearm; 100 with both hands as a tree,
+/// standing on a step on grounded legs) until steady, then counts the allocations of each
+/// of 300 IK frames: (count, frames) pairs, fewest first.
 fn allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
+    app.add_plugins(IkGroundingPlugin::<TestGround>::default())
+        .insert_resource(Terrain::Step {
+            right: -0.03,
+            left: 0.02,
+        })
+        .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f32(
+            1.0 / 60.0,
+        )));
     app.add_systems(
         PostUpdate,
         (
@@ -105,6 +108,7 @@ fn allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
     );
     let world = app.world_mut();
     let mut chains = Vec::new();
+    let mut twisted = Vec::new();
     // Enough chains for several batches of the parallel solve.
     for i in 0..400 {
         let (robot, skeleton) = spawn_robot(world, Transform::from_xyz(i as f32 * 2.0, 0.0, 0.0));
@@ -121,6 +125,15 @@ fn allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
         }
         let fk = world.spawn(skeleton.left_arm_controller()).id();
         chains.push((robot, target, fk));
+        if i % 4 == 0 {
+            let [_, forearm, wrist] = KYLE_RIGHT_ARM.map(|name| skeleton.joint(name).unwrap());
+            twisted.push((forearm, wrist));
+            let bone = IkTwistBone {
+                joint: forearm,
+                fraction: 0.5,
+            };
+            world.spawn(IkTwist::new(wrist, [bone]));
+        }
     }
     // Trees: both hands on the shared ribs, each hand chasing its own target.
     let mut trees = Vec::new();
@@ -130,6 +143,11 @@ fn allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
         let left = world.spawn(Transform::default()).id();
         world.spawn(skeleton.both_hands_tree(right, left));
         trees.push((robot, right, left));
+        let feet = leg_feet(world, &skeleton, |leg| {
+            leg.with_method(IkMethod::LevenbergMarquardt { bias: 0.01 })
+        });
+        let grounding = IkGrounding::new(skeleton.joint("Root").unwrap(), feet);
+        world.entity_mut(robot).insert(grounding);
     }
 
     let frame = |app: &mut App, n: u32| {
@@ -189,9 +207,24 @@ fn allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
             .iter(world)
             .filter(|s| s.state == IkState::Converged)
             .count(),
-        500,
-        "every chain and tree on target"
+        700,
+        "every chain, tree and leg on target"
     );
+    // The grounding and the twist did their work in those frames.
+    for (robot, _, _) in &trees {
+        let state = world.get::<IkGroundingState>(*robot).unwrap();
+        assert!(
+            state.grounded(0) && state.grounded(1),
+            "both feet on the step"
+        );
+    }
+    for (forearm, wrist) in &twisted {
+        let (forearm, wrist) = common::forearm_and_wrist_twist(world, *forearm, *wrist);
+        assert!(
+            (forearm - wrist).abs() < 1e-3,
+            "the twist shared: forearm {forearm} rad, wrist {wrist} rad"
+        );
+    }
     let mut counts: Vec<(usize, usize)> = Vec::new();
     for n in &per_frame {
         match counts.iter_mut().find(|(count, _)| count == n) {
@@ -212,18 +245,19 @@ fn steady_state_ik_frames_allocate_only_bevys_tasks() {
         2,
         "the solve runs on a pool of two threads"
     );
-    // Measured 16 to 24 a frame (mostly 18) over 300 frames, on this project's 2-core
-    // machine (25 to 28 before the solve and the write-back became one system and the
-    // sync points went): none is the plugin's own (see the test on one thread below,
-    // where the same window allocates nothing at all). Every frame there are
-    // - 3 system tasks of the multi-threaded executor (112 bytes each): the FK
-    //   controllers, `solve_ik` and `stop_counting`; the name resolution, the dependent
-    //   solves, the claims, the twist and the state events run only when there is
-    //   something to do (and the exclusive ones need no sync point of Bevy's),
+    // Measured 19 to 23 a frame (mostly 21) over 300 frames, on this project's 2-core
+    // machine (16 to 24, mostly 18, before the grounding and the twist joined the scene;
+    // 25 to 28 before the solve and the write-back became one system and the sync points
+    // went): none is the plugin's own (see the test on one thread below, where the same
+    // window allocates nothing at all). Every frame there are
+    // - 5 system tasks of the multi-threaded executor (112 bytes each): the FK
+    //   controllers, the grounding, `solve_ik`, the twist and `stop_counting`; the name
+    //   resolution, the dependent solves, the claims and the state events run only when
+    //   there is something to do (and the exclusive ones need no sync point of Bevy's),
     // - 2 `par_iter_mut` scopes, the solve's and the write-back's, each with its queue
     //   of spawned tasks (a 504-byte block) and one task per batch (2 batches of 120
     //   bytes on two threads):
-    // 9 in all. On top, depending on timing: an async-executor `Runner` (8192 and 640
+    // 11 in all. On top, depending on timing: an async-executor `Runner` (8192 and 640
     // bytes, and two of 40) when the thread of a scope has to wait for the pool's tasks
     // and runs the executor meanwhile (two every frame on this project's 2-core
     // machines), and a 504-byte block whenever the executor's global queue has taken 31
@@ -283,8 +317,9 @@ fn steady_state_ik_frames_allocate_nothing_on_one_thread() {
 }
 
 /// The allocations every steady-state IK frame makes (see the test's last comment).
-const FIXED_PER_FRAME: usize = 9;
+const FIXED_PER_FRAME: usize = 11;
 
 /// At most: the fixed ones, two `Runner`s (4 each), and some of the executor's queue
-/// blocks: 24 measured at most, and four of headroom.
-const MOST_PER_FRAME: usize = 28;
+/// blocks: 24 measured at most without the grounding and the twist (whose two system
+/// tasks add two), and four of headroom.
+const MOST_PER_FRAME: usize = 30;

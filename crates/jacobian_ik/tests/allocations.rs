@@ -2,19 +2,20 @@
 //! tree rebuilt every frame (as a caller gathering them from a scene does) and solved
 //! towards a moving target.
 
-use std::alloc::{GlobalAlloc, Layout, System};
+mod counting;
+
 use std::cell::Cell;
 
 use glam::Vec3;
 use jacobian_ik::rigs::{kyle_arms_tree, kyle_right_arm, reachable_targets};
 use jacobian_ik::{Goal, JointModel, Method, Skeleton, SolveSettings, Solver};
 
+use counting::Counting;
+
 thread_local! {
     /// Allocations by this thread while counting (other test threads do not count).
     static ALLOCATIONS: Cell<Option<u64>> = const { Cell::new(None) };
 }
-
-struct Counting;
 
 fn count() {
     let _ = ALLOCATIONS.try_with(|a| {
@@ -24,22 +25,8 @@ fn count() {
     });
 }
 
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: Counting = Counting(count);
 
 /// Heap allocations in `frames` solves of `rest` rebuilt every frame, its goals moved a
 /// little each time.
