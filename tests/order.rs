@@ -6,7 +6,7 @@
 mod common;
 
 use bevy::prelude::*;
-use bevy_jacobian_ik::kyle::Side;
+use bevy_jacobian_ik::kyle::{KyleSkeleton, Side};
 use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{IkDriven, IkInvalid};
 use common::{Path, TestApp, fingertip, spawn_robot};
@@ -149,13 +149,20 @@ fn two_chains_on_the_same_joints_do_not_take_turns() {
     }
 }
 
-#[test]
-fn a_removed_chain_leaves_no_status_cache_or_marks() {
+/// An app with one robot at the origin and Scene1's right-arm chain reaching for a
+/// target in front of the right shoulder: the robot's skeleton, the target and the chain.
+fn arm_chain() -> (App, KyleSkeleton, Entity, Entity) {
     let mut app = common::app();
     let world = app.world_mut();
     let (_, skeleton) = spawn_robot(world, Transform::default());
     let target = world.spawn(Transform::from_xyz(-0.42, 1.12, 0.28)).id();
     let chain = world.spawn(skeleton.right_arm_chain(target)).id();
+    (app, skeleton, target, chain)
+}
+
+#[test]
+fn a_removed_chain_leaves_no_status_cache_or_marks() {
+    let (mut app, skeleton, _, chain) = arm_chain();
     app.run_frames(3);
     let shoulder = skeleton.joint("Right_Upper_Arm_Joint_01").unwrap();
     assert_eq!(
@@ -175,12 +182,11 @@ fn a_disabled_chain_lets_its_joints_go_to_the_one_that_takes_over() {
     // The demo's switch to both hands: the arm's chain is disabled and a tree over both
     // arms takes over. The tree solves the arm the chain let go (it was reported as
     // sharing the chain's joints); the chain, enabled again, finds the arm taken.
-    let mut app = common::app();
-    let world = app.world_mut();
-    let (_, skeleton) = spawn_robot(world, Transform::default());
-    let right = world.spawn(Transform::from_xyz(-0.42, 1.12, 0.28)).id();
-    let left = world.spawn(Transform::from_xyz(0.4, 1.2, 0.3)).id();
-    let chain = world.spawn(skeleton.right_arm_chain(right)).id();
+    let (mut app, skeleton, right, chain) = arm_chain();
+    let left = app
+        .world_mut()
+        .spawn(Transform::from_xyz(0.4, 1.2, 0.3))
+        .id();
     app.run_frames(3);
     let state = |app: &App, entity: Entity| app.component::<IkStatus>(entity).state;
     assert_eq!(state(&app, chain), IkState::Converged);
@@ -213,11 +219,7 @@ fn a_disabled_chain_lets_its_joints_go_to_the_one_that_takes_over() {
 #[test]
 fn an_edited_chain_marks_the_joints_it_now_turns_and_no_others() {
     // The marks follow the joint list: one more ancestor is marked, one less is let go.
-    let mut app = common::app();
-    let world = app.world_mut();
-    let (_, skeleton) = spawn_robot(world, Transform::default());
-    let target = world.spawn(Transform::from_xyz(-0.42, 1.12, 0.28)).id();
-    let chain = world.spawn(skeleton.right_arm_chain(target)).id();
+    let (mut app, skeleton, _, chain) = arm_chain();
     let names = [
         "Right_Shoulder_Joint_01",
         "Right_Upper_Arm_Joint_01",
