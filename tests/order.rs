@@ -6,10 +6,10 @@
 mod common;
 
 use bevy::prelude::*;
-use bevy_jacobian_ik::kyle::Side;
+use bevy_jacobian_ik::kyle::{KyleSkeleton, Side};
 use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{IkDriven, IkInvalid};
-use common::{Path, fingertip, spawn_robot};
+use common::{Path, TestApp, fingertip, spawn_robot};
 
 /// Where `Ribs` stands in the rest pose (the robot at the origin), and the neck's
 /// distance from it.
@@ -84,9 +84,7 @@ fn an_arm_on_a_spine_chain_is_solved_from_the_spine_it_hangs_from() {
     }
     // The ribs really turned under the arm, and the arm kept up.
     let turned = app
-        .world()
-        .get::<Transform>(ribs)
-        .unwrap()
+        .component::<Transform>(ribs)
         .rotation
         .angle_between(Quat::IDENTITY);
     assert!(turned > 0.05, "the ribs turned {turned} rad");
@@ -151,16 +149,21 @@ fn two_chains_on_the_same_joints_do_not_take_turns() {
     }
 }
 
-#[test]
-fn a_removed_chain_leaves_no_status_cache_or_marks() {
+/// An app with one robot at the origin and Scene1's right-arm chain reaching for a
+/// target in front of the right shoulder: the robot's skeleton, the target and the chain.
+fn arm_chain() -> (App, KyleSkeleton, Entity, Entity) {
     let mut app = common::app();
     let world = app.world_mut();
     let (_, skeleton) = spawn_robot(world, Transform::default());
     let target = world.spawn(Transform::from_xyz(-0.42, 1.12, 0.28)).id();
     let chain = world.spawn(skeleton.right_arm_chain(target)).id();
-    for _ in 0..3 {
-        app.update();
-    }
+    (app, skeleton, target, chain)
+}
+
+#[test]
+fn a_removed_chain_leaves_no_status_cache_or_marks() {
+    let (mut app, skeleton, _, chain) = arm_chain();
+    app.run_frames(3);
     let shoulder = skeleton.joint("Right_Upper_Arm_Joint_01").unwrap();
     assert_eq!(
         app.world().get::<IkDriven>(shoulder).map(IkDriven::owner),
@@ -179,33 +182,24 @@ fn a_disabled_chain_lets_its_joints_go_to_the_one_that_takes_over() {
     // The demo's switch to both hands: the arm's chain is disabled and a tree over both
     // arms takes over. The tree solves the arm the chain let go (it was reported as
     // sharing the chain's joints); the chain, enabled again, finds the arm taken.
-    let mut app = common::app();
-    let world = app.world_mut();
-    let (_, skeleton) = spawn_robot(world, Transform::default());
-    let right = world.spawn(Transform::from_xyz(-0.42, 1.12, 0.28)).id();
-    let left = world.spawn(Transform::from_xyz(0.4, 1.2, 0.3)).id();
-    let chain = world.spawn(skeleton.right_arm_chain(right)).id();
-    for _ in 0..3 {
-        app.update();
-    }
-    let state = |app: &App, entity: Entity| app.world().get::<IkStatus>(entity).unwrap().state;
+    let (mut app, skeleton, right, chain) = arm_chain();
+    let left = app
+        .world_mut()
+        .spawn(Transform::from_xyz(0.4, 1.2, 0.3))
+        .id();
+    app.run_frames(3);
+    let state = |app: &App, entity: Entity| app.component::<IkStatus>(entity).state;
     assert_eq!(state(&app, chain), IkState::Converged);
-    app.world_mut()
-        .get_mut::<IkChain>(chain)
-        .unwrap()
-        .settings
-        .enabled = false;
+    app.component_mut::<IkChain>(chain).settings.enabled = false;
     let tree = app
         .world_mut()
         .spawn(skeleton.both_hands_tree(right, left))
         .id();
-    for _ in 0..6 {
-        app.update();
-    }
+    app.run_frames(6);
     assert_eq!(state(&app, chain), IkState::Disabled);
     assert_eq!(state(&app, tree), IkState::Converged);
     let hands = [Side::Right, Side::Left].map(|side| fingertip(app.world(), &skeleton, side));
-    let targets = [right, left].map(|t| app.world().get::<Transform>(t).unwrap().translation);
+    let targets = [right, left].map(|t| app.component::<Transform>(t).translation);
     assert!(hands[0].distance(targets[0]) < 1e-3 && hands[1].distance(targets[1]) < 1e-3);
     let shoulder = skeleton.joint("Right_Upper_Arm_Joint_01").unwrap();
     assert_eq!(
@@ -213,14 +207,8 @@ fn a_disabled_chain_lets_its_joints_go_to_the_one_that_takes_over() {
         Some(tree)
     );
 
-    app.world_mut()
-        .get_mut::<IkChain>(chain)
-        .unwrap()
-        .settings
-        .enabled = true;
-    for _ in 0..2 {
-        app.update();
-    }
+    app.component_mut::<IkChain>(chain).settings.enabled = true;
+    app.run_frames(2);
     assert!(matches!(
         state(&app, chain),
         IkState::Invalid(IkInvalid::SharedJoint(_, owner)) if owner == tree
@@ -231,11 +219,7 @@ fn a_disabled_chain_lets_its_joints_go_to_the_one_that_takes_over() {
 #[test]
 fn an_edited_chain_marks_the_joints_it_now_turns_and_no_others() {
     // The marks follow the joint list: one more ancestor is marked, one less is let go.
-    let mut app = common::app();
-    let world = app.world_mut();
-    let (_, skeleton) = spawn_robot(world, Transform::default());
-    let target = world.spawn(Transform::from_xyz(-0.42, 1.12, 0.28)).id();
-    let chain = world.spawn(skeleton.right_arm_chain(target)).id();
+    let (mut app, skeleton, _, chain) = arm_chain();
     let names = [
         "Right_Shoulder_Joint_01",
         "Right_Upper_Arm_Joint_01",
@@ -246,28 +230,20 @@ fn an_edited_chain_marks_the_joints_it_now_turns_and_no_others() {
     let marked = |app: &App| {
         joints.map(|joint| app.world().get::<IkDriven>(joint).map(IkDriven::owner) == Some(chain))
     };
-    for _ in 0..3 {
-        app.update();
-    }
+    app.run_frames(3);
     assert_eq!(marked(&app), [false, true, true, true]);
     for (ancestors, expected) in [
         (3, [true, true, true, true]),
         (1, [false, false, true, true]),
         (2, [false, true, true, true]),
     ] {
-        app.world_mut()
-            .get_mut::<IkChain>(chain)
-            .unwrap()
-            .effector
-            .joints = IkJoints::TipAndAncestors {
+        app.component_mut::<IkChain>(chain).effector.joints = IkJoints::TipAndAncestors {
             tip: joints[3],
             ancestors,
         };
-        for _ in 0..2 {
-            app.update();
-        }
+        app.run_frames(2);
         assert_eq!(marked(&app), expected, "{ancestors} ancestors");
-        let status = app.world().get::<IkStatus>(chain).unwrap();
+        let status = app.component::<IkStatus>(chain);
         assert!(!matches!(status.state, IkState::Invalid(_)), "{status:?}");
     }
 }
