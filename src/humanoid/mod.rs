@@ -18,7 +18,7 @@ mod build;
 mod rig;
 
 use bevy_app::prelude::*;
-use bevy_ecs::entity::{EntityMapper, MapEntities};
+use bevy_ecs::entity::MapEntities;
 use bevy_ecs::intern::Interned;
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ScheduleLabel;
@@ -30,10 +30,11 @@ pub use bones::{HumanoidBone, HumanoidBones, IkHumanoidError};
 use crate::plugin::KinematicsSystems;
 
 /// One goal of an [`IkHumanoid`]: where a hand, a foot, the head or the pelvis should go.
-#[derive(Reflect, Clone, Copy, Debug, PartialEq)]
+#[derive(Reflect, MapEntities, Clone, Copy, Debug, PartialEq)]
 #[reflect(Debug, PartialEq)]
 pub struct IkHumanoidGoal {
     /// The entity whose world position (and rotation, with `rotation_weight`) is the goal.
+    #[entities]
     pub target: Entity,
     /// How much of the goal is laid over the animated pose, in `[0, 1]`: 0 leaves the
     /// limb to the animation, as if the goal were not there. Goals that share joints (the
@@ -45,6 +46,7 @@ pub struct IkHumanoidGoal {
     pub rotation_weight: f32,
     /// For a hand or a foot: the entity the elbow or the knee bends towards, or `None`
     /// for the way the rest pose bends it.
+    #[entities]
     pub pole: Option<Entity>,
 }
 
@@ -82,15 +84,6 @@ impl IkHumanoidGoal {
 impl Default for IkHumanoidGoal {
     fn default() -> Self {
         Self::new(Entity::PLACEHOLDER)
-    }
-}
-
-impl MapEntities for IkHumanoidGoal {
-    fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
-        self.target.map_entities(mapper);
-        if let Some(pole) = &mut self.pole {
-            pole.map_entities(mapper);
-        }
     }
 }
 
@@ -190,20 +183,27 @@ impl IkHumanoidBoneName {
 #[require(IkHumanoidState)]
 pub struct IkHumanoid {
     /// The head's position (and rotation) goal.
+    #[entities]
     pub head: Option<IkHumanoidGoal>,
     /// A point the head faces (its forward in the rest pose turns towards it).
+    #[entities]
     pub look_at: Option<IkHumanoidGoal>,
     /// The left hand's goal (the wrist joint's position).
+    #[entities]
     pub left_hand: Option<IkHumanoidGoal>,
     /// The right hand's goal.
+    #[entities]
     pub right_hand: Option<IkHumanoidGoal>,
     /// The left foot's goal (the ankle joint's position). Without one, and with
     /// `grounding`, the foot is grounded.
+    #[entities]
     pub left_foot: Option<IkHumanoidGoal>,
     /// The right foot's goal.
+    #[entities]
     pub right_foot: Option<IkHumanoidGoal>,
     /// The pelvis's goal: the hips move towards the target's position (and rotation,
     /// with its `rotation_weight` above 0) by its weight.
+    #[entities]
     pub pelvis: Option<IkHumanoidGoal>,
     /// Feet without a goal of their own stand on the ground, and the pelvis drops for the
     /// lower one ([`IkGrounding`](crate::IkGrounding) with its defaults).
@@ -243,25 +243,6 @@ impl Default for IkHumanoid {
             iterations: 20,
             tolerance: 1e-4,
             bone_map: Vec::new(),
-        }
-    }
-}
-
-impl MapEntities for IkHumanoid {
-    fn map_entities<E: EntityMapper>(&mut self, mapper: &mut E) {
-        for goal in [
-            &mut self.head,
-            &mut self.look_at,
-            &mut self.left_hand,
-            &mut self.right_hand,
-            &mut self.left_foot,
-            &mut self.right_foot,
-            &mut self.pelvis,
-        ]
-        .into_iter()
-        .flatten()
-        {
-            goal.map_entities(mapper);
         }
     }
 }
