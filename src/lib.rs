@@ -102,6 +102,7 @@ pub mod kyle;
 pub mod mannequin;
 mod named;
 mod plugin;
+mod sets;
 mod solve;
 mod status;
 mod twist;
@@ -131,7 +132,8 @@ pub use named::{
     IkChainByName, IkNamedEffector, IkNamedLimits, IkTreeByName, NAME_WAIT_FRAMES, ResolveByName,
     resolve_by_name, waiting_for_names,
 };
-pub use plugin::{KinematicsPlugin, KinematicsSystems};
+pub use plugin::KinematicsPlugin;
+pub use sets::KinematicsSystems;
 pub use status::{IkInvalid, IkState, IkStatus};
 pub use twist::{IkTwist, IkTwistBone};
 

@@ -19,6 +19,7 @@ use crate::fk::{FkController, FkJoint, apply_fk_controllers};
 use crate::named::{
     IkChainByName, IkNamedEffector, IkNamedLimits, IkTreeByName, resolve_by_name, waiting_for_names,
 };
+use crate::sets::KinematicsSystems;
 use crate::solve::{IkFrame, has_dependents, solve_dependent_ik, solve_ik};
 use crate::status::{IkInvalid, IkState, IkStatus};
 use crate::twist::{IkTwist, IkTwistBone, capture_twist_rests, distribute_twist};
@@ -57,44 +58,6 @@ impl KinematicsPlugin {
             schedule: schedule.intern(),
         }
     }
-}
-
-/// The plugin's system sets, named after their jobs. Three run in this order:
-/// [`Prepare`](Self::Prepare), [`Solve`](Self::Solve), [`Write`](Self::Write); the
-/// others are the steps inside `Prepare` and `Write`, in the order listed.
-#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum KinematicsSystems {
-    /// Before the solve: [`ApplyFk`](Self::ApplyFk), [`FindByName`](Self::FindByName),
-    /// [`Humanoid`](Self::Humanoid), [`Ground`](Self::Ground). Systems that move targets or joints for this frame's
-    /// solve go before or in here.
-    Prepare,
-    /// In `Prepare`: [`FkController`] angles are applied and captured.
-    ApplyFk,
-    /// In `Prepare`: [`IkChainByName`] chains and [`IkTreeByName`] trees are found.
-    FindByName,
-    /// In `Prepare`: each [`IkHumanoid`](crate::IkHumanoid) finds its bones and builds its
-    /// solves, passes its goals on to them and moves its pelvis.
-    Humanoid,
-    /// In `Prepare`: the grounding ([`IkGrounding`](crate::IkGrounding)) places the
-    /// feet's targets on the ground and lowers the pelvis.
-    Ground,
-    /// Solves every [`IkChain`] and [`IkTree`] from this frame's local transforms, and
-    /// writes the solved rotations to the joints' `Transform`s (but those of the chains
-    /// and trees that read a joint another one turns: they wait for `Write`).
-    Solve,
-    /// After the solve: [`SolveDependents`](Self::SolveDependents),
-    /// [`Claim`](Self::Claim), [`Twist`](Self::Twist), [`Announce`](Self::Announce).
-    Write,
-    /// In `Write`: the chains and trees that read a joint another one turns are solved
-    /// and written, one after the other.
-    SolveDependents,
-    /// In `Write`: the joints each solve turns are marked
-    /// [`IkDriven`](crate::IkDriven).
-    Claim,
-    /// In `Write`: each [`IkTwist`] spreads its source's twist over its bones.
-    Twist,
-    /// In `Write`: [`IkStateChanged`] is triggered for every state that changed.
-    Announce,
 }
 
 impl Plugin for KinematicsPlugin {

@@ -29,7 +29,7 @@ use bevy_reflect::prelude::*;
 pub use cast::MeshGround;
 pub use cast::{GroundCast, GroundHit};
 
-use crate::plugin::KinematicsSystems;
+use crate::sets::KinematicsSystems;
 use feet::ground_feet;
 
 /// One foot of an [`IkGrounding`].

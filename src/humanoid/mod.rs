@@ -27,7 +27,7 @@ use bevy_reflect::prelude::*;
 
 pub use bones::{HumanoidBone, HumanoidBones, IkHumanoidError};
 
-use crate::plugin::KinematicsSystems;
+use crate::sets::KinematicsSystems;
 
 /// One goal of an [`IkHumanoid`]: where a hand, a foot, the head or the pelvis should go.
 #[derive(Reflect, MapEntities, Clone, Copy, Debug, PartialEq)]
