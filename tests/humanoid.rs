@@ -5,44 +5,22 @@ mod common;
 
 use std::time::Duration;
 
-use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;
 use bevy::time::TimeUpdateStrategy;
 use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{
-    GroundCast, GroundHit, HumanoidBone, IkGroundingPlugin, IkHumanoid, IkHumanoidBoneName,
-    IkHumanoidError, IkHumanoidGoal, IkHumanoidPart, IkHumanoidState, IkHumanoidStepping,
+    HumanoidBone, IkGroundingPlugin, IkHumanoid, IkHumanoidBoneName, IkHumanoidError,
+    IkHumanoidGoal, IkHumanoidPart, IkHumanoidState, IkHumanoidStepping,
 };
 
 use HumanoidBone as B;
 use bevy_jacobian_ik::mannequin::{
     Kind, Mannequin, SCHEMES, Scheme, rest_rotation, spawn_mannequin,
 };
+use common::ground::{Terrain, TestGround};
 
-/// A flat ground at `LEFT_GROUND` under x > 0 and at 0 under x < 0.
-#[derive(SystemParam)]
-struct SplitGround<'s> {
-    _none: Local<'s, ()>,
-}
-
+/// The height of the ground under the left foot (x > 0); 0 under the right.
 const LEFT_GROUND: f32 = 0.06;
-
-impl GroundCast for SplitGround<'static> {
-    fn cast(
-        _caster: &mut SplitGround<'_>,
-        _character: Entity,
-        origin: Vec3,
-        direction: Dir3,
-        max_distance: f32,
-    ) -> Option<GroundHit> {
-        let height = if origin.x > 0.0 { LEFT_GROUND } else { 0.0 };
-        let distance = (origin.y - height) / -direction.y;
-        (direction.y < 0.0 && (0.0..=max_distance).contains(&distance)).then(|| GroundHit {
-            point: origin + direction * distance,
-            normal: Vec3::Y,
-        })
-    }
-}
 
 /// A test humanoid in its app: the character's root and its mannequin.
 struct Body {
@@ -511,7 +489,11 @@ fn the_pelvis_follows_its_goal_and_comes_back() {
 fn grounded_feet_stand_on_the_ground() {
     let mut body = Body::new(Scheme::Vrm);
     body.app
-        .add_plugins(IkGroundingPlugin::<SplitGround>::default());
+        .insert_resource(Terrain::Step {
+            right: 0.0,
+            left: LEFT_GROUND,
+        })
+        .add_plugins(IkGroundingPlugin::<TestGround>::default());
     body.humanoid(IkHumanoid {
         grounding: true,
         ..default()

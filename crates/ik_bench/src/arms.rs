@@ -184,20 +184,28 @@ pub(crate) fn spread(samples: &mut [f64]) -> (f64, f64, f64) {
     (at(0.5), at(0.1), at(0.9))
 }
 
+/// The value after `flag` in `args`.
+pub(crate) fn flag<'a>(args: &'a [String], flag: &str) -> Option<&'a String> {
+    args.iter()
+        .position(|a| a == flag)
+        .and_then(|i| args.get(i + 1))
+}
+
+/// The sizes `--{name}` lists (`1,1000`), or `smoke`'s or `full`'s without it.
+pub(crate) fn sizes(args: &[String], name: &str, smoke: &[usize], full: &[usize]) -> Vec<usize> {
+    match flag(args, &format!("--{name}")) {
+        Some(list) => list.split(',').filter_map(|n| n.parse().ok()).collect(),
+        None if args.iter().any(|a| a == "--smoke") => smoke.to_vec(),
+        None => full.to_vec(),
+    }
+}
+
 /// The table, one child process per thread count (a compute pool is set once per
 /// process), or with `--threads N` the rows of that count.
 pub fn run(args: &[String]) {
-    let value = |flag: &str| {
-        args.iter()
-            .position(|a| a == flag)
-            .and_then(|i| args.get(i + 1))
-    };
+    let value = |name: &str| flag(args, name);
     let smoke = args.iter().any(|a| a == "--smoke");
-    let sizes: Vec<usize> = match value("--arms") {
-        Some(list) => list.split(',').filter_map(|n| n.parse().ok()).collect(),
-        None if smoke => vec![1, 100],
-        None => vec![1, 100, 1_000, 10_000],
-    };
+    let sizes = sizes(args, "arms", &[1, 100], &[1, 100, 1_000, 10_000]);
     let Some(threads) = value("--threads").and_then(|t| t.parse::<usize>().ok()) else {
         println!("## What a game pays: bare three-joint arms in a whole frame (`-- arms`)\n");
         println!(

@@ -27,7 +27,7 @@ use bevy_tasks::{ComputeTaskPool, TaskPoolBuilder};
 use bevy_transform::components::Transform;
 use bevy_transform::{TransformPlugin, TransformSystems};
 
-use crate::arms::{run_child, spread};
+use crate::arms::{flag, run_child, sizes, spread};
 
 /// Nanoseconds spent inside the ground caster.
 static CAST_NANOS: AtomicU64 = AtomicU64::new(0);
@@ -192,18 +192,9 @@ fn app(count: usize, goals: Goals, turns: Turns) -> App {
 
 /// The table, one child process per thread count, or with `--threads N` its rows.
 pub fn run(args: &[String]) {
-    let value = |flag: &str| {
-        args.iter()
-            .position(|a| a == flag)
-            .and_then(|i| args.get(i + 1))
-    };
     let smoke = args.iter().any(|a| a == "--smoke");
-    let sizes: Vec<usize> = match value("--humanoids") {
-        Some(list) => list.split(',').filter_map(|n| n.parse().ok()).collect(),
-        None if smoke => vec![1, 10],
-        None => vec![1, 100, 1_000],
-    };
-    let Some(threads) = value("--threads").and_then(|t| t.parse::<usize>().ok()) else {
+    let sizes = sizes(args, "humanoids", &[1, 10], &[1, 100, 1_000]);
+    let Some(threads) = flag(args, "--threads").and_then(|t| t.parse::<usize>().ok()) else {
         println!("## Full-body humanoids in a whole frame (`-- humanoids`)\n");
         println!(
             "N mannequins (Mixamo's names, centimetres under a scaled armature), each an `IkHumanoid` with a head goal (position and rotation) and two hand goals moving 3 mm a frame, both feet grounded on a flat floor. IK time: the median over the frames of the frame with the plugin minus the frame without it just after; per variant. Floor: the same for an app without the plugin whose system turns every joint every frame, as an animation does (what propagating a turned skeleton costs, IK or not). Casts: the time inside the ground caster (a plane), per frame. Residual: the largest of each humanoid's solves' errors, median and p95.\n"
