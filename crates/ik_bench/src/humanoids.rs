@@ -272,16 +272,12 @@ fn time(count: usize, goals: Goals, smoke: bool) -> Timed {
     let mut statuses = with.world_mut().query::<&IkStatus>();
     for frame in 0..(warm_up + frames) {
         CAST_NANOS.store(0, Ordering::Relaxed);
-        let start = Instant::now();
-        with.update();
-        let ik = start.elapsed().as_secs_f64();
+        let [ik, bare, swayed] = [&mut with, &mut without, &mut animated].map(|app| {
+            let start = Instant::now();
+            app.update();
+            start.elapsed().as_secs_f64()
+        });
         let cast = CAST_NANOS.load(Ordering::Relaxed);
-        let start = Instant::now();
-        without.update();
-        let bare = start.elapsed().as_secs_f64();
-        let start = Instant::now();
-        animated.update();
-        let swayed = start.elapsed().as_secs_f64();
         if frame >= warm_up {
             differences.push(ik - bare);
             floors.push(swayed - bare);
