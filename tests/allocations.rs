@@ -29,8 +29,12 @@ use bevy::tasks::ComputeTaskPool;
 use bevy::time::TimeUpdateStrategy;
 use bevy::transform::TransformSystems;
 use bevy_jacobian_ik::jacobian_ik::rigs::KYLE_RIGHT_ARM;
+use bevy_jacobian_ik::mannequin::{Scheme, spawn_mannequin};
 use bevy_jacobian_ik::prelude::*;
-use bevy_jacobian_ik::{IkGrounding, IkGroundingPlugin, IkGroundingState, IkTwist, IkTwistBone};
+use bevy_jacobian_ik::{
+    HumanoidBone as B, IkGrounding, IkGroundingPlugin, IkGroundingState, IkHumanoid,
+    IkHumanoidGoal, IkHumanoidState, IkHumanoidStepping, IkTwist, IkTwistBone,
+};
 use common::ground::{Terrain, TestGround, leg_feet};
 use common::spawn_robot;
 use counting::Counting;
@@ -323,3 +327,152 @@ const FIXED_PER_FRAME: usize = 11;
 /// blocks: 24 measured at most without the grounding and the twist (whose two system
 /// tasks add two), and four of headroom.
 const MOST_PER_FRAME: usize = 30;
+
+/// Runs 12 humanoids (the `mannequin` with `IkHumanoid`: head and hands chasing moving
+/// targets, six of them walking with stepping, six with grounded feet on a step) until
+/// steady, then counts the allocations of each of 300 IK frames, as
+/// [`allocations_per_frame`] does.
+fn humanoid_allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
+    app.add_plugins(IkGroundingPlugin::<TestGround>::default())
+        .insert_resource(Terrain::Step {
+            right: -0.03,
+            left: 0.02,
+        })
+        .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f32(
+            1.0 / 60.0,
+        )));
+    app.add_systems(
+        PostUpdate,
+        (
+            start_counting.before(KinematicsSystems::Prepare),
+            stop_counting
+                .after(KinematicsSystems::Write)
+                .before(TransformSystems::Propagate),
+        ),
+    );
+    let world = app.world_mut();
+    let mut goals = Vec::new();
+    for i in 0..12 {
+        let walking = i % 2 == 0;
+        let root = world
+            .spawn(Transform::from_xyz(i as f32 * 2.0, 0.0, 0.0))
+            .id();
+        let mannequin = spawn_mannequin(&mut world.commands(), root, Scheme::Mixamo);
+        world.flush();
+        let origin = Vec3::new(i as f32 * 2.0, 0.0, 0.0);
+        let targets = [B::Head, B::LeftHand, B::RightHand].map(|bone| {
+            let at = origin + mannequin.rest(bone);
+            (world.spawn(Transform::from_translation(at)).id(), at)
+        });
+        world.entity_mut(root).insert(IkHumanoid {
+            head: Some(IkHumanoidGoal::new(targets[0].0)),
+            left_hand: Some(IkHumanoidGoal::new(targets[1].0)),
+            right_hand: Some(IkHumanoidGoal::new(targets[2].0)),
+            grounding: !walking,
+            stepping: walking.then(IkHumanoidStepping::default),
+            ..Default::default()
+        });
+        goals.push((targets, walking));
+    }
+    let frame = |app: &mut App, n: u32| {
+        let world = app.world_mut();
+        let t = n as f32 / 60.0;
+        for (targets, walking) in &goals {
+            // The walkers go forward 4 mm a frame; the others' hands circle.
+            let ahead = if *walking {
+                Vec3::Z * 0.004 * n as f32
+            } else {
+                Vec3::ZERO
+            };
+            for (index, (target, at)) in targets.iter().enumerate() {
+                let circle = Vec3::new((t + index as f32).cos(), (1.3 * t).sin(), 0.0) * 0.05;
+                let offset = if index == 0 { Vec3::ZERO } else { circle };
+                world.get_mut::<Transform>(*target).unwrap().translation = *at + ahead + offset;
+            }
+        }
+        app.update();
+    };
+    for n in 0..30 {
+        frame(&mut app, n);
+    }
+    let mut per_frame = Vec::with_capacity(300);
+    MEASURING.store(true, Ordering::SeqCst);
+    for n in 30..330 {
+        frame(&mut app, n);
+        per_frame.push(ALLOCATIONS.swap(0, Ordering::SeqCst));
+    }
+    MEASURING.store(false, Ordering::SeqCst);
+    let world = app.world_mut();
+    let mut states = world.query::<&IkHumanoidState>();
+    assert_eq!(
+        states
+            .iter(world)
+            .filter(|state| state.bones().is_some())
+            .count(),
+        12,
+        "every humanoid built"
+    );
+    // The walkers walked 1.3 m in those frames, so their feet stepped; the others stood.
+    let mut humanoids = world.query::<(&IkHumanoid, &IkHumanoidState)>();
+    for (humanoid, state) in humanoids.iter(world) {
+        let bones = state.bones().unwrap();
+        let at = |bone| {
+            world
+                .get::<GlobalTransform>(bones.get(bone).unwrap())
+                .unwrap()
+                .translation()
+        };
+        let (foot, hips) = (at(B::LeftFoot), at(B::Hips));
+        if humanoid.stepping.is_some() {
+            assert!(foot.z > 0.9 && hips.z > 1.2, "a walker at {foot}, {hips}");
+        } else {
+            assert!(hips.z.abs() < 0.05, "a stander's hips at {hips}");
+        }
+    }
+    let mut counts: Vec<(usize, usize)> = Vec::new();
+    for n in &per_frame {
+        match counts.iter_mut().find(|(count, _)| count == n) {
+            Some((_, frames)) => *frames += 1,
+            None => counts.push((*n, 1)),
+        }
+    }
+    counts.sort_unstable();
+    println!("allocations per humanoid IK frame (count, frames): {counts:?}");
+    counts
+}
+
+#[test]
+fn steady_state_humanoid_frames_allocate_nothing_on_one_thread() {
+    if std::env::var_os(ONE_THREAD).is_none() {
+        EXCLUDED.with(|e| e.set(true));
+        let output = std::process::Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "steady_state_humanoid_frames_allocate_nothing_on_one_thread",
+                "--nocapture",
+                "--test-threads=1",
+            ])
+            .env(ONE_THREAD, "1")
+            .output()
+            .expect("run this test in a child");
+        let stdout = String::from_utf8_lossy(&output.stdout);
+        print!("{stdout}");
+        eprint!("{}", String::from_utf8_lossy(&output.stderr));
+        assert!(output.status.success(), "the one-thread case failed");
+        assert!(
+            stdout.contains("allocations per humanoid IK frame"),
+            "the child measured"
+        );
+        return;
+    }
+    let mut app = common::app_with(task_pools(1));
+    app.edit_schedule(PostUpdate, |schedule| {
+        schedule.set_executor_kind(ExecutorKind::SingleThreaded);
+    });
+    let counts = humanoid_allocations_per_frame(app);
+    assert_eq!(
+        counts,
+        vec![(0, 300)],
+        "no allocation in any humanoid IK frame"
+    );
+}
