@@ -4,7 +4,9 @@
 //! goals moving along circles, and both feet grounded on a flat floor.
 //!
 //! As in `-- arms`, the app with the plugin and the same app without it run one frame
-//! each in turn; the IK time is the median of the paired differences. The variants split
+//! each in turn; the IK time is the median of the paired differences. Three worlds of
+//! this size, one frame each in turn, push each other out of the caches, which a game's
+//! one world does not: the full body is also timed with the apps in blocks of 30 frames. The variants split
 //! it: the upper body alone (head and hands, no grounding), the grounded legs alone (no
 //! goal for the upper body), and the ground casts' own time (summed inside the caster, a
 //! plane: a physics engine's ray cast costs more).
@@ -197,12 +199,12 @@ pub fn run(args: &[String]) {
     let Some(threads) = flag(args, "--threads").and_then(|t| t.parse::<usize>().ok()) else {
         println!("## Full-body humanoids in a whole frame (`-- humanoids`)\n");
         println!(
-            "N mannequins (Mixamo's names, centimetres under a scaled armature), each an `IkHumanoid` with a head goal (position and rotation) and two hand goals moving 3 mm a frame, both feet grounded on a flat floor. IK time: the median over the frames of the frame with the plugin minus the frame without it just after; per variant. Floor: the same for an app without the plugin whose system turns every joint every frame, as an animation does (what propagating a turned skeleton costs, IK or not). Casts: the time inside the ground caster (a plane), per frame. Residual: the largest of each humanoid's solves' errors, median and p95.\n"
+            "N mannequins (Mixamo's names, centimetres under a scaled armature), each an `IkHumanoid` with a head goal (position and rotation) and two hand goals moving 3 mm a frame, both feet grounded on a flat floor. IK time: the median over the frames of the frame with the plugin minus the frame without it just after; per variant. In blocks: the same two apps run 30 frames each in turn instead of one (warm caches, as a game's one world runs), the median of the blocks' differences. Floor: the same for an app without the plugin whose system turns every joint every frame, as an animation does (what propagating a turned skeleton costs, IK or not). Casts: the time inside the ground caster (a plane), per frame. Residual: the largest of each humanoid's solves' errors, median and p95.\n"
         );
         println!(
-            "| threads | humanoids | IK time, full body | per humanoid | floor: an animation's propagation | upper body alone | grounded legs alone | ground casts | frame without | iterations a solve a frame | residual median, p95 |"
+            "| threads | humanoids | IK time, full body | the same in blocks of frames | per humanoid | floor: an animation's propagation | upper body alone | grounded legs alone | ground casts | frame without | iterations a solve a frame | residual median, p95 |"
         );
-        println!("|---|---|---|---|---|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
         for threads in [1usize, 2] {
             let list = sizes
                 .iter()
@@ -301,15 +303,46 @@ fn time(count: usize, goals: Goals, smoke: bool) -> Timed {
     }
 }
 
+/// The full body's IK time with the apps run in blocks of frames instead of one frame
+/// each in turn: each block starts with the caches of the app before it, and its later
+/// frames run warm, as a game's one world does frame after frame. The median over the
+/// rounds of (the median frame of a block with the plugin) minus (the median frame of
+/// the block without it just after).
+fn time_in_blocks(count: usize, smoke: bool) -> f64 {
+    let mut with = app(count, Goals::Full, Turns::Ik);
+    let mut without = app(count, Goals::Full, Turns::Still);
+    let (rounds, block) = if smoke { (2, 5) } else { (9, 30) };
+    let block_median = |app: &mut App| {
+        let mut times: Vec<f64> = (0..block)
+            .map(|_| {
+                let start = Instant::now();
+                app.update();
+                start.elapsed().as_secs_f64()
+            })
+            .collect();
+        spread(&mut times).0
+    };
+    for _ in 0..2 {
+        block_median(&mut with);
+        block_median(&mut without);
+    }
+    let mut differences: Vec<f64> = (0..rounds)
+        .map(|_| block_median(&mut with) - block_median(&mut without))
+        .collect();
+    spread(&mut differences).0
+}
+
 fn measure(threads: usize, count: usize, smoke: bool) {
+    let blocks = time_in_blocks(count, smoke);
     let mut full = time(count, Goals::Full, smoke);
     let upper = time(count, Goals::Upper, smoke);
     let legs = time(count, Goals::Legs, smoke);
     let (median, _, _) = spread(&mut full.errors);
     let p95 = full.errors[((full.errors.len() - 1) as f64 * 0.95).round() as usize];
     println!(
-        "| {threads} | {count} | {:.3} ms | {:.1} µs | {:.3} ms | {:.3} ms | {:.3} ms | {:.3} ms | {:.3} ms | {:.2} | {:.3} mm, {:.3} mm |",
+        "| {threads} | {count} | {:.3} ms | {:.3} ms | {:.1} µs | {:.3} ms | {:.3} ms | {:.3} ms | {:.3} ms | {:.3} ms | {:.2} | {:.3} mm, {:.3} mm |",
         full.ik * 1e3,
+        blocks * 1e3,
         full.ik * 1e6 / count as f64,
         full.floor * 1e3,
         upper.ik * 1e3,
