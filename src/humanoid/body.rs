@@ -111,6 +111,39 @@ fn under_the_head(
     Some((Affine3A::from_translation(hips), head.weight, false))
 }
 
+/// Where `humanoid`'s `hips` should go, in their parent's frame (translation, rotation),
+/// with the goal's weight and whether it turns them: its pelvis goal's target, or, with
+/// stepping, under its head (noting in `drops` how far each planted foot held them down).
+fn pelvis_goal(
+    root: Entity,
+    hips: Entity,
+    humanoid: &IkHumanoid,
+    state: &IkHumanoidState,
+    hierarchy: &IkHierarchy,
+    drops: &mut [f32; 2],
+) -> Option<(Vec3, Quat, f32, bool)> {
+    let root_frame = hierarchy.world(root).unwrap_or(Affine3A::IDENTITY);
+    let (target, weight, turned) = match humanoid.pelvis {
+        Some(goal) => hierarchy
+            .world(goal.target)
+            .map(|target| (target, goal.weight, goal.rotation_weight > 0.0)),
+        None => under_the_head(humanoid, state, root_frame, hierarchy, drops),
+    }
+    .filter(|(_, weight, _)| weight * humanoid.weight > 0.0)?;
+    let parent = hierarchy
+        .local(hips)
+        .and_then(|(_, parent)| parent)
+        .and_then(|parent| hierarchy.world(parent))
+        .unwrap_or(Affine3A::IDENTITY);
+    let (_, rotation, translation) = (parent.inverse() * target).to_scale_rotation_translation();
+    (translation.is_finite() && rotation.is_finite()).then_some((
+        translation,
+        rotation,
+        (weight * humanoid.weight).min(1.0),
+        turned,
+    ))
+}
+
 /// Moves each humanoid's hips towards its pelvis goal (or, with stepping, under its head),
 /// from their input pose (the animation's, or the one they held before the humanoid moved
 /// them), and back to it when the goal goes.
@@ -133,31 +166,8 @@ pub(crate) fn follow_pelvis(
             continue;
         }
         let hips = rig.bones.bone(B::Hips);
-        let hierarchy = transforms.p0();
-        let root_frame = hierarchy.world(root).unwrap_or(Affine3A::IDENTITY);
         let mut drops = [0.0; 2];
-        let goal = match humanoid.pelvis {
-            Some(goal) => hierarchy
-                .world(goal.target)
-                .map(|target| (target, goal.weight, goal.rotation_weight > 0.0)),
-            None => under_the_head(humanoid, &state, root_frame, &hierarchy, &mut drops),
-        }
-        .filter(|(_, weight, _)| weight * humanoid.weight > 0.0);
-        let local_goal = goal.and_then(|(target, weight, turned)| {
-            let parent = hierarchy
-                .local(hips)
-                .and_then(|(_, parent)| parent)
-                .and_then(|parent| hierarchy.world(parent))
-                .unwrap_or(Affine3A::IDENTITY);
-            let (_, rotation, translation) =
-                (parent.inverse() * target).to_scale_rotation_translation();
-            (translation.is_finite() && rotation.is_finite()).then_some((
-                translation,
-                rotation,
-                (weight * humanoid.weight).min(1.0),
-                turned,
-            ))
-        });
+        let local_goal = pelvis_goal(root, hips, humanoid, &state, &transforms.p0(), &mut drops);
         let state = state.bypass_change_detection();
         state.feet.drops = drops;
         let mut query = transforms.p1();
