@@ -88,11 +88,9 @@ fn task_pools(threads: usize) -> TaskPoolPlugin {
     }
 }
 
-/// Runs the scene (400 robots with a right-arm chain and a left-arm FK controller, every
-/// fourth right arm's twist spread over its forearm; 100 with both hands as a tree,
-/// standing on a step on grounded legs) until steady, then counts the allocations of each
-/// of 300 IK frames: (count, frames) pairs, fewest first.
-fn allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
+/// The scenes' ground (a step), 60 frames a second, and the counting window around the
+/// IK's sets.
+fn counted(app: &mut App) {
     app.add_plugins(IkGroundingPlugin::<TestGround>::default())
         .insert_resource(Terrain::Step {
             right: -0.03,
@@ -110,6 +108,63 @@ fn allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
                 .before(TransformSystems::Propagate),
         ),
     );
+}
+
+/// Runs `frame` for frames 30 to 329, counting each frame's allocations; the counts as
+/// (count, frames) pairs, fewest first.
+fn measure(app: &mut App, frame: impl Fn(&mut App, u32)) -> Vec<(usize, usize)> {
+    let mut counts: Vec<(usize, usize)> = Vec::new();
+    MEASURING.store(true, Ordering::SeqCst);
+    for n in 30..330 {
+        frame(app, n);
+        let allocations = ALLOCATIONS.swap(0, Ordering::SeqCst);
+        match counts.iter_mut().find(|(count, _)| *count == allocations) {
+            Some((_, frames)) => *frames += 1,
+            None => counts.push((allocations, 1)),
+        }
+    }
+    MEASURING.store(false, Ordering::SeqCst);
+    counts.sort_unstable();
+    counts
+}
+
+/// Runs the test `name` again in a child process, on one thread (what this thread
+/// allocates reading the child's output is not the IK's: the two-thread test counts
+/// every thread but the excluded ones), and checks that it passed and printed
+/// `measured`. False when this is the child.
+fn in_a_child(name: &str, measured: &str) -> bool {
+    if std::env::var_os(ONE_THREAD).is_some() {
+        return false;
+    }
+    EXCLUDED.with(|e| e.set(true));
+    let output = std::process::Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", name, "--nocapture", "--test-threads=1"])
+        .env(ONE_THREAD, "1")
+        .output()
+        .expect("run this test in a child");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    print!("{stdout}");
+    eprint!("{}", String::from_utf8_lossy(&output.stderr));
+    assert!(output.status.success(), "the one-thread case failed");
+    assert!(stdout.contains(measured), "the child measured");
+    true
+}
+
+/// An app on one thread, with the single-threaded executor.
+fn one_thread_app() -> App {
+    let mut app = common::app_with(task_pools(1));
+    app.edit_schedule(PostUpdate, |schedule| {
+        schedule.set_executor_kind(ExecutorKind::SingleThreaded);
+    });
+    app
+}
+
+/// Runs the scene (400 robots with a right-arm chain and a left-arm FK controller, every
+/// fourth right arm's twist spread over its forearm; 100 with both hands as a tree,
+/// standing on a step on grounded legs) until steady, then counts the allocations of each
+/// of 300 IK frames: (count, frames) pairs, fewest first.
+fn allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
+    counted(&mut app);
     let world = app.world_mut();
     let mut chains = Vec::new();
     let mut twisted = Vec::new();
@@ -195,13 +250,7 @@ fn allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
         "the counter works"
     );
 
-    let mut per_frame = Vec::with_capacity(300);
-    MEASURING.store(true, Ordering::SeqCst);
-    for n in 30..330 {
-        frame(&mut app, n);
-        per_frame.push(ALLOCATIONS.swap(0, Ordering::SeqCst));
-    }
-    MEASURING.store(false, Ordering::SeqCst);
+    let counts = measure(&mut app, frame);
     let world = app.world_mut();
     let mut statuses = world.query::<&IkStatus>();
     let solved: u32 = statuses.iter(world).map(|s| s.iterations).sum();
@@ -229,14 +278,6 @@ fn allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
             "the twist shared: forearm {forearm} rad, wrist {wrist} rad"
         );
     }
-    let mut counts: Vec<(usize, usize)> = Vec::new();
-    for n in &per_frame {
-        match counts.iter_mut().find(|(count, _)| count == n) {
-            Some((_, frames)) => *frames += 1,
-            None => counts.push((*n, 1)),
-        }
-    }
-    counts.sort_unstable();
     println!("allocations per IK frame (count, frames): {counts:?}");
     counts
 }
@@ -287,34 +328,13 @@ const ONE_THREAD: &str = "IK_ALLOCATIONS_ONE_THREAD";
 /// of this test binary.
 #[test]
 fn steady_state_ik_frames_allocate_nothing_on_one_thread() {
-    if std::env::var_os(ONE_THREAD).is_none() {
-        // What this thread allocates reading the child's output is not the IK's (the
-        // test beside this one counts every thread but the excluded ones).
-        EXCLUDED.with(|e| e.set(true));
-        let output = std::process::Command::new(std::env::current_exe().unwrap())
-            .args([
-                "--exact",
-                "steady_state_ik_frames_allocate_nothing_on_one_thread",
-                "--nocapture",
-                "--test-threads=1",
-            ])
-            .env(ONE_THREAD, "1")
-            .output()
-            .expect("run this test in a child");
-        let stdout = String::from_utf8_lossy(&output.stdout);
-        print!("{stdout}");
-        eprint!("{}", String::from_utf8_lossy(&output.stderr));
-        assert!(output.status.success(), "the one-thread case failed");
-        assert!(
-            stdout.contains("allocations per IK frame"),
-            "the child measured"
-        );
+    if in_a_child(
+        "steady_state_ik_frames_allocate_nothing_on_one_thread",
+        "allocations per IK frame",
+    ) {
         return;
     }
-    let mut app = common::app_with(task_pools(1));
-    app.edit_schedule(PostUpdate, |schedule| {
-        schedule.set_executor_kind(ExecutorKind::SingleThreaded);
-    });
+    let app = one_thread_app();
     let counts = allocations_per_frame(app);
     assert_eq!(ComputeTaskPool::get().thread_num(), 1);
     assert_eq!(counts, vec![(0, 300)], "no allocation in any IK frame");
@@ -333,23 +353,7 @@ const MOST_PER_FRAME: usize = 30;
 /// steady, then counts the allocations of each of 300 IK frames, as
 /// [`allocations_per_frame`] does.
 fn humanoid_allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
-    app.add_plugins(IkGroundingPlugin::<TestGround>::default())
-        .insert_resource(Terrain::Step {
-            right: -0.03,
-            left: 0.02,
-        })
-        .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f32(
-            1.0 / 60.0,
-        )));
-    app.add_systems(
-        PostUpdate,
-        (
-            start_counting.before(KinematicsSystems::Prepare),
-            stop_counting
-                .after(KinematicsSystems::Write)
-                .before(TransformSystems::Propagate),
-        ),
-    );
+    counted(&mut app);
     let world = app.world_mut();
     let mut goals = Vec::new();
     for i in 0..12 {
@@ -395,13 +399,7 @@ fn humanoid_allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
     for n in 0..30 {
         frame(&mut app, n);
     }
-    let mut per_frame = Vec::with_capacity(300);
-    MEASURING.store(true, Ordering::SeqCst);
-    for n in 30..330 {
-        frame(&mut app, n);
-        per_frame.push(ALLOCATIONS.swap(0, Ordering::SeqCst));
-    }
-    MEASURING.store(false, Ordering::SeqCst);
+    let counts = measure(&mut app, frame);
     let world = app.world_mut();
     let mut states = world.query::<&IkHumanoidState>();
     assert_eq!(
@@ -429,46 +427,19 @@ fn humanoid_allocations_per_frame(mut app: App) -> Vec<(usize, usize)> {
             assert!(hips.z.abs() < 0.05, "a stander's hips at {hips}");
         }
     }
-    let mut counts: Vec<(usize, usize)> = Vec::new();
-    for n in &per_frame {
-        match counts.iter_mut().find(|(count, _)| count == n) {
-            Some((_, frames)) => *frames += 1,
-            None => counts.push((*n, 1)),
-        }
-    }
-    counts.sort_unstable();
     println!("allocations per humanoid IK frame (count, frames): {counts:?}");
     counts
 }
 
 #[test]
 fn steady_state_humanoid_frames_allocate_nothing_on_one_thread() {
-    if std::env::var_os(ONE_THREAD).is_none() {
-        EXCLUDED.with(|e| e.set(true));
-        let output = std::process::Command::new(std::env::current_exe().unwrap())
-            .args([
-                "--exact",
-                "steady_state_humanoid_frames_allocate_nothing_on_one_thread",
-                "--nocapture",
-                "--test-threads=1",
-            ])
-            .env(ONE_THREAD, "1")
-            .output()
-            .expect("run this test in a child");
-        let stdout = String::from_utf8_lossy(&output.stdout);
-        print!("{stdout}");
-        eprint!("{}", String::from_utf8_lossy(&output.stderr));
-        assert!(output.status.success(), "the one-thread case failed");
-        assert!(
-            stdout.contains("allocations per humanoid IK frame"),
-            "the child measured"
-        );
+    if in_a_child(
+        "steady_state_humanoid_frames_allocate_nothing_on_one_thread",
+        "allocations per humanoid IK frame",
+    ) {
         return;
     }
-    let mut app = common::app_with(task_pools(1));
-    app.edit_schedule(PostUpdate, |schedule| {
-        schedule.set_executor_kind(ExecutorKind::SingleThreaded);
-    });
+    let app = one_thread_app();
     let counts = humanoid_allocations_per_frame(app);
     assert_eq!(
         counts,
