@@ -360,9 +360,36 @@ fn test(
             .wait(now + 2, Duration::from_secs(30), "two frames", |_| true)?
             .terrain_switch;
     }
-    let switch = switch.ok_or("the terrain's switch did not scroll into view")?;
-    page.click(switch)?;
-    let clicked = page.frame()?;
+    let mut switch = switch.ok_or("the terrain's switch did not scroll into view")?;
+    // egui scrolls smoothly over several frames, and a frame takes up to a second here:
+    // the switch is clicked where it has come to rest, and clicked again where it is now
+    // if the terrain has not turned on a few frames later.
+    let mut clicked = page.frame()?;
+    let mut clicks = 0;
+    for _ in 0..4 {
+        let now = page.frame()?;
+        let later = page.wait(now + 2, Duration::from_secs(30), "two frames", |_| true)?;
+        if later.terrain {
+            break;
+        }
+        match later.terrain_switch {
+            Some(rest) if rest == switch => {
+                page.click(switch)?;
+                clicks += 1;
+                clicked = page.frame()?;
+                let seen =
+                    page.wait(clicked + 4, Duration::from_secs(60), "four frames", |_| {
+                        true
+                    })?;
+                if seen.terrain {
+                    break;
+                }
+                switch = seen.terrain_switch.unwrap_or(switch);
+            }
+            Some(moved) => switch = moved,
+            None => return Err("the terrain's switch scrolled out of view".into()),
+        }
+    }
     let grounded = page.wait(
         clicked,
         Duration::from_secs(120),
@@ -372,7 +399,7 @@ fn test(
         },
     )?;
     println!(
-        "the terrain switch at {switch:?} turned the terrain on; frame {}: legs {}",
+        "the terrain switch at {switch:?} turned the terrain on ({clicks} click(s)); frame {}: legs {}",
         grounded.frame,
         grounded.legs.join(", ")
     );
