@@ -284,6 +284,65 @@ fn a_step_down_is_taken_smoothly() {
 }
 
 #[test]
+fn a_controller_stepping_up_at_once_leaves_the_feet_and_the_pelvis_where_they_stand() {
+    // The left foot on a 10 cm step, the right on the floor the character stands on.
+    let mut standing = standing(
+        Terrain::Step {
+            right: 0.0,
+            left: 0.1,
+        },
+        |_| {},
+    );
+    standing.run(60);
+    assert!(standing.grounding_state().pelvis_offset().abs() < 1e-6);
+    let pelvis = standing.joint("Root");
+    let before = standing.world(pelvis).translation();
+    // A controller puts the character on the step at once: its ground plane is 10 cm up.
+    standing
+        .app
+        .component_mut::<Transform>(standing.robot)
+        .translation
+        .y = 0.1;
+    for frame in 0..40 {
+        standing.run(1);
+        // The pelvis keeps its height in the world (it drops in the character's frame
+        // for the right foot, now 10 cm below the plane) and both soles stay on the
+        // ground they stood on.
+        let pelvis_at = standing.world(pelvis).translation();
+        assert!(
+            (pelvis_at.y - before.y).abs() < 1e-4,
+            "frame {frame}: the pelvis at {pelvis_at}, {before} before"
+        );
+        for (sole, _) in standing.soles() {
+            let ground = if sole.x < 0.0 { 0.0 } else { 0.1 };
+            assert!(
+                (sole.y - ground).abs() < 1e-3,
+                "frame {frame}: a sole at {sole} over {ground}"
+            );
+        }
+    }
+    assert!((standing.grounding_state().pelvis_offset() + 0.1).abs() < 1e-5);
+
+    // Beyond the grounding's range (a teleport onto a platform 1 m up), the smoothing
+    // starts over: the ground is taken at once, and the pelvis does not hang 1 m below.
+    standing.app.insert_resource(Terrain::Step {
+        right: 1.1,
+        left: 1.1,
+    });
+    standing
+        .app
+        .component_mut::<Transform>(standing.robot)
+        .translation
+        .y = 1.1;
+    standing.run(1);
+    assert!(
+        standing.grounding_state().pelvis_offset().abs() < 1e-6,
+        "{}",
+        standing.grounding_state().pelvis_offset()
+    );
+}
+
+#[test]
 fn disabled_grounding_puts_the_pelvis_back() {
     let mut standing = standing(
         Terrain::Step {

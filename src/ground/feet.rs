@@ -69,7 +69,7 @@ pub(super) fn ground_feet<C: GroundCast>(
             state.report(character, reason);
             continue;
         }
-        state.smooth(grounding, &footings, dt);
+        state.smooth(grounding, &footings, stance.origin, dt);
         let pelvis_translation = stance.pelvis_translation(state);
         stance.place_targets(&hierarchy, state, &mut footings);
         // Only finite values, and only changes (so change detection and propagation see
@@ -353,7 +353,13 @@ impl IkGroundingState {
     /// `footings`, over the grounding's `smoothing` time constant for a frame of `dt`
     /// seconds; the first frame after a start takes them at once. A foot in the air
     /// goes with the body (the pelvis drop, untilted).
-    fn smooth(&mut self, grounding: &IkGrounding, footings: &[Footing], dt: f32) {
+    ///
+    /// The smoothing is of heights in the world: when the character's `origin` moves up
+    /// or down (a controller stepping onto a step, at once), the offsets are measured from
+    /// the new ground plane first, so a planted foot and the pelvis stay where they were
+    /// and only then ease to where the new plane asks. A move beyond the grounding's range
+    /// (`step_height` + `max_drop`: a teleport) starts the smoothing over instead.
+    fn smooth(&mut self, grounding: &IkGrounding, footings: &[Footing], origin: Vec3, dt: f32) {
         let drop = pelvis_drop(footings, grounding.max_drop);
         let blend = if !self.started || grounding.smoothing <= 0.0 {
             1.0
@@ -361,8 +367,17 @@ impl IkGroundingState {
             1.0 - (-dt / grounding.smoothing).exp()
         };
         self.feet.resize(grounding.feet.len(), FootState::default());
-        if !self.started {
-            self.start(footings, drop);
+        let height = origin.dot(*grounding.up);
+        let risen = self.started.then(|| height - self.origin_height);
+        self.origin_height = height;
+        match risen {
+            Some(risen) if risen.abs() <= grounding.step_height + grounding.max_drop => {
+                self.pelvis_offset -= risen;
+                for foot in &mut self.feet {
+                    foot.offset -= risen;
+                }
+            }
+            _ => self.start(footings, drop),
         }
         self.started = true;
         self.pelvis_offset += (drop - self.pelvis_offset) * blend;

@@ -61,7 +61,10 @@ pub struct IkFoot {
 /// turns to the ground's normal (at most `max_tilt`); the `pelvis` joint drops as far as
 /// the lowest foot needs (at most `max_drop`), so both legs reach. A foot whose ray finds
 /// nothing (the character jumps, or stands at a cliff) follows the animation. Changes
-/// are smoothed over `smoothing` seconds, so steps and slopes do not jitter.
+/// are smoothed over `smoothing` seconds, so steps and slopes do not jitter; the smoothing
+/// is of heights in the world, so when a controller moves the character up or down a
+/// step at once, the planted feet and the pelvis do not move with it but ease to their
+/// new place.
 ///
 /// The pelvis is moved by translating it, from its input position (this frame's
 /// animation, or the position it had before the grounding moved it). The feet are found
@@ -147,12 +150,17 @@ pub struct IkGroundingState {
     /// The smoothed pelvis offset along up.
     pelvis_offset: f32,
     feet: Vec<FootState>,
+    /// The character's origin along up in the last frame: the smoothing keeps heights in
+    /// the world when it moves.
+    origin_height: f32,
     /// Whether a bad setup was reported.
     warned: bool,
 }
 
 impl IkGroundingState {
-    /// The pelvis offset along `up` applied in the last frame, metres (0 or below).
+    /// The pelvis offset along `up` applied in the last frame, metres: 0 or below once
+    /// settled (above 0 for a moment after the character's origin stepped down, as the
+    /// pelvis eases down from where it was).
     pub fn pelvis_offset(&self) -> f32 {
         self.pelvis_offset
     }

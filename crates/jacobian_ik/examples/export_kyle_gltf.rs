@@ -10,10 +10,13 @@
 //! (metres), each skinned rigidly to the bone's parent joint. The output is deterministic,
 //! so a test can compare the committed asset with [`kyle_glb`] byte for byte.
 
+mod glb_writer;
+
 use std::fmt::Write as _;
 use std::path::Path;
 
 use glam::{DMat4, DQuat, DVec3, Vec3};
+use glb_writer::{BinaryBuilder, FLOAT, Mesh, floats, glb, json_name, list, vec3};
 use jacobian_ik::rigs::KYLE_SKELETON;
 
 const DEFAULT_OUT_PATH: &str = "assets/kyle_robot.glb";
@@ -35,15 +38,6 @@ const TORSO_HALF_DEPTH: f32 = 0.09;
 /// The head box: centre relative to `Head`, and half extents.
 const HEAD_CENTRE_OFFSET: Vec3 = Vec3::new(0.0, 0.095, 0.01);
 const HEAD_HALF_EXTENTS: Vec3 = Vec3::new(0.1, 0.105, 0.1);
-
-/// glTF constants.
-const FLOAT: u32 = 5126;
-const UNSIGNED_SHORT: u32 = 5123;
-const ARRAY_BUFFER: u32 = 34962;
-const ELEMENT_ARRAY_BUFFER: u32 = 34963;
-const GLB_MAGIC: u32 = 0x4654_6C67;
-const CHUNK_JSON: u32 = 0x4E4F_534A;
-const CHUNK_BIN: u32 = 0x004E_4942;
 
 // A test includes this file with `#[path]` to compare the asset with `kyle_glb`.
 #[cfg_attr(test, allow(dead_code))]
@@ -70,33 +64,13 @@ pub fn kyle_glb() -> Vec<u8> {
 
     // Binary data: one bufferView an accessor, each aligned to 4 bytes.
     let mut bin = BinaryBuilder::default();
-    let (min, max) = bounds(&mesh.positions);
-    let view = bin.view(
-        &floats(mesh.positions.iter().flat_map(|p| p.to_array())),
-        Some(ARRAY_BUFFER),
-    );
-    let position = bin.accessor(view, FLOAT, mesh.positions.len(), "VEC3", Some((min, max)));
-    let view = bin.view(
-        &floats(mesh.normals.iter().flat_map(|n| n.to_array())),
-        Some(ARRAY_BUFFER),
-    );
-    let normal = bin.accessor(view, FLOAT, mesh.normals.len(), "VEC3", None);
-    let joint_bytes: Vec<u8> = mesh
-        .joints
-        .iter()
-        .flat_map(|&j| [j, 0, 0, 0])
-        .flat_map(u16::to_le_bytes)
-        .collect();
-    let view = bin.view(&joint_bytes, Some(ARRAY_BUFFER));
-    let joints = bin.accessor(view, UNSIGNED_SHORT, mesh.joints.len(), "VEC4", None);
-    let view = bin.view(
-        &floats(mesh.joints.iter().flat_map(|_| [1.0, 0.0, 0.0, 0.0])),
-        Some(ARRAY_BUFFER),
-    );
-    let weights = bin.accessor(view, FLOAT, mesh.joints.len(), "VEC4", None);
-    let index_bytes: Vec<u8> = mesh.indices.iter().flat_map(|i| i.to_le_bytes()).collect();
-    let view = bin.view(&index_bytes, Some(ELEMENT_ARRAY_BUFFER));
-    let indices = bin.accessor(view, UNSIGNED_SHORT, mesh.indices.len(), "SCALAR", None);
+    let glb_writer::MeshAccessors {
+        position,
+        normal,
+        joints,
+        weights,
+        indices,
+    } = mesh.write(&mut bin);
     let inverse_binds = floats(
         rig.iter()
             .flat_map(|j| j.world.inverse().to_cols_array())
@@ -245,42 +219,6 @@ fn decimal(v: Vec3) -> DVec3 {
     }))
 }
 
-/// Flat-shaded boxes, each skinned to one joint (an index into the skin's joints).
-#[derive(Default)]
-struct Mesh {
-    positions: Vec<Vec3>,
-    normals: Vec<Vec3>,
-    joints: Vec<u16>,
-    indices: Vec<u16>,
-}
-
-impl Mesh {
-    /// A box of 24 vertices (4 a face, outward normals, counter-clockwise from outside).
-    /// `half_axes` are half-extent vectors, orthogonal and right-handed.
-    fn push_box(&mut self, centre: Vec3, half_axes: [Vec3; 3], joint: usize) {
-        let joint = u16::try_from(joint).expect("joint index fits u16");
-        let [x, y, z] = half_axes;
-        // Each face: its normal axis `n` and two axes `a`, `b` with a × b = n.
-        for (n, a, b) in [
-            (x, y, z),
-            (-x, z, y),
-            (y, z, x),
-            (-y, x, z),
-            (z, x, y),
-            (-z, y, x),
-        ] {
-            let first = u16::try_from(self.positions.len()).expect("vertex count fits u16");
-            for (sa, sb) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
-                self.positions.push(centre + n + a * sa + b * sb);
-                self.normals.push(n.normalize());
-                self.joints.push(joint);
-            }
-            self.indices
-                .extend([0, 1, 2, 0, 2, 3].map(|corner| first + corner));
-        }
-    }
-}
-
 /// One box a bone (parent joint to child joint), a torso and a head, in bind-pose world
 /// coordinates.
 fn robot_mesh(rig: &[RigJoint]) -> Mesh {
@@ -338,106 +276,4 @@ fn robot_mesh(rig: &[RigJoint]) -> Mesh {
         head,
     );
     mesh
-}
-
-/// The BIN chunk under construction, with the JSON of its bufferViews and accessors.
-#[derive(Default)]
-struct BinaryBuilder {
-    data: Vec<u8>,
-    views: Vec<String>,
-    accessors: Vec<String>,
-}
-
-impl BinaryBuilder {
-    fn pad(&mut self) {
-        self.data.resize(self.data.len().next_multiple_of(4), 0);
-    }
-
-    /// Appends a 4-byte aligned bufferView and returns its index.
-    fn view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
-        self.pad();
-        let mut view = format!(
-            r#"{{"buffer":0,"byteOffset":{},"byteLength":{}"#,
-            self.data.len(),
-            bytes.len()
-        );
-        if let Some(target) = target {
-            write!(view, r#","target":{target}"#).unwrap();
-        }
-        view.push('}');
-        self.data.extend_from_slice(bytes);
-        self.views.push(view);
-        self.views.len() - 1
-    }
-
-    /// Appends an accessor reading a whole bufferView and returns its index.
-    fn accessor(
-        &mut self,
-        view: usize,
-        component_type: u32,
-        count: usize,
-        kind: &str,
-        min_max: Option<(Vec3, Vec3)>,
-    ) -> usize {
-        let mut accessor = format!(
-            r#"{{"bufferView":{view},"componentType":{component_type},"count":{count},"type":"{kind}""#
-        );
-        if let Some((min, max)) = min_max {
-            write!(accessor, r#","min":{},"max":{}"#, vec3(min), vec3(max)).unwrap();
-        }
-        accessor.push('}');
-        self.accessors.push(accessor);
-        self.accessors.len() - 1
-    }
-}
-
-/// The 12-byte header, the JSON chunk padded with spaces, the BIN chunk padded with zeros.
-fn glb(mut json: String, mut bin: Vec<u8>) -> Vec<u8> {
-    while !json.len().is_multiple_of(4) {
-        json.push(' ');
-    }
-    bin.resize(bin.len().next_multiple_of(4), 0);
-    let total = 12 + 8 + json.len() + 8 + bin.len();
-    let word = |n: usize| u32::try_from(n).expect("glb fits 4 GiB").to_le_bytes();
-    let mut out = Vec::with_capacity(total);
-    out.extend(GLB_MAGIC.to_le_bytes());
-    out.extend(2u32.to_le_bytes());
-    out.extend(word(total));
-    out.extend(word(json.len()));
-    out.extend(CHUNK_JSON.to_le_bytes());
-    out.extend(json.as_bytes());
-    out.extend(word(bin.len()));
-    out.extend(CHUNK_BIN.to_le_bytes());
-    out.extend(bin);
-    out
-}
-
-fn floats(values: impl IntoIterator<Item = f32>) -> Vec<u8> {
-    values.into_iter().flat_map(f32::to_le_bytes).collect()
-}
-
-fn bounds(points: &[Vec3]) -> (Vec3, Vec3) {
-    points.iter().fold(
-        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-        |(min, max), &p| (min.min(p), max.max(p)),
-    )
-}
-
-/// A JSON array of three numbers; `f32`'s `Display` is the shortest round-trip decimal.
-fn vec3(v: Vec3) -> String {
-    format!("[{},{},{}]", v.x, v.y, v.z)
-}
-
-fn list(items: Vec<usize>) -> String {
-    let items: Vec<String> = items.iter().map(usize::to_string).collect();
-    format!("[{}]", items.join(","))
-}
-
-/// Joint names go into the JSON unescaped, so they must need no escaping.
-fn json_name(name: &str) -> &str {
-    assert!(
-        name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'),
-        "joint name {name:?} needs JSON escaping"
-    );
-    name
 }
