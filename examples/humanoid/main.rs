@@ -191,11 +191,12 @@ fn setup(
     mut materials: ResMut<Assets<StandardMaterial>>,
     mut graphs: ResMut<Assets<AnimationGraph>>,
 ) {
+    // From the front and the right of the walk's way onto the steps.
     let orbit = OrbitCamera {
-        focus: Vec3::new(0.3, 0.85, 0.0),
-        radius: 4.2,
-        yaw: 0.25,
-        pitch: 0.22,
+        focus: Vec3::new(0.55, 0.8, 0.1),
+        radius: 3.4,
+        yaw: 0.75,
+        pitch: 0.2,
     };
     commands.spawn((
         Name::new("Camera"),
@@ -211,7 +212,7 @@ fn setup(
             shadows_enabled: true,
             ..default()
         },
-        Transform::from_xyz(2.0, 5.0, 4.0).looking_at(Vec3::new(0.0, 1.0, 0.0), Vec3::Y),
+        Transform::from_xyz(4.0, 5.0, 3.0).looking_at(Vec3::new(0.0, 1.0, 0.0), Vec3::Y),
     ));
     let mut material = |r, g, b| {
         materials.add(StandardMaterial {

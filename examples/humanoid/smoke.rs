@@ -144,14 +144,6 @@ fn script(
         if root.translation().x > 0.25 {
             let lower = over_ground(left).min(over_ground(right));
             script.lower_foot.push(lower);
-            info!(
-                "DEBUG x {:.3} left {:.3} {:.4} right {:.3} {:.4}",
-                root.translation().x,
-                left.x,
-                over_ground(left),
-                right.x,
-                over_ground(right)
-            );
         }
         if hand_weight >= 1.0 {
             script.reached.push(hand.distance(ball));
@@ -161,16 +153,16 @@ fn script(
         switches.walk = false;
     }
     if frame == WALK_FRAMES + 20 {
-        // In front of the right shoulder, a little down: within the arm's reach.
+        // In front of the right shoulder and out to the side (where the arm shows), a
+        // little down: within the arm's reach.
         let forward = root.rotation() * Vec3::Z;
         let right_side = root.rotation() * Vec3::NEG_X;
         if let Ok(mut ball) = balls.single_mut() {
-            ball.translation = shoulder + forward * 0.35 + right_side * 0.1 - Vec3::Y * 0.1;
+            ball.translation = shoulder + forward * 0.3 + right_side * 0.25 - Vec3::Y * 0.05;
         }
     }
     if frame == REACHED {
         let status = state.upper_body().and_then(|tree| statuses.get(tree).ok());
-        let head = bone(state, HumanoidBone::Head).and_then(|head| globals.get(head).ok());
         info!(
             "smoke test: the hand {:.5} m from the sphere (weight {hand_weight:.2}), the upper body {:?}",
             hand.distance(ball),
@@ -182,8 +174,11 @@ fn script(
                 hand.distance(ball)
             ));
         }
-        if let Some(head) = head {
-            let _ = head;
+        // The tree holds the hand's goal and the head's look-at: both met.
+        if status.map(|s| s.state) != Some(IkState::Converged) {
+            script.failures.push(format!(
+                "the upper body (the hand and the look-at) did not converge: {status:?}"
+            ));
         }
     }
     if frame == SCREENSHOT {
@@ -231,10 +226,25 @@ fn finish(script: &mut Script, exit: &mut MessageWriter<AppExit>) {
         "smoke test: the walking hand fully on in {} frames, at most {reached:.5} m from the sphere",
         script.reached.len()
     );
+    // Measured: a median of 0.9 mm and a 95th percentile of 10 mm (a swing foot landing
+    // on the higher step sinks into it for a few frames while its offset eases up). The
+    // animation alone: the step's height, 60 mm.
     if lower.len() < 30 {
         script
             .failures
             .push(format!("only {} frames on the terrain", lower.len()));
+    } else if quantile(0.5) > 0.003 || quantile(0.95) > 0.02 {
+        script.failures.push(format!(
+            "the lower foot does not stand on the terrain: median {:.4} m, p95 {:.4} m",
+            quantile(0.5),
+            quantile(0.95)
+        ));
+    }
+    if script.reached.len() < 30 || reached > 1e-3 {
+        script.failures.push(format!(
+            "the walking hand reached the sphere in {} frames, at most {reached:.4} m from it",
+            script.reached.len()
+        ));
     }
     if !script.shot {
         script.failures.push("no screenshot".into());

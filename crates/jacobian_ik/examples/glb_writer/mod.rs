@@ -79,7 +79,8 @@ impl Mesh {
             Vec3::Y
         };
         let side = direction.cross(helper).normalize();
-        let front = side.cross(direction);
+        // Right-handed, as `push_box` needs: side × front = direction.
+        let front = direction.cross(side);
         self.push_box(
             (start + end) * 0.5,
             [
