@@ -1,15 +1,31 @@
-//! Runs the demo scene in a real window for a few hundred frames (under Xvfb with Mesa's
-//! software Vulkan when there is no display), twice: as the coursework's scene (the
-//! sphere moves along a scripted path and the right arm must end on it, typed FK angles
-//! must be reached) and with both hands and the head's look-at (both spheres move, both
-//! hands must end on them, the shared ribs must turn within their limits, the head must
-//! face the white sphere). In both, the mouse wheel must zoom beside the windows and not
-//! over the Kinematics window, and each frame's solve must aim at where the transform
-//! gizmo dragged the sphere in that frame. Each run's screenshot must be written and not
-//! blank. Needs `xvfb` and `mesa-vulkan-drivers` (`.ci/run` installs them), and the
-//! feature `debug-draw`, which the demo draws with: it is the test's required feature, so
-//! `cargo test --workspace --all-features` runs it and a plain `cargo test` skips it.
+//! Runs the demos in a real window for a few hundred frames each (under Xvfb with
+//! Mesa's software Vulkan when there is no display), one process a session:
+//!
+//! - Scene1 as the coursework's scene: the sphere moves along a scripted path and the
+//!   right arm must end on it, typed FK angles must be reached;
+//! - Scene1 with both hands and the head's look-at: both spheres move, both hands must end
+//!   on them, the shared ribs must turn within their limits, the head must face the white
+//!   sphere;
+//! - Scene1 on the terrain: the robot walks onto the step and its feet stand on it;
+//! - the humanoid demo (`examples/humanoid`): the animated character walks onto the
+//!   steps with the lower foot on them, its hand reaches the sphere while it walks and
+//!   while it stands, and the IK switched off gives the animation back.
+//!
+//! In Scene1's sessions the mouse wheel must zoom beside the windows and not over the
+//! Kinematics window, and each frame's solve must aim at where the transform gizmo dragged
+//! the sphere in that frame. Each session's screenshot must be written and not blank.
+//! Needs `xvfb` and `mesa-vulkan-drivers` (`.ci/run` installs them), and the features
+//! `debug-draw` and `mesh-ground`, which the demos need: they are the test's required
+//! features, so `cargo test --workspace --all-features` runs it and a plain `cargo test`
+//! skips it.
 
+// Both demos bring the camera and the kinematics' schedule of Scene1 (`camera.rs`,
+// `after_gizmo.rs`) as modules of their own: here, in one crate, each has its copy.
+#![allow(clippy::duplicate_mod)]
+
+#[path = "../examples/humanoid/main.rs"]
+#[allow(dead_code)]
+mod humanoid;
 #[path = "../examples/scene1/main.rs"]
 #[allow(dead_code)]
 mod scene1;
@@ -21,7 +37,7 @@ use bevy::app::AppExit;
 
 /// Set in the child processes: which scripted session to run.
 const MODE: &str = "SCENE1_SMOKE_MODE";
-const MODES: [&str; 3] = ["coursework", "both-hands", "terrain"];
+const MODES: [&str; 4] = ["coursework", "both-hands", "terrain", "humanoid"];
 
 fn main() -> ExitCode {
     // Test harness flags (`--nocapture`, filters) are accepted and ignored.
@@ -67,16 +83,23 @@ fn main() -> ExitCode {
 
 /// Runs one scripted session in this process and checks its screenshot.
 fn run(mode: &str) -> ExitCode {
-    let screenshot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("scene1-{mode}.png"));
+    let screenshot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("demo-{mode}.png"));
     let _ = std::fs::remove_file(&screenshot);
-    let exit = scene1::build_app(scene1::DemoOptions {
-        smoke_test: Some(screenshot.clone()),
-        both_hands: mode == "both-hands",
-        look: mode == "both-hands",
-        terrain: mode == "terrain",
-        ..Default::default()
-    })
-    .run();
+    let exit = if mode == "humanoid" {
+        humanoid::build_app(humanoid::DemoOptions {
+            smoke_test: Some(screenshot.clone()),
+        })
+        .run()
+    } else {
+        scene1::build_app(scene1::DemoOptions {
+            smoke_test: Some(screenshot.clone()),
+            both_hands: mode == "both-hands",
+            look: mode == "both-hands",
+            terrain: mode == "terrain",
+            ..Default::default()
+        })
+        .run()
+    };
     let mut failures = Vec::new();
     if exit != AppExit::Success {
         failures.push(format!("the scripted session failed: {exit:?}"));

@@ -193,9 +193,9 @@ fn setup(
 ) {
     // From the front and the right of the walk's way onto the steps.
     let orbit = OrbitCamera {
-        focus: Vec3::new(0.55, 0.8, 0.1),
-        radius: 3.4,
-        yaw: 0.75,
+        focus: Vec3::new(0.6, 0.85, 0.1),
+        radius: 3.3,
+        yaw: 1.1,
         pitch: 0.2,
     };
     commands.spawn((

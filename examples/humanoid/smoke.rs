@@ -158,7 +158,7 @@ fn script(
         let forward = root.rotation() * Vec3::Z;
         let right_side = root.rotation() * Vec3::NEG_X;
         if let Ok(mut ball) = balls.single_mut() {
-            ball.translation = shoulder + forward * 0.3 + right_side * 0.25 - Vec3::Y * 0.05;
+            ball.translation = shoulder + forward * 0.25 + right_side * 0.3 - Vec3::Y * 0.05;
         }
     }
     if frame == REACHED {

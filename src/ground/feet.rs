@@ -368,7 +368,7 @@ impl IkGroundingState {
         };
         self.feet.resize(grounding.feet.len(), FootState::default());
         let height = origin.dot(*grounding.up);
-        let risen = self.started.then(|| height - self.origin_height);
+        let risen = self.started.then_some(height - self.origin_height);
         self.origin_height = height;
         match risen {
             Some(risen) if risen.abs() <= grounding.step_height + grounding.max_drop => {
