@@ -16,13 +16,11 @@
 mod glb_writer;
 
 use std::f32::consts::{PI, TAU};
-use std::fmt::Write as _;
-use std::path::Path;
 
 use bevy_jacobian_ik::HumanoidBone as B;
 use bevy_jacobian_ik::mannequin::{self, Joint, Kind, Scheme};
 use glam::{Affine3A, Mat4, Quat, Vec3};
-use glb_writer::{BinaryBuilder, FLOAT, Mesh, floats, glb, json_name, list, quat, vec3};
+use glb_writer::{BinaryBuilder, FLOAT, JointNode, Mesh, SkinnedModel, floats};
 
 const DEFAULT_OUT_PATH: &str = "assets/humanoid.glb";
 const GENERATOR: &str = "bevy_jacobian_ik export_humanoid_gltf";
@@ -55,19 +53,7 @@ pub const CLIPS: [&str; 2] = ["Idle", "Walk"];
 // A test includes this file with `#[path]` to compare the asset with `humanoid_glb`.
 #[cfg_attr(test, allow(dead_code))]
 fn main() -> std::io::Result<()> {
-    let out = std::env::args()
-        .nth(1)
-        .unwrap_or_else(|| DEFAULT_OUT_PATH.to_owned());
-    let glb = humanoid_glb();
-    if let Some(dir) = Path::new(&out)
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-    {
-        std::fs::create_dir_all(dir)?;
-    }
-    std::fs::write(&out, &glb)?;
-    println!("wrote {out} ({} bytes)", glb.len());
-    Ok(())
+    glb_writer::write_out(DEFAULT_OUT_PATH, &humanoid_glb())
 }
 
 /// A joint as its glTF node: its local rest translation and rotation, and its frame at
@@ -120,79 +106,27 @@ pub fn humanoid_glb() -> Vec<u8> {
         .zip([IDLE_PERIOD, WALK_PERIOD])
         .map(|((pose, name), period)| clip(&rig, &mut bin, name, period, pose))
         .collect();
-    bin.pad();
-
-    // Nodes: 0 `Humanoid`, 1 `Armature`, then the joints in table order, then the mesh.
-    const FIRST_JOINT_NODE: usize = 2;
-    let mesh_node = FIRST_JOINT_NODE + rig.len();
-    let joint_node = |index: usize| FIRST_JOINT_NODE + index;
-    let children_of = |parent: Option<usize>| -> Vec<usize> {
-        (0..rig.len())
-            .filter(|&i| rig[i].joint.parent == parent)
-            .map(joint_node)
-            .collect()
-    };
-    let mut nodes = vec![
-        format!(r#"{{"name":"Humanoid","children":[1,{mesh_node}]}}"#),
-        format!(
-            r#"{{"name":"Armature","scale":{},"children":{}}}"#,
-            vec3(Vec3::splat(ARMATURE_SCALE)),
-            list(children_of(None))
-        ),
-    ];
-    for (index, joint) in rig.iter().enumerate() {
-        let mut node = format!(
-            r#"{{"name":"{}","translation":{},"rotation":{}"#,
-            json_name(&joint.name),
-            vec3(joint.translation),
-            quat(joint.rotation)
-        );
-        let children = children_of(Some(index));
-        if !children.is_empty() {
-            write!(node, r#","children":{}"#, list(children)).unwrap();
-        }
-        node.push('}');
-        nodes.push(node);
+    let joints: Vec<JointNode> = rig
+        .iter()
+        .map(|joint| JointNode {
+            name: &joint.name,
+            parent: joint.joint.parent,
+            translation: joint.translation,
+            rotation: Some(joint.rotation),
+            scale: None,
+        })
+        .collect();
+    SkinnedModel {
+        generator: GENERATOR,
+        name: "Humanoid",
+        armature_scale: ARMATURE_SCALE,
+        joints: &joints,
+        inverse_bind_matrices,
+        primitive,
+        material: r#"{"name":"Mannequin","pbrMetallicRoughness":{"baseColorFactor":[0.78,0.62,0.48,1],"metallicFactor":0.05,"roughnessFactor":0.6}}"#,
+        animations: &animations,
     }
-    nodes.push(r#"{"name":"Mannequin_Mesh","mesh":0,"skin":0}"#.to_owned());
-
-    let mut json = String::new();
-    write!(
-        json,
-        r#"{{"asset":{{"version":"2.0","generator":"{GENERATOR}"}},"scene":0,"scenes":[{{"name":"Scene","nodes":[0]}}],"#
-    )
-    .unwrap();
-    write!(json, r#""nodes":[{}],"#, nodes.join(",")).unwrap();
-    write!(
-        json,
-        r#""skins":[{{"name":"Mannequin_Skin","inverseBindMatrices":{inverse_bind_matrices},"skeleton":{},"joints":{}}}],"#,
-        joint_node(0),
-        list((0..rig.len()).map(joint_node).collect()),
-    )
-    .unwrap();
-    let glb_writer::MeshAccessors {
-        position,
-        normal,
-        joints,
-        weights,
-        indices,
-    } = primitive;
-    write!(
-        json,
-        r#""meshes":[{{"name":"Mannequin_Mesh","primitives":[{{"attributes":{{"POSITION":{position},"NORMAL":{normal},"JOINTS_0":{joints},"WEIGHTS_0":{weights}}},"indices":{indices},"material":0}}]}}],"#
-    )
-    .unwrap();
-    json.push_str(r#""materials":[{"name":"Mannequin","pbrMetallicRoughness":{"baseColorFactor":[0.78,0.62,0.48,1],"metallicFactor":0.05,"roughnessFactor":0.6}}],"#);
-    write!(json, r#""animations":[{}],"#, animations.join(",")).unwrap();
-    write!(
-        json,
-        r#""buffers":[{{"byteLength":{}}}],"bufferViews":[{}],"accessors":[{}]}}"#,
-        bin.data.len(),
-        bin.views.join(","),
-        bin.accessors.join(",")
-    )
-    .unwrap();
-    glb(json, bin.data)
+    .glb(bin)
 }
 
 /// The index of `bone` in the table.

@@ -12,11 +12,8 @@
 
 mod glb_writer;
 
-use std::fmt::Write as _;
-use std::path::Path;
-
 use glam::{DMat4, DQuat, DVec3, Vec3};
-use glb_writer::{BinaryBuilder, FLOAT, Mesh, floats, glb, json_name, list, vec3};
+use glb_writer::{BinaryBuilder, FLOAT, JointNode, Mesh, SkinnedModel, floats};
 use jacobian_ik::rigs::KYLE_SKELETON;
 
 const DEFAULT_OUT_PATH: &str = "assets/kyle_robot.glb";
@@ -42,19 +39,7 @@ const HEAD_HALF_EXTENTS: Vec3 = Vec3::new(0.1, 0.105, 0.1);
 // A test includes this file with `#[path]` to compare the asset with `kyle_glb`.
 #[cfg_attr(test, allow(dead_code))]
 fn main() -> std::io::Result<()> {
-    let out = std::env::args()
-        .nth(1)
-        .unwrap_or_else(|| DEFAULT_OUT_PATH.to_owned());
-    let glb = kyle_glb();
-    if let Some(dir) = Path::new(&out)
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-    {
-        std::fs::create_dir_all(dir)?;
-    }
-    std::fs::write(&out, &glb)?;
-    println!("wrote {out} ({} bytes)", glb.len());
-    Ok(())
+    glb_writer::write_out(DEFAULT_OUT_PATH, &kyle_glb())
 }
 
 /// The robot as a glTF binary (`.glb`), identical from run to run.
@@ -64,13 +49,7 @@ pub fn kyle_glb() -> Vec<u8> {
 
     // Binary data: one bufferView an accessor, each aligned to 4 bytes.
     let mut bin = BinaryBuilder::default();
-    let glb_writer::MeshAccessors {
-        position,
-        normal,
-        joints,
-        weights,
-        indices,
-    } = mesh.write(&mut bin);
+    let primitive = mesh.write(&mut bin);
     let inverse_binds = floats(
         rig.iter()
             .flat_map(|j| j.world.inverse().to_cols_array())
@@ -78,78 +57,27 @@ pub fn kyle_glb() -> Vec<u8> {
     );
     let view = bin.view(&inverse_binds, None);
     let inverse_bind_matrices = bin.accessor(view, FLOAT, rig.len(), "MAT4", None);
-    bin.pad();
-
-    // Nodes: 0 `Kyle`, 1 `Armature`, then the joints in table order, then the mesh node.
-    const FIRST_JOINT_NODE: usize = 2;
-    let mesh_node = FIRST_JOINT_NODE + rig.len();
-    let joint_node = |index: usize| FIRST_JOINT_NODE + index;
-    let children_of = |parent: Option<usize>| -> Vec<usize> {
-        (0..rig.len())
-            .filter(|&i| rig[i].parent == parent)
-            .map(joint_node)
-            .collect()
-    };
-    let mut nodes = vec![
-        format!(r#"{{"name":"Kyle","children":[1,{mesh_node}]}}"#),
-        format!(
-            r#"{{"name":"Armature","scale":{},"children":{}}}"#,
-            vec3(Vec3::splat(ARMATURE_SCALE as f32)),
-            list(children_of(None))
-        ),
-    ];
-    for (index, joint) in rig.iter().enumerate() {
-        let mut node = format!(
-            r#"{{"name":"{}","translation":{}"#,
-            json_name(joint.name),
-            vec3(joint.translation)
-        );
-        if let Some(scale) = joint.scale {
-            write!(node, r#","scale":{}"#, vec3(scale)).unwrap();
-        }
-        let children = children_of(Some(index));
-        if !children.is_empty() {
-            write!(node, r#","children":{}"#, list(children)).unwrap();
-        }
-        node.push('}');
-        nodes.push(node);
-    }
-    nodes.push(r#"{"name":"Kyle_Mesh","mesh":0,"skin":0}"#.to_owned());
-    let root = rig
+    let joints: Vec<JointNode> = rig
         .iter()
-        .position(|j| j.parent.is_none())
-        .expect("the skeleton has a root");
-
-    let mut json = String::new();
-    write!(
-        json,
-        r#"{{"asset":{{"version":"2.0","generator":"{GENERATOR}"}},"scene":0,"scenes":[{{"name":"Scene","nodes":[0]}}],"#
-    )
-    .unwrap();
-    write!(json, r#""nodes":[{}],"#, nodes.join(",")).unwrap();
-    write!(
-        json,
-        r#""skins":[{{"name":"Kyle_Skin","inverseBindMatrices":{inverse_bind_matrices},"skeleton":{},"joints":{}}}],"#,
-        joint_node(root),
-        list((0..rig.len()).map(joint_node).collect()),
-    )
-    .unwrap();
-    write!(
-        json,
-        r#""meshes":[{{"name":"Kyle_Mesh","primitives":[{{"attributes":{{"POSITION":{position},"NORMAL":{normal},"JOINTS_0":{joints},"WEIGHTS_0":{weights}}},"indices":{indices},"material":0}}]}}],"#
-    )
-    .unwrap();
-    json.push_str(r#""materials":[{"name":"Robot_Grey","pbrMetallicRoughness":{"baseColorFactor":[0.55,0.56,0.58,1],"metallicFactor":0.6,"roughnessFactor":0.45}}],"#);
-    write!(
-        json,
-        r#""buffers":[{{"byteLength":{}}}],"bufferViews":[{}],"accessors":[{}]}}"#,
-        bin.data.len(),
-        bin.views.join(","),
-        bin.accessors.join(",")
-    )
-    .unwrap();
-
-    glb(json, bin.data)
+        .map(|joint| JointNode {
+            name: joint.name,
+            parent: joint.parent,
+            translation: joint.translation,
+            rotation: None,
+            scale: joint.scale,
+        })
+        .collect();
+    SkinnedModel {
+        generator: GENERATOR,
+        name: "Kyle",
+        armature_scale: ARMATURE_SCALE as f32,
+        joints: &joints,
+        inverse_bind_matrices,
+        primitive,
+        material: r#"{"name":"Robot_Grey","pbrMetallicRoughness":{"baseColorFactor":[0.55,0.56,0.58,1],"metallicFactor":0.6,"roughnessFactor":0.45}}"#,
+        animations: &[],
+    }
+    .glb(bin)
 }
 
 /// A skeleton joint as a glTF node, with its world matrix at rest.

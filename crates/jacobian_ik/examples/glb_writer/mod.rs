@@ -7,6 +7,7 @@
 #![allow(dead_code)]
 
 use std::fmt::Write as _;
+use std::path::Path;
 
 use glam::{Quat, Vec3};
 
@@ -18,6 +19,142 @@ const GLB_MAGIC: u32 = 0x4654_6C67;
 const CHUNK_JSON: u32 = 0x4E4F_534A;
 const CHUNK_BIN: u32 = 0x004E_4942;
 
+/// A generator's `main`: writes `glb` to the path given on the command line, or to
+/// `default_path`, making its folder.
+pub fn write_out(default_path: &str, glb: &[u8]) -> std::io::Result<()> {
+    let out = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| default_path.to_owned());
+    if let Some(dir) = Path::new(&out)
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+    {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(&out, glb)?;
+    println!("wrote {out} ({} bytes)", glb.len());
+    Ok(())
+}
+
+/// A skeleton joint as a glTF node: its parent (an index into the joints, `None` under
+/// the Armature) and its local transform (`None`: the identity, left out).
+pub struct JointNode<'a> {
+    pub name: &'a str,
+    pub parent: Option<usize>,
+    pub translation: Vec3,
+    pub rotation: Option<Quat>,
+    pub scale: Option<Vec3>,
+}
+
+/// A skinned model's document: a root node `name` holding an `Armature` (a uniform
+/// scale) with the joints below it, and a node `{name}_Mesh` with the one skinned mesh
+/// (its skin `{name}_Skin` lists every joint, the first without a parent its skeleton).
+pub struct SkinnedModel<'a> {
+    pub generator: &'a str,
+    pub name: &'a str,
+    pub armature_scale: f32,
+    pub joints: &'a [JointNode<'a>],
+    pub inverse_bind_matrices: usize,
+    pub primitive: MeshAccessors,
+    /// The material's JSON object.
+    pub material: &'a str,
+    /// The animations' JSON objects (none: no `animations`).
+    pub animations: &'a [String],
+}
+
+impl SkinnedModel<'_> {
+    /// The model and the binary chunk `bin` (its accessors) as a `.glb`.
+    pub fn glb(&self, mut bin: BinaryBuilder) -> Vec<u8> {
+        bin.pad();
+        let name = self.name;
+        // Nodes: 0 the root, 1 `Armature`, then the joints in order, then the mesh node.
+        const FIRST_JOINT_NODE: usize = 2;
+        let mesh_node = FIRST_JOINT_NODE + self.joints.len();
+        let joint_node = |index: usize| FIRST_JOINT_NODE + index;
+        let children_of = |parent: Option<usize>| -> Vec<usize> {
+            (0..self.joints.len())
+                .filter(|&i| self.joints[i].parent == parent)
+                .map(joint_node)
+                .collect()
+        };
+        let mut nodes = vec![
+            format!(r#"{{"name":"{name}","children":[1,{mesh_node}]}}"#),
+            format!(
+                r#"{{"name":"Armature","scale":{},"children":{}}}"#,
+                vec3(Vec3::splat(self.armature_scale)),
+                list(children_of(None))
+            ),
+        ];
+        for (index, joint) in self.joints.iter().enumerate() {
+            let mut node = format!(
+                r#"{{"name":"{}","translation":{}"#,
+                json_name(joint.name),
+                vec3(joint.translation)
+            );
+            if let Some(rotation) = joint.rotation {
+                write!(node, r#","rotation":{}"#, quat(rotation)).unwrap();
+            }
+            if let Some(scale) = joint.scale {
+                write!(node, r#","scale":{}"#, vec3(scale)).unwrap();
+            }
+            let children = children_of(Some(index));
+            if !children.is_empty() {
+                write!(node, r#","children":{}"#, list(children)).unwrap();
+            }
+            node.push('}');
+            nodes.push(node);
+        }
+        nodes.push(format!(r#"{{"name":"{name}_Mesh","mesh":0,"skin":0}}"#));
+        let root = self
+            .joints
+            .iter()
+            .position(|j| j.parent.is_none())
+            .expect("the skeleton has a root");
+
+        let mut json = String::new();
+        write!(
+            json,
+            r#"{{"asset":{{"version":"2.0","generator":"{}"}},"scene":0,"scenes":[{{"name":"Scene","nodes":[0]}}],"#,
+            self.generator
+        )
+        .unwrap();
+        write!(json, r#""nodes":[{}],"#, nodes.join(",")).unwrap();
+        write!(
+            json,
+            r#""skins":[{{"name":"{name}_Skin","inverseBindMatrices":{},"skeleton":{},"joints":{}}}],"#,
+            self.inverse_bind_matrices,
+            joint_node(root),
+            list((0..self.joints.len()).map(joint_node).collect()),
+        )
+        .unwrap();
+        let MeshAccessors {
+            position,
+            normal,
+            joints,
+            weights,
+            indices,
+        } = self.primitive;
+        write!(
+            json,
+            r#""meshes":[{{"name":"{name}_Mesh","primitives":[{{"attributes":{{"POSITION":{position},"NORMAL":{normal},"JOINTS_0":{joints},"WEIGHTS_0":{weights}}},"indices":{indices},"material":0}}]}}],"#
+        )
+        .unwrap();
+        write!(json, r#""materials":[{}],"#, self.material).unwrap();
+        if !self.animations.is_empty() {
+            write!(json, r#""animations":[{}],"#, self.animations.join(",")).unwrap();
+        }
+        write!(
+            json,
+            r#""buffers":[{{"byteLength":{}}}],"bufferViews":[{}],"accessors":[{}]}}"#,
+            bin.data.len(),
+            bin.views.join(","),
+            bin.accessors.join(",")
+        )
+        .unwrap();
+        glb(json, bin.data)
+    }
+}
+
 /// Flat-shaded boxes, each skinned to one joint (an index into the skin's joints).
 #[derive(Default)]
 pub struct Mesh {
@@ -28,6 +165,7 @@ pub struct Mesh {
 }
 
 /// The accessors of a skinned [`Mesh`]'s primitive.
+#[derive(Clone, Copy)]
 pub struct MeshAccessors {
     pub position: usize,
     pub normal: usize,
