@@ -7,9 +7,10 @@
 //!   on them, the shared ribs must turn within their limits, the head must face the white
 //!   sphere;
 //! - Scene1 on the terrain: the robot walks onto the step and its feet stand on it;
-//! - the humanoid demo (`examples/humanoid`): the animated character walks onto the
-//!   steps with the lower foot on them, its hand reaches the sphere while it walks and
-//!   while it stands, and the IK switched off gives the animation back.
+//! - the humanoid demo (`examples/humanoid`): the animated character walks over the
+//!   steps and down the slope with the lower foot on them, its hand reaches the sphere
+//!   while it walks and while it stands, and the IK switched off gives the animation
+//!   back.
 //!
 //! In Scene1's sessions the mouse wheel must zoom beside the windows and not over the
 //! Kinematics window, and each frame's solve must aim at where the transform gizmo dragged

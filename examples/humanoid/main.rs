@@ -35,7 +35,7 @@ use bevy::window::WindowResolution;
 use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
 use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{
-    HumanoidBone, IkGroundingPlugin, IkHumanoid, IkHumanoidGoal, IkHumanoidState, MeshGround,
+    IkGroundingPlugin, IkHumanoid, IkHumanoidGoal, IkHumanoidState, MeshGround,
 };
 use transform_gizmo_bevy::{
     GizmoCamera, GizmoMode, GizmoOptions, GizmoTarget, TransformGizmoPlugin,
@@ -83,7 +83,10 @@ pub const WALK_TO: f32 = 2.1;
 const TURN_SPEED: f32 = 2.5;
 /// Where the sphere starts: beside the first step, at the height of a hand.
 pub const BALL_START: Vec3 = Vec3::new(0.45, 1.15, 0.42);
-/// The hand reaches fully while the sphere is this near the upper arm, and not at all
+/// The right shoulder in the character's frame (the mannequin's, its hips lowered by
+/// the clips).
+pub const SHOULDER: Vec3 = Vec3::new(-0.17, 1.42, -0.02);
+/// The hand reaches fully while the sphere is this near the shoulder, and not at all
 /// beyond `REACH_FAR`, metres.
 const REACH_NEAR: f32 = 0.6;
 const REACH_FAR: f32 = 0.8;
@@ -191,12 +194,12 @@ fn setup(
     mut materials: ResMut<Assets<StandardMaterial>>,
     mut graphs: ResMut<Assets<AnimationGraph>>,
 ) {
-    // From the front and the right of the walk's way onto the steps.
+    // The whole walk, from the front and the right of its way onto the steps.
     let orbit = OrbitCamera {
-        focus: Vec3::new(0.6, 0.85, 0.1),
-        radius: 3.3,
-        yaw: 1.1,
-        pitch: 0.2,
+        focus: Vec3::new(0.3, 0.8, 0.0),
+        radius: 4.6,
+        yaw: 0.6,
+        pitch: 0.22,
     };
     commands.spawn((
         Name::new("Camera"),
@@ -345,12 +348,13 @@ fn keys(keys: Res<ButtonInput<KeyCode>>, mut switches: ResMut<Switches>) {
 fn walk(
     time: Res<Time>,
     switches: Res<Switches>,
-    mut characters: Query<&mut Transform, With<Character>>,
+    mut characters: Query<(&mut Transform, &IkHumanoidState), With<Character>>,
 ) {
-    let Ok(mut transform) = characters.single_mut() else {
+    let Ok((mut transform, state)) = characters.single_mut() else {
         return;
     };
-    if !switches.walk {
+    // Once the character's scene has spawned (its bones are found), and while walking.
+    if state.bones().is_none() || !switches.walk {
         return;
     }
     let dt = time.delta_secs();
@@ -408,23 +412,22 @@ fn set_goals(
     time: Res<Time>,
     switches: Res<Switches>,
     balls: Query<&GlobalTransform, With<Ball>>,
-    joints: Query<&GlobalTransform>,
     mut characters: Query<(&mut IkHumanoid, &IkHumanoidState, &GlobalTransform), With<Character>>,
 ) {
     let (Ok(ball), Ok((mut humanoid, state, root))) = (balls.single(), characters.single_mut())
     else {
         return;
     };
-    let Some(bones) = state.bones() else {
+    if state.bones().is_none() {
         return;
-    };
+    }
     let ball = ball.translation();
-    let shoulder = bones
-        .get(HumanoidBone::RightUpperArm)
-        .and_then(|arm| joints.get(arm).ok())
-        .map_or(ball, GlobalTransform::translation);
+    // From where the shoulder stands in the character's frame, not where the IK has
+    // put it: a spine bent towards the sphere would keep the goal on ever further.
+    let shoulder = root.transform_point(SHOULDER);
     let near = 1.0 - smoothstep(REACH_NEAR, REACH_FAR, shoulder.distance(ball));
-    let to_ball = (ball - root.translation()).normalize_or_zero();
+    // In front: the sphere's direction along the ground, against the facing.
+    let to_ball = (ball - root.translation()).with_y(0.0).normalize_or_zero();
     let ahead = smoothstep(-0.3, 0.3, to_ball.dot(root.rotation() * Vec3::Z));
     let step = WEIGHT_RATE * time.delta_secs();
     let follow = |weight: f32, goal: f32| weight + (goal - weight).clamp(-step, step);

@@ -1,6 +1,6 @@
 //! The scripted session of `--smoke-test PATH`, which `tests/demo.rs` runs: time steps
-//! by 1/60 s a frame whatever the frame rate, the character walks from its start onto
-//! the steps (the lower foot must stand on the terrain), stops, the sphere is put in
+//! by 1/60 s a frame whatever the frame rate, the character walks from its start over
+//! the steps and halfway down the slope (the lower foot must stand on each), stops, the sphere is put in
 //! front of its right shoulder (the hand must reach it to 1 mm, the head must face it),
 //! a screenshot is saved, the IK is switched off (the hand must go back to the
 //! animation's pose), and the app exits with an error if a check failed.
@@ -16,7 +16,8 @@ use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{HumanoidBone, IkHumanoid, IkHumanoidState};
 
 use super::after_gizmo::AfterGizmo;
-use super::{Ball, Character, Switches, ground_height};
+use super::camera::OrbitCamera;
+use super::{Ball, Character, SHOULDER, Switches, ground_height};
 
 /// Runs the scripted session, saving the screenshot to `screenshot`.
 pub struct SmokeTestPlugin {
@@ -25,11 +26,12 @@ pub struct SmokeTestPlugin {
 
 /// Frames (after the rig is built) of the walk, of the reach, then the screenshot's,
 /// the IK switched off, and the last checks.
-const WALK_FRAMES: u32 = 180;
-const REACHED: u32 = 250;
-const SCREENSHOT: u32 = 260;
-const IK_OFF: u32 = 270;
-const LAST: u32 = 310;
+/// From the start at x = -1.5 over both steps to halfway down the slope (x = 1.5).
+const WALK_FRAMES: u32 = 248;
+const REACHED: u32 = WALK_FRAMES + 70;
+const SCREENSHOT: u32 = REACHED + 10;
+const IK_OFF: u32 = SCREENSHOT + 10;
+const LAST: u32 = IK_OFF + 40;
 /// How long the scene may take to load and its rig to be built, frames.
 const LOAD_FRAMES: u32 = 1200;
 /// The ankle's height above the sole.
@@ -42,9 +44,10 @@ struct Script {
     frame: Option<u32>,
     waited: u32,
     /// The lower foot's height above the terrain under it, less the ankle's, each frame
-    /// of the walk over the terrain.
-    lower_foot: Vec<f32>,
-    /// The hand's distance to the sphere in the frames its goal was fully on.
+    /// of the walk over the steps, and over the slope.
+    lower_foot: [Vec<f32>; 2],
+    /// The hand's distance to the sphere in the frames of the walk its goal was fully on
+    /// and the sphere within the arm's reach.
     reached: Vec<f32>,
     shot: bool,
     failures: Vec<String>,
@@ -59,7 +62,7 @@ impl Plugin for SmokeTestPlugin {
             screenshot: self.screenshot.clone(),
             frame: None,
             waited: 0,
-            lower_foot: Vec::new(),
+            lower_foot: [Vec::new(), Vec::new()],
             reached: Vec::new(),
             shot: false,
             failures: Vec::new(),
@@ -97,6 +100,7 @@ fn script(
     statuses: Query<&IkStatus>,
     globals: Query<&GlobalTransform>,
     mut balls: Query<&mut Transform, With<Ball>>,
+    mut cameras: Query<&mut OrbitCamera>,
     mut exit: MessageWriter<AppExit>,
 ) {
     let Some(frame) = script.frame else {
@@ -119,11 +123,10 @@ fn script(
             .and_then(|joint| globals.get(joint).ok())
             .map(GlobalTransform::translation)
     };
-    let (Some(left), Some(right), Some(hand), Some(shoulder)) = (
+    let (Some(left), Some(right), Some(hand)) = (
         at(HumanoidBone::LeftFoot),
         at(HumanoidBone::RightFoot),
         at(HumanoidBone::RightHand),
-        at(HumanoidBone::RightUpperArm),
     ) else {
         script.failures.push("a bone has no transform".into());
         return;
@@ -140,17 +143,30 @@ fn script(
         .unwrap_or(Vec3::ZERO);
     let hand_weight = humanoid.right_hand.map_or(0.0, |goal| goal.weight);
     if frame < WALK_FRAMES {
-        // On the terrain (x from 0.2 on), the lower foot stands on it.
-        if root.translation().x > 0.25 {
+        // On the terrain, the lower foot stands on it: on the steps (x from 0.2 to 1),
+        // then on the slope.
+        let x = root.translation().x;
+        if x > 0.25 {
             let lower = over_ground(left).min(over_ground(right));
-            script.lower_foot.push(lower);
+            script.lower_foot[usize::from(x > 1.05)].push(lower);
         }
-        if hand_weight >= 1.0 {
+        // The goal fully on and the sphere within the arm's length (0.54 m) of the
+        // shoulder: the hand on it.
+        if hand_weight >= 1.0 && root.transform_point(SHOULDER).distance(ball) < 0.5 {
             script.reached.push(hand.distance(ball));
         }
     }
     if frame == WALK_FRAMES {
         switches.walk = false;
+        // Framed on where it stopped, on the slope, from its front and right.
+        for mut camera in &mut cameras {
+            *camera = OrbitCamera {
+                focus: root.translation() + Vec3::Y * 0.85,
+                radius: 3.3,
+                yaw: 1.1,
+                pitch: 0.2,
+            };
+        }
     }
     if frame == WALK_FRAMES + 20 {
         // In front of the right shoulder and out to the side (where the arm shows), a
@@ -158,7 +174,8 @@ fn script(
         let forward = root.rotation() * Vec3::Z;
         let right_side = root.rotation() * Vec3::NEG_X;
         if let Ok(mut ball) = balls.single_mut() {
-            ball.translation = shoulder + forward * 0.25 + right_side * 0.3 - Vec3::Y * 0.05;
+            ball.translation =
+                root.transform_point(SHOULDER) + forward * 0.25 + right_side * 0.3 - Vec3::Y * 0.05;
         }
     }
     if frame == REACHED {
@@ -206,41 +223,44 @@ fn script(
 
 /// The walk's and the reach's numbers, the checks' outcome, and the exit.
 fn finish(script: &mut Script, exit: &mut MessageWriter<AppExit>) {
-    let mut lower: Vec<f32> = script.lower_foot.iter().map(|d| d.abs()).collect();
-    lower.sort_by(f32::total_cmp);
-    let quantile = |q: f32| {
-        lower
-            .get(((lower.len() as f32 * q) as usize).min(lower.len().saturating_sub(1)))
-            .copied()
-            .unwrap_or(f32::NAN)
-    };
-    info!(
-        "smoke test: the lower foot over the terrain in {} frames: median {:.4} m, p95 {:.4} m, max {:.4} m",
-        lower.len(),
-        quantile(0.5),
-        quantile(0.95),
-        quantile(1.0)
-    );
+    // Measured: on the steps a median of 0.5 mm and a 95th percentile of 13 mm (a swing
+    // foot landing on the higher step sinks into it for a few frames while its offset
+    // eases up), on the slope 1.0 and 3.8 mm; the animation alone is off by the step's
+    // height, 60 mm.
+    for (part, frames) in ["the steps", "the slope"].iter().zip(&script.lower_foot) {
+        let mut lower: Vec<f32> = frames.iter().map(|d| d.abs()).collect();
+        lower.sort_by(f32::total_cmp);
+        let quantile = |q: f32| {
+            lower
+                .get(((lower.len() as f32 * q) as usize).min(lower.len().saturating_sub(1)))
+                .copied()
+                .unwrap_or(f32::NAN)
+        };
+        info!(
+            "smoke test: the lower foot over {part} in {} frames: median {:.4} m, p95 {:.4} m, max {:.4} m",
+            lower.len(),
+            quantile(0.5),
+            quantile(0.95),
+            quantile(1.0)
+        );
+        if lower.len() < 20 {
+            script
+                .failures
+                .push(format!("only {} frames on {part}", lower.len()));
+        } else if quantile(0.5) > 0.002 || quantile(0.95) > 0.02 {
+            script.failures.push(format!(
+                "the lower foot does not stand on {part}: median {:.4} m, p95 {:.4} m",
+                quantile(0.5),
+                quantile(0.95)
+            ));
+        }
+    }
     let reached = script.reached.iter().copied().fold(0.0f32, f32::max);
     info!(
-        "smoke test: the walking hand fully on in {} frames, at most {reached:.5} m from the sphere",
+        "smoke test: the walking hand fully on and in reach in {} frames, at most {reached:.5} m from the sphere",
         script.reached.len()
     );
-    // Measured: a median of 0.9 mm and a 95th percentile of 10 mm (a swing foot landing
-    // on the higher step sinks into it for a few frames while its offset eases up). The
-    // animation alone: the step's height, 60 mm.
-    if lower.len() < 30 {
-        script
-            .failures
-            .push(format!("only {} frames on the terrain", lower.len()));
-    } else if quantile(0.5) > 0.003 || quantile(0.95) > 0.02 {
-        script.failures.push(format!(
-            "the lower foot does not stand on the terrain: median {:.4} m, p95 {:.4} m",
-            quantile(0.5),
-            quantile(0.95)
-        ));
-    }
-    if script.reached.len() < 30 || reached > 1e-3 {
+    if script.reached.len() < 25 || reached > 1e-3 {
         script.failures.push(format!(
             "the walking hand reached the sphere in {} frames, at most {reached:.4} m from it",
             script.reached.len()
