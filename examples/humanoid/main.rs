@@ -324,8 +324,7 @@ fn start_animation(
 
 /// Space, W, R and L switch the IK, the walk, the reach and the look.
 fn keys(keys: Res<ButtonInput<KeyCode>>, mut switches: ResMut<Switches>) {
-    let s = switches.bypass_change_detection();
-    let mut changed = false;
+    let s = &mut *switches;
     for (key, switch) in [
         (KeyCode::Space, &mut s.ik),
         (KeyCode::KeyW, &mut s.walk),
@@ -334,11 +333,7 @@ fn keys(keys: Res<ButtonInput<KeyCode>>, mut switches: ResMut<Switches>) {
     ] {
         if keys.just_pressed(key) {
             *switch = !*switch;
-            changed = true;
         }
-    }
-    if changed {
-        switches.set_changed();
     }
 }
 
