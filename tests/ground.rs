@@ -362,6 +362,69 @@ fn disabled_grounding_puts_the_pelvis_back() {
     assert!(root.distance(root_rest(&standing)) < 1e-6);
 }
 
+#[test]
+fn the_weight_scales_the_pelvis_drop_and_the_feet_from_the_animation_to_the_ground() {
+    let mut standing = standing_on_the_step();
+    let rest = root_rest(&standing);
+    let root = |standing: &Standing| standing.world(standing.joint("Root")).translation();
+    assert!((root(&standing) - (rest - Vec3::Y * 0.08)).length() < 1e-4);
+    // Half: the pelvis drops half as far, and each sole stands half way between where
+    // the animation puts it (the rest pose: on the ground plane) and its ground.
+    standing
+        .app
+        .component_mut::<IkGrounding>(standing.robot)
+        .weight = 0.5;
+    standing.run(10);
+    assert!(
+        (root(&standing) - (rest - Vec3::Y * 0.04)).length() < 1e-4,
+        "{}",
+        root(&standing)
+    );
+    for (sole, _) in standing.soles() {
+        let ground = STEP.height(sole.x, sole.z);
+        assert!(
+            (sole.y - 0.5 * ground).abs() < 1e-3,
+            "sole {sole} over {ground}"
+        );
+    }
+    // None: the pelvis keeps its input translation to the bit, and the soles stand where
+    // the animation puts them.
+    standing
+        .app
+        .component_mut::<IkGrounding>(standing.robot)
+        .weight = 0.0;
+    standing.run(10);
+    let input = rigs::kyle_joint("Root").unwrap().rest_position;
+    assert_eq!(
+        standing
+            .app
+            .component::<Transform>(standing.joint("Root"))
+            .translation
+            .to_array()
+            .map(f32::to_bits),
+        input.to_array().map(f32::to_bits)
+    );
+    for (sole, _) in standing.soles() {
+        assert!(sole.y.abs() < 1e-3, "sole {sole}");
+    }
+    // The smoothing went on underneath: back at full weight at once.
+    standing
+        .app
+        .component_mut::<IkGrounding>(standing.robot)
+        .weight = 1.0;
+    standing.run(1);
+    assert!((root(&standing) - (rest - Vec3::Y * 0.08)).length() < 1e-4);
+    // A weight out of range is refused: nothing moves, nothing becomes NaN.
+    for weight in [f32::NAN, -0.5, 1.5] {
+        standing
+            .app
+            .component_mut::<IkGrounding>(standing.robot)
+            .weight = weight;
+        standing.run(1);
+        assert!((root(&standing) - (rest - Vec3::Y * 0.08)).length() < 1e-4);
+    }
+}
+
 /// The soles (right, left) after 90 frames on `terrain`, with `joint` (between the
 /// grounding's pelvis and the legs, or the pelvis itself) turned by a solve of its own:
 /// a one-joint chain whose effector, the joint `effector` below it, reaches for the

@@ -352,6 +352,90 @@ fn weight_zero_gives_the_animation_back_to_the_bit() {
 }
 
 #[test]
+fn weight_zero_with_grounding_on_uneven_ground_gives_the_animation_back_to_the_bit() {
+    let mut body = Body::new(Scheme::Mixamo);
+    let rests: Vec<_> = body
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(index, joint)| (*joint, rest_rotation(index)))
+        .collect();
+    // The right foot's ground lower than the left's: at full weight the pelvis drops.
+    body.app
+        .insert_resource(Animated {
+            joints: rests,
+            frame: 0,
+        })
+        .insert_resource(Terrain::Step {
+            right: -0.05,
+            left: LEFT_GROUND,
+        })
+        .add_plugins(IkGroundingPlugin::<TestGround>::default())
+        .add_systems(Update, animate);
+    let hand = body.rest(B::RightHand) + Vec3::new(0.0, 0.2, 0.2);
+    let hand = body.target(hand, Quat::IDENTITY);
+    body.humanoid(IkHumanoid {
+        right_hand: Some(IkHumanoidGoal::new(hand)),
+        grounding: true,
+        weight: 0.0,
+        ..default()
+    });
+    // The animation keys rotations only: every translation stays the rest pose's.
+    let rest = body.pose();
+    let animation = |body: &Body| {
+        let animated = body.app.world().resource::<Animated>();
+        let mut pose = rest.clone();
+        for (index, transform) in pose.iter_mut().enumerate() {
+            transform.rotation = animated.rotation(index, animated.frame + 1);
+        }
+        pose
+    };
+    for _ in 0..20 {
+        let expected = animation(&body);
+        body.run(1);
+        assert_eq!(bits(&body.pose()), bits(&expected));
+    }
+    let hips = body.bone(B::Hips);
+    let hips_height = |body: &Body| {
+        body.app
+            .world()
+            .get::<Transform>(hips)
+            .unwrap()
+            .translation
+            .y
+    };
+    body.humanoid_mut().weight = 1.0;
+    body.run(90);
+    let dropped = hips_height(&body)
+        - rest[body.joints.iter().position(|j| *j == hips).unwrap()]
+            .translation
+            .y;
+    assert!(
+        dropped < -0.01,
+        "the pelvis drops at full weight: {dropped}"
+    );
+    // Half the weight, half the drop (the grounding's smoothing has settled).
+    body.humanoid_mut().weight = 0.5;
+    body.run(1);
+    let half = hips_height(&body)
+        - rest[body.joints.iter().position(|j| *j == hips).unwrap()]
+            .translation
+            .y;
+    assert!(
+        (half - 0.5 * dropped).abs() < 1e-4,
+        "{half} against {dropped}"
+    );
+    // And back at 0, the animation to the bit in the next frame.
+    body.humanoid_mut().weight = 0.0;
+    body.run(1);
+    for _ in 0..5 {
+        let expected = animation(&body);
+        body.run(1);
+        assert_eq!(bits(&body.pose()), bits(&expected));
+    }
+}
+
+#[test]
 fn a_missing_bone_is_named_and_nothing_moves() {
     for (scheme, bone) in [
         (Scheme::Vrm, B::LeftHand),

@@ -436,9 +436,8 @@ fn set_goals(
         humanoid.right_hand.map(|goal| goal.weight),
         humanoid.look_at.map(|goal| goal.weight),
         humanoid.weight,
-        humanoid.grounding,
     );
-    if now != (hand, head, weight, switches.ik) {
+    if now != (hand, head, weight) {
         if let (Some(goal), Some(hand)) = (humanoid.right_hand.as_mut(), hand) {
             goal.weight = hand;
         }
@@ -446,7 +445,6 @@ fn set_goals(
             goal.weight = head;
         }
         humanoid.weight = weight;
-        humanoid.grounding = switches.ik;
     }
 }
 

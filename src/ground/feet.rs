@@ -53,7 +53,8 @@ pub(super) fn ground_feet<C: GroundCast>(
         if !grounding.ranges_valid() {
             state.report(
                 character,
-                "step_height, max_drop, max_tilt and smoothing must be finite and at least 0",
+                "step_height, max_drop, max_tilt and smoothing must be finite and at least 0, \
+                 and the weight in [0, 1]",
             );
             continue;
         }
@@ -92,6 +93,7 @@ impl IkGrounding {
         ranges
             .iter()
             .all(|value| value.is_finite() && *value >= 0.0)
+            && (0.0..=1.0).contains(&self.weight)
     }
 }
 
@@ -266,19 +268,25 @@ impl<'a> Stance<'a> {
         Some((offset, tilt, needs))
     }
 
-    /// The pelvis translation for the smoothed offset in `state`: its input translation,
-    /// moved along up in its parent's frame as it is now.
+    /// The pelvis translation for the smoothed offset in `state` at the grounding's
+    /// weight: its input translation, moved along up in its parent's frame as it is now
+    /// (not moved at all without an offset).
     fn pelvis_translation(&self, state: &IkGroundingState) -> Vec3 {
+        let offset = state.pelvis_offset * self.grounding.weight;
+        if offset == 0.0 {
+            return state.pelvis_input;
+        }
         state.pelvis_input
             + self
                 .parent_now
                 .matrix3
                 .inverse()
-                .mul_vec3(*self.grounding.up * state.pelvis_offset)
+                .mul_vec3(*self.grounding.up * offset)
     }
 
     /// Each foot's target in `footings`: the sole at the smoothed offset in `state`, the
-    /// ankle's rotation turned by the smoothed tilt, in the target's parent's frame.
+    /// ankle's rotation turned by the smoothed tilt (both scaled by the grounding's
+    /// weight), in the target's parent's frame.
     fn place_targets(
         &self,
         hierarchy: &IkHierarchy,
@@ -286,6 +294,7 @@ impl<'a> Stance<'a> {
         footings: &mut [Footing],
     ) {
         let up = self.grounding.up;
+        let weight = self.grounding.weight;
         for ((foot, smoothed), footing) in self
             .grounding
             .feet
@@ -293,9 +302,14 @@ impl<'a> Stance<'a> {
             .zip(&state.feet)
             .zip(footings.iter_mut())
         {
+            let tilt = if weight == 1.0 {
+                smoothed.tilt
+            } else {
+                Quat::IDENTITY.slerp(smoothed.tilt, weight)
+            };
             let world = Affine3A::from_rotation_translation(
-                smoothed.tilt * footing.ankle,
-                footing.sole + *up * smoothed.offset,
+                tilt * footing.ankle,
+                footing.sole + *up * (smoothed.offset * weight),
             );
             // The target in its parent's frame.
             let parent = hierarchy

@@ -97,6 +97,13 @@ pub struct IkGrounding {
     pub smoothing: f32,
     /// When false, the pelvis goes back to its input position and the targets are left.
     pub enabled: bool,
+    /// How much of the grounding is laid over the animation, in `[0, 1]`: the pelvis
+    /// drop and each foot's offset and tilt from where the animation puts it are scaled
+    /// by it. At 0 the pelvis keeps its input translation and each target stands at its
+    /// animated sole (blend the legs' solves out too, for the animation as it is). The
+    /// smoothing goes on underneath, so a weight faded out and in again does not start
+    /// it over.
+    pub weight: f32,
 }
 
 impl Default for IkGrounding {
@@ -107,7 +114,7 @@ impl Default for IkGrounding {
 
 impl IkGrounding {
     /// Grounding of `feet` under `pelvis`, with steps of up to 0.3 m, drops of up to
-    /// 0.4 m, feet tilted by up to 0.6 rad, smoothed over 0.08 s.
+    /// 0.4 m, feet tilted by up to 0.6 rad, smoothed over 0.08 s, at full weight.
     pub fn new(pelvis: Entity, feet: impl IntoIterator<Item = IkFoot>) -> Self {
         Self {
             pelvis,
@@ -118,7 +125,14 @@ impl IkGrounding {
             max_tilt: 0.6,
             smoothing: 0.08,
             enabled: true,
+            weight: 1.0,
         }
+    }
+
+    /// The same grounding laid over the animation by `weight`, in `[0, 1]`.
+    pub fn with_weight(mut self, weight: f32) -> Self {
+        self.weight = weight;
+        self
     }
 
     /// The same grounding smoothed over `smoothing` seconds (0: none).

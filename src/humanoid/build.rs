@@ -339,9 +339,9 @@ impl Builder<'_, '_, '_, '_> {
             }
         });
         if self.humanoid.grounding {
-            self.commands
-                .entity(self.root)
-                .insert(IkGrounding::new(bones.bone(B::Hips), feet));
+            self.commands.entity(self.root).insert(
+                IkGrounding::new(bones.bone(B::Hips), feet).with_weight(self.humanoid.weight),
+            );
         }
         legs
     }

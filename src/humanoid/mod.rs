@@ -206,7 +206,8 @@ pub struct IkHumanoid {
     #[entities]
     pub pelvis: Option<IkHumanoidGoal>,
     /// Feet without a goal of their own stand on the ground, and the pelvis drops for the
-    /// lower one ([`IkGrounding`](crate::IkGrounding) with its defaults).
+    /// lower one ([`IkGrounding`](crate::IkGrounding) with its defaults, laid over the
+    /// animation by `weight`).
     pub grounding: bool,
     /// Feet without a goal of their own stay planted and step after the body, and the
     /// pelvis (without a goal of its own) follows the head's goal: the VR case. Over
@@ -216,7 +217,8 @@ pub struct IkHumanoid {
     /// [`IkJoint::stiffness`](crate::IkJoint::stiffness)); the neck takes half of it.
     pub spine_stiffness: f32,
     /// All of the IK over the animated pose, in `[0, 1]`: each goal's weight is
-    /// multiplied by it (0: the animation alone).
+    /// multiplied by it, and it is the grounding's weight (0: the animation alone, to
+    /// the bit).
     pub weight: f32,
     /// Iterations per frame of each solve, >= 1.
     pub iterations: u32,

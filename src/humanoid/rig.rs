@@ -185,7 +185,14 @@ impl Built {
                 effector.pole = None;
             }
             (None, Some(target)) => {
-                chain.settings.weight = humanoid.weight;
+                // The grounding lays its targets over the animation by the humanoid's
+                // weight (between the animated sole and the ground): the leg reaches
+                // them in full, and only at 0 is left to the animation.
+                chain.settings.weight = if humanoid.weight > 0.0 {
+                    1.0
+                } else {
+                    humanoid.weight
+                };
                 effector.target = target.into();
                 effector.effector_offset = leg.sole;
                 effector.orientation = IkOrientation::MatchTarget {
@@ -264,14 +271,16 @@ pub(crate) fn take_apart(
     }
 }
 
-/// Passes each changed [`IkHumanoid`]'s goals on to its solves (a solve is written only
-/// when something in it changes, so an unchanged humanoid costs its solves nothing).
+/// Passes each changed [`IkHumanoid`]'s goals on to its solves, and its weight to its
+/// grounding (a solve is written only when something in it changes, so an unchanged
+/// humanoid costs its solves nothing).
 pub(crate) fn pass_goals(
-    humanoids: Query<(Ref<IkHumanoid>, Ref<IkHumanoidState>)>,
+    humanoids: Query<(Entity, Ref<IkHumanoid>, Ref<IkHumanoidState>)>,
     mut trees: Query<&mut IkTree, With<IkHumanoidPart>>,
     mut chains: Query<&mut IkChain, With<IkHumanoidPart>>,
+    mut groundings: Query<&mut IkGrounding>,
 ) {
-    for (humanoid, state) in &humanoids {
+    for (root, humanoid, state) in &humanoids {
         if !humanoid.is_changed() && !state.is_changed() {
             continue;
         }
@@ -287,6 +296,12 @@ pub(crate) fn pass_goals(
                 let passed = rig.leg_chain(side, &humanoid, chain.clone());
                 chain.set_if_neq(passed);
             }
+        }
+        if rig.grounding
+            && let Ok(mut grounding) = groundings.get_mut(root)
+            && grounding.weight.to_bits() != humanoid.weight.to_bits()
+        {
+            grounding.weight = humanoid.weight;
         }
     }
 }
