@@ -435,6 +435,101 @@ fn weight_zero_with_grounding_on_uneven_ground_gives_the_animation_back_to_the_b
     }
 }
 
+/// The signed angle of `rotation`'s twist about the unit `axis`.
+fn twist_about(rotation: Quat, axis: Vec3) -> f32 {
+    let rotation = if rotation.w < 0.0 {
+        -rotation
+    } else {
+        rotation
+    };
+    2.0 * Vec3::new(rotation.x, rotation.y, rotation.z)
+        .dot(axis)
+        .atan2(rotation.w)
+}
+
+#[test]
+fn a_forearms_twist_bones_share_the_hands_twist() {
+    // A twist bone beside the hand (a game rig's `LeftForeArmTwist`), and one in line
+    // between the forearm and the hand (Rigify's `DEF-forearm.L.001`), each half way
+    // along the forearm with the identity as its rest.
+    for (scheme, name, in_line) in [
+        (Scheme::Mixamo, "mixamorig:LeftForeArmTwist", false),
+        (Scheme::Rigify, "DEF-forearm.L.001", true),
+    ] {
+        let mut body = Body::new(scheme);
+        let (forearm, hand) = (body.bone(B::LeftLowerArm), body.bone(B::LeftHand));
+        let world = body.app.world_mut();
+        let hand_local = *world.get::<Transform>(hand).unwrap();
+        let twist = world
+            .spawn((
+                Name::new(name),
+                Transform::from_translation(hand_local.translation * 0.5),
+                ChildOf(forearm),
+            ))
+            .id();
+        if in_line {
+            world.entity_mut(hand).insert((
+                ChildOf(twist),
+                Transform {
+                    translation: hand_local.translation * 0.5,
+                    ..hand_local
+                },
+            ));
+        }
+        // The bone's axis in the forearm's frame (the twist bone's too: its rest is the
+        // identity).
+        let axis = hand_local.translation.normalize();
+        body.run(1);
+        // The hand's goal: where it stands, turned 1 rad about the forearm.
+        let (elbow, wrist) = (
+            body.global(forearm).translation(),
+            body.global(hand).translation(),
+        );
+        let turn = Quat::from_axis_angle((wrist - elbow).normalize(), 1.0);
+        let goal_rotation = turn * body.global(hand).rotation();
+        let target = body.target(wrist, goal_rotation);
+        body.humanoid(IkHumanoid {
+            left_hand: Some(IkHumanoidGoal::new(target).with_rotation(0.5)),
+            ..default()
+        });
+        body.run(60);
+        let bones = body.state().bones().unwrap();
+        assert_eq!(bones.forearm_twists, [vec![twist], vec![]], "{scheme:?}");
+        // The IK's result stands: the hand on its goal.
+        let hand_now = body.global(hand);
+        assert!(hand_now.translation().distance(wrist) < 1e-3, "{scheme:?}");
+        let off = hand_now.rotation().angle_between(goal_rotation);
+        assert!(
+            off < 0.01,
+            "{scheme:?}: the hand {off} rad off its rotation"
+        );
+        // The hand's twist from the forearm, and the twist bone's: half of it.
+        let local = |entity| *body.app.world().get::<Transform>(entity).unwrap();
+        let below_forearm = if in_line {
+            local(twist).rotation * local(hand).rotation
+        } else {
+            local(hand).rotation
+        };
+        let hand_twist = twist_about(below_forearm * hand_local.rotation.inverse(), axis);
+        let bone_twist = twist_about(local(twist).rotation, axis);
+        assert!(
+            hand_twist.abs() > 0.2,
+            "{scheme:?}: the hand twisted {hand_twist} rad"
+        );
+        assert!(
+            (bone_twist - 0.5 * hand_twist).abs() < 0.02,
+            "{scheme:?}: the twist bone turned {bone_twist} rad for the hand's {hand_twist}"
+        );
+        // Taken apart with the rest of the rig.
+        body.app
+            .world_mut()
+            .entity_mut(body.root)
+            .remove::<IkHumanoid>();
+        body.run(1);
+        assert_eq!(body.parts(), 0, "{scheme:?}");
+    }
+}
+
 #[test]
 fn a_missing_bone_is_named_and_nothing_moves() {
     for (scheme, bone) in [

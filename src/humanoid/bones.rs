@@ -293,6 +293,11 @@ pub struct HumanoidBones {
     found: [Option<Entity>; HumanoidBone::ALL.len()],
     /// The spine's joints, lowest first (the first is [`HumanoidBone::Spine`]).
     pub spine: Vec<Entity>,
+    /// Each forearm's twist bones, left then right: the joints between the lower arm and
+    /// the hand (in line, as Rigify's `DEF-forearm.L.001`), then the children of the
+    /// lower arm or of those joints, off the way to the hand, whose names say a twist or
+    /// a roll (beside the hand, as `lowerarm_twist_01_l` or `LeftForeArmTwist`).
+    pub forearm_twists: [Vec<Entity>; 2],
 }
 
 impl HumanoidBones {
@@ -422,7 +427,47 @@ impl Rig<'_, '_, '_> {
             }
         }
         self.complete(&mut bones)?;
+        for (side, (lower, hand)) in [
+            (B::LeftLowerArm, B::LeftHand),
+            (B::RightLowerArm, B::RightHand),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            bones.forearm_twists[side] = self.forearm_twists(bones.bone(lower), bones.bone(hand));
+        }
         Ok(bones)
+    }
+
+    /// The twist bones of the forearm from `lower` to `hand` (see
+    /// [`HumanoidBones::forearm_twists`]).
+    fn forearm_twists(&self, lower: Entity, hand: Entity) -> Vec<Entity> {
+        let mut line = Vec::new();
+        let mut joint = self.parent(hand);
+        while let Some(entity) = joint
+            && entity != lower
+            && entity != self.root
+        {
+            line.push(entity);
+            joint = self.parent(entity);
+        }
+        line.reverse();
+        let beside: Vec<Entity> = core::iter::once(&lower)
+            .chain(&line)
+            .flat_map(|above| self.children.get(*above).into_iter().flatten())
+            .copied()
+            .filter(|child| {
+                *child != hand
+                    && !line.contains(child)
+                    && self.names.get(*child).is_ok_and(|name| {
+                        words(name).any(|word| {
+                            word.eq_ignore_ascii_case("twist") || word.eq_ignore_ascii_case("roll")
+                        })
+                    })
+            })
+            .collect();
+        line.extend(beside);
+        line
     }
 
     /// The spine from the structure, then the checks of what is there and hangs where.

@@ -19,6 +19,7 @@ use crate::components::{
 use crate::ground::{IkFoot, IkGrounding};
 use crate::hierarchy::IkHierarchy;
 use crate::named::NAME_WAIT_FRAMES;
+use crate::twist::{IkTwist, IkTwistBone};
 
 /// How far an elbow or a knee bends from straight, at most: 150 degrees.
 const MAX_BEND: f32 = 150.0 * core::f32::consts::PI / 180.0;
@@ -168,6 +169,7 @@ impl Builder<'_, '_, '_, '_> {
         let joints = self.joint_models(forward);
         let (upper, reaches, elbows, look_axis) = self.upper_body(forward);
         let legs = self.legs();
+        let twists = self.twists();
         let plants = self.humanoid.stepping.map(|_| {
             ["left", "right"].map(|side| {
                 self.part(
@@ -187,6 +189,7 @@ impl Builder<'_, '_, '_, '_> {
             rest: self.rest_pose(),
             forward,
             plants,
+            twists,
             bone_map: self.humanoid.bone_map.clone(),
             grounding: self.humanoid.grounding,
             stepping: self.humanoid.stepping.is_some(),
@@ -292,6 +295,42 @@ impl Builder<'_, '_, '_, '_> {
         let tree = IkTree::new(reaches.map(effector)).with_joint_model(IkJointModel::Ball);
         let upper = self.part("IkHumanoid upper body".into(), tree);
         (upper, reaches, elbows, look_axis)
+    }
+
+    /// An [`IkTwist`] for each forearm that has twist bones: the hand's twist about the
+    /// forearm spread over them, each by how far along the forearm (from the elbow to the
+    /// wrist) it stands in the rest pose.
+    fn twists(&mut self) -> Vec<Entity> {
+        let mut parts = Vec::new();
+        for (side, (lower, hand), name) in [
+            (0, (B::LeftLowerArm, B::LeftHand), "left"),
+            (1, (B::RightLowerArm, B::RightHand), "right"),
+        ] {
+            let joints = &self.bones.forearm_twists[side];
+            if joints.is_empty() {
+                continue;
+            }
+            let (elbow, wrist) = (self.position(lower), self.position(hand));
+            let along = wrist - elbow;
+            let bones: Vec<IkTwistBone> = joints
+                .iter()
+                .map(|&joint| {
+                    let at = Vec3::from(self.world(joint).translation);
+                    let fraction = (at - elbow).dot(along) / along.length_squared();
+                    IkTwistBone {
+                        joint,
+                        fraction: if fraction.is_finite() {
+                            fraction.clamp(0.0, 1.0)
+                        } else {
+                            0.5
+                        },
+                    }
+                })
+                .collect();
+            let twist = IkTwist::new(self.bones.bone(hand), bones);
+            parts.push(self.part(format!("IkHumanoid {name} forearm twist"), twist));
+        }
+        parts
     }
 
     /// The legs' chains, each from its thigh to its foot, and with grounding, the feet's

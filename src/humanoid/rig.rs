@@ -43,6 +43,8 @@ pub(crate) struct Built {
     pub forward: Vec3,
     /// The targets the planted feet's legs reach for, with stepping.
     pub plants: Option<[Entity; 2]>,
+    /// The forearms' [`IkTwist`](crate::IkTwist)s, where they have twist bones.
+    pub(super) twists: Vec<Entity>,
     /// What it was built from: it is built again when they change.
     pub(super) bone_map: Vec<IkHumanoidBoneName>,
     pub(super) grounding: bool,
@@ -240,6 +242,7 @@ pub(super) fn take_apart_rig(commands: &mut Commands, root: Entity, rig: &Built)
         .into_iter()
         .chain(rig.legs.iter().map(|leg| leg.chain))
         .chain(targets)
+        .chain(rig.twists.iter().copied())
     {
         if let Ok(mut entity) = commands.get_entity(part) {
             entity.despawn();
