@@ -284,6 +284,46 @@ fn a_step_down_is_taken_smoothly() {
 }
 
 #[test]
+fn ground_rising_under_a_foot_is_taken_at_once_and_falling_ground_eased() {
+    let mut standing = standing(
+        Terrain::Step {
+            right: 0.0,
+            left: 0.0,
+        },
+        |_| {},
+    );
+    standing.run(60);
+    // The ground under the left foot rises 5 cm (a swing foot over a step): the sole is
+    // on it in the very next frame, and in every frame after, never in it.
+    let raised = Terrain::Step {
+        right: 0.0,
+        left: 0.05,
+    };
+    standing.app.insert_resource(raised);
+    for frame in 0..30 {
+        standing.run(1);
+        let [_, (left, _)] = standing.soles();
+        assert!(
+            (left.y - 0.05).abs() < 1e-3,
+            "frame {frame}: the left sole at {left}"
+        );
+    }
+    // It falls away again: the foot eases down, as the smoothing says.
+    standing.app.insert_resource(Terrain::Step {
+        right: 0.0,
+        left: 0.0,
+    });
+    standing.run(1);
+    let [_, (left, _)] = standing.soles();
+    // One frame of 1/60 s against 0.08 s: e^(-0.208) of the 5 cm left, 4.06 cm.
+    let expected = 0.05 * (-1.0f32 / 60.0 / 0.08).exp();
+    assert!(
+        (left.y - expected).abs() < 1e-3,
+        "the left sole at {left}, not {expected} up"
+    );
+}
+
+#[test]
 fn a_controller_stepping_up_at_once_leaves_the_feet_and_the_pelvis_where_they_stand() {
     // The left foot on a 10 cm step, the right on the floor the character stands on.
     let mut standing = standing(

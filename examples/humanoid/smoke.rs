@@ -223,10 +223,10 @@ fn script(
 
 /// The walk's and the reach's numbers, the checks' outcome, and the exit.
 fn finish(script: &mut Script, exit: &mut MessageWriter<AppExit>) {
-    // Measured: on the steps a median of 0.5 mm and a 95th percentile of 13 mm (a swing
-    // foot landing on the higher step sinks into it for a few frames while its offset
-    // eases up), on the slope 1.0 and 3.8 mm; the animation alone is off by the step's
-    // height, 60 mm.
+    // Measured: on the steps a median of 0.1 mm and a 95th percentile of 1.9 mm (at most
+    // 2.6 mm), on the slope 1.0 and 3.8 mm; the animation alone is off by the step's
+    // height, 60 mm. (Before a foot was kept out of the ground under it, a swing foot
+    // landing on the higher step sank into it: 13 mm at the 95th percentile.)
     for (part, frames) in ["the steps", "the slope"].iter().zip(&script.lower_foot) {
         let mut lower: Vec<f32> = frames.iter().map(|d| d.abs()).collect();
         lower.sort_by(f32::total_cmp);
@@ -247,7 +247,7 @@ fn finish(script: &mut Script, exit: &mut MessageWriter<AppExit>) {
             script
                 .failures
                 .push(format!("only {} frames on {part}", lower.len()));
-        } else if quantile(0.5) > 0.002 || quantile(0.95) > 0.02 {
+        } else if quantile(0.5) > 0.002 || quantile(0.95) > 0.006 {
             script.failures.push(format!(
                 "the lower foot does not stand on {part}: median {:.4} m, p95 {:.4} m",
                 quantile(0.5),

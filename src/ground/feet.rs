@@ -284,9 +284,11 @@ impl<'a> Stance<'a> {
                 .mul_vec3(*self.grounding.up * offset)
     }
 
-    /// Each foot's target in `footings`: the sole at the smoothed offset in `state`, the
-    /// ankle's rotation turned by the smoothed tilt (both scaled by the grounding's
-    /// weight), in the target's parent's frame.
+    /// Each foot's target in `footings`: the sole at the smoothed offset in `state` (but
+    /// never below the ground found under it this frame: rising ground is taken at once,
+    /// so a swing foot does not sink into a step it lands on), the ankle's rotation
+    /// turned by the smoothed tilt (both scaled by the grounding's weight), in the
+    /// target's parent's frame.
     fn place_targets(
         &self,
         hierarchy: &IkHierarchy,
@@ -307,9 +309,13 @@ impl<'a> Stance<'a> {
             } else {
                 Quat::IDENTITY.slerp(smoothed.tilt, weight)
             };
+            let offset = match footing.ground {
+                Some((ground, _)) => smoothed.offset.max(ground),
+                None => smoothed.offset,
+            };
             let world = Affine3A::from_rotation_translation(
                 tilt * footing.ankle,
-                footing.sole + *up * (smoothed.offset * weight),
+                footing.sole + *up * (offset * weight),
             );
             // The target in its parent's frame.
             let parent = hierarchy

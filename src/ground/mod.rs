@@ -61,10 +61,12 @@ pub struct IkFoot {
 /// turns to the ground's normal (at most `max_tilt`); the `pelvis` joint drops as far as
 /// the lowest foot needs (at most `max_drop`), so both legs reach. A foot whose ray finds
 /// nothing (the character jumps, or stands at a cliff) follows the animation. Changes
-/// are smoothed over `smoothing` seconds, so steps and slopes do not jitter; the smoothing
-/// is of heights in the world, so when a controller moves the character up or down a
-/// step at once, the planted feet and the pelvis do not move with it but ease to their
-/// new place.
+/// are smoothed over `smoothing` seconds, so steps and slopes do not jitter, except that
+/// a foot never goes below the ground found under it: ground that rises under a foot (a
+/// swing foot landing on a step) is taken at once, ground that falls away is eased. The
+/// smoothing is of heights in the world, so when a controller moves the character up or
+/// down a step at once, the planted feet and the pelvis do not move with it but ease to
+/// their new place.
 ///
 /// The pelvis is moved by translating it, from its input position (this frame's
 /// animation, or the position it had before the grounding moved it). The feet are found
