@@ -20,7 +20,9 @@ pub enum Scheme {
     /// VRM's humanoid names; beside the skeleton, a mesh node named `Head`.
     Vrm,
     /// Blender's Rigify deform bones (`DEF-upper_arm.L` and its `.001` twist segment):
-    /// the pelvis is `DEF-spine`, found as the joint both thighs hang from.
+    /// the pelvis is `DEF-spine`, found as the joint both thighs hang from; the neck and
+    /// the head are numbered on from the spine (`DEF-spine.004`, `DEF-spine.005`), found
+    /// as the line of them above the chest.
     Rigify,
     /// Names no scheme knows (`bone_7`), given by the bone map.
     Custom,
@@ -147,8 +149,8 @@ pub fn name(scheme: Scheme, index: usize, kind: Kind) -> String {
             B::Spine => ["Spine", "spine", "DEF-spine.001"],
             B::Chest => ["Spine1", "chest", "DEF-spine.002"],
             B::UpperChest => ["Spine2", "upperChest", "DEF-spine.003"],
-            B::Neck => ["Neck", "neck", "DEF-neck"],
-            B::Head => ["Head", "head", "DEF-head"],
+            B::Neck => ["Neck", "neck", "DEF-spine.004"],
+            B::Head => ["Head", "head", "DEF-spine.005"],
             B::LeftShoulder => ["LeftShoulder", "leftShoulder", "DEF-shoulder.L"],
             B::LeftUpperArm => ["LeftArm", "leftUpperArm", "DEF-upper_arm.L"],
             B::LeftLowerArm => ["LeftForeArm", "leftLowerArm", "DEF-forearm.L"],
@@ -169,7 +171,7 @@ pub fn name(scheme: Scheme, index: usize, kind: Kind) -> String {
     };
     let names: [String; 3] = match kind {
         Kind::Bone(bone) => bone_name(bone).map(str::to_owned),
-        Kind::HeadEnd => ["HeadTop_End", "head_end", "DEF-head.end"].map(str::to_owned),
+        Kind::HeadEnd => ["HeadTop_End", "head_end", "DEF-spine.005.end"].map(str::to_owned),
         Kind::Twist(left) => {
             let side = if left { "L" } else { "R" };
             ["-".into(), "-".into(), format!("DEF-upper_arm.{side}.001")]

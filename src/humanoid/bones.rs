@@ -426,6 +426,9 @@ impl Rig<'_, '_, '_> {
                 bones.set(bone, entity);
             }
         }
+        if bones.get(B::Head).is_none() {
+            self.numbered_neck(&mut bones);
+        }
         self.complete(&mut bones)?;
         for (side, (lower, hand)) in [
             (B::LeftLowerArm, B::LeftHand),
@@ -437,6 +440,51 @@ impl Rig<'_, '_, '_> {
             bones.forearm_twists[side] = self.forearm_twists(bones.bone(lower), bones.bone(hand));
         }
         Ok(bones)
+    }
+
+    /// A neck and a head numbered on from the spine, as Rigify's (`DEF-spine.004` to
+    /// `DEF-spine.006`), when no name says the head: the line of joints named like the
+    /// spine up from the one both upper arms hang from. The last is the head, the first
+    /// the neck (unless a name says it).
+    fn numbered_neck(&self, bones: &mut HumanoidBones) {
+        use HumanoidBone as B;
+        let (Some(left), Some(right)) = (bones.get(B::LeftUpperArm), bones.get(B::RightUpperArm))
+        else {
+            return;
+        };
+        let Some(chest) = self.common_ancestor(left, right) else {
+            return;
+        };
+        let spine_named = |entity: Entity| {
+            self.names.get(entity).is_ok_and(|name| {
+                side_and_base(name)
+                    .is_some_and(|(side, base)| side == Side::Center && base == "spine")
+            })
+        };
+        let mut line = Vec::new();
+        let mut joint = chest;
+        loop {
+            let mut next = self
+                .children
+                .get(joint)
+                .into_iter()
+                .flatten()
+                .copied()
+                .filter(|child| spine_named(*child));
+            match (next.next(), next.next()) {
+                (Some(one), None) => {
+                    line.push(one);
+                    joint = one;
+                }
+                _ => break,
+            }
+        }
+        if let Some(&head) = line.last() {
+            bones.set(B::Head, head);
+            if line.len() > 1 && bones.get(B::Neck).is_none() {
+                bones.set(B::Neck, line[0]);
+            }
+        }
     }
 
     /// The twist bones of the forearm from `lower` to `hand` (see

@@ -140,8 +140,9 @@ impl IkHumanoidBoneName {
 /// A humanoid character as one full-body IK rig. Put it on the character's root (the
 /// entity a controller moves, whose origin stands on the ground; a glTF scene's root
 /// works): it finds the humanoid's bones below it by their names (Mixamo, VRM and Unity,
-/// Blender and Unreal styles: [`HumanoidBone::from_name`]; `bone_map` overrides or
-/// completes them), and builds the solves:
+/// Blender and Unreal styles: [`HumanoidBone::from_name`]; Rigify's neck and head
+/// numbered on from the spine, `DEF-spine.004` to `.006`, by their line above the chest;
+/// `bone_map` overrides or completes them), and builds the solves:
 ///
 /// - one [`IkTree`](crate::IkTree) from the spine up, for the hands, the head and the
 ///   look-at: the spine's joints are shared, so the spine bends (as stiff as
