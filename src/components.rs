@@ -60,8 +60,11 @@ pub struct IkSettings {
     /// the halfway pose frame after frame without animation too. The blend is a slerp
     /// between the two poses, so it respects joint limits only as far as the input pose
     /// does. The status's state is the IK pose's (`Converged` once it reaches), its
-    /// errors the blended pose's.
+    /// errors the blended pose's. See `blend` for a weight per effector.
     pub weight: f32,
+    /// What the weights blend: the whole solve by `weight` (the default), or each joint
+    /// by the weights of the effectors that move it.
+    pub blend: IkBlend,
     /// Solve from the input pose every frame (see `weight`) instead of from the last
     /// frame's result: the same target and input give the same pose whatever happened
     /// before (give it enough `iterations` to converge in one frame). Off by default:
@@ -83,10 +86,29 @@ impl Default for IkSettings {
             max_joint_step: settings.max_joint_step,
             error_clamp: settings.error_clamp,
             weight: 1.0,
+            blend: IkBlend::Solve,
             repeatable: false,
             enabled: true,
         }
     }
+}
+
+/// How a solve's pose is laid over the input pose (see [`IkSettings::weight`]).
+#[derive(Reflect, Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[reflect(Default, Debug, PartialEq)]
+pub enum IkBlend {
+    /// The whole solve by [`IkSettings::weight`]; each effector's
+    /// [`weight`](IkEffector::weight) weighs its errors in the solve (a heavier one gets
+    /// closer when they cannot all reach).
+    #[default]
+    Solve,
+    /// Each effector's weight, in `[0, 1]`, is how much of it is laid over the input
+    /// pose: every effector with a weight above 0 counts in full in the solve, and then
+    /// each joint is blended by the largest weight of the effectors that list it (times
+    /// [`IkSettings::weight`]). A tree's hands and head fade in and out each on its own:
+    /// an arm by its hand's weight, a shared spine by the largest; at 0 an effector's
+    /// own joints keep their input pose, to the bit.
+    PerEffector,
 }
 
 impl IkSettings {
@@ -137,6 +159,11 @@ pub trait IkSolverSettings: Sized {
     /// Blended over the joints' input pose with `weight` in `[0, 1]`.
     fn with_weight(self, weight: f32) -> Self {
         self.with_settings(|settings| settings.weight = weight)
+    }
+
+    /// With another blend (see [`IkBlend`]).
+    fn with_blend(self, blend: IkBlend) -> Self {
+        self.with_settings(|settings| settings.blend = blend)
     }
 
     /// Solved from the input pose every frame (see [`IkSettings::repeatable`]).
@@ -296,7 +323,8 @@ pub struct IkEffector {
     pub pole: Option<IkPole>,
     /// Weight of this effector's errors (position, and rotation on top of the
     /// orientation's own weight), >= 0: when the effectors cannot all reach their
-    /// targets, a heavier one gets closer. 0 takes it out of the solve.
+    /// targets, a heavier one gets closer. 0 takes it out of the solve. With
+    /// [`IkBlend::PerEffector`] it is the effector's blend instead, in `[0, 1]`.
     pub weight: f32,
 }
 

@@ -109,8 +109,8 @@ mod twist;
 
 pub use cache::{IkCache, IkDriven, IkKeepSkeletons};
 pub use components::{
-    IkChain, IkEffector, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod, IkOrientation,
-    IkPole, IkSettings, IkSolverSettings, IkTarget, IkTree,
+    IkBlend, IkChain, IkEffector, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod,
+    IkOrientation, IkPole, IkSettings, IkSolverSettings, IkTarget, IkTree,
 };
 #[cfg(feature = "debug-draw")]
 #[cfg_attr(docsrs, doc(cfg(feature = "debug-draw")))]
@@ -140,7 +140,7 @@ pub use twist::{IkTwist, IkTwistBone};
 /// The common imports.
 pub mod prelude {
     pub use crate::{
-        FkController, FkJoint, IkChain, IkChainByName, IkEffector, IkJoint, IkJointLimits,
+        FkController, FkJoint, IkBlend, IkChain, IkChainByName, IkEffector, IkJoint, IkJointLimits,
         IkJointModel, IkJoints, IkMethod, IkNamedEffector, IkNamedLimits, IkOrientation, IkPole,
         IkSettings, IkSolverSettings, IkState, IkStateChanged, IkStatus, IkTarget, IkTree,
         IkTreeByName, KinematicsPlugin, KinematicsSystems,

@@ -10,8 +10,8 @@ use bevy_transform::TransformSystems;
 use crate::cache::{IkCache, IkKeepSkeletons};
 use crate::claims::{claim_ik_joints, forget_removed, has_unclaimed};
 use crate::components::{
-    IkChain, IkEffector, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod, IkOrientation,
-    IkPole, IkSettings, IkTarget, IkTree,
+    IkBlend, IkChain, IkEffector, IkJoint, IkJointLimits, IkJointModel, IkJoints, IkMethod,
+    IkOrientation, IkPole, IkSettings, IkTarget, IkTree,
 };
 use crate::events::IkStateChanged;
 use crate::events::{announce_state_changes, state_changed};
@@ -152,6 +152,7 @@ fn register_types(app: &mut App) {
         .register_type::<IkTree>()
         .register_type::<IkEffector>()
         .register_type::<IkSettings>()
+        .register_type::<IkBlend>()
         .register_type::<IkJoints>()
         .register_type::<IkTarget>()
         .register_type::<IkMethod>()

@@ -165,7 +165,9 @@ fn bones_are_found_in_each_naming_scheme() {
         // idles) and the two legs.
         let upper = body.state().upper_body().unwrap();
         let tree = body.app.world().get::<IkTree>(upper).unwrap();
-        assert_eq!((tree.effectors.len(), tree.settings.weight), (1, 0.0));
+        assert_eq!((tree.effectors.len(), tree.effectors[0].weight), (1, 0.0));
+        let status = body.app.world().get::<IkStatus>(upper).unwrap();
+        assert_eq!(status.state, IkState::Idle, "{scheme:?}");
         for leg in body.state().legs().unwrap() {
             assert!(body.app.world().get::<IkChain>(leg).is_some());
         }
@@ -528,6 +530,35 @@ fn a_forearms_twist_bones_share_the_hands_twist() {
         body.run(1);
         assert_eq!(body.parts(), 0, "{scheme:?}");
     }
+}
+
+#[test]
+fn a_hand_at_half_weight_goes_half_way_while_the_head_looks_in_full() {
+    // The right hand's position after 60 frames at `weight`, the head looking at a point
+    // in front in full.
+    let hand_at = |weight: f32| {
+        let mut body = Body::new(Scheme::Mixamo);
+        let hand = body.rest(B::RightHand) + Vec3::new(0.05, 0.2, 0.25);
+        let [hand, point] =
+            [hand, Vec3::new(0.5, 1.4, 1.5)].map(|at| body.target(at, Quat::IDENTITY));
+        body.humanoid(IkHumanoid {
+            right_hand: Some(IkHumanoidGoal::new(hand).with_weight(weight)),
+            look_at: Some(IkHumanoidGoal::new(point)),
+            ..default()
+        });
+        body.run(60);
+        body.position(B::RightHand)
+    };
+    let [start, half, reached] = [0.0, 0.5, 1.0].map(hand_at);
+    let span = reached.distance(start);
+    assert!(
+        span > 0.1,
+        "the hand's goal is {span} m from where it hangs"
+    );
+    assert!(
+        half.distance(start) > 0.25 * span && half.distance(reached) > 0.25 * span,
+        "the half-weighted hand at {half}, between {start} and {reached}"
+    );
 }
 
 #[test]

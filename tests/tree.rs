@@ -525,6 +525,92 @@ fn a_tree_can_be_disabled_and_blended() {
     ));
 }
 
+/// Both hands as a tree blended per effector, the right hand at `right`, the left at 1,
+/// after 30 frames: the scene and each listed joint's rotation before the first frame.
+fn blended_per_effector(right: f32) -> (Scene, Vec<(Entity, Quat)>) {
+    let mut scene = Scene::new(&[RIGHT, LEFT], |skeleton, targets| {
+        let mut tree = hands_tree(skeleton, 4, targets).with_blend(IkBlend::PerEffector);
+        tree.effectors[0].weight = right;
+        tree
+    });
+    // The input pose: the rest pose, which nothing else writes.
+    let before: Vec<(Entity, Quat)> = scene
+        .skeleton
+        .joints()
+        .map(|(_, joint)| (joint, scene.app.component::<Transform>(joint).rotation))
+        .collect();
+    scene.app.update();
+    let listed = scene.cache().joints().to_vec();
+    let rest = before
+        .into_iter()
+        .filter(|(joint, _)| listed.contains(joint))
+        .collect();
+    scene.run(29);
+    (scene, rest)
+}
+
+#[test]
+fn blended_per_effector_each_hand_blends_its_own_arm_and_the_ribs_the_largest() {
+    let (full, rest) = blended_per_effector(1.0);
+    let (half, _) = blended_per_effector(0.5);
+    let (none, _) = blended_per_effector(0.0);
+    let rotation = |scene: &Scene, joint| scene.app.component::<Transform>(joint).rotation;
+    // The left hand's joints: its wrist and 4 ancestors; the others only the right one
+    // lists.
+    let mut left = vec![full.joint(rigs::KYLE_LEFT_ARM[2])];
+    for _ in 0..4 {
+        let parent = full
+            .app
+            .component::<ChildOf>(*left.last().unwrap())
+            .parent();
+        left.push(parent);
+    }
+    let mut right_only = 0;
+    for &(joint, input) in &rest {
+        let solved = rotation(&full, joint);
+        if !left.contains(&joint) {
+            right_only += 1;
+            // The right arm's joints, which only the right hand lists: half way from the
+            // input pose to the solved one, and at 0 the input pose to the bit.
+            let halfway = input.slerp(solved, 0.5).normalize();
+            let off = rotation(&half, joint).angle_between(halfway);
+            assert!(off < 1e-4, "{joint}: {off} rad off half way");
+            assert!(solved.angle_between(input) > 0.05, "{joint} turned");
+            assert_eq!(rotation(&none, joint), input, "{joint}");
+        } else {
+            // The left arm's and the shared ribs' (the left hand weighs 1): solved in
+            // full, as with both hands at 1.
+            let off = rotation(&half, joint).angle_between(solved);
+            assert!(off < 1e-4, "{joint}: {off} rad off the solved pose");
+        }
+    }
+    // The right wrist and its 4 ancestors, less the shared ribs.
+    assert_eq!(right_only, 4);
+    // Both hands at 1 reach; the left hand does so whatever the right one's weight.
+    for scene in [&full, &half, &none] {
+        assert!(scene.fingertips()[1].distance(LEFT) < 1e-3);
+    }
+    assert!(full.fingertips()[0].distance(RIGHT) < 1e-3);
+    let (start, reached) = (none.fingertips()[0], full.fingertips()[0]);
+    let between = half.fingertips()[0];
+    assert!(
+        between.distance(start) > 0.2 * reached.distance(start)
+            && between.distance(reached) > 0.2 * reached.distance(start),
+        "the half-weighted hand at {between}, between {start} and {reached}"
+    );
+    // Blending per effector, a weight is a blend: above 1 is rejected.
+    let (mut scene, _) = blended_per_effector(1.0);
+    scene.tree_mut().effectors[0].weight = 1.5;
+    scene.app.update();
+    assert!(matches!(
+        scene.status().state,
+        IkState::Invalid(IkInvalid::InvalidParameter {
+            name: "effector weight",
+            ..
+        })
+    ));
+}
+
 #[test]
 fn many_robots_each_with_a_tree_solve_in_one_frame() {
     // Twelve robots side by side, each with both hands on targets; the trees are solved

@@ -31,6 +31,9 @@ pub(crate) struct ResolvedJoints {
     pub tips: PerEffector<Entity>,
     /// Each effector's pole joint, as an index in the skeleton.
     pub poles: PerEffector<Option<usize>>,
+    /// Which effectors list each joint: bit `k` for effector `k` (the 32nd and later
+    /// share the last bit), for [`IkBlend::PerEffector`](crate::IkBlend::PerEffector).
+    pub movers: PerJoint<u32>,
     /// Scratch of the resolve: one effector's joints; the joints by depth.
     pub listed: Vec<Entity>,
     pub by_depth: Vec<(usize, Entity)>,

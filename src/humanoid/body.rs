@@ -7,7 +7,7 @@ use bevy_math::{Affine3A, Quat, Vec3};
 use bevy_time::Time;
 use bevy_transform::components::Transform;
 
-use super::bones::HumanoidBone as B;
+use super::names::HumanoidBone as B;
 use super::{IkHumanoid, IkHumanoidState, IkHumanoidStepping};
 use crate::ground::IkGroundingState;
 use crate::hierarchy::IkHierarchy;

@@ -10,7 +10,8 @@ use bevy_math::{Affine3A, Quat, Vec3, Vec3A};
 use bevy_transform::components::Transform;
 
 use super::body::RestPose;
-use super::bones::{HumanoidBone as B, HumanoidBones, Rig};
+use super::bones::{HumanoidBones, Rig};
+use super::names::HumanoidBone as B;
 use super::rig::{Built, Leg, Reach, take_apart_rig};
 use super::{IkHumanoid, IkHumanoidPart, IkHumanoidState};
 use crate::components::{

@@ -5,8 +5,8 @@
 //!
 //! - here: the components ([`IkHumanoid`], its [`IkHumanoidGoal`]s, the bone map, and the
 //!   state it keeps in [`IkHumanoidState`]) and the systems' wiring;
-//! - `bones`: which bone a name means ([`HumanoidBone::from_name`]) and the bones found
-//!   below a root;
+//! - `names`: which bone a name means ([`HumanoidBone::from_name`]);
+//! - `bones`: the bones found below a root, by name and by the structure;
 //! - `build`: the rig built from the bones: the joints' models, the solves, the rest pose;
 //! - `rig`: the rig, and the goals passed on to its solves each frame;
 //! - `body`: the body that follows its goals: the pelvis, and the feet that stay planted
@@ -15,6 +15,7 @@
 mod body;
 mod bones;
 mod build;
+mod names;
 mod rig;
 
 use bevy_app::prelude::*;
@@ -25,7 +26,8 @@ use bevy_ecs::schedule::ScheduleLabel;
 use bevy_math::{Quat, Vec3};
 use bevy_reflect::prelude::*;
 
-pub use bones::{HumanoidBone, HumanoidBones, IkHumanoidError};
+pub use bones::{HumanoidBones, IkHumanoidError};
+pub use names::HumanoidBone;
 
 use crate::sets::KinematicsSystems;
 
@@ -38,8 +40,9 @@ pub struct IkHumanoidGoal {
     pub target: Entity,
     /// How much of the goal is laid over the animated pose, in `[0, 1]`: 0 leaves the
     /// limb to the animation, as if the goal were not there. Goals that share joints (the
-    /// hands and the head on the spine) are solved together: their solve is blended by
-    /// the largest of their weights, and each counts in it in proportion to its own.
+    /// hands and the head on the spine) are solved together, each counting in full, and
+    /// each joint is blended by the largest weight of the goals that move it: an arm by
+    /// its hand's, the spine by the largest of the hands' and the head's.
     pub weight: f32,
     /// Metres of position error one radian of rotation error is worth, >= 0: the bone's
     /// world rotation should match the target's. 0: position only.

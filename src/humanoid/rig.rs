@@ -8,7 +8,8 @@ use super::body::RestPose;
 use super::bones::HumanoidBones;
 use super::{IkHumanoid, IkHumanoidBoneName, IkHumanoidGoal, IkHumanoidPart, IkHumanoidState};
 use crate::components::{
-    IkChain, IkEffector, IkJoint, IkJointLimits, IkJoints, IkOrientation, IkPole, IkTarget, IkTree,
+    IkBlend, IkChain, IkEffector, IkJoint, IkJointLimits, IkJoints, IkOrientation, IkPole,
+    IkTarget, IkTree,
 };
 use crate::ground::IkGrounding;
 
@@ -101,20 +102,19 @@ impl Built {
             && self.stepping == humanoid.stepping.is_some()
     }
 
-    /// The upper body's tree with `humanoid`'s goals: blended by the largest of their
-    /// weights, each effector weighted by its own in proportion.
+    /// The upper body's tree with `humanoid`'s goals, each blended by its own weight
+    /// ([`IkBlend::PerEffector`]: an arm by its hand's, the shared spine by the largest),
+    /// all of it by the humanoid's.
     fn upper_tree(&self, humanoid: &IkHumanoid, mut tree: IkTree) -> IkTree {
         let mut goals = [None; 4];
         goals[LEFT_HAND] = humanoid.left_hand;
         goals[RIGHT_HAND] = humanoid.right_hand;
         goals[HEAD] = humanoid.head;
         goals[LOOK_AT] = humanoid.look_at;
-        let weights = goals.map(|goal| goal.map_or(0.0, |goal| goal.weight * humanoid.weight));
-        // A NaN or negative weight is passed on, for the solve to report.
-        let largest = weights
-            .into_iter()
-            .fold(0.0f32, |a, w| if w.is_nan() || w > a { w } else { a });
-        tree.settings.weight = largest;
+        // A NaN or out-of-range weight is passed on, for the solve to report.
+        let weights = goals.map(|goal| goal.map_or(0.0, |goal| goal.weight));
+        tree.settings.weight = humanoid.weight;
+        tree.settings.blend = IkBlend::PerEffector;
         tree.settings.iterations = humanoid.iterations;
         tree.settings.tolerance = humanoid.tolerance;
         // Only the goals there are: an effector out of the solve would still cost its
@@ -144,11 +144,7 @@ impl Built {
                         LEFT_HAND | RIGHT_HAND => pole(goal, self.elbows[index]),
                         _ => None,
                     },
-                    weight: if largest > 0.0 {
-                        weights[index] / largest
-                    } else {
-                        weights[index]
-                    },
+                    weight: weights[index],
                     ..IkEffector::default()
                 }
             })

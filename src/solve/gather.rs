@@ -9,7 +9,7 @@ use jacobian_ik::{Effector, Goal, GoalKind, IkError, Joint, Skeleton};
 use crate::cache::{
     IkCache, PerEffector, PerJoint, Resolution, ResolvedJoints, StoredPose, Translations,
 };
-use crate::components::{IkEffector, IkMethod, IkOrientation, IkSettings};
+use crate::components::{IkBlend, IkEffector, IkMethod, IkOrientation, IkSettings};
 use crate::hierarchy::{Hierarchy, MAX_DEPTH, Reads, line_of_sight};
 use crate::status::IkInvalid;
 
@@ -70,6 +70,12 @@ pub(crate) fn gather(
             return Err(IkInvalid::InvalidParameter {
                 name: "effector weight",
                 requirement: "finite and at least 0",
+            });
+        }
+        if settings.blend == IkBlend::PerEffector && effector.weight > 1.0 {
+            return Err(IkInvalid::InvalidParameter {
+                name: "effector weight",
+                requirement: "at most 1 with IkBlend::PerEffector",
             });
         }
     }
@@ -170,6 +176,7 @@ fn resolve(
             .ok_or(IkInvalid::MissingJoint(entity))?;
         joints.parents.push(parent);
     }
+    movers(effectors, joints, hierarchy)?;
     // Each pole's joint, as an index in the skeleton.
     for effector in effectors {
         let Some(pole) = effector.pole else {
@@ -191,6 +198,29 @@ fn resolve(
         pose.forget();
     }
     joints.state = Resolution::Resolved;
+    Ok(())
+}
+
+/// Which effectors list each of the resolved joints, into `joints.movers` (a chain's one
+/// lists them all).
+fn movers(
+    effectors: &[IkEffector],
+    joints: &mut ResolvedJoints,
+    hierarchy: &Hierarchy,
+) -> Result<(), IkInvalid> {
+    joints.movers.clear();
+    let all = if effectors.len() == 1 { 1 } else { 0 };
+    joints.movers.resize(joints.entities.len(), all);
+    if effectors.len() > 1 {
+        for (k, effector) in effectors.iter().enumerate() {
+            hierarchy.resolve_joints(&effector.joints, &mut joints.listed)?;
+            for entity in &joints.listed {
+                if let Some(index) = joints.entities.iter().position(|e| e == entity) {
+                    joints.movers[index] |= 1 << k.min(31);
+                }
+            }
+        }
+    }
     Ok(())
 }
 
@@ -218,7 +248,12 @@ fn pose(
     cache.frame.depth = joints(settings, cache, stretches, work, hierarchy, &mut reads)?;
     let several = effectors.len() > 1;
     for (k, (effector, &tip)) in effectors.iter().zip(&cache.joints.tips).enumerate() {
-        let which = Which { k, tip, several };
+        let which = Which {
+            k,
+            tip,
+            several,
+            blend: settings.blend,
+        };
         let goal = goal(which, effector, &cache.joints, work, hierarchy, &mut reads)?;
         work.goals.push(goal);
     }
@@ -360,19 +395,25 @@ fn joints(
     Ok(first_depth)
 }
 
-/// Which effector a goal is for: its index, its last joint, and whether the solve has
-/// others.
+/// Which effector a goal is for: its index, its last joint, whether the solve has
+/// others, and what its weight blends.
 #[derive(Clone, Copy)]
 struct Which {
     k: usize,
     tip: Entity,
     several: bool,
+    blend: IkBlend,
 }
 
 /// An effector's frame into `work`'s skeleton, and its goal: the target, the eye of a
 /// look-at, the pole, the weights.
 fn goal(
-    Which { k, tip, several }: Which,
+    Which {
+        k,
+        tip,
+        several,
+        blend,
+    }: Which,
     effector: &IkEffector,
     joints: &ResolvedJoints,
     work: &mut Gathered,
@@ -440,10 +481,16 @@ fn goal(
             .ok_or(IkInvalid::MissingPole(pole.entity))?;
         goal = goal.with_pole(world.translation.into(), elbow);
     }
-    // The effector's weight scales all of its errors; at 0 it is out of the solve.
-    goal.position_weight = effector.weight;
-    goal.rotation_weight *= effector.weight;
-    if effector.weight == 0.0 && goal.is_oriented() {
+    // The effector's weight scales all of its errors (or, blending each effector on
+    // its own, it counts in full); at 0 it is out of the solve.
+    let weight = match blend {
+        IkBlend::Solve => effector.weight,
+        IkBlend::PerEffector if effector.weight > 0.0 => 1.0,
+        IkBlend::PerEffector => 0.0,
+    };
+    goal.position_weight = weight;
+    goal.rotation_weight *= weight;
+    if weight == 0.0 && goal.is_oriented() {
         goal.kind = GoalKind::Reach;
     }
     Ok(goal)

@@ -8,7 +8,7 @@ use jacobian_ik::{SolveOutcome, Solver};
 use super::gather::{Gathered, Solve, gather, invalid, measure_as_is};
 use super::{IkDefinitionItem, Workspace};
 use crate::cache::{IkCache, Write};
-use crate::components::{IkMethod, IkSettings};
+use crate::components::{IkBlend, IkEffector, IkMethod, IkSettings};
 use crate::hierarchy::Hierarchy;
 use crate::status::{IkInvalid, IkState, IkStatus};
 
@@ -50,7 +50,7 @@ pub(super) fn next_status(
         if cache.frame.dependent && !ordered {
             return Ok(None);
         }
-        solve(settings, cache, gathered, solver).map(Some)
+        solve(settings, effectors, cache, gathered, solver).map(Some)
     });
     match result {
         Ok(next) => next,
@@ -123,6 +123,7 @@ fn prepare(
 /// (errors measured on the pose that will be written).
 fn solve(
     settings: &IkSettings,
+    effectors: &[IkEffector],
     cache: &mut IkCache,
     work: &mut Gathered,
     solver: &mut Solver,
@@ -146,13 +147,19 @@ fn solve(
         .pose
         .solved
         .extend(skeleton.joints.iter().map(|joint| joint.rotation));
-    if settings.weight < 1.0 {
+    let per_effector = settings.blend == IkBlend::PerEffector
+        && effectors.iter().any(|effector| effector.weight < 1.0);
+    if settings.weight < 1.0 || per_effector {
         // Over the input pose, not over what the joints hold (the last blend).
-        for (joint, input) in skeleton.joints.iter_mut().zip(&cache.pose.input) {
-            joint.rotation = input.slerp(joint.rotation, settings.weight).normalize();
-        }
-        for (joint, translations) in skeleton.joints.iter_mut().zip(&cache.pose.translations) {
-            joint.translation = translations.input.lerp(joint.translation, settings.weight);
+        if per_effector {
+            blend_per_effector(settings.weight, effectors, cache, skeleton);
+        } else {
+            for (joint, input) in skeleton.joints.iter_mut().zip(&cache.pose.input) {
+                joint.rotation = input.slerp(joint.rotation, settings.weight).normalize();
+            }
+            for (joint, translations) in skeleton.joints.iter_mut().zip(&cache.pose.translations) {
+                joint.translation = translations.input.lerp(joint.translation, settings.weight);
+            }
         }
         (error, angle_error) = solver
             .measure(skeleton, &work.goals)
@@ -173,6 +180,45 @@ fn solve(
             SolveOutcome::Stalled => IkState::Unreachable,
         },
     })
+}
+
+/// Lays each joint of the solved `skeleton` over the input pose by the largest weight
+/// of the effectors that list it, times `weight` ([`IkBlend::PerEffector`]): a joint at
+/// 1 keeps the solved pose, one at 0 the input pose, to the bit.
+fn blend_per_effector(
+    weight: f32,
+    effectors: &[IkEffector],
+    cache: &IkCache,
+    skeleton: &mut jacobian_ik::Skeleton,
+) {
+    let pose = &cache.pose;
+    for (index, joint) in skeleton.joints.iter_mut().enumerate() {
+        let movers = cache.joints.movers.get(index).copied().unwrap_or(u32::MAX);
+        let largest = effectors
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| movers & (1 << (*k).min(31)) != 0)
+            .fold(0.0f32, |largest, (_, effector)| {
+                largest.max(effector.weight)
+            });
+        let t = weight * largest;
+        if t >= 1.0 {
+            continue;
+        }
+        let input = pose.input[index];
+        joint.rotation = if t <= 0.0 {
+            input
+        } else {
+            input.slerp(joint.rotation, t).normalize()
+        };
+        if let Some(translations) = pose.translations.get(index) {
+            joint.translation = if t <= 0.0 {
+                translations.input
+            } else {
+                translations.input.lerp(joint.translation, t)
+            };
+        }
+    }
 }
 
 /// Notes the skeleton's rotations (and a stretch's translations) as the ones to write,
