@@ -817,6 +817,78 @@ fn with_head_and_hands_only_the_feet_stay_planted_and_step_after_the_body() {
 }
 
 #[test]
+fn the_body_turns_after_the_heads_goal_and_the_feet_step_under_it() {
+    let mut body = Body::new(Scheme::Vrm);
+    body.run(1);
+    let head = body.global(body.bone(B::Head));
+    let hips_rest = body.global(body.bone(B::Hips));
+    let target = body.target(head.translation(), head.rotation());
+    let stepping = IkHumanoidStepping::default();
+    body.humanoid(IkHumanoid {
+        head: Some(IkHumanoidGoal::new(target).with_rotation(0.3)),
+        stepping: Some(stepping),
+        ..default()
+    });
+    body.run(5);
+    let hips_yaw = |body: &Body| {
+        let forward =
+            body.global(body.bone(B::Hips)).rotation() * hips_rest.rotation().inverse() * Vec3::Z;
+        forward.x.atan2(forward.z)
+    };
+    let turn_head = |body: &mut Body, angle: f32| {
+        body.app
+            .world_mut()
+            .get_mut::<Transform>(target)
+            .unwrap()
+            .rotation = Quat::from_rotation_y(angle) * head.rotation();
+    };
+    // A look 20 degrees aside, within `body_turn`: the body stays.
+    turn_head(&mut body, 20f32.to_radians());
+    body.run(60);
+    assert!(
+        hips_yaw(&body).abs() < 1e-3,
+        "the hips turned {}",
+        hips_yaw(&body)
+    );
+    assert_eq!(body.state().stepping(), None);
+    // The head turns 90 degrees to the left over a second: the body follows, `body_turn`
+    // behind, and both feet step under it.
+    let mut stepped = [false, false];
+    for frame in 1..=150 {
+        let angle = std::f32::consts::FRAC_PI_2 * (frame as f32 / 60.0).min(1.0);
+        turn_head(&mut body, angle.max(20f32.to_radians()));
+        body.run(1);
+        match body.state().stepping() {
+            Some(B::LeftFoot) => stepped[0] = true,
+            Some(B::RightFoot) => stepped[1] = true,
+            _ => {}
+        }
+    }
+    assert_eq!(stepped, [true, true]);
+    let expected = std::f32::consts::FRAC_PI_2 - stepping.body_turn;
+    assert!(
+        (hips_yaw(&body) - expected).abs() < 0.02,
+        "the hips turned {} rad, not {expected}",
+        hips_yaw(&body)
+    );
+    // The head on its goal, its rotation too; the feet turned with the body.
+    let head_now = body.global(body.bone(B::Head));
+    assert!(head_now.translation().distance(head.translation()) < 0.01);
+    let goal = Quat::from_rotation_y(std::f32::consts::FRAC_PI_2) * head.rotation();
+    assert!(head_now.rotation().angle_between(goal) < 0.05);
+    let turn = Quat::from_rotation_y(hips_yaw(&body));
+    let hips_now = body.position(B::Hips);
+    for foot in [B::LeftFoot, B::RightFoot] {
+        let wanted = hips_now + turn * (body.rest(foot) - body.rest(B::Hips));
+        let off = body.position(foot) - wanted;
+        assert!(
+            Vec3::new(off.x, 0.0, off.z).length() <= stepping.length * 0.2 + 1e-3,
+            "the {foot:?} is {off} from where the body wants it"
+        );
+    }
+}
+
+#[test]
 fn the_feet_step_when_the_body_turns_too_far() {
     let mut body = Body::new(Scheme::Vrm);
     body.run(1);

@@ -18,6 +18,7 @@ pub(crate) struct RestPose {
     pub hips: Vec3,
     pub hips_rotation: Quat,
     pub head: Vec3,
+    pub head_rotation: Quat,
     pub feet: [Vec3; 2],
     pub feet_rotation: [Quat; 2],
     pub thighs: [Vec3; 2],
@@ -58,6 +59,9 @@ pub(crate) struct Feet {
     hips: Option<Vec3>,
     /// How far each planted foot held the hips below the head's, in the last frame.
     drops: [f32; 2],
+    /// How far the body has turned after the head's goal about up, from the root's
+    /// facing, radians.
+    body_yaw: f32,
 }
 
 impl Feet {
@@ -69,21 +73,43 @@ impl Feet {
 
 /// The hips' target for the body to follow the head (with stepping and a head goal, and
 /// no pelvis goal): the head's target less the rest pose's hips-to-head offset, no higher
-/// than the rest pose's hips, and low enough for the planted feet to be in reach; in world
-/// space, with the goal's weight.
+/// than the rest pose's hips, and low enough for the planted feet to be in reach; turned
+/// about up after the head goal's rotation (when it has one) once that has turned more
+/// than the stepping's `body_turn` from the body (noted in `body_yaw`); in world space,
+/// with the goal's weight and whether it turns the hips.
 fn under_the_head(
     humanoid: &IkHumanoid,
     state: &IkHumanoidState,
     root: Affine3A,
     hierarchy: &IkHierarchy,
     drops: &mut [f32; 2],
+    body_yaw: &mut f32,
 ) -> Option<(Affine3A, f32, bool)> {
-    humanoid.stepping?;
-    let rest = &state.rig.as_ref()?.rest;
+    let stepping = humanoid.stepping?;
+    let rig = state.rig.as_ref()?;
+    let rest = &rig.rest;
     let head = humanoid.head?;
-    let at = Vec3::from(hierarchy.world(head.target)?.translation);
+    let target = hierarchy.world(head.target)?;
+    let at = Vec3::from(target.translation);
+    let (_, root_rotation, _) = root.to_scale_rotation_translation();
+    let turned = head.rotation_weight > 0.0;
+    if turned {
+        // The head goal's turn about up from the rest pose's head, and the body after it,
+        // at most `body_turn` behind.
+        let (_, rotation, _) = target.to_scale_rotation_translation();
+        let rest_head = root_rotation * rest.head_rotation;
+        let head_yaw = yaw_angle(rotation * rest_head.inverse(), rig.forward);
+        let lag = stepping.body_turn.max(0.0);
+        let behind = wrap(head_yaw - *body_yaw);
+        if behind.abs() > lag {
+            *body_yaw = wrap(*body_yaw + behind - lag.copysign(behind));
+        }
+    } else {
+        *body_yaw = 0.0;
+    }
+    let turn = Quat::from_rotation_y(*body_yaw);
     let rest_hips = root.transform_point3(rest.hips);
-    let mut hips = at + root.transform_vector3(rest.hips - rest.head);
+    let mut hips = at + turn * root.transform_vector3(rest.hips - rest.head);
     hips.y = hips.y.min(rest_hips.y);
     let height = hips.y;
     let stepping = state.feet.step.map(|step| step.foot);
@@ -108,7 +134,18 @@ fn under_the_head(
             hips.y = hips.y.min(limit);
         }
     }
-    Some((Affine3A::from_translation(hips), head.weight, false))
+    let hips_rotation = (turn * root_rotation * rest.hips_rotation).normalize();
+    Some((
+        Affine3A::from_rotation_translation(hips_rotation, hips),
+        head.weight,
+        turned,
+    ))
+}
+
+/// `angle` wrapped into `[-pi, pi]`.
+fn wrap(angle: f32) -> f32 {
+    use core::f32::consts::{PI, TAU};
+    (angle + PI).rem_euclid(TAU) - PI
 }
 
 /// Where `humanoid`'s `hips` should go, in their parent's frame (translation, rotation),
@@ -121,13 +158,14 @@ fn pelvis_goal(
     state: &IkHumanoidState,
     hierarchy: &IkHierarchy,
     drops: &mut [f32; 2],
+    body_yaw: &mut f32,
 ) -> Option<(Vec3, Quat, f32, bool)> {
     let root_frame = hierarchy.world(root).unwrap_or(Affine3A::IDENTITY);
     let (target, weight, turned) = match humanoid.pelvis {
         Some(goal) => hierarchy
             .world(goal.target)
             .map(|target| (target, goal.weight, goal.rotation_weight > 0.0)),
-        None => under_the_head(humanoid, state, root_frame, hierarchy, drops),
+        None => under_the_head(humanoid, state, root_frame, hierarchy, drops, body_yaw),
     }
     .filter(|(_, weight, _)| weight * humanoid.weight > 0.0)?;
     let parent = hierarchy
@@ -167,9 +205,19 @@ pub(crate) fn follow_pelvis(
         }
         let hips = rig.bones.bone(B::Hips);
         let mut drops = [0.0; 2];
-        let local_goal = pelvis_goal(root, hips, humanoid, &state, &transforms.p0(), &mut drops);
+        let mut body_yaw = state.feet.body_yaw;
+        let local_goal = pelvis_goal(
+            root,
+            hips,
+            humanoid,
+            &state,
+            &transforms.p0(),
+            &mut drops,
+            &mut body_yaw,
+        );
         let state = state.bypass_change_detection();
         state.feet.drops = drops;
+        state.feet.body_yaw = body_yaw;
         let mut query = transforms.p1();
         let Ok(mut transform) = query.get_mut(hips) else {
             continue;
@@ -210,13 +258,15 @@ pub(crate) fn follow_pelvis(
 
 /// The rotation about up (world Y) that `rotation` turns the forward `forward` by.
 fn yaw(rotation: Quat, forward: Vec3) -> Quat {
+    Quat::from_rotation_y(yaw_angle(rotation, forward))
+}
+
+/// The angle about up (world Y) that `rotation` turns the forward `forward` by, radians
+/// (0 when it has no direction).
+fn yaw_angle(rotation: Quat, forward: Vec3) -> f32 {
     let turned = rotation * forward;
-    let angle = turned.x.atan2(turned.z) - forward.x.atan2(forward.z);
-    if angle.is_finite() {
-        Quat::from_rotation_y(angle)
-    } else {
-        Quat::IDENTITY
-    }
+    let angle = wrap(turned.x.atan2(turned.z) - forward.x.atan2(forward.z));
+    if angle.is_finite() { angle } else { 0.0 }
 }
 
 /// Where the body wants its feet: the rest pose's feet about the hips as they stand now

@@ -399,12 +399,14 @@ impl Builder<'_, '_, '_, '_> {
             at(upper).distance(at(lower)) + at(lower).distance(at(end))
         };
         let (hips, hips_rotation) = in_root(B::Hips);
+        let (head, head_rotation) = in_root(B::Head);
         let [(left, left_rotation), (right, right_rotation)] =
             [B::LeftFoot, B::RightFoot].map(in_root);
         RestPose {
             hips,
             hips_rotation,
-            head: at(B::Head),
+            head,
+            head_rotation,
             feet: [left, right],
             feet_rotation: [left_rotation, right_rotation],
             thighs: [at(B::LeftUpperLeg), at(B::RightUpperLeg)],

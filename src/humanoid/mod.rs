@@ -94,7 +94,9 @@ impl Default for IkHumanoidGoal {
 /// tracked, the legs left to the IK). Each foot without a goal of its own stays planted
 /// where it stands; when the body has left one further than `length` from where it would
 /// stand under the hips (or turned it more than `turn`), that foot steps there, one foot
-/// at a time, in `time` seconds along an arc `height` high.
+/// at a time, in `time` seconds along an arc `height` high. With a head goal that has a
+/// rotation (a `rotation_weight` above 0), the body turns after the head about up once
+/// the head has turned more than `body_turn` from it.
 #[derive(Reflect, Clone, Copy, Debug, PartialEq)]
 #[reflect(Default, Debug, PartialEq)]
 pub struct IkHumanoidStepping {
@@ -107,6 +109,9 @@ pub struct IkHumanoidStepping {
     pub time: f32,
     /// How far the body may turn from a foot before it steps, radians.
     pub turn: f32,
+    /// How far the head's goal may turn from the body about up before the body turns
+    /// after it (it then stays this far behind), radians.
+    pub body_turn: f32,
 }
 
 impl Default for IkHumanoidStepping {
@@ -116,6 +121,7 @@ impl Default for IkHumanoidStepping {
             height: 0.08,
             time: 0.3,
             turn: 0.6,
+            body_turn: 0.4,
         }
     }
 }
