@@ -18,6 +18,7 @@ use bevy_jacobian_ik::mannequin::{
     Kind, Mannequin, SCHEMES, Scheme, rest_rotation, spawn_mannequin,
 };
 use common::ground::{Terrain, TestGround};
+use common::twist_about;
 
 /// The height of the ground under the left foot (x > 0); 0 under the right.
 const LEFT_GROUND: f32 = 0.06;
@@ -273,6 +274,26 @@ impl Animated {
     }
 }
 
+impl Body {
+    /// The mannequin animated: each joint's rest rotation swaying, set every frame.
+    fn animated(scheme: Scheme) -> Body {
+        let mut body = Body::new(scheme);
+        let rests: Vec<_> = body
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(index, joint)| (*joint, rest_rotation(index)))
+            .collect();
+        body.app
+            .insert_resource(Animated {
+                joints: rests,
+                frame: 0,
+            })
+            .add_systems(Update, animate);
+        body
+    }
+}
+
 fn animate(mut animated: ResMut<Animated>, mut joints: Query<&mut Transform>) {
     animated.frame += 1;
     for (index, (joint, _)) in animated.joints.iter().enumerate() {
@@ -284,19 +305,7 @@ fn animate(mut animated: ResMut<Animated>, mut joints: Query<&mut Transform>) {
 
 #[test]
 fn weight_zero_gives_the_animation_back_to_the_bit() {
-    let mut body = Body::new(Scheme::Mixamo);
-    let rests: Vec<_> = body
-        .joints
-        .iter()
-        .enumerate()
-        .map(|(index, joint)| (*joint, rest_rotation(index)))
-        .collect();
-    body.app
-        .insert_resource(Animated {
-            joints: rests,
-            frame: 0,
-        })
-        .add_systems(Update, animate);
+    let mut body = Body::animated(Scheme::Mixamo);
     let hand = body.rest(B::RightHand) + Vec3::new(0.0, 0.2, 0.2);
     let foot = body.rest(B::LeftFoot) + Vec3::new(0.0, 0.1, 0.1);
     let [hand, foot] = [hand, foot].map(|at| body.target(at, Quat::IDENTITY));
@@ -355,25 +364,14 @@ fn weight_zero_gives_the_animation_back_to_the_bit() {
 
 #[test]
 fn weight_zero_with_grounding_on_uneven_ground_gives_the_animation_back_to_the_bit() {
-    let mut body = Body::new(Scheme::Mixamo);
-    let rests: Vec<_> = body
-        .joints
-        .iter()
-        .enumerate()
-        .map(|(index, joint)| (*joint, rest_rotation(index)))
-        .collect();
+    let mut body = Body::animated(Scheme::Mixamo);
     // The right foot's ground lower than the left's: at full weight the pelvis drops.
     body.app
-        .insert_resource(Animated {
-            joints: rests,
-            frame: 0,
-        })
         .insert_resource(Terrain::Step {
             right: -0.05,
             left: LEFT_GROUND,
         })
-        .add_plugins(IkGroundingPlugin::<TestGround>::default())
-        .add_systems(Update, animate);
+        .add_plugins(IkGroundingPlugin::<TestGround>::default());
     let hand = body.rest(B::RightHand) + Vec3::new(0.0, 0.2, 0.2);
     let hand = body.target(hand, Quat::IDENTITY);
     body.humanoid(IkHumanoid {
@@ -435,18 +433,6 @@ fn weight_zero_with_grounding_on_uneven_ground_gives_the_animation_back_to_the_b
         body.run(1);
         assert_eq!(bits(&body.pose()), bits(&expected));
     }
-}
-
-/// The signed angle of `rotation`'s twist about the unit `axis`.
-fn twist_about(rotation: Quat, axis: Vec3) -> f32 {
-    let rotation = if rotation.w < 0.0 {
-        -rotation
-    } else {
-        rotation
-    };
-    2.0 * Vec3::new(rotation.x, rotation.y, rotation.z)
-        .dot(axis)
-        .atan2(rotation.w)
 }
 
 #[test]
@@ -816,6 +802,43 @@ fn with_head_and_hands_only_the_feet_stay_planted_and_step_after_the_body() {
     }
 }
 
+impl Body {
+    /// Turns `target` about up from `rotation` by 90 degrees to the left over a second
+    /// (never less than `from` radians), 150 frames; whether each foot (left, right)
+    /// stepped.
+    fn turn_over_a_second(&mut self, target: Entity, rotation: Quat, from: f32) -> [bool; 2] {
+        let mut stepped = [false, false];
+        for frame in 1..=150 {
+            let angle = std::f32::consts::FRAC_PI_2 * (frame as f32 / 60.0).min(1.0);
+            self.app
+                .world_mut()
+                .get_mut::<Transform>(target)
+                .unwrap()
+                .rotation = Quat::from_rotation_y(angle.max(from)) * rotation;
+            self.run(1);
+            match self.state().stepping() {
+                Some(B::LeftFoot) => stepped[0] = true,
+                Some(B::RightFoot) => stepped[1] = true,
+                _ => {}
+            }
+        }
+        stepped
+    }
+
+    /// Asserts that the feet stand about where the body wants them with its hips at
+    /// `hips`, turned by `turn` from the rest pose (within a fifth of the step length).
+    fn assert_feet_under(&self, hips: Vec3, turn: Quat, stepping: &IkHumanoidStepping) {
+        for foot in [B::LeftFoot, B::RightFoot] {
+            let wanted = hips + turn * (self.rest(foot) - self.rest(B::Hips));
+            let off = self.position(foot) - wanted;
+            assert!(
+                Vec3::new(off.x, 0.0, off.z).length() <= stepping.length * 0.2 + 1e-3,
+                "the {foot:?} is {off} from where the body wants it"
+            );
+        }
+    }
+}
+
 #[test]
 fn the_body_turns_after_the_heads_goal_and_the_feet_step_under_it() {
     let mut body = Body::new(Scheme::Vrm);
@@ -853,17 +876,7 @@ fn the_body_turns_after_the_heads_goal_and_the_feet_step_under_it() {
     assert_eq!(body.state().stepping(), None);
     // The head turns 90 degrees to the left over a second: the body follows, `body_turn`
     // behind, and both feet step under it.
-    let mut stepped = [false, false];
-    for frame in 1..=150 {
-        let angle = std::f32::consts::FRAC_PI_2 * (frame as f32 / 60.0).min(1.0);
-        turn_head(&mut body, angle.max(20f32.to_radians()));
-        body.run(1);
-        match body.state().stepping() {
-            Some(B::LeftFoot) => stepped[0] = true,
-            Some(B::RightFoot) => stepped[1] = true,
-            _ => {}
-        }
-    }
+    let stepped = body.turn_over_a_second(target, head.rotation(), 20f32.to_radians());
     assert_eq!(stepped, [true, true]);
     let expected = std::f32::consts::FRAC_PI_2 - stepping.body_turn;
     assert!(
@@ -877,15 +890,7 @@ fn the_body_turns_after_the_heads_goal_and_the_feet_step_under_it() {
     let goal = Quat::from_rotation_y(std::f32::consts::FRAC_PI_2) * head.rotation();
     assert!(head_now.rotation().angle_between(goal) < 0.05);
     let turn = Quat::from_rotation_y(hips_yaw(&body));
-    let hips_now = body.position(B::Hips);
-    for foot in [B::LeftFoot, B::RightFoot] {
-        let wanted = hips_now + turn * (body.rest(foot) - body.rest(B::Hips));
-        let off = body.position(foot) - wanted;
-        assert!(
-            Vec3::new(off.x, 0.0, off.z).length() <= stepping.length * 0.2 + 1e-3,
-            "the {foot:?} is {off} from where the body wants it"
-        );
-    }
+    body.assert_feet_under(body.position(B::Hips), turn, &stepping);
 }
 
 #[test]
@@ -901,32 +906,10 @@ fn the_feet_step_when_the_body_turns_too_far() {
         ..default()
     });
     body.run(5);
-    let mut stepped = [false, false];
     // The pelvis turns 90 degrees to the left over a second, on the spot.
-    for frame in 1..=150 {
-        let turn =
-            Quat::from_rotation_y(std::f32::consts::FRAC_PI_2 * (frame as f32 / 60.0).min(1.0));
-        body.app
-            .world_mut()
-            .get_mut::<Transform>(target)
-            .unwrap()
-            .rotation = turn * hips.rotation();
-        body.run(1);
-        match body.state().stepping() {
-            Some(B::LeftFoot) => stepped[0] = true,
-            Some(B::RightFoot) => stepped[1] = true,
-            _ => {}
-        }
-    }
+    let stepped = body.turn_over_a_second(target, hips.rotation(), 0.0);
     assert_eq!(stepped, [true, true]);
     // The feet stand turned with the body, about where it wants them.
     let turn = Quat::from_rotation_y(std::f32::consts::FRAC_PI_2);
-    for foot in [B::LeftFoot, B::RightFoot] {
-        let wanted = hips.translation() + turn * (body.rest(foot) - body.rest(B::Hips));
-        let off = body.position(foot) - wanted;
-        assert!(
-            Vec3::new(off.x, 0.0, off.z).length() <= stepping.length * 0.2 + 1e-3,
-            "the {foot:?} is {off} from where the body wants it"
-        );
-    }
+    body.assert_feet_under(hips.translation(), turn, &stepping);
 }

@@ -215,25 +215,29 @@ impl Scene {
     }
 }
 
+/// The signed angle (radians) of `rotation`'s twist about the unit `axis`: the tests'
+/// own measure, beside the library's.
+#[allow(dead_code)]
+pub fn twist_about(rotation: Quat, axis: Vec3) -> f32 {
+    let rotation = if rotation.w < 0.0 {
+        -rotation
+    } else {
+        rotation
+    };
+    2.0 * Vec3::new(rotation.x, rotation.y, rotation.z)
+        .dot(axis)
+        .atan2(rotation.w)
+}
+
 /// The twist (radians) of `forearm` and of `wrist` about the forearm's bone (towards the
 /// wrist), each from the identity rest, as `IkTwist` measures it.
 #[allow(dead_code)]
 pub fn forearm_and_wrist_twist(world: &World, forearm: Entity, wrist: Entity) -> (f32, f32) {
     let wrist_local = world.get::<Transform>(wrist).unwrap();
     let axis = wrist_local.translation.normalize();
-    let twist = |rotation: Quat| {
-        let rotation = if rotation.w < 0.0 {
-            -rotation
-        } else {
-            rotation
-        };
-        2.0 * Vec3::new(rotation.x, rotation.y, rotation.z)
-            .dot(axis)
-            .atan2(rotation.w)
-    };
     (
-        twist(world.get::<Transform>(forearm).unwrap().rotation),
-        twist(wrist_local.rotation),
+        twist_about(world.get::<Transform>(forearm).unwrap().rotation, axis),
+        twist_about(wrist_local.rotation, axis),
     )
 }
 
