@@ -894,6 +894,99 @@ fn the_body_turns_after_the_heads_goal_and_the_feet_step_under_it() {
 }
 
 #[test]
+fn stepping_with_grounding_plants_the_feet_on_uneven_ground() {
+    // A ledge 4 cm high across the way, 25 cm ahead.
+    let ledge = Terrain::Ledge {
+        z: 0.25,
+        height: 0.04,
+    };
+    let mut body = Body::new(Scheme::Mixamo);
+    body.app
+        .insert_resource(ledge)
+        .add_plugins(IkGroundingPlugin::<TestGround>::default());
+    let rests = [B::Head, B::LeftHand, B::RightHand].map(|bone| body.rest(bone));
+    let targets = rests.map(|at| body.target(at, Quat::IDENTITY));
+    let stepping = IkHumanoidStepping::default();
+    body.humanoid(IkHumanoid {
+        head: Some(IkHumanoidGoal::new(targets[0])),
+        left_hand: Some(IkHumanoidGoal::new(targets[1])),
+        right_hand: Some(IkHumanoidGoal::new(targets[2])),
+        stepping: Some(stepping),
+        grounding: true,
+        ..default()
+    });
+    body.run(5);
+    let ankle = [B::LeftFoot, B::RightFoot].map(|foot| body.rest(foot).y);
+    // How far each foot's ankle stands off the ground under it, in the rest pose's
+    // height.
+    let off_ground = |body: &Body| {
+        [B::LeftFoot, B::RightFoot]
+            .into_iter()
+            .zip(ankle)
+            .map(|(foot, ankle)| {
+                let at = body.position(foot);
+                at.y - ankle - ledge.height(at.x, at.z)
+            })
+            .collect::<Vec<_>>()
+    };
+    // The player walks forward, onto the ledge and beyond, 5 mm a frame for two
+    // seconds, the head and the hands rising with the ground under them; then stands.
+    let mut steps = [0, 0];
+    let mut was_stepping = None;
+    let mut worst = 0.0f32;
+    let mut on_the_ledge = [false, false];
+    let mut landing = 0.0f32;
+    for frame in 1..=180 {
+        let travelled = Vec3::Z * 0.005 * frame.min(120) as f32;
+        let rise = Vec3::Y * ledge.height(0.0, travelled.z);
+        for (target, rest) in targets.iter().zip(rests) {
+            body.app
+                .world_mut()
+                .get_mut::<Transform>(*target)
+                .unwrap()
+                .translation = rest + travelled + rise;
+        }
+        body.run(1);
+        let stepping_now = body.state().stepping();
+        let off = off_ground(&body);
+        for (index, foot) in [B::LeftFoot, B::RightFoot].into_iter().enumerate() {
+            if stepping_now == Some(foot) && was_stepping != Some(foot) {
+                steps[index] += 1;
+            }
+            // A planted foot stands on the ground under it.
+            if stepping_now != Some(foot) && was_stepping == Some(foot) {
+                landing = landing.max(off[index].abs());
+            }
+            if stepping_now != Some(foot) && was_stepping != Some(foot) {
+                worst = worst.max(off[index].abs());
+                if body.position(foot).z > 0.27 {
+                    on_the_ledge[index] = true;
+                }
+            }
+        }
+        was_stepping = stepping_now;
+    }
+    println!("steps {steps:?}, planted feet at most {worst} m off the ground, landing {landing}");
+    assert!(steps[0] >= 2 && steps[1] >= 2, "steps {steps:?}");
+    assert_eq!(on_the_ledge, [true, true], "both feet stood on the ledge");
+    // (0.09 mm here; 0.01 mm in the frames the feet land.)
+    assert!(
+        worst < 5e-4,
+        "a planted foot stood {worst} m off the ground under it"
+    );
+    assert!(
+        landing < 5e-4,
+        "a foot landed {landing} m off the ground under it"
+    );
+    for off in off_ground(&body) {
+        assert!(
+            off.abs() < 5e-4,
+            "standing, a foot is {off} m off the ground"
+        );
+    }
+}
+
+#[test]
 fn the_feet_step_when_the_body_turns_too_far() {
     let mut body = Body::new(Scheme::Vrm);
     body.run(1);

@@ -13,6 +13,7 @@
 mod cast;
 mod feet;
 mod input_pose;
+mod probes;
 
 use core::marker::PhantomData;
 
@@ -31,6 +32,8 @@ pub use cast::{GroundCast, GroundHit};
 
 use crate::sets::KinematicsSystems;
 use feet::ground_feet;
+pub(crate) use probes::GroundProbes;
+use probes::probe_ground;
 
 /// One foot of an [`IkGrounding`].
 #[derive(Reflect, MapEntities, Clone, Copy, Debug, PartialEq)]
@@ -256,7 +259,9 @@ impl<C: GroundCast> Plugin for IkGroundingPlugin<C> {
             .add_observer(start_over)
             .add_systems(
                 self.schedule,
-                ground_feet::<C>.in_set(KinematicsSystems::Ground),
+                (ground_feet::<C>, probe_ground::<C>)
+                    .chain()
+                    .in_set(KinematicsSystems::Ground),
             );
     }
 

@@ -9,7 +9,7 @@ use bevy_transform::components::Transform;
 
 use super::names::HumanoidBone as B;
 use super::{IkHumanoid, IkHumanoidState, IkHumanoidStepping};
-use crate::ground::IkGroundingState;
+use crate::ground::{GroundProbes, IkGroundingState};
 use crate::hierarchy::IkHierarchy;
 
 /// The rest pose the body's following is measured from, in the character root's frame.
@@ -68,6 +68,52 @@ impl Feet {
     /// The foot stepping now, if one is.
     pub fn stepping(&self) -> Option<B> {
         self.step.map(|step| [B::LeftFoot, B::RightFoot][step.foot])
+    }
+
+    /// One frame of `dt` seconds of the feet: each planted one on the `ground` found
+    /// under it (its height above the root's plane, if found), the step under way taken
+    /// on towards its `landing` (and planted there at its end), or a step started when
+    /// one is due; the feet's poses this frame.
+    fn advance(
+        &mut self,
+        wanted: &[Plant; 2],
+        landing: &[Plant; 2],
+        ground: [Option<f32>; 2],
+        standing: bool,
+        dt: f32,
+        stepping: &IkHumanoidStepping,
+    ) -> [Plant; 2] {
+        let drops = self.drops;
+        let planted = self.planted.get_or_insert(*wanted);
+        for foot in 0..2 {
+            if let Some(height) = ground[foot]
+                && self.step.is_none_or(|step| step.foot != foot)
+            {
+                planted[foot].at.y = wanted[foot].at.y + height;
+            }
+        }
+        let mut poses = *planted;
+        match &mut self.step {
+            Some(step) => {
+                step.elapsed += dt;
+                let s = (step.elapsed / stepping.time.max(1e-3)).clamp(0.0, 1.0);
+                poses[step.foot] = stepping_pose(step.from, landing[step.foot], s, stepping.height);
+                if s >= 1.0 {
+                    planted[step.foot] = poses[step.foot];
+                    self.step = None;
+                }
+            }
+            None => {
+                if let Some(foot) = due(drops, planted, wanted, stepping, standing) {
+                    self.step = Some(Step {
+                        foot,
+                        from: planted[foot],
+                        elapsed: 0.0,
+                    });
+                }
+            }
+        }
+        poses
     }
 }
 
@@ -341,6 +387,7 @@ pub(crate) fn plant_feet(
     time: Option<Res<Time>>,
     mut humanoids: Query<(Entity, &IkHumanoid, &mut IkHumanoidState)>,
     mut transforms: ParamSet<(IkHierarchy, Query<&mut Transform>)>,
+    mut probes: Query<&mut GroundProbes>,
 ) {
     // Without Bevy's time, a step takes as many frames as it would at 60 a second.
     let dt = time.map_or(1.0 / 60.0, |time| time.delta_secs());
@@ -373,33 +420,34 @@ pub(crate) fn plant_feet(
         feet.hips = Some(hips_at);
         let lead = (Vec3::new(speed.x, 0.0, speed.z) * stepping.time * 0.5)
             .clamp_length_max(stepping.length * 0.5);
-        let landing = wanted.map(|plant| Plant {
-            at: plant.at + lead,
-            ..plant
+        // With grounding, the ground the caster found under the landing points and the
+        // planted feet in the last frame (see `GroundProbes`): the feet land on it and
+        // stand on it.
+        let heights: [Option<f32>; 4] = probes.get(root).map_or([None; 4], GroundProbes::heights);
+        let on_plane = wanted.map(|plant| plant.at + lead);
+        let landing: [Plant; 2] = core::array::from_fn(|foot| Plant {
+            at: on_plane[foot] + Vec3::Y * heights[foot].unwrap_or(0.0),
+            ..wanted[foot]
         });
-        let drops = feet.drops;
-        let planted = feet.planted.get_or_insert(wanted);
-        let mut poses = *planted;
-        match &mut feet.step {
-            Some(step) => {
-                step.elapsed += dt;
-                let s = (step.elapsed / stepping.time.max(1e-3)).clamp(0.0, 1.0);
-                poses[step.foot] = stepping_pose(step.from, landing[step.foot], s, stepping.height);
-                if s >= 1.0 {
-                    planted[step.foot] = poses[step.foot];
-                    feet.step = None;
-                }
-            }
-            None => {
-                let standing = speed.length() < STANDING;
-                if let Some(foot) = due(drops, planted, &wanted, &stepping, standing) {
-                    feet.step = Some(Step {
-                        foot,
-                        from: planted[foot],
-                        elapsed: 0.0,
-                    });
-                }
-            }
+        let standing = speed.length() < STANDING;
+        let poses = feet.advance(
+            &wanted,
+            &landing,
+            [heights[2], heights[3]],
+            standing,
+            dt,
+            &stepping,
+        );
+        if let Ok(mut probes) = probes.get_mut(root) {
+            // (Where the feet are planted after this frame's step.)
+            let planted = feet.planted.unwrap_or(wanted);
+            let planted = planted
+                .iter()
+                .zip(&wanted)
+                .map(|(plant, at)| plant.at.with_y(at.at.y));
+            probes
+                .bypass_change_detection()
+                .set_points(on_plane.into_iter().chain(planted));
         }
         let mut query = transforms.p1();
         for (entity, pose) in plants.into_iter().zip(poses) {

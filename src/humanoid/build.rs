@@ -17,7 +17,7 @@ use super::{IkHumanoid, IkHumanoidPart, IkHumanoidState};
 use crate::components::{
     IkChain, IkEffector, IkJoint, IkJointLimits, IkJointModel, IkSolverSettings, IkTarget, IkTree,
 };
-use crate::ground::{IkFoot, IkGrounding};
+use crate::ground::{GroundProbes, IkFoot, IkGrounding};
 use crate::hierarchy::IkHierarchy;
 use crate::named::NAME_WAIT_FRAMES;
 use crate::twist::{IkTwist, IkTwistBone};
@@ -379,9 +379,16 @@ impl Builder<'_, '_, '_, '_> {
             }
         });
         if self.humanoid.grounding {
-            self.commands.entity(self.root).insert(
-                IkGrounding::new(bones.bone(B::Hips), feet).with_weight(self.humanoid.weight),
-            );
+            let mut grounding =
+                IkGrounding::new(bones.bone(B::Hips), feet).with_weight(self.humanoid.weight);
+            let mut root = self.commands.entity(self.root);
+            if self.humanoid.stepping.is_some() {
+                // The steps plant the feet: the grounding finds the ground under them
+                // (`GroundProbes`), its own feet and pelvis drop are off.
+                grounding.enabled = false;
+                root.insert(GroundProbes::default());
+            }
+            root.insert(grounding);
         }
         legs
     }

@@ -11,7 +11,7 @@ use crate::components::{
     IkBlend, IkChain, IkEffector, IkJoint, IkJointLimits, IkJoints, IkOrientation, IkPole,
     IkTarget, IkTree,
 };
-use crate::ground::IkGrounding;
+use crate::ground::{GroundProbes, IkGrounding};
 
 /// The effectors of the upper body's tree, in this order.
 const LEFT_HAND: usize = 0;
@@ -252,7 +252,7 @@ pub(super) fn take_apart_rig(commands: &mut Commands, root: Entity, rig: &Built)
     if rig.grounding
         && let Ok(mut entity) = commands.get_entity(root)
     {
-        entity.remove::<IkGrounding>();
+        entity.remove::<(IkGrounding, GroundProbes)>();
     }
 }
 

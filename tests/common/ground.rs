@@ -17,6 +17,8 @@ pub enum Terrain {
     Step { right: f32, left: f32 },
     /// The plane through (0, `height`, 0) with this normal.
     Slope { height: f32, normal: Vec3 },
+    /// Ground at 0 under z < `z`, at `height` from there on (a ledge across the way).
+    Ledge { z: f32, height: f32 },
 }
 
 impl Terrain {
@@ -28,6 +30,10 @@ impl Terrain {
                 (Vec3::new(0.0, height, 0.0), Vec3::Y)
             }
             Terrain::Slope { height, normal } => (Vec3::new(0.0, height, 0.0), normal.normalize()),
+            Terrain::Ledge { z, height } => {
+                let height = if origin.z < z { 0.0 } else { height };
+                (Vec3::new(0.0, height, 0.0), Vec3::Y)
+            }
         };
         let along = direction.dot(normal);
         if along.abs() < 1e-6 {
