@@ -717,64 +717,112 @@ fn grounded_feet_stand_on_the_ground() {
     );
 }
 
-#[test]
-fn with_head_and_hands_only_the_feet_stay_planted_and_step_after_the_body() {
-    let mut body = Body::new(Scheme::Mixamo);
+/// A foot in one frame of a walk.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Foot {
+    /// Stepping neither this frame nor the last.
+    Planted,
+    /// The frame it landed.
+    Landed,
+    Stepping,
+}
+
+/// The mannequin tracked as a VR player is: its head and hands' goals (the targets, at
+/// their rest places) and stepping, with `grounding` or not; the targets and their
+/// rest places.
+fn tracked(body: &mut Body, grounding: bool) -> ([Entity; 3], [Vec3; 3]) {
     let rests = [B::Head, B::LeftHand, B::RightHand].map(|bone| body.rest(bone));
     let targets = rests.map(|at| body.target(at, Quat::IDENTITY));
-    let stepping = IkHumanoidStepping::default();
     body.humanoid(IkHumanoid {
         head: Some(IkHumanoidGoal::new(targets[0])),
         left_hand: Some(IkHumanoidGoal::new(targets[1])),
         right_hand: Some(IkHumanoidGoal::new(targets[2])),
-        stepping: Some(stepping),
+        stepping: Some(IkHumanoidStepping::default()),
+        grounding,
         ..default()
     });
     body.run(5);
+    (targets, rests)
+}
+
+impl Body {
+    /// 180 frames with the `targets` moved to their `rests` plus `moved(frame)`, calling
+    /// `each` after every frame with what each foot (left, right) did; how many steps
+    /// each foot took.
+    fn walk(
+        &mut self,
+        (targets, rests): ([Entity; 3], [Vec3; 3]),
+        moved: impl Fn(u32) -> Vec3,
+        mut each: impl FnMut(&Body, [Foot; 2]),
+    ) -> [u32; 2] {
+        let mut steps = [0, 0];
+        let mut was_stepping = None;
+        for frame in 1..=180 {
+            for (target, rest) in targets.iter().zip(rests) {
+                self.app
+                    .world_mut()
+                    .get_mut::<Transform>(*target)
+                    .unwrap()
+                    .translation = rest + moved(frame);
+            }
+            self.run(1);
+            let now = self.state().stepping();
+            let feet = [B::LeftFoot, B::RightFoot].map(|foot| {
+                match (now == Some(foot), was_stepping == Some(foot)) {
+                    (true, _) => Foot::Stepping,
+                    (false, true) => Foot::Landed,
+                    (false, false) => Foot::Planted,
+                }
+            });
+            for (index, foot) in [B::LeftFoot, B::RightFoot].into_iter().enumerate() {
+                if now == Some(foot) && was_stepping != Some(foot) {
+                    steps[index] += 1;
+                }
+            }
+            each(self, feet);
+            was_stepping = now;
+        }
+        steps
+    }
+}
+
+#[test]
+fn with_head_and_hands_only_the_feet_stay_planted_and_step_after_the_body() {
+    let mut body = Body::new(Scheme::Mixamo);
+    let stepping = IkHumanoidStepping::default();
+    let tracked = tracked(&mut body, false);
+    let targets = tracked.0;
     // The player walks forward (+Z) and a little to the left, 5 mm a frame (0.3 m/s) for
     // two seconds; then stands.
     let walk = Vec3::new(0.0015, 0.0, 0.005);
-    let mut steps = [0, 0];
-    let mut was_stepping = None;
     let mut head_error = 0.0f32;
     let mut hand_error = 0.0f32;
     let mut slide = 0.0f32;
     let mut feet = [B::LeftFoot, B::RightFoot].map(|foot| body.position(foot));
-    for frame in 1..=180 {
-        if frame <= 120 {
-            for (target, rest) in targets.iter().zip(rests) {
-                body.app
-                    .world_mut()
-                    .get_mut::<Transform>(*target)
-                    .unwrap()
-                    .translation = rest + walk * frame as f32;
+    let steps = body.walk(
+        tracked,
+        |frame| walk * frame.min(120) as f32,
+        |body, now| {
+            for (index, foot) in [B::LeftFoot, B::RightFoot].into_iter().enumerate() {
+                let at = body.position(foot);
+                // A planted foot does not slide.
+                if now[index] == Foot::Planted {
+                    slide = slide.max(at.distance(feet[index]));
+                }
+                feet[index] = at;
             }
-        }
-        body.run(1);
-        let stepping_now = body.state().stepping();
-        for (index, foot) in [B::LeftFoot, B::RightFoot].into_iter().enumerate() {
-            let at = body.position(foot);
-            // A planted foot (one not stepping this frame or the last) does not slide.
-            if stepping_now != Some(foot) && was_stepping != Some(foot) {
-                slide = slide.max(at.distance(feet[index]));
+            // The hands keep up; the head as far as the legs let the pelvis stand.
+            for (target, bone) in targets.iter().zip([B::Head, B::LeftHand, B::RightHand]) {
+                let at = body.global(*target).translation();
+                let error = body.position(bone).distance(at);
+                if bone == B::Head {
+                    head_error = head_error.max(error);
+                } else {
+                    hand_error = hand_error.max(error);
+                }
             }
-            if stepping_now == Some(foot) && was_stepping != Some(foot) {
-                steps[index] += 1;
-            }
-            feet[index] = at;
-        }
-        was_stepping = stepping_now;
-        // The hands keep up; the head as far as the legs let the pelvis stand.
-        for (target, bone) in targets.iter().zip([B::Head, B::LeftHand, B::RightHand]) {
-            let at = body.global(*target).translation();
-            let error = body.position(bone).distance(at);
-            if bone == B::Head {
-                head_error = head_error.max(error);
-            } else {
-                hand_error = hand_error.max(error);
-            }
-        }
-    }
+        },
+    );
     println!("steps {steps:?}, head at most {head_error} m off, hands {hand_error}, slide {slide}");
     // 60 cm walked in steps of at most 25 cm: each foot stepped, twice or more.
     assert!(steps[0] >= 2 && steps[1] >= 2, "steps {steps:?}");
@@ -904,18 +952,7 @@ fn stepping_with_grounding_plants_the_feet_on_uneven_ground() {
     body.app
         .insert_resource(ledge)
         .add_plugins(IkGroundingPlugin::<TestGround>::default());
-    let rests = [B::Head, B::LeftHand, B::RightHand].map(|bone| body.rest(bone));
-    let targets = rests.map(|at| body.target(at, Quat::IDENTITY));
-    let stepping = IkHumanoidStepping::default();
-    body.humanoid(IkHumanoid {
-        head: Some(IkHumanoidGoal::new(targets[0])),
-        left_hand: Some(IkHumanoidGoal::new(targets[1])),
-        right_hand: Some(IkHumanoidGoal::new(targets[2])),
-        stepping: Some(stepping),
-        grounding: true,
-        ..default()
-    });
-    body.run(5);
+    let tracked = tracked(&mut body, true);
     let ankle = [B::LeftFoot, B::RightFoot].map(|foot| body.rest(foot).y);
     // How far each foot's ankle stands off the ground under it, in the rest pose's
     // height.
@@ -931,41 +968,29 @@ fn stepping_with_grounding_plants_the_feet_on_uneven_ground() {
     };
     // The player walks forward, onto the ledge and beyond, 5 mm a frame for two
     // seconds, the head and the hands rising with the ground under them; then stands.
-    let mut steps = [0, 0];
-    let mut was_stepping = None;
     let mut worst = 0.0f32;
-    let mut on_the_ledge = [false, false];
     let mut landing = 0.0f32;
-    for frame in 1..=180 {
+    let mut on_the_ledge = [false, false];
+    let moved = |frame: u32| {
         let travelled = Vec3::Z * 0.005 * frame.min(120) as f32;
-        let rise = Vec3::Y * ledge.height(0.0, travelled.z);
-        for (target, rest) in targets.iter().zip(rests) {
-            body.app
-                .world_mut()
-                .get_mut::<Transform>(*target)
-                .unwrap()
-                .translation = rest + travelled + rise;
-        }
-        body.run(1);
-        let stepping_now = body.state().stepping();
-        let off = off_ground(&body);
+        travelled + Vec3::Y * ledge.height(0.0, travelled.z)
+    };
+    let steps = body.walk(tracked, moved, |body, now| {
+        let off = off_ground(body);
         for (index, foot) in [B::LeftFoot, B::RightFoot].into_iter().enumerate() {
-            if stepping_now == Some(foot) && was_stepping != Some(foot) {
-                steps[index] += 1;
-            }
-            // A planted foot stands on the ground under it.
-            if stepping_now != Some(foot) && was_stepping == Some(foot) {
-                landing = landing.max(off[index].abs());
-            }
-            if stepping_now != Some(foot) && was_stepping != Some(foot) {
-                worst = worst.max(off[index].abs());
-                if body.position(foot).z > 0.27 {
-                    on_the_ledge[index] = true;
+            match now[index] {
+                // A planted foot stands on the ground under it.
+                Foot::Planted => {
+                    worst = worst.max(off[index].abs());
+                    if body.position(foot).z > 0.27 {
+                        on_the_ledge[index] = true;
+                    }
                 }
+                Foot::Landed => landing = landing.max(off[index].abs()),
+                Foot::Stepping => {}
             }
         }
-        was_stepping = stepping_now;
-    }
+    });
     println!("steps {steps:?}, planted feet at most {worst} m off the ground, landing {landing}");
     assert!(steps[0] >= 2 && steps[1] >= 2, "steps {steps:?}");
     assert_eq!(on_the_ledge, [true, true], "both feet stood on the ledge");
