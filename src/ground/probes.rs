@@ -11,9 +11,10 @@ use super::{GroundCast, IkGrounding};
 use crate::hierarchy::IkHierarchy;
 
 /// On a character with an [`IkGrounding`]: points (world space) to find the ground
-/// under, and what was found: the ground's height along the grounding's `up` above the
-/// character's ground plane (the plane through its origin), or `None` where the ray, from
-/// `step_height` above the plane to `max_drop` below it, found nothing. Cast whatever
+/// under, and what was found: the ground's height along the grounding's `up` in the
+/// world (not from the character's plane, which may have moved by the time it is read),
+/// or `None` where the ray, from `step_height` above the character's ground plane (the
+/// plane through its origin) to `max_drop` below it, found nothing. Cast whatever
 /// the grounding's `enabled` says (a humanoid that steps switches the grounding's own feet
 /// off and casts here).
 #[derive(Component, Clone, Debug, Default)]
@@ -56,7 +57,7 @@ pub(super) fn probe_ground<C: GroundCast>(
             let from = point + up * (plane + grounding.step_height - point.dot(up));
             let hit = C::cast(&mut caster, character, from, -grounding.up, reach);
             heights.push(
-                hit.map(|hit| hit.point.dot(up) - plane)
+                hit.map(|hit| hit.point.dot(up))
                     .filter(|height| height.is_finite()),
             );
         }

@@ -423,7 +423,12 @@ pub(crate) fn plant_feet(
         // With grounding, the ground the caster found under the landing points and the
         // planted feet in the last frame (see `GroundProbes`): the feet land on it and
         // stand on it.
-        let heights: [Option<f32>; 4] = probes.get(root).map_or([None; 4], GroundProbes::heights);
+        // (As heights above the root's plane now.)
+        let plane = root_frame.translation.y;
+        let heights: [Option<f32>; 4] = probes
+            .get(root)
+            .map_or([None; 4], GroundProbes::heights)
+            .map(|height| height.map(|height| height - plane));
         let on_plane = wanted.map(|plant| plant.at + lead);
         let landing: [Plant; 2] = core::array::from_fn(|foot| Plant {
             at: on_plane[foot] + Vec3::Y * heights[foot].unwrap_or(0.0),
