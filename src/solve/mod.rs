@@ -13,6 +13,7 @@ pub(crate) mod gather;
 mod status;
 pub(crate) mod write;
 
+use bevy_ecs::batching::BatchingStrategy;
 use bevy_ecs::prelude::*;
 use bevy_ecs::query::QueryData;
 use bevy_tasks::ComputeTaskPool;
@@ -92,6 +93,13 @@ pub(super) type Transforms<'w, 's> = ParamSet<
 /// Fewer solves than this are solved on the system's thread: waking the compute pool's
 /// threads for their tasks costs more than a few dozen solves.
 const PARALLEL_SOLVES: usize = 64;
+
+/// Batches of solves a pool thread takes, about. Bevy splits each table into batches of
+/// the largest table's share of the threads; solves differ in cost (a humanoid's upper
+/// body costs several times its two legs) and chains and trees sit in tables of their
+/// own, so one batch a thread would leave a table of costly trees to one thread while
+/// the other finishes its cheap legs and waits. With several, the threads even out.
+const BATCHES_PER_THREAD: usize = 8;
 
 /// Fewer joints than this are written on the system's thread (see [`PARALLEL_SOLVES`]).
 pub(super) const PARALLEL_JOINTS: usize = 256;
@@ -196,7 +204,10 @@ fn solve_parallel(
     // `par_iter` needs the compute pool (a headless app may have none), and pays for
     // its tasks only with enough solves to share.
     if ComputeTaskPool::try_get().is_some() && solves.iter().len() >= PARALLEL_SOLVES {
-        solves.par_iter_mut().for_each(solve);
+        solves
+            .par_iter_mut()
+            .batching_strategy(BatchingStrategy::new().batches_per_thread(BATCHES_PER_THREAD))
+            .for_each(solve);
     } else {
         solves.iter_mut().for_each(solve);
     }

@@ -225,9 +225,15 @@ pub fn run(args: &[String]) {
     };
     ComputeTaskPool::get_or_init(|| TaskPoolBuilder::new().num_threads(threads).build());
     if args.iter().any(|a| a == "--profile") {
-        // Only the full body with the plugin, many frames, for a profiler.
+        // Only the full body with the plugin (or with `--goals upper` or `legs`, that
+        // variant), many frames, for a profiler.
+        let goals = match flag(args, "--goals").map(String::as_str) {
+            Some("upper") => Goals::Upper,
+            Some("legs") => Goals::Legs,
+            _ => Goals::Full,
+        };
         for &count in &sizes {
-            let mut app = app(count, Goals::Full, Turns::Ik);
+            let mut app = app(count, goals, Turns::Ik);
             for _ in 0..(200_000 / count.max(1)).clamp(100, 20_000) {
                 app.update();
             }
