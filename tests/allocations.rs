@@ -290,19 +290,22 @@ fn steady_state_ik_frames_allocate_only_bevys_tasks() {
         2,
         "the solve runs on a pool of two threads"
     );
-    // Measured 19 to 23 a frame (mostly 21) over 300 frames, on this project's 2-core
-    // machine (16 to 24, mostly 18, before the grounding and the twist joined the scene;
-    // 25 to 28 before the solve and the write-back became one system and the sync points
-    // went): none is the plugin's own (see the test on one thread below, where the same
-    // window allocates nothing at all). Every frame there are
+    // Measured 38 to 40 a frame (mostly 39) over 300 frames, on this project's 2-core
+    // machine (19 to 23 while the solve took one batch a thread; 16 to 24 before the
+    // grounding and the twist joined the scene; 25 to 28 before the solve and the
+    // write-back became one system and the sync points went): none is the plugin's own
+    // (see the test on one thread below, where the same window allocates nothing at
+    // all). Every frame there are
     // - 5 system tasks of the multi-threaded executor (112 bytes each): the FK
     //   controllers, the grounding, `solve_ik`, the twist and `stop_counting`; the name
     //   resolution, the dependent solves, the claims and the state events run only when
     //   there is something to do (and the exclusive ones need no sync point of Bevy's),
     // - 2 `par_iter_mut` scopes, the solve's and the write-back's, each with its queue
-    //   of spawned tasks (a 504-byte block) and one task per batch (2 batches of 120
-    //   bytes on two threads):
-    // 11 in all. On top, depending on timing: an async-executor `Runner` (8192 and 640
+    //   of spawned tasks (a 504-byte block) and one task per batch (120 bytes): the
+    //   write-back's 2 batches on two threads, and the solve's 20 here (each table of
+    //   solves, chains apart from trees, in batches of a sixteenth of the largest: eight
+    //   a thread, so that the threads share a table of costly trees):
+    // 29 in all. On top, depending on timing: an async-executor `Runner` (8192 and 640
     // bytes, and two of 40) when the thread of a scope has to wait for the pool's tasks
     // and runs the executor meanwhile (two every frame on this project's 2-core
     // machines), and a 504-byte block whenever the executor's global queue has taken 31
@@ -341,12 +344,11 @@ fn steady_state_ik_frames_allocate_nothing_on_one_thread() {
 }
 
 /// The allocations every steady-state IK frame makes (see the test's last comment).
-const FIXED_PER_FRAME: usize = 11;
+const FIXED_PER_FRAME: usize = 29;
 
 /// At most: the fixed ones, two `Runner`s (4 each), and some of the executor's queue
-/// blocks: 24 measured at most without the grounding and the twist (whose two system
-/// tasks add two), and four of headroom.
-const MOST_PER_FRAME: usize = 30;
+/// blocks: 40 measured at most, and four of headroom.
+const MOST_PER_FRAME: usize = 44;
 
 /// Runs 12 humanoids (the `mannequin` with `IkHumanoid`: head and hands chasing moving
 /// targets, six of them walking with stepping, six with grounded feet on a step) until

@@ -20,9 +20,19 @@ fn settings() -> SolveSettings {
 /// Solves `skeleton` towards `goals` with `solver` and with a fresh solver, and asserts
 /// both give the same report and the same pose.
 fn same_as_fresh(solver: &mut Solver, skeleton: &Skeleton, goals: &[Goal]) -> SolveReport {
+    same_as_fresh_with(solver, skeleton, goals, &settings())
+}
+
+/// [`same_as_fresh`] with `settings`.
+fn same_as_fresh_with(
+    solver: &mut Solver,
+    skeleton: &Skeleton,
+    goals: &[Goal],
+    settings: &SolveSettings,
+) -> SolveReport {
     let (mut kept, mut fresh) = (skeleton.clone(), skeleton.clone());
-    let report = solver.solve(&mut kept, goals, &settings());
-    let expected = Solver::default().solve(&mut fresh, goals, &settings());
+    let report = solver.solve(&mut kept, goals, settings);
+    let expected = Solver::default().solve(&mut fresh, goals, settings);
     assert_eq!(report, expected);
     assert_eq!(kept, fresh);
     report.unwrap()
@@ -123,6 +133,38 @@ fn every_change_of_shape_is_noticed() {
             .unwrap()
             .count();
         same_as_fresh(&mut solver, &arm, &[goal]);
+    }
+}
+
+/// A body's two legs, solved one after the other by one solver: the same shape with
+/// other hinge axes (a mirrored knee), which the layout takes again each solve.
+#[test]
+fn limbs_of_one_shape_about_other_hinge_axes_solve_like_fresh_ones() {
+    let left = kyle_right_arm(JointModel::Hinge {
+        axis: Vec3::new(0.0, 0.3, 1.0),
+    });
+    let mut right = left.clone();
+    right.joints[1].model = JointModel::Hinge {
+        axis: Vec3::new(0.0, -0.3, -1.0),
+    };
+    right.joints[2].model = JointModel::Hinge {
+        axis: Vec3::new(0.2, 0.0, 1.0),
+    };
+    let targets = reachable_targets(&left, 6, 5);
+    let mut solver = Solver::default();
+    for method in [Method::TWO_BONE, Method::LEVENBERG_MARQUARDT, Method::SDLS] {
+        let settings = SolveSettings {
+            method,
+            ..settings()
+        };
+        for target in &targets {
+            // (A pole takes the limb off the short chains' path, onto the general one's
+            // layout.)
+            let goal = Goal::position(*target).with_pole(Vec3::new(0.3, 1.0, 1.0), 1);
+            for leg in [&left, &right] {
+                same_as_fresh_with(&mut solver, leg, &[goal], &settings);
+            }
+        }
     }
 }
 

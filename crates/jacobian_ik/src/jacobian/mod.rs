@@ -220,6 +220,18 @@ impl Layout {
     }
 }
 
+impl Layout {
+    /// Takes each moving hinge's axis from `skeleton` again: a skeleton of the same shape
+    /// may turn its hinges about other axes (see `Shape`).
+    pub fn refresh_hinges(&mut self, skeleton: &Skeleton) {
+        for moving in &mut self.moving {
+            if let JointModel::Hinge { axis } = skeleton.joints[moving.joint].model {
+                moving.hinge = Vec3A::from(axis).normalize();
+            }
+        }
+    }
+}
+
 /// The weighted Jacobian of the active effectors: one column per degree of freedom,
 /// column-major.
 #[derive(Clone, Debug, Default)]
@@ -347,38 +359,42 @@ impl Jacobian {
         } else {
             1.0
         };
-        for (c, axis) in (moving.column..).zip(&axes[..moving.dofs]) {
+        let columns = moving.column..moving.column + moving.dofs;
+        let axes = &axes[..moving.dofs];
+        let mut angular = [Vec3A::ZERO; 3];
+        for ((c, axis), angular) in columns.clone().zip(axes).zip(&mut angular) {
             self.axis[c] = *axis;
-            let column = &mut self.values[c * rows..(c + 1) * rows];
-            let angular = if layout.oriented && free {
-                (linear * *axis).normalize_or_zero() * (handedness * mobility)
-            } else {
-                Vec3A::ZERO
-            };
-            for block in &layout.blocks {
-                if !layout.moves(block.effector, j) {
-                    continue;
-                }
+            if layout.oriented && free {
+                *angular = (linear * *axis).normalize_or_zero() * (handedness * mobility);
+            }
+        }
+        // Block by block, each with its joint-to-effector vector read once for all of
+        // the joint's columns.
+        for block in &layout.blocks {
+            if !layout.moves(block.effector, j) {
+                continue;
+            }
+            let r = self.to_effector[block.effector * n + j];
+            // An aim goal moves its effector across the line of sight only.
+            let sight = aim[block.effector].sight;
+            let wp = block.position_weight;
+            for ((c, axis), angular) in columns.clone().zip(axes).zip(&angular) {
                 // A locked joint's rows are written as zeros.
                 let mut moved = Vec3A::ZERO;
                 if free {
-                    let r = self.to_effector[block.effector * n + j];
                     moved = linear * axis.cross(r) * mobility;
-                    // An aim goal moves its effector across the line of sight only.
-                    let sight = aim[block.effector].sight;
                     if sight != Vec3A::ZERO {
                         moved -= sight * sight.dot(moved);
                     }
                 }
-                let rows = &mut column[block.row..];
-                let wp = block.position_weight;
-                rows[0] = wp * f64::from(moved.x);
-                rows[1] = wp * f64::from(moved.y);
-                rows[2] = wp * f64::from(moved.z);
+                let out = &mut self.values[c * rows + block.row..];
+                out[0] = wp * f64::from(moved.x);
+                out[1] = wp * f64::from(moved.y);
+                out[2] = wp * f64::from(moved.z);
                 if let Some(wr) = block.rotation_weight {
-                    rows[3] = wr * f64::from(angular.x);
-                    rows[4] = wr * f64::from(angular.y);
-                    rows[5] = wr * f64::from(angular.z);
+                    out[3] = wr * f64::from(angular.x);
+                    out[4] = wr * f64::from(angular.y);
+                    out[5] = wr * f64::from(angular.z);
                 }
             }
         }

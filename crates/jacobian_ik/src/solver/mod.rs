@@ -187,7 +187,9 @@ impl Solver {
         self.originals.clear();
         let two_bone = matches!(settings.method, Method::TwoBone { .. });
         let same_shape = self.shape.matches(skeleton, goals, two_bone);
-        if !same_shape {
+        if same_shape {
+            self.layout.refresh_hinges(skeleton);
+        } else {
             self.shape.laid_out = false;
             check_goals(skeleton, goals)?;
         }

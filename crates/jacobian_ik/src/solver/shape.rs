@@ -4,11 +4,14 @@
 use crate::goal::Goal;
 use crate::skeleton::{JointModel, Skeleton};
 
-/// What the layout of a solve depends on: each joint's parent and model, each
+/// What the layout of a solve depends on: each joint's parent and kind of model, each
 /// effector's joint, and each goal's rows and weights. A caller that rebuilds the same
 /// skeleton every frame (clearing and pushing its joints) solves the same shape again:
 /// then the last solve's paths, rows, columns and sizes still hold, and the skeleton's
-/// structure is known to be valid, so only its values are checked.
+/// structure is known to be valid, so only its values are checked. A hinge's axis is not
+/// part of the shape (the left and the right knee of one body, solved one after the
+/// other by one solver, share theirs): the layout takes it again each solve (see
+/// `Layout::refresh_hinges`), and a matching shape checks it.
 #[derive(Clone, Debug, Default)]
 pub(super) struct Shape {
     /// Whether the layout (paths, and the rows and columns of a single root's
@@ -36,7 +39,9 @@ impl Shape {
                 .joints
                 .iter()
                 .zip(&skeleton.joints)
-                .all(|(&(parent, model), joint)| parent == joint.parent && model == joint.model)
+                .all(|(&(parent, model), joint)| {
+                    parent == joint.parent && same_kind(model, joint.model)
+                })
             && self
                 .effectors
                 .iter()
@@ -69,5 +74,16 @@ impl Shape {
         }));
         self.two_bone = two_bone;
         self.laid_out = true;
+    }
+}
+
+/// Whether `now` is the kind of model `recorded` is (a hinge about any valid axis, which
+/// the structure's check would pass: see `Joint::check`).
+fn same_kind(recorded: JointModel, now: JointModel) -> bool {
+    match (recorded, now) {
+        (JointModel::Hinge { .. }, JointModel::Hinge { axis }) => {
+            axis.is_finite() && axis.length_squared() > 1e-12
+        }
+        (recorded, now) => recorded == now,
     }
 }
