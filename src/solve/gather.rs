@@ -6,9 +6,7 @@ use bevy_ecs::prelude::*;
 use bevy_math::{Quat, Vec3};
 use jacobian_ik::{Effector, Goal, GoalKind, IkError, Joint, Skeleton};
 
-use crate::cache::{
-    IkCache, PerEffector, PerJoint, Resolution, ResolvedJoints, StoredPose, Translations,
-};
+use crate::cache::{IkCache, Resolution, ResolvedJoints, StoredPose, Translations};
 use crate::components::{IkBlend, IkEffector, IkMethod, IkOrientation, IkSettings};
 use crate::hierarchy::{Hierarchy, MAX_DEPTH, Reads, line_of_sight};
 use crate::status::IkInvalid;
@@ -18,15 +16,16 @@ const ON_JOINT: f32 = 1e-6;
 
 /// This frame's pose of one solve as the gather reads it: the solver's skeleton and goals,
 /// and the rotation each joint held. Per-thread scratch (only this frame's solve reads
-/// it), so it is not kept in every chain's [`IkCache`].
+/// it), so it is not kept in every chain's [`IkCache`]; in `Vec`s, which grow once a
+/// thread and cost less a push than the caches' inline arrays.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Gathered {
     pub skeleton: Skeleton,
-    pub goals: PerEffector<Goal>,
+    pub goals: Vec<Goal>,
     /// The rotation each joint's `Transform` held, and the rotation that means (see
     /// `as_rotation`).
-    pub held: PerJoint<Quat>,
-    pub read: PerJoint<Quat>,
+    pub held: Vec<Quat>,
+    pub read: Vec<Quat>,
 }
 
 /// One chain or tree as this frame's solve reads it.
