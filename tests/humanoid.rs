@@ -717,6 +717,39 @@ fn grounded_feet_stand_on_the_ground() {
     );
 }
 
+/// With toes, a grounded foot stands on the ground under its middle (half way from the
+/// ankle to the toes' base), not under its heel: a ledge just in front of the ankles,
+/// under the middle of the feet, lifts both feet onto it.
+#[test]
+fn with_toes_a_grounded_foot_stands_on_the_ground_under_its_middle() {
+    let mut body = Body::new(Scheme::Mixamo);
+    let [ankle, toes] = [B::LeftFoot, B::LeftToes].map(|bone| body.rest(bone));
+    let middle = (ankle + toes) * 0.5;
+    assert!(
+        middle.z - ankle.z > 0.02,
+        "the toes in front of the ankle: {ankle}, {toes}"
+    );
+    let height = 0.04;
+    body.app
+        .insert_resource(Terrain::Ledge {
+            z: (ankle.z + middle.z) * 0.5,
+            height,
+        })
+        .add_plugins(IkGroundingPlugin::<TestGround>::default());
+    body.humanoid(IkHumanoid {
+        grounding: true,
+        ..default()
+    });
+    body.run(120);
+    for foot in [B::LeftFoot, B::RightFoot] {
+        let (at, rest) = (body.position(foot), body.rest(foot));
+        assert!(
+            (at.y - (rest.y + height)).abs() < 1e-3,
+            "{foot:?} at {at} (at rest {rest}): on the ledge"
+        );
+    }
+}
+
 /// A foot in one frame of a walk.
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Foot {

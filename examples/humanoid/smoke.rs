@@ -223,9 +223,9 @@ fn script(
 
 /// The walk's and the reach's numbers, the checks' outcome, and the exit.
 fn finish(script: &mut Script, exit: &mut MessageWriter<AppExit>) {
-    // Measured: on the steps a median of 0.1 mm and a 95th percentile of 1.9 mm (at most
-    // 2.6 mm), on the slope 1.0 and 3.8 mm; the animation alone is off by the step's
-    // height, 60 mm. (Before a foot was kept out of the ground under it, a swing foot
+    // Measured: on the steps a median of 0.1 mm and a 95th percentile of 2.0 mm (at most
+    // 2.8 mm; 1.9 and 2.6 before the feet stood by their middle), on the slope 1.0 and
+    // 3.8 mm; the animation alone is off by the step's height, 60 mm. (Before a foot was kept out of the ground under it, a swing foot
     // landing on the higher step sank into it: 13 mm at the 95th percentile.)
     for (part, frames) in ["the steps", "the slope"].iter().zip(&script.lower_foot) {
         let mut lower: Vec<f32> = frames.iter().map(|d| d.abs()).collect();

@@ -52,7 +52,10 @@ pub struct IkFoot {
     /// ([`IkOrientation::MatchTarget`](crate::IkOrientation::MatchTarget)) for the tilt.
     #[entities]
     pub target: Entity,
-    /// The sole under the ankle, in the ankle's frame (the leg's effector offset).
+    /// The point of the foot that stands on the ground, in the ankle's frame (the leg's
+    /// effector offset): under the ankle, or under the middle of the foot (as
+    /// [`IkHumanoid`](crate::IkHumanoid) puts it for a rig with toes); the ray is cast
+    /// under it.
     pub sole: Vec3,
 }
 

@@ -341,17 +341,31 @@ impl Builder<'_, '_, '_, '_> {
         let ground = Vec3::from(self.world(self.root).translation);
         let mut feet = Vec::new();
         let legs = [
-            ([B::LeftUpperLeg, B::LeftLowerLeg, B::LeftFoot], "left"),
-            ([B::RightUpperLeg, B::RightLowerLeg, B::RightFoot], "right"),
+            (
+                [B::LeftUpperLeg, B::LeftLowerLeg, B::LeftFoot],
+                B::LeftToes,
+                "left",
+            ),
+            (
+                [B::RightUpperLeg, B::RightLowerLeg, B::RightFoot],
+                B::RightToes,
+                "right",
+            ),
         ]
-        .map(|(leg, side)| {
+        .map(|(leg, toes, side)| {
             let [thigh, shin, foot] = leg.map(|bone| bones.bone(bone));
             let ankle = self.world(foot);
             let at = Vec3::from(ankle.translation);
-            // The sole: below the ankle, on the root's ground.
+            // The sole, on the root's ground: below the middle of the foot, half way from
+            // the ankle to the toes' base when the rig has toes (the ray finds the ground
+            // under the foot, not under the heel, and a tilt to the ground turns the foot
+            // about its middle, the heel and the ball alike), else below the ankle.
+            let over = bones.get(toes).map_or(at, |toes| {
+                (at + Vec3::from(self.world(toes).translation)) * 0.5
+            });
             let sole = ankle
                 .inverse()
-                .transform_point3(at - Vec3::Y * (at.y - ground.y));
+                .transform_point3(Vec3::new(over.x, ground.y, over.z));
             let reach = self.reach(foot, thigh);
             let chain = IkChain::new(reach.joints(false), foot, IkTarget::Point(Vec3::ZERO))
                 .with_joint_model(IkJointModel::Ball)

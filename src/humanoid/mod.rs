@@ -221,7 +221,8 @@ pub struct IkHumanoid {
     pub pelvis: Option<IkHumanoidGoal>,
     /// Feet without a goal of their own stand on the ground, and the pelvis drops for the
     /// lower one ([`IkGrounding`](crate::IkGrounding) with its defaults, laid over the
-    /// animation by `weight`).
+    /// animation by `weight`). Each foot stands by its middle, half way from the ankle to
+    /// the toes' base, when the rig has toes (else by the point under the ankle).
     pub grounding: bool,
     /// Feet without a goal of their own stay planted and step after the body, and the
     /// pelvis (without a goal of its own) follows the head's goal: the VR case. With
