@@ -717,6 +717,54 @@ fn grounded_feet_stand_on_the_ground() {
     );
 }
 
+/// A lower leg's twist bone beside the foot (a game rig's `LeftLegTwist`), half way
+/// along the shin: found, and turned by half the foot's twist from the shin when the
+/// foot's goal turns it about the shin.
+#[test]
+fn a_shins_twist_bone_shares_the_foots_twist() {
+    let mut body = Body::new(Scheme::Mixamo);
+    let (shin, foot) = (body.bone(B::LeftLowerLeg), body.bone(B::LeftFoot));
+    let world = body.app.world_mut();
+    let foot_local = *world.get::<Transform>(foot).unwrap();
+    let twist = world
+        .spawn((
+            Name::new("mixamorig:LeftLegTwist"),
+            Transform::from_translation(foot_local.translation * 0.5),
+            ChildOf(shin),
+        ))
+        .id();
+    let axis = foot_local.translation.normalize();
+    body.run(1);
+    // The foot's goal: where it stands, turned 0.6 rad about the shin.
+    let (knee, ankle) = (
+        body.global(shin).translation(),
+        body.global(foot).translation(),
+    );
+    let turn = Quat::from_axis_angle((ankle - knee).normalize(), 0.6);
+    let goal_rotation = turn * body.global(foot).rotation();
+    let target = body.target(ankle, goal_rotation);
+    body.humanoid(IkHumanoid {
+        left_foot: Some(IkHumanoidGoal::new(target).with_rotation(0.5)),
+        ..default()
+    });
+    body.run(60);
+    let bones = body.state().bones().unwrap();
+    assert_eq!(bones.shin_twists, [vec![twist], vec![]]);
+    assert_eq!(bones.forearm_twists, [vec![], vec![]]);
+    let foot_now = body.global(foot);
+    assert!(foot_now.translation().distance(ankle) < 1e-3);
+    let off = foot_now.rotation().angle_between(goal_rotation);
+    assert!(off < 0.01, "the foot {off} rad off its rotation");
+    let local = |entity| *body.app.world().get::<Transform>(entity).unwrap();
+    let foot_twist = twist_about(local(foot).rotation * foot_local.rotation.inverse(), axis);
+    let bone_twist = twist_about(local(twist).rotation, axis);
+    assert!(foot_twist.abs() > 0.2, "the foot twisted {foot_twist} rad");
+    assert!(
+        (bone_twist - 0.5 * foot_twist).abs() < 0.02,
+        "the twist bone turned {bone_twist} rad for the foot's {foot_twist}"
+    );
+}
+
 /// With toes, a grounded foot stands on the ground under its middle (half way from the
 /// ankle to the toes' base), not under its heel: a ledge just in front of the ankles,
 /// under the middle of the feet, lifts both feet onto it.

@@ -19,6 +19,10 @@ pub struct HumanoidBones {
     /// lower arm or of those joints, off the way to the hand, whose names say a twist or
     /// a roll (beside the hand, as `lowerarm_twist_01_l` or `LeftForeArmTwist`).
     pub forearm_twists: [Vec<Entity>; 2],
+    /// Each lower leg's twist bones, left then right, found as the forearms' are: in line
+    /// between the lower leg and the foot, or beside the foot named for a twist or a
+    /// roll (as `calf_twist_01_l` or `LeftLegTwist`).
+    pub shin_twists: [Vec<Entity>; 2],
 }
 
 impl HumanoidBones {
@@ -158,7 +162,16 @@ impl Rig<'_, '_, '_> {
         .into_iter()
         .enumerate()
         {
-            bones.forearm_twists[side] = self.forearm_twists(bones.bone(lower), bones.bone(hand));
+            bones.forearm_twists[side] = self.limb_twists(bones.bone(lower), bones.bone(hand));
+        }
+        for (side, (lower, foot)) in [
+            (B::LeftLowerLeg, B::LeftFoot),
+            (B::RightLowerLeg, B::RightFoot),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            bones.shin_twists[side] = self.limb_twists(bones.bone(lower), bones.bone(foot));
         }
         Ok(bones)
     }
@@ -208,9 +221,9 @@ impl Rig<'_, '_, '_> {
         }
     }
 
-    /// The twist bones of the forearm from `lower` to `hand` (see
-    /// [`HumanoidBones::forearm_twists`]).
-    fn forearm_twists(&self, lower: Entity, hand: Entity) -> Vec<Entity> {
+    /// The twist bones of the forearm or the lower leg from `lower` to `hand` (the hand
+    /// or the foot; see [`HumanoidBones::forearm_twists`]).
+    fn limb_twists(&self, lower: Entity, hand: Entity) -> Vec<Entity> {
         let mut line = Vec::new();
         let mut joint = self.parent(hand);
         while let Some(entity) = joint

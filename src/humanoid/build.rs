@@ -298,22 +298,41 @@ impl Builder<'_, '_, '_, '_> {
         (upper, reaches, elbows, look_axis)
     }
 
-    /// An [`IkTwist`] for each forearm that has twist bones: the hand's twist about the
-    /// forearm spread over them, each by how far along the forearm (from the elbow to the
-    /// wrist) it stands in the rest pose.
+    /// An [`IkTwist`] for each forearm and each lower leg that has twist bones: the hand's
+    /// (the foot's) twist about the forearm (the shin) spread over them, each by how far
+    /// along it (from the elbow to the wrist, the knee to the ankle) it stands in the rest
+    /// pose.
     fn twists(&mut self) -> Vec<Entity> {
         let mut parts = Vec::new();
-        for (side, (lower, hand), name) in [
-            (0, (B::LeftLowerArm, B::LeftHand), "left"),
-            (1, (B::RightLowerArm, B::RightHand), "right"),
+        let bones = self.bones;
+        for (joints, (lower, end), name) in [
+            (
+                &bones.forearm_twists[0],
+                (B::LeftLowerArm, B::LeftHand),
+                "left forearm",
+            ),
+            (
+                &bones.forearm_twists[1],
+                (B::RightLowerArm, B::RightHand),
+                "right forearm",
+            ),
+            (
+                &bones.shin_twists[0],
+                (B::LeftLowerLeg, B::LeftFoot),
+                "left shin",
+            ),
+            (
+                &bones.shin_twists[1],
+                (B::RightLowerLeg, B::RightFoot),
+                "right shin",
+            ),
         ] {
-            let joints = &self.bones.forearm_twists[side];
             if joints.is_empty() {
                 continue;
             }
-            let (elbow, wrist) = (self.position(lower), self.position(hand));
+            let (elbow, wrist) = (self.position(lower), self.position(end));
             let along = wrist - elbow;
-            let bones: Vec<IkTwistBone> = joints
+            let twist_bones: Vec<IkTwistBone> = joints
                 .iter()
                 .map(|&joint| {
                     let at = Vec3::from(self.world(joint).translation);
@@ -328,8 +347,8 @@ impl Builder<'_, '_, '_, '_> {
                     }
                 })
                 .collect();
-            let twist = IkTwist::new(self.bones.bone(hand), bones);
-            parts.push(self.part(format!("IkHumanoid {name} forearm twist"), twist));
+            let twist = IkTwist::new(bones.bone(end), twist_bones);
+            parts.push(self.part(format!("IkHumanoid {name} twist"), twist));
         }
         parts
     }

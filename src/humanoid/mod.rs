@@ -160,10 +160,11 @@ impl IkHumanoidBoneName {
 /// - with `grounding`, an [`IkGrounding`](crate::IkGrounding) on the root for the feet
 ///   without a goal of their own (it needs an
 ///   [`IkGroundingPlugin`](crate::IkGroundingPlugin));
-/// - for each forearm with twist bones ([`HumanoidBones::forearm_twists`]), an
-///   [`IkTwist`](crate::IkTwist) that spreads the hand's twist over them, each by how far
-///   along the forearm it stands (the twist is measured from the pose the rig is built
-///   in: build it in the rest pose).
+/// - for each forearm and each lower leg with twist bones
+///   ([`HumanoidBones::forearm_twists`], [`HumanoidBones::shin_twists`]), an
+///   [`IkTwist`](crate::IkTwist) that spreads the hand's (the foot's) twist over them,
+///   each by how far along the forearm (the shin) it stands (the twist is measured from
+///   the pose the rig is built in: build it in the rest pose).
 ///
 /// The elbows and knees are hinges that bend the way the rest pose bends them (a
 /// straight rest pose: elbows forward, knees backward, from the character's facing,
