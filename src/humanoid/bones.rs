@@ -155,23 +155,25 @@ impl Rig<'_, '_, '_> {
             self.numbered_neck(&mut bones);
         }
         self.complete(&mut bones)?;
-        for (side, (lower, hand)) in [
-            (B::LeftLowerArm, B::LeftHand),
-            (B::RightLowerArm, B::RightHand),
+        // Each side's forearm (from the lower arm to the hand) and shin (from the lower
+        // leg to the foot).
+        for (side, limbs) in [
+            [
+                (B::LeftLowerArm, B::LeftHand),
+                (B::LeftLowerLeg, B::LeftFoot),
+            ],
+            [
+                (B::RightLowerArm, B::RightHand),
+                (B::RightLowerLeg, B::RightFoot),
+            ],
         ]
         .into_iter()
         .enumerate()
         {
-            bones.forearm_twists[side] = self.limb_twists(bones.bone(lower), bones.bone(hand));
-        }
-        for (side, (lower, foot)) in [
-            (B::LeftLowerLeg, B::LeftFoot),
-            (B::RightLowerLeg, B::RightFoot),
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            bones.shin_twists[side] = self.limb_twists(bones.bone(lower), bones.bone(foot));
+            let [forearm, shin] =
+                limbs.map(|(lower, end)| self.limb_twists(bones.bone(lower), bones.bone(end)));
+            bones.forearm_twists[side] = forearm;
+            bones.shin_twists[side] = shin;
         }
         Ok(bones)
     }
