@@ -25,7 +25,48 @@ pub struct HumanoidBones {
     pub shin_twists: [Vec<Entity>; 2],
 }
 
+/// The limbs whose twist bones are found and wired, each from its lower joint to its end
+/// (the forearms to the hands, the shins to the feet), with its name: the index of each
+/// in [`HumanoidBones::twists`].
+pub(super) const TWIST_LIMBS: [(HumanoidBone, HumanoidBone, &str); 4] = [
+    (
+        HumanoidBone::LeftLowerArm,
+        HumanoidBone::LeftHand,
+        "left forearm",
+    ),
+    (
+        HumanoidBone::RightLowerArm,
+        HumanoidBone::RightHand,
+        "right forearm",
+    ),
+    (
+        HumanoidBone::LeftLowerLeg,
+        HumanoidBone::LeftFoot,
+        "left shin",
+    ),
+    (
+        HumanoidBone::RightLowerLeg,
+        HumanoidBone::RightFoot,
+        "right shin",
+    ),
+];
+
 impl HumanoidBones {
+    /// The twist bones of limb `limb` of [`TWIST_LIMBS`].
+    pub(super) fn twists(&self, limb: usize) -> &[Entity] {
+        match limb {
+            0 | 1 => &self.forearm_twists[limb],
+            _ => &self.shin_twists[limb - 2],
+        }
+    }
+
+    fn twists_mut(&mut self, limb: usize) -> &mut Vec<Entity> {
+        match limb {
+            0 | 1 => &mut self.forearm_twists[limb],
+            _ => &mut self.shin_twists[limb - 2],
+        }
+    }
+
     /// The entity of `bone`, if the rig has it.
     pub fn get(&self, bone: HumanoidBone) -> Option<Entity> {
         self.found[bone as usize]
@@ -155,25 +196,8 @@ impl Rig<'_, '_, '_> {
             self.numbered_neck(&mut bones);
         }
         self.complete(&mut bones)?;
-        // Each side's forearm (from the lower arm to the hand) and shin (from the lower
-        // leg to the foot).
-        for (side, limbs) in [
-            [
-                (B::LeftLowerArm, B::LeftHand),
-                (B::LeftLowerLeg, B::LeftFoot),
-            ],
-            [
-                (B::RightLowerArm, B::RightHand),
-                (B::RightLowerLeg, B::RightFoot),
-            ],
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            let [forearm, shin] =
-                limbs.map(|(lower, end)| self.limb_twists(bones.bone(lower), bones.bone(end)));
-            bones.forearm_twists[side] = forearm;
-            bones.shin_twists[side] = shin;
+        for (limb, &(lower, end, _)) in TWIST_LIMBS.iter().enumerate() {
+            *bones.twists_mut(limb) = self.limb_twists(bones.bone(lower), bones.bone(end));
         }
         Ok(bones)
     }

@@ -10,7 +10,7 @@ use bevy_math::{Affine3A, Quat, Vec3, Vec3A};
 use bevy_transform::components::Transform;
 
 use super::body::RestPose;
-use super::bones::{HumanoidBones, Rig};
+use super::bones::{HumanoidBones, Rig, TWIST_LIMBS};
 use super::names::HumanoidBone as B;
 use super::rig::{Built, Leg, Reach, take_apart_rig};
 use super::{IkHumanoid, IkHumanoidPart, IkHumanoidState};
@@ -305,38 +305,18 @@ impl Builder<'_, '_, '_, '_> {
     fn twists(&mut self) -> Vec<Entity> {
         let mut parts = Vec::new();
         let bones = self.bones;
-        for (joints, (lower, end), name) in [
-            (
-                &bones.forearm_twists[0],
-                (B::LeftLowerArm, B::LeftHand),
-                "left forearm",
-            ),
-            (
-                &bones.forearm_twists[1],
-                (B::RightLowerArm, B::RightHand),
-                "right forearm",
-            ),
-            (
-                &bones.shin_twists[0],
-                (B::LeftLowerLeg, B::LeftFoot),
-                "left shin",
-            ),
-            (
-                &bones.shin_twists[1],
-                (B::RightLowerLeg, B::RightFoot),
-                "right shin",
-            ),
-        ] {
+        for (limb, &(lower, end, name)) in TWIST_LIMBS.iter().enumerate() {
+            let joints = bones.twists(limb);
             if joints.is_empty() {
                 continue;
             }
-            let (elbow, wrist) = (self.position(lower), self.position(end));
-            let along = wrist - elbow;
+            let (top, bottom) = (self.position(lower), self.position(end));
+            let along = bottom - top;
             let twist_bones: Vec<IkTwistBone> = joints
                 .iter()
                 .map(|&joint| {
                     let at = Vec3::from(self.world(joint).translation);
-                    let fraction = (at - elbow).dot(along) / along.length_squared();
+                    let fraction = (at - top).dot(along) / along.length_squared();
                     IkTwistBone {
                         joint,
                         fraction: if fraction.is_finite() {
