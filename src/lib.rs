@@ -135,7 +135,7 @@ pub use named::{
 pub use plugin::KinematicsPlugin;
 pub use sets::KinematicsSystems;
 pub use status::{IkInvalid, IkState, IkStatus};
-pub use twist::{IkTwist, IkTwistBone};
+pub use twist::{IkTwist, IkTwistAxis, IkTwistBone};
 
 /// The common imports.
 pub mod prelude {

@@ -22,7 +22,7 @@ use crate::named::{
 use crate::sets::KinematicsSystems;
 use crate::solve::{IkFrame, has_dependents, solve_dependent_ik, solve_ik};
 use crate::status::{IkInvalid, IkState, IkStatus};
-use crate::twist::{IkTwist, IkTwistBone, capture_twist_rests, distribute_twist};
+use crate::twist::{IkTwist, IkTwistAxis, IkTwistBone, capture_twist_rests, distribute_twist};
 
 /// Adds forward and inverse kinematics: [`FkController`]s are applied, then every
 /// [`IkChain`] and [`IkTree`] is solved (in parallel) and written, by default in
@@ -171,6 +171,7 @@ fn register_types(app: &mut App) {
         .register_type::<IkStateChanged>()
         .register_type::<IkTwist>()
         .register_type::<IkTwistBone>()
+        .register_type::<IkTwistAxis>()
         .register_type::<FkController>()
         .register_type::<FkJoint>();
 }

@@ -9,9 +9,10 @@ use bevy_jacobian_ik::jacobian_ik::rigs;
 use bevy_jacobian_ik::kyle::Side;
 use bevy_jacobian_ik::prelude::*;
 use bevy_jacobian_ik::{
-    IkInvalid, IkNamedEffector, IkNamedLimits, IkStateChanged, IkTreeByName, IkTwist, IkTwistBone,
+    IkInvalid, IkNamedEffector, IkNamedLimits, IkStateChanged, IkTreeByName, IkTwist, IkTwistAxis,
+    IkTwistBone,
 };
-use common::{Scene, TestApp};
+use common::{Scene, TestApp, turn_between, twist_about};
 
 const START: Vec3 = Vec3::new(-0.45, 1.1, 0.25);
 
@@ -544,6 +545,151 @@ fn an_animated_twist_is_spread_by_fractions_over_in_line_and_side_bones() {
     assert!((side - (0.84 - 0.48)).abs() < 1e-4, "{side}");
     assert!(hand.rotation().angle_between(alone.rotation()) < 1e-4);
     assert!(tip.distance(tip_alone) < 1e-5);
+}
+
+/// A twist spread over bones in line along a line that bends (the elbow bent, the upper
+/// arm and the forearm both in line for the wrist): each in-line bone turns about its own
+/// bone and the one below takes the turn back about the bone it came in by, so the wrist
+/// and the fingertip do not move.
+#[test]
+fn a_twist_spread_in_line_over_a_bent_elbow_moves_nothing() {
+    let run = |spread: bool| {
+        let mut scene = arm_scene(START, |chain| {
+            let mut chain = chain;
+            chain.settings.enabled = false;
+            chain
+        });
+        let [upper, forearm, wrist] = rigs::KYLE_RIGHT_ARM.map(|name| scene.joint(name));
+        let elbow = scene.app.component::<Transform>(forearm).translation;
+        let bend = elbow.normalize().any_orthonormal_vector();
+        // The elbow bent 0.8 rad, the wrist twisted 1.2 rad about the forearm.
+        scene.app.add_systems(
+            PostUpdate,
+            (
+                move |mut joints: Query<&mut Transform>| {
+                    joints.get_mut(forearm).unwrap().rotation = Quat::from_axis_angle(bend, 0.8);
+                },
+                twist_the_wrist,
+            )
+                .in_set(bevy::app::AnimationSystems),
+        );
+        if spread {
+            scene.app.world_mut().spawn(IkTwist::new(
+                wrist,
+                [(upper, 0.3), (forearm, 0.6)]
+                    .map(|(joint, fraction)| IkTwistBone { joint, fraction }),
+            ));
+        }
+        scene.run(5);
+        let world = scene.app.world();
+        let global = |entity| *world.get::<GlobalTransform>(entity).unwrap();
+        (
+            [global(upper), global(forearm), global(wrist)],
+            scene.fingertip(Side::Right),
+        )
+    };
+    let ([upper, forearm, wrist], tip) = run(true);
+    let ([upper_alone, forearm_alone, wrist_alone], tip_alone) = run(false);
+    // The bones in line turned...
+    for (turned, alone) in [(upper, upper_alone), (forearm, forearm_alone)] {
+        assert!(turned.rotation().angle_between(alone.rotation()) > 0.1);
+        assert!(turned.translation().distance(alone.translation()) < 1e-6);
+    }
+    // ...and nothing below them moved.
+    assert!(wrist.translation().distance(wrist_alone.translation()) < 1e-6);
+    assert!(turn_between(wrist.rotation(), wrist_alone.rotation()) < 1e-5);
+    assert!(
+        tip.distance(tip_alone) < 1e-6,
+        "{}",
+        tip.distance(tip_alone)
+    );
+}
+
+/// An upper arm's twist about its own bone, from an animation, spread over two twist
+/// bones beside the elbow (as an Unreal mannequin's `upperarm_twist_01_l`): each carries
+/// its fraction of it in the world, and nothing else moves. A twist naming the elbow
+/// itself as a twist bone is skipped, and leaves the arm as it is.
+#[test]
+fn an_upper_arms_twist_about_its_own_bone_is_taken_back_by_the_bones_beside_the_elbow() {
+    const TWIST: f32 = 0.9;
+    let run = |spread: Option<bool>| {
+        let mut scene = arm_scene(START, |chain| {
+            let mut chain = chain;
+            chain.settings.enabled = false;
+            chain
+        });
+        let [upper, forearm, _] = rigs::KYLE_RIGHT_ARM.map(|name| scene.joint(name));
+        let world = scene.app.world();
+        let (upper_rest, elbow) = (
+            world.get::<Transform>(upper).unwrap().rotation,
+            world.get::<Transform>(forearm).unwrap().translation,
+        );
+        // The upper arm turned about its bone, after its rest, as an animation would.
+        let axis = elbow.normalize();
+        scene.app.add_systems(
+            PostUpdate,
+            (move |mut joints: Query<&mut Transform>| {
+                joints.get_mut(upper).unwrap().rotation =
+                    upper_rest * Quat::from_axis_angle(axis, TWIST);
+            })
+            .in_set(bevy::app::AnimationSystems),
+        );
+        let rest = Quat::from_rotation_x(0.3);
+        let sides = [0.2, 0.7].map(|fraction| {
+            let side = scene
+                .app
+                .world_mut()
+                .spawn((
+                    Transform::from_translation(elbow * fraction).with_rotation(rest),
+                    ChildOf(upper),
+                ))
+                .id();
+            IkTwistBone {
+                joint: side,
+                fraction,
+            }
+        });
+        if let Some(good) = spread {
+            let mut bones = sides.to_vec();
+            if !good {
+                bones.push(IkTwistBone {
+                    joint: forearm,
+                    fraction: 0.5,
+                });
+            }
+            scene.app.world_mut().spawn(
+                IkTwist::new(upper, bones).with_axis(IkTwistAxis::Outgoing { child: forearm }),
+            );
+        }
+        scene.run(5);
+        let world = scene.app.world();
+        let local = |entity| *world.get::<Transform>(entity).unwrap();
+        let turns =
+            sides.map(|side| twist_about(local(side.joint).rotation * rest.inverse(), axis));
+        (
+            [local(upper), local(forearm)],
+            turns,
+            scene.fingertip(Side::Right),
+        )
+    };
+    let (arm, turns, tip) = run(Some(true));
+    let (arm_alone, turns_alone, tip_alone) = run(None);
+    let (arm_skipped, turns_skipped, _) = run(Some(false));
+    // Without the spread the bones turn with the upper arm, by all of its twist.
+    assert!(
+        turns_alone.iter().all(|turn| turn.abs() < 1e-6),
+        "{turns_alone:?}"
+    );
+    // With it, each turns back what it does not carry: 80% and 30% of the twist.
+    for (turn, fraction) in turns.into_iter().zip([0.2, 0.7]) {
+        assert!(
+            (turn - (fraction - 1.0) * TWIST).abs() < 1e-5,
+            "{turn} for the fraction {fraction}"
+        );
+    }
+    assert_eq!(arm, arm_alone);
+    assert_eq!(tip, tip_alone);
+    assert_eq!((arm_skipped, turns_skipped), (arm_alone, turns_alone));
 }
 
 #[test]

@@ -162,6 +162,20 @@ fn bones_are_found_in_each_naming_scheme() {
         }
         let spine = [B::Spine, B::Chest, B::UpperChest].map(|bone| body.bone(bone));
         assert_eq!(bones.spine, spine, "{scheme:?}");
+        // Rigify's upper arms are split in two (`DEF-upper_arm.L.001`): their twist bones.
+        let split_arms = body.table.iter().enumerate().filter_map(|(index, joint)| {
+            matches!(joint.kind, Kind::Twist(_)).then_some(vec![body.joints[index]])
+        });
+        let split_arms: Vec<_> = split_arms.collect();
+        let twists = bones
+            .upper_arm_twists
+            .iter()
+            .filter(|bones| !bones.is_empty());
+        assert_eq!(
+            twists.cloned().collect::<Vec<_>>(),
+            split_arms,
+            "{scheme:?}"
+        );
         // The rig's solves: the upper body's tree (without goals, one effector that
         // idles) and the two legs.
         let upper = body.state().upper_body().unwrap();
@@ -172,7 +186,8 @@ fn bones_are_found_in_each_naming_scheme() {
         for leg in body.state().legs().unwrap() {
             assert!(body.app.world().get::<IkChain>(leg).is_some());
         }
-        assert_eq!(body.parts(), 3, "{scheme:?}");
+        // And an `IkTwist` for each split upper arm.
+        assert_eq!(body.parts(), 3 + split_arms.len(), "{scheme:?}");
     }
 }
 
@@ -483,9 +498,18 @@ fn a_forearms_twist_bones_share_the_hands_twist() {
         body.run(60);
         let bones = body.state().bones().unwrap();
         assert_eq!(bones.forearm_twists, [vec![twist], vec![]], "{scheme:?}");
+        let upper_part = body.state().upper_body().unwrap();
+        eprintln!(
+            "{scheme:?} {:?}",
+            body.app.world().get::<IkStatus>(upper_part)
+        );
         // The IK's result stands: the hand on its goal.
         let hand_now = body.global(hand);
-        assert!(hand_now.translation().distance(wrist) < 1e-3, "{scheme:?}");
+        assert!(
+            hand_now.translation().distance(wrist) < 1e-3,
+            "{scheme:?}: {}",
+            hand_now.translation().distance(wrist)
+        );
         let off = hand_now.rotation().angle_between(goal_rotation);
         assert!(
             off < 0.01,
@@ -763,6 +787,125 @@ fn a_shins_twist_bone_shares_the_foots_twist() {
         (bone_twist - 0.5 * foot_twist).abs() < 0.02,
         "the twist bone turned {bone_twist} rad for the foot's {foot_twist}"
     );
+}
+
+/// An upper arm's and a thigh's twist bones, half way along the limb: one beside the
+/// lower arm (a game rig's `LeftArmTwist` or `upperarm_twist_01_l`) takes back half of
+/// the upper arm's own twist; one in line between the upper arm and the lower arm
+/// (Rigify's `DEF-upper_arm.L.001`, which the mannequin has) carries half of it, the upper
+/// arm none. The same for a thigh's, with the foot's goal. The hand (the foot) stays on
+/// its goal.
+#[test]
+fn an_upper_arms_and_a_thighs_twist_bones_share_their_own_twist() {
+    let arm = [B::LeftUpperArm, B::LeftLowerArm, B::LeftHand];
+    let leg = [B::LeftUpperLeg, B::LeftLowerLeg, B::LeftFoot];
+    for (scheme, limb, name) in [
+        (Scheme::Mixamo, arm, "mixamorig:LeftArmTwist"),
+        (Scheme::Rigify, arm, ""),
+        (Scheme::Mixamo, leg, "mixamorig:LeftUpLegTwist"),
+        (Scheme::Rigify, leg, "DEF-thigh.L.001"),
+    ] {
+        let in_line = scheme == Scheme::Rigify;
+        let mut body = Body::new(scheme);
+        let [upper, lower, end] = limb.map(|bone| body.bone(bone));
+        let world = body.app.world_mut();
+        let lower_local = *world.get::<Transform>(lower).unwrap();
+        let twist = if name.is_empty() {
+            world.get::<ChildOf>(lower).unwrap().parent()
+        } else {
+            world
+                .spawn((
+                    Name::new(name),
+                    Transform::from_translation(lower_local.translation * 0.5),
+                    ChildOf(upper),
+                ))
+                .id()
+        };
+        if in_line && !name.is_empty() {
+            world.entity_mut(lower).insert((
+                ChildOf(twist),
+                Transform {
+                    translation: lower_local.translation * 0.5,
+                    ..lower_local
+                },
+            ));
+        }
+        let rest = |entity| *body.app.world().get::<Transform>(entity).unwrap();
+        let [upper_rest, twist_rest, lower_rest] = [upper, twist, lower].map(rest);
+        body.run(1);
+        // The end's goal: where it stands, turned 1 rad about the upper bone.
+        let (top, knee, at) = (
+            body.global(upper).translation(),
+            body.global(lower).translation(),
+            body.global(end).translation(),
+        );
+        let turn = Quat::from_axis_angle((knee - top).normalize(), 1.0);
+        let goal_rotation = turn * body.global(end).rotation();
+        let target = Some(IkHumanoidGoal::new(body.target(at, goal_rotation)).with_rotation(0.5));
+        body.humanoid(if limb == arm {
+            IkHumanoid {
+                left_hand: target,
+                ..default()
+            }
+        } else {
+            IkHumanoid {
+                left_foot: target,
+                ..default()
+            }
+        });
+        body.run(60);
+        let case = format!("{scheme:?} {:?}", limb[0]);
+        let bones = body.state().bones().unwrap();
+        let found = if limb == arm {
+            &bones.upper_arm_twists
+        } else {
+            &bones.thigh_twists
+        };
+        assert_eq!(found[0], vec![twist], "{case}");
+        assert_eq!(bones.forearm_twists, [vec![], vec![]], "{case}");
+        let end_now = body.global(end);
+        assert!(end_now.translation().distance(at) < 1e-4, "{case}");
+        let off = end_now.rotation().angle_between(goal_rotation);
+        assert!(off < 0.01, "{case}: the end {off} rad off its rotation");
+        // Each joint's twist from its rest about its bone down the limb, in its frame.
+        let local = |entity| *body.app.world().get::<Transform>(entity).unwrap();
+        let own_twist = |entity, rest: Transform, child_rest: Transform| {
+            let axis = child_rest.translation.normalize();
+            twist_about(rest.rotation.inverse() * local(entity).rotation, axis)
+        };
+        let below_upper = if in_line { twist_rest } else { lower_rest };
+        let upper_twist = own_twist(upper, upper_rest, below_upper);
+        // The lower bone's about its bone from its parent, in its parent's frame.
+        let lower_twist = twist_about(
+            local(lower).rotation * lower_rest.rotation.inverse(),
+            lower_rest.translation.normalize(),
+        );
+        let (whole, bone_world) = if in_line {
+            let bone_twist = own_twist(twist, twist_rest, lower_rest);
+            (
+                upper_twist + bone_twist + lower_twist,
+                upper_twist + bone_twist,
+            )
+        } else {
+            // Beside the lower bone, about the upper bone in the upper bone's frame.
+            let axis = lower_rest.translation.normalize();
+            let back = twist_about(local(twist).rotation * twist_rest.rotation.inverse(), axis);
+            (upper_twist + lower_twist, upper_twist + back)
+        };
+        assert!(
+            whole.abs() > 0.1,
+            "{case}: the upper bone twisted {whole} rad"
+        );
+        let upper_part = if in_line { 0.0 } else { 1.0 };
+        assert!(
+            (upper_twist - upper_part * whole).abs() < 0.01,
+            "{case}: the upper bone turned {upper_twist} rad of {whole}"
+        );
+        assert!(
+            (bone_world - 0.5 * whole).abs() < 0.01,
+            "{case}: the twist bone turned {bone_world} rad of {whole}"
+        );
+    }
 }
 
 /// With toes, a grounded foot stands on the ground under its middle (half way from the

@@ -23,48 +23,85 @@ pub struct HumanoidBones {
     /// between the lower leg and the foot, or beside the foot named for a twist or a
     /// roll (as `calf_twist_01_l` or `LeftLegTwist`).
     pub shin_twists: [Vec<Entity>; 2],
+    /// Each upper arm's twist bones, left then right, found as the forearms' are: in line
+    /// between the upper arm and the lower arm (as Rigify's `DEF-upper_arm.L.001`), or
+    /// beside the lower arm named for a twist or a roll (as `upperarm_twist_01_l`).
+    pub upper_arm_twists: [Vec<Entity>; 2],
+    /// Each thigh's twist bones, left then right: in line between the thigh and the
+    /// lower leg (as `DEF-thigh.L.001`), or beside the lower leg named for a twist or a
+    /// roll (as `thigh_twist_01_l`).
+    pub thigh_twists: [Vec<Entity>; 2],
 }
 
-/// The limbs whose twist bones are found and wired, each from its lower joint to its end
-/// (the forearms to the hands, the shins to the feet), with its name: the index of each
-/// in [`HumanoidBones::twists`].
-pub(super) const TWIST_LIMBS: [(HumanoidBone, HumanoidBone, &str); 4] = [
-    (
-        HumanoidBone::LeftLowerArm,
-        HumanoidBone::LeftHand,
-        "left forearm",
-    ),
-    (
-        HumanoidBone::RightLowerArm,
-        HumanoidBone::RightHand,
-        "right forearm",
-    ),
-    (
-        HumanoidBone::LeftLowerLeg,
-        HumanoidBone::LeftFoot,
-        "left shin",
-    ),
-    (
-        HumanoidBone::RightLowerLeg,
-        HumanoidBone::RightFoot,
-        "right shin",
-    ),
-];
+/// Whose twist a limb's twist bones share.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum TwistOf {
+    /// The limb's end's twist about the limb (the hand's about the forearm): the bones
+    /// near the end carry the most of it.
+    End,
+    /// The limb's top joint's own twist (the upper arm's from the shoulder): the bones
+    /// near the top carry the least of it.
+    Top,
+}
+
+/// The limbs whose twist bones are found and wired, each from its top joint to its end
+/// (the forearms to the hands, the shins to the feet, the upper arms to the lower arms,
+/// the thighs to the lower legs), with whose twist they share and its name: the index of
+/// each in [`HumanoidBones::twists`].
+pub(super) const TWIST_LIMBS: [(HumanoidBone, HumanoidBone, TwistOf, &str); 8] = {
+    use HumanoidBone as B;
+    [
+        (B::LeftLowerArm, B::LeftHand, TwistOf::End, "left forearm"),
+        (
+            B::RightLowerArm,
+            B::RightHand,
+            TwistOf::End,
+            "right forearm",
+        ),
+        (B::LeftLowerLeg, B::LeftFoot, TwistOf::End, "left shin"),
+        (B::RightLowerLeg, B::RightFoot, TwistOf::End, "right shin"),
+        (
+            B::LeftUpperArm,
+            B::LeftLowerArm,
+            TwistOf::Top,
+            "left upper arm",
+        ),
+        (
+            B::RightUpperArm,
+            B::RightLowerArm,
+            TwistOf::Top,
+            "right upper arm",
+        ),
+        (B::LeftUpperLeg, B::LeftLowerLeg, TwistOf::Top, "left thigh"),
+        (
+            B::RightUpperLeg,
+            B::RightLowerLeg,
+            TwistOf::Top,
+            "right thigh",
+        ),
+    ]
+};
 
 impl HumanoidBones {
     /// The twist bones of limb `limb` of [`TWIST_LIMBS`].
     pub(super) fn twists(&self, limb: usize) -> &[Entity] {
-        match limb {
-            0 | 1 => &self.forearm_twists[limb],
-            _ => &self.shin_twists[limb - 2],
-        }
+        let pairs = [
+            &self.forearm_twists,
+            &self.shin_twists,
+            &self.upper_arm_twists,
+            &self.thigh_twists,
+        ];
+        &pairs[limb / 2][limb % 2]
     }
 
     fn twists_mut(&mut self, limb: usize) -> &mut Vec<Entity> {
-        match limb {
-            0 | 1 => &mut self.forearm_twists[limb],
-            _ => &mut self.shin_twists[limb - 2],
-        }
+        let pairs = [
+            &mut self.forearm_twists,
+            &mut self.shin_twists,
+            &mut self.upper_arm_twists,
+            &mut self.thigh_twists,
+        ];
+        &mut pairs.into_iter().nth(limb / 2).unwrap()[limb % 2]
     }
 
     /// The entity of `bone`, if the rig has it.
@@ -196,8 +233,8 @@ impl Rig<'_, '_, '_> {
             self.numbered_neck(&mut bones);
         }
         self.complete(&mut bones)?;
-        for (limb, &(lower, end, _)) in TWIST_LIMBS.iter().enumerate() {
-            *bones.twists_mut(limb) = self.limb_twists(bones.bone(lower), bones.bone(end));
+        for (limb, &(top, end, _, _)) in TWIST_LIMBS.iter().enumerate() {
+            *bones.twists_mut(limb) = self.limb_twists(bones.bone(top), bones.bone(end));
         }
         Ok(bones)
     }
@@ -247,8 +284,9 @@ impl Rig<'_, '_, '_> {
         }
     }
 
-    /// The twist bones of the forearm or the lower leg from `lower` to `hand` (the hand
-    /// or the foot; see [`HumanoidBones::forearm_twists`]).
+    /// The twist bones of the limb from `lower` to `hand` (the forearm to the hand, the
+    /// upper arm to the lower arm; see [`HumanoidBones::forearm_twists`]): the joints in
+    /// line, from the top down, then the bones beside.
     fn limb_twists(&self, lower: Entity, hand: Entity) -> Vec<Entity> {
         let mut line = Vec::new();
         let mut joint = self.parent(hand);

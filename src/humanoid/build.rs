@@ -10,7 +10,7 @@ use bevy_math::{Affine3A, Quat, Vec3, Vec3A};
 use bevy_transform::components::Transform;
 
 use super::body::RestPose;
-use super::bones::{HumanoidBones, Rig, TWIST_LIMBS};
+use super::bones::{HumanoidBones, Rig, TWIST_LIMBS, TwistOf};
 use super::names::HumanoidBone as B;
 use super::rig::{Built, Leg, Reach, take_apart_rig};
 use super::{IkHumanoid, IkHumanoidPart, IkHumanoidState};
@@ -20,7 +20,7 @@ use crate::components::{
 use crate::ground::{GroundProbes, IkFoot, IkGrounding};
 use crate::hierarchy::IkHierarchy;
 use crate::named::NAME_WAIT_FRAMES;
-use crate::twist::{IkTwist, IkTwistBone};
+use crate::twist::{IkTwist, IkTwistAxis, IkTwistBone};
 
 /// How far an elbow or a knee bends from straight, at most: 150 degrees.
 const MAX_BEND: f32 = 150.0 * core::f32::consts::PI / 180.0;
@@ -202,7 +202,11 @@ impl Builder<'_, '_, '_, '_> {
     }
 
     fn position(&self, bone: B) -> Vec3 {
-        Vec3::from(self.world(self.bones.bone(bone)).translation)
+        self.entity_position(self.bones.bone(bone))
+    }
+
+    fn entity_position(&self, entity: Entity) -> Vec3 {
+        Vec3::from(self.world(entity).translation)
     }
 
     /// Spawns one of the rig's parts.
@@ -298,36 +302,56 @@ impl Builder<'_, '_, '_, '_> {
         (upper, reaches, elbows, look_axis)
     }
 
-    /// An [`IkTwist`] for each forearm and each lower leg that has twist bones: the hand's
-    /// (the foot's) twist about the forearm (the shin) spread over them, each by how far
-    /// along it (from the elbow to the wrist, the knee to the ankle) it stands in the rest
-    /// pose.
+    /// An [`IkTwist`] for each limb of [`TWIST_LIMBS`] that has twist bones, each bone
+    /// sharing by how far along the limb it stands in the rest pose (from its top joint,
+    /// 0, to its end, 1):
+    /// - a forearm's (a shin's): the hand's (the foot's) twist about the limb, the most of
+    ///   it by the wrist;
+    /// - an upper arm's (a thigh's): its own twist from the shoulder (the hip), the least
+    ///   of it by the shoulder. Bones beside the lower arm take back what they do not
+    ///   carry ([`IkTwistAxis::Outgoing`]); joints in line between the two (Rigify's) and
+    ///   the upper arm itself carry their part, the lower arm the rest of it.
     fn twists(&mut self) -> Vec<Entity> {
         let mut parts = Vec::new();
         let bones = self.bones;
-        for (limb, &(lower, end, name)) in TWIST_LIMBS.iter().enumerate() {
+        for (limb, &(top, end, of, name)) in TWIST_LIMBS.iter().enumerate() {
             let joints = bones.twists(limb);
             if joints.is_empty() {
                 continue;
             }
-            let (top, bottom) = (self.position(lower), self.position(end));
-            let along = bottom - top;
-            let twist_bones: Vec<IkTwistBone> = joints
-                .iter()
-                .map(|&joint| {
-                    let at = Vec3::from(self.world(joint).translation);
-                    let fraction = (at - top).dot(along) / along.length_squared();
-                    IkTwistBone {
-                        joint,
-                        fraction: if fraction.is_finite() {
-                            fraction.clamp(0.0, 1.0)
-                        } else {
-                            0.5
-                        },
-                    }
-                })
-                .collect();
-            let twist = IkTwist::new(bones.bone(end), twist_bones);
+            let (top, end) = (bones.bone(top), bones.bone(end));
+            let (from, along) = {
+                let from = self.entity_position(top);
+                (from, self.entity_position(end) - from)
+            };
+            let bone = |joint: Entity| {
+                let at = self.entity_position(joint);
+                let fraction = (at - from).dot(along) / along.length_squared();
+                IkTwistBone {
+                    joint,
+                    fraction: if fraction.is_finite() {
+                        fraction.clamp(0.0, 1.0)
+                    } else {
+                        0.5
+                    },
+                }
+            };
+            let twist = match of {
+                TwistOf::End => IkTwist::new(end, joints.iter().map(|&joint| bone(joint))),
+                // Joints in line: the lower arm hangs from one of them.
+                TwistOf::Top
+                    if self.hierarchy.local(end).and_then(|(_, parent)| parent) != Some(top) =>
+                {
+                    IkTwist::new(
+                        end,
+                        core::iter::once(top)
+                            .chain(joints.iter().copied())
+                            .map(bone),
+                    )
+                }
+                TwistOf::Top => IkTwist::new(top, joints.iter().map(|&joint| bone(joint)))
+                    .with_axis(IkTwistAxis::Outgoing { child: end }),
+            };
             parts.push(self.part(format!("IkHumanoid {name} twist"), twist));
         }
         parts

@@ -163,8 +163,11 @@ impl IkHumanoidBoneName {
 /// - for each forearm and each lower leg with twist bones
 ///   ([`HumanoidBones::forearm_twists`], [`HumanoidBones::shin_twists`]), an
 ///   [`IkTwist`](crate::IkTwist) that spreads the hand's (the foot's) twist over them,
-///   each by how far along the forearm (the shin) it stands (the twist is measured from
-///   the pose the rig is built in: build it in the rest pose).
+///   each by how far along the forearm (the shin) it stands; for each upper arm and thigh
+///   with twist bones ([`HumanoidBones::upper_arm_twists`],
+///   [`HumanoidBones::thigh_twists`]), one that spreads the upper arm's (the thigh's) own
+///   twist from the shoulder (the hip) the same way, the least of it by the shoulder (the
+///   twists are measured from the pose the rig is built in: build it in the rest pose).
 ///
 /// The elbows and knees are hinges that bend the way the rest pose bends them (a
 /// straight rest pose: elbows forward, knees backward, from the character's facing,

@@ -27,12 +27,35 @@ pub struct IkTwistBone {
     pub fraction: f32,
 }
 
+/// The bone about which an [`IkTwist`] measures its source's twist, and so where its
+/// twist bones are.
+#[derive(Reflect, MapEntities, Clone, Copy, Debug, Default, PartialEq)]
+#[reflect(Default, Debug)]
+pub enum IkTwistAxis {
+    /// The bone that ends at the source, from its parent to it (a wrist's twist about the
+    /// forearm): the twist bones are in line or beside the source (see [`IkTwist`]).
+    #[default]
+    Incoming,
+    /// The source's own bone, from it to its child `child` (an upper arm's twist about
+    /// the upper arm, to the elbow). The twist bones are the source's other children,
+    /// beside `child` (as an Unreal mannequin's `upperarm_twist_01_l`): each turns by its
+    /// `fraction` of the source's twist in the world, taking the rest of it back, so that
+    /// one by the shoulder with a small fraction keeps the skin there from twisting with
+    /// the arm. Nothing else moves: the source and `child` keep what they hold.
+    Outgoing {
+        /// The source's child that its bone runs to (the elbow).
+        #[entities]
+        child: Entity,
+    },
+}
+
 /// Spreads the twist of the `source` joint (a wrist) about its bone (from its parent to
-/// it: the forearm) over twist bones, after the IK is written each frame. The twist is
-/// measured from the pose the joints had when the component was added (their rest: add
-/// it with the rig, before animation moves the joints).
+/// it: the forearm; or, with [`IkTwistAxis::Outgoing`], from it to a child) over twist
+/// bones, after the IK is written each frame. The twist is measured from the pose the
+/// joints had when the component was added (their rest: add it with the rig, before
+/// animation moves the joints).
 ///
-/// A twist bone may be
+/// About the incoming bone (the default), a twist bone may be
 /// - **in line**: the source's parent (the forearm itself) or a parent of that, along the
 ///   same bone: it turns about the bone by its `fraction` of the twist (its children's
 ///   twists go down by as much), so the joints stay where they are and the source's world
@@ -54,6 +77,9 @@ pub struct IkTwist {
     /// The twist bones.
     #[entities]
     pub bones: Vec<IkTwistBone>,
+    /// The bone the twist is measured about.
+    #[entities]
+    pub axis: IkTwistAxis,
 }
 
 impl Default for IkTwist {
@@ -68,12 +94,18 @@ impl IkTwist {
         core::iter::once(self.source).chain(self.bones.iter().map(|bone| bone.joint))
     }
 
-    /// The twist of `source` spread over `bones`.
+    /// The twist of `source` about its incoming bone spread over `bones`.
     pub fn new(source: Entity, bones: impl IntoIterator<Item = IkTwistBone>) -> Self {
         Self {
             source,
             bones: bones.into_iter().collect(),
+            axis: IkTwistAxis::Incoming,
         }
+    }
+
+    /// The twist measured about `axis`.
+    pub fn with_axis(self, axis: IkTwistAxis) -> Self {
+        Self { axis, ..self }
     }
 }
 

@@ -11,7 +11,7 @@ use bevy_math::{Quat, Vec3};
 use bevy_transform::components::Transform;
 use smallvec::SmallVec;
 
-use super::{IkTwist, TwistState, twist_angle};
+use super::{IkTwist, IkTwistAxis, TwistState, twist_angle};
 use crate::cache::{IkCache, IkDriven};
 
 /// How far up from the source a twist bone in line may be.
@@ -142,11 +142,28 @@ fn spread(twist: &IkTwist, state: &mut TwistState, joints: &mut TwistJoints) {
     let Ok((source, parent, _)) = joints.transforms.get(twist.source) else {
         return;
     };
-    let parent = parent.map(ChildOf::parent);
-    let Some(axis) = source.translation.try_normalize() else {
+    // The bone's direction, and the joint the bones beside hang from.
+    let (axis, parent, outgoing) = match twist.axis {
+        IkTwistAxis::Incoming => (
+            source.translation.try_normalize(),
+            parent.map(ChildOf::parent),
+            None,
+        ),
+        IkTwistAxis::Outgoing { child } => {
+            if joints.parent(child) != Some(twist.source) {
+                state.report(
+                    twist,
+                    "the outgoing bone's child is not a child of the source",
+                );
+                return;
+            }
+            (joints.bone_axis(child), Some(twist.source), Some(child))
+        }
+    };
+    let Some(axis) = axis else {
         state.report(
             twist,
-            "the source sits on its parent: its bone has no direction",
+            "the source's bone has no direction (its joints coincide)",
         );
         return;
     };
@@ -163,6 +180,7 @@ fn spread(twist: &IkTwist, state: &mut TwistState, joints: &mut TwistJoints) {
         state,
         parent,
         axis,
+        outgoing,
     };
     split.take_inputs(joints);
     let placement = match split.place(joints) {
@@ -180,11 +198,14 @@ fn spread(twist: &IkTwist, state: &mut TwistState, joints: &mut TwistJoints) {
 struct Split<'a> {
     twist: &'a IkTwist,
     state: &'a mut TwistState,
-    /// The source's parent.
+    /// The joint the bones beside hang from: the source's parent, or about the outgoing
+    /// bone the source.
     parent: Option<Entity>,
-    /// The direction of the source's bone (from its parent to it), a unit vector in the
-    /// parent's frame.
+    /// The direction of the source's bone, a unit vector in `parent`'s frame: from its
+    /// parent to it, or about the outgoing bone from it to its child.
     axis: Vec3,
+    /// About the outgoing bone, the child it runs to.
+    outgoing: Option<Entity>,
 }
 
 /// Where the bones of an [`IkTwist`] are.
@@ -197,13 +218,15 @@ struct Placement {
 }
 
 /// A twist bone in line: its index in `bones`, its bone axis (a unit vector to its child
-/// on the line, in its own frame) and its twist from rest about it (turned after its
-/// rotation), in radians.
+/// on the line, in its own frame), its twist from rest about it (turned after its
+/// rotation), in radians, and its incoming bone (a unit vector from its parent to it, in
+/// the parent's frame; none if it sits on its parent).
 #[derive(Clone, Copy)]
 struct InLine {
     index: usize,
     axis: Vec3,
     angle: f32,
+    incoming: Option<Vec3>,
 }
 
 /// The rotation the split gives a joint: its slot, its entity, the rotation.
@@ -246,10 +269,24 @@ impl Split<'_> {
 
     /// Where each bone is, or why the twist cannot be spread: a fraction outside
     /// `[0, 1]`, a bone in line whose child sits on it (its bone has no direction), or a
-    /// bone neither in line nor beside the source.
+    /// bone neither in line nor beside the source (about the outgoing bone: one that is
+    /// not a child of the source beside its child).
     fn place(&self, joints: &TwistJoints) -> Result<Placement, &'static str> {
-        let line = self.line(joints);
         let mut placement = Placement::default();
+        if let Some(child) = self.outgoing {
+            // About the outgoing bone every bone is beside the child.
+            for (index, bone) in self.twist.bones.iter().enumerate() {
+                if !(0.0..=1.0).contains(&bone.fraction) {
+                    return Err("a fraction is outside 0 to 1");
+                }
+                if bone.joint == child || joints.parent(bone.joint) != self.parent {
+                    return Err("a twist bone is not a child of the source beside its child");
+                }
+                placement.beside.push(index);
+            }
+            return Ok(placement);
+        }
+        let line = self.line(joints);
         for (index, bone) in self.twist.bones.iter().enumerate() {
             if !(0.0..=1.0).contains(&bone.fraction) {
                 return Err("a fraction is outside 0 to 1");
@@ -260,7 +297,12 @@ impl Split<'_> {
                 };
                 let delta = self.state.rests[index + 1].inverse() * self.state.inputs[index + 1];
                 let angle = twist_angle(delta, axis);
-                placement.in_line.push(InLine { index, axis, angle });
+                placement.in_line.push(InLine {
+                    index,
+                    axis,
+                    angle,
+                    incoming: joints.bone_axis(bone.joint),
+                });
             } else if joints.parent(bone.joint) == self.parent {
                 placement.beside.push(index);
             } else {
@@ -279,9 +321,25 @@ impl Split<'_> {
     }
 
     /// Each joint's rotation: the in-line bones', from the top down, then the source's,
-    /// then the bones' beside it.
+    /// then the bones' beside it (about the outgoing bone, only theirs).
     fn turns(&self, placement: &Placement) -> SmallVec<[Turn; 6]> {
         let (twist, state, axis) = (self.twist, &*self.state, self.axis);
+        if self.outgoing.is_some() {
+            // The source's twist from rest about its own bone (turned after its rotation,
+            // in its frame); each bone beside the child turns with the source, less the
+            // part of the twist it does not carry.
+            let total = twist_angle(state.rests[0].inverse() * state.inputs[0], axis);
+            return placement
+                .beside
+                .iter()
+                .map(|&index| {
+                    let bone = twist.bones[index];
+                    let rotation = Quat::from_axis_angle(axis, (bone.fraction - 1.0) * total)
+                        * state.rests[index + 1];
+                    (index + 1, bone.joint, rotation.normalize())
+                })
+                .collect();
+        }
         // The whole twist: the source's from rest (turned before its rotation, about its
         // bone in its parent's frame) and each in-line bone's.
         let source_input = state.inputs[0];
@@ -289,19 +347,31 @@ impl Split<'_> {
         let total = source_twist + placement.in_line.iter().map(|bone| bone.angle).sum::<f32>();
 
         let mut turns = SmallVec::new();
-        let mut above = 0.0;
+        // The twist of the in-line bones so far, and the turn of the one above.
+        let (mut twisted, mut turned_above) = (0.0, 0.0);
         for in_line in &placement.in_line {
             let bone = twist.bones[in_line.index];
-            // The bone turns by its part of the twist in the world, its parent already
-            // by `above`.
-            let wanted = bone.fraction * total - above;
-            above = bone.fraction * total;
-            let rotation = state.inputs[in_line.index + 1]
-                * Quat::from_axis_angle(in_line.axis, wanted - in_line.angle);
+            // The bone turns about its own bone in the world, from its twist to its part
+            // of the whole. It takes back the turn of the bone above about its incoming
+            // bone (the one that turned about it), so that nothing moves however the line
+            // bends; a bone on its parent, without an incoming bone, takes it back about
+            // its own (the same on a straight line).
+            twisted += in_line.angle;
+            let turn = bone.fraction * total - twisted;
+            let input = state.inputs[in_line.index + 1];
+            let rotation = match in_line.incoming {
+                Some(incoming) => {
+                    Quat::from_axis_angle(incoming, -turned_above)
+                        * input
+                        * Quat::from_axis_angle(in_line.axis, turn)
+                }
+                None => input * Quat::from_axis_angle(in_line.axis, turn - turned_above),
+            };
+            turned_above = turn;
             turns.push((in_line.index + 1, bone.joint, rotation.normalize()));
         }
-        let source_rotation =
-            Quat::from_axis_angle(axis, (total - above) - source_twist) * source_input;
+        // The source takes back the last one's turn: its world rotation stays.
+        let source_rotation = Quat::from_axis_angle(axis, -turned_above) * source_input;
         turns.push((0, twist.source, source_rotation.normalize()));
         // A bone beside the source hangs under its parent, which turns by its own
         // share when it is in line: the bone turns by the rest of its fraction.
