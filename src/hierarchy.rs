@@ -162,31 +162,32 @@ impl Hierarchy<'_, '_, '_> {
         self.params.local_driven(entity)
     }
 
-    /// The solver's joint for `entity` with local `transform`: its [`IkJoint`] model or
-    /// `default_model`, its stiffness, and its [`IkJointLimits`].
-    pub fn joint(
+    /// Makes `joint` the solver's joint for `entity` with local `transform` (all but its
+    /// parent and frame): its [`IkJoint`] model or `default_model`, its stiffness, and
+    /// its [`IkJointLimits`]. In place: a joint is some 200 bytes, and the gather fills
+    /// the skeleton's joints every frame.
+    pub fn fill_joint(
         &self,
+        joint: &mut Joint,
         entity: Entity,
         transform: &Transform,
         default_model: IkJointModel,
-    ) -> Joint {
+    ) {
         let settings = if self.models {
             self.params.models.get(entity).ok().copied()
         } else {
             None
         };
-        let model = settings.and_then(|j| j.model).unwrap_or(default_model);
-        let limits = if self.limits {
+        joint.model = settings.and_then(|j| j.model).unwrap_or(default_model);
+        joint.limits = if self.limits {
             self.params.limits.get(entity).ok().map(|l| l.0)
         } else {
             None
         };
-        let mut joint = Joint::new(transform.translation, model)
-            .with_rotation(as_rotation(transform.rotation))
-            .with_scale(transform.scale);
-        joint.limits = limits;
+        joint.translation = transform.translation;
+        joint.rotation = as_rotation(transform.rotation);
+        joint.scale = transform.scale;
         joint.stiffness = settings.map_or(0.0, |j| j.stiffness);
-        joint
     }
 
     /// Fills `entities` with the joints of `joints`, root first, checked to form a line

@@ -237,7 +237,13 @@ fn pose(
         owner,
         depends: false,
     };
-    work.skeleton.joints.clear();
+    // The joints are filled in place (see `joints`), the effectors pushed.
+    let count = cache.joints.entities.len();
+    if work.skeleton.joints.len() != count {
+        work.skeleton
+            .joints
+            .resize(count, Joint::new(Vec3::ZERO, Default::default()));
+    }
     work.skeleton.effectors.clear();
     work.goals.clear();
     // A resolve that failed part-way may leave a joint list the stored pose is not
@@ -362,11 +368,10 @@ fn joints(
                 (parent, frame)
             }
         };
-        let mut joint = Joint {
-            parent,
-            frame,
-            ..hierarchy.joint(entity, transform, settings.joint_model)
-        };
+        let joint = &mut work.skeleton.joints[index];
+        hierarchy.fill_joint(joint, entity, transform, settings.joint_model);
+        joint.parent = parent;
+        joint.frame = frame;
         work.read.push(joint.rotation);
         // A joint that holds what IK wrote last was written by nothing else since: its
         // input is the one stored then, and IK goes on from its own last result.
@@ -389,7 +394,6 @@ fn joints(
             }
             joint.translation = translations.input;
         }
-        work.skeleton.joints.push(joint);
     }
     Ok(first_depth)
 }

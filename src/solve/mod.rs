@@ -167,7 +167,8 @@ fn solve_parallel(
     keep: bool,
 ) {
     let hierarchy = hierarchy.frame();
-    let solve = |item: IkSolveItem| {
+    // (The thread's workspace is taken once a batch, not once a solve.)
+    let solve = |work: &mut Workspace, item: IkSolveItem| {
         let IkSolveItem {
             entity,
             definition,
@@ -186,11 +187,8 @@ fn solve_parallel(
             lists.scope(|lists| lists.dependents.push((cache.frame.depth, entity)));
             return;
         }
-        let next = workspaces.scope(|work| {
-            let next = next_status(entity, &definition, *status, cache, &hierarchy, work, false);
-            keep_skeleton(cache, &work.gathered, keep);
-            next
-        });
+        let next = next_status(entity, &definition, *status, cache, &hierarchy, work, false);
+        keep_skeleton(cache, &work.gathered, keep);
         if cache.frame.dependent {
             lists.scope(|lists| lists.dependents.push((cache.frame.depth, entity)));
         } else if cache.claims_change(next) || !cache.pose.dropped.is_empty() {
@@ -207,9 +205,13 @@ fn solve_parallel(
         solves
             .par_iter_mut()
             .batching_strategy(BatchingStrategy::new().batches_per_thread(BATCHES_PER_THREAD))
-            .for_each(solve);
+            .for_each_init(
+                || workspaces.borrow_local_mut(),
+                |work, item| solve(work, item),
+            );
     } else {
-        solves.iter_mut().for_each(solve);
+        let mut work = workspaces.borrow_local_mut();
+        solves.iter_mut().for_each(|item| solve(&mut work, item));
     }
     frame.dependents.clear();
     frame.unclaimed.clear();

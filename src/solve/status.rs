@@ -142,11 +142,10 @@ fn solve(
         .map_err(|e| invalid(e, &cache.joints.entities))?;
     let outcome = report.outcome;
     let (mut error, mut angle_error) = (report.error, report.angle_error);
-    cache.pose.solved.clear();
-    cache
-        .pose
-        .solved
-        .extend(skeleton.joints.iter().map(|joint| joint.rotation));
+    // (The stored pose fits the joint list, as the skeleton does: see `gather`.)
+    for (solved, joint) in cache.pose.solved.iter_mut().zip(&skeleton.joints) {
+        *solved = joint.rotation;
+    }
     let per_effector = settings.blend == IkBlend::PerEffector
         && effectors.iter().any(|effector| effector.weight < 1.0);
     if settings.weight < 1.0 || per_effector {
@@ -227,26 +226,22 @@ fn blend_per_effector(
 /// it did not turn) keeps the quaternion it holds, to the bit: it is not written, so
 /// nothing marks it changed.
 fn record_write(cache: &mut IkCache, work: &Gathered) {
-    cache.pose.written.clear();
-    cache.pose.written.extend(
-        work.skeleton
-            .joints
-            .iter()
-            .zip(work.held.iter().zip(&work.read))
-            .map(|(joint, (held, read))| {
-                if joint.rotation == *read {
-                    *held
-                } else {
-                    joint.rotation
-                }
-            }),
-    );
     let pose = &mut cache.pose;
-    let mut differs = pose
-        .written
+    let mut differs = false;
+    // (The stored pose fits the joint list, as the skeleton does: see `gather`.)
+    let joints = work
+        .skeleton
+        .joints
         .iter()
-        .zip(&work.held)
-        .any(|(written, held)| written != held);
+        .zip(work.held.iter().zip(&work.read));
+    for (written, (joint, (held, read))) in pose.written.iter_mut().zip(joints) {
+        *written = if joint.rotation == *read {
+            *held
+        } else {
+            joint.rotation
+        };
+        differs |= written != held;
+    }
     if pose.tracks_translations {
         for (translations, joint) in pose.translations.iter_mut().zip(&work.skeleton.joints) {
             translations.written = joint.translation;
@@ -265,11 +260,10 @@ fn idle_status(
 ) -> Result<IkStatus, IkInvalid> {
     let skeleton = &mut work.skeleton;
     // Where IK goes on from when the weight comes back.
-    cache.pose.solved.clear();
-    cache
-        .pose
-        .solved
-        .extend(skeleton.joints.iter().map(|joint| joint.rotation));
+    // (The stored pose fits the joint list, as the skeleton does: see `gather`.)
+    for (solved, joint) in cache.pose.solved.iter_mut().zip(&skeleton.joints) {
+        *solved = joint.rotation;
+    }
     for (joint, input) in skeleton.joints.iter_mut().zip(&cache.pose.input) {
         joint.rotation = *input;
     }

@@ -16,23 +16,39 @@ use crate::cache::{IkCache, IkDriven, Translations, Write};
 /// takes its rotation from its solve, in parallel (a joint is written once, by its own
 /// task); joints not marked yet (a solve that just started or changed its joints) are
 /// written after, one solve after the other.
-pub(super) fn write_solved(caches: &Query<&IkCache>, transforms: &mut Transforms, frame: &IkFrame) {
-    let write = |(entity, mut transform, driven): (Entity, Mut<Transform>, &IkDriven)| {
-        let Ok(cache) = caches.get(driven.owner) else {
-            return;
+pub(super) fn write_solved<'c>(
+    caches: &'c Query<&IkCache>,
+    transforms: &mut Transforms,
+    frame: &IkFrame,
+) {
+    // A solve's joints mostly sit side by side (spawned together): the last joint's
+    // solve is looked up once for all of them.
+    let write =
+        |last: &mut Option<(Entity, &'c IkCache)>,
+         (entity, mut transform, driven): (Entity, Mut<Transform>, &IkDriven)| {
+            let cache = match *last {
+                Some((owner, cache)) if owner == driven.owner => cache,
+                _ => {
+                    let Ok(cache) = caches.get(driven.owner) else {
+                        return;
+                    };
+                    *last = Some((driven.owner, cache));
+                    cache
+                }
+            };
+            if cache.frame.write != Write::Pose
+                || cache.joints.entities.get(driven.index) != Some(&entity)
+            {
+                return;
+            }
+            write_joint(cache, driven.index, &mut transform);
         };
-        if cache.frame.write != Write::Pose
-            || cache.joints.entities.get(driven.index) != Some(&entity)
-        {
-            return;
-        }
-        write_joint(cache, driven.index, &mut transform);
-    };
     let mut driven = transforms.p1();
     if ComputeTaskPool::try_get().is_some() && driven.iter().len() >= PARALLEL_JOINTS {
-        driven.par_iter_mut().for_each(write);
+        driven.par_iter_mut().for_each_init(|| None, write);
     } else {
-        driven.iter_mut().for_each(write);
+        let mut last = None;
+        driven.iter_mut().for_each(|item| write(&mut last, item));
     }
     let mut transforms = transforms.p2();
     for &entity in &frame.unclaimed {

@@ -20,7 +20,8 @@
 //! The residual is the distance from each fingertip's `GlobalTransform` to its target's
 //! after the frame (what is drawn), over every arm and measured frame.
 //!
-//! `--profile` runs only the app with the plugin, many frames, for a profiler.
+//! `--profile` runs only the app with the plugin, many frames (or `--frames N`), for a
+//! profiler.
 //!
 //! This file uses only the public API that the plugin has had since its first release
 //! (`KinematicsPlugin`, `IkChain::new`, `IkStatus`), so the same file builds as a binary
@@ -254,10 +255,12 @@ pub fn run(args: &[String]) {
     };
     ComputeTaskPool::get_or_init(|| TaskPoolBuilder::new().num_threads(threads).build());
     if args.iter().any(|a| a == "--profile") {
-        // Only the app with the plugin, for a profiler: no other app, no measures.
+        // Only the app with the plugin, for a profiler: no other app, no measures; as
+        // many frames as `--frames` says, or some 2,000,000 arm-frames.
+        let frames = value("--frames").and_then(|frames| frames.parse::<usize>().ok());
         for &count in &sizes {
             let mut app = app(count, Arms::Ik);
-            for _ in 0..(2_000_000 / count.max(1)).clamp(100, 20_000) {
+            for _ in 0..frames.unwrap_or((2_000_000 / count.max(1)).clamp(100, 20_000)) {
                 app.update();
             }
         }
