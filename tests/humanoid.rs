@@ -1165,73 +1165,97 @@ fn the_body_turns_after_the_heads_goal_and_the_feet_step_under_it() {
     body.assert_feet_under(body.position(B::Hips), turn, &stepping);
 }
 
+/// Walking with stepping and grounding over a 4 cm ledge, the feet land and stand on the
+/// ground under their middle (half way from the ankle to the toes' base, where the
+/// grounding stands a foot): with the ledge 25 cm ahead, and 33 cm ahead, where the left
+/// foot lands with its ankle before the edge and its middle beyond it (on the ledge).
 #[test]
 fn stepping_with_grounding_plants_the_feet_on_uneven_ground() {
-    // A ledge 4 cm high across the way, 25 cm ahead.
-    let ledge = Terrain::Ledge {
-        z: 0.25,
-        height: 0.04,
-    };
-    let mut body = Body::new(Scheme::Mixamo);
-    body.app
-        .insert_resource(ledge)
-        .add_plugins(IkGroundingPlugin::<TestGround>::default());
-    let tracked = tracked(&mut body, true);
-    let ankle = [B::LeftFoot, B::RightFoot].map(|foot| body.rest(foot).y);
-    // How far each foot's ankle stands off the ground under it, in the rest pose's
-    // height.
-    let off_ground = |body: &Body| {
-        [B::LeftFoot, B::RightFoot]
-            .into_iter()
-            .zip(ankle)
-            .map(|(foot, ankle)| {
-                let at = body.position(foot);
-                at.y - ankle - ledge.height(at.x, at.z)
-            })
-            .collect::<Vec<_>>()
-    };
-    // The player walks forward, onto the ledge and beyond, 5 mm a frame for two
-    // seconds, the head and the hands rising with the ground under them; then stands.
-    let mut worst = 0.0f32;
-    let mut landing = 0.0f32;
-    let mut on_the_ledge = [false, false];
-    let moved = |frame: u32| {
-        let travelled = Vec3::Z * 0.005 * frame.min(120) as f32;
-        travelled + Vec3::Y * ledge.height(0.0, travelled.z)
-    };
-    let steps = body.walk(tracked, moved, |body, now| {
-        let off = off_ground(body);
-        for (index, foot) in [B::LeftFoot, B::RightFoot].into_iter().enumerate() {
-            match now[index] {
-                // A planted foot stands on the ground under it.
-                Foot::Planted => {
-                    worst = worst.max(off[index].abs());
-                    if body.position(foot).z > 0.27 {
-                        on_the_ledge[index] = true;
+    for (edge, straddles) in [(0.25, false), (0.33, true)] {
+        let ledge = Terrain::Ledge {
+            z: edge,
+            height: 0.04,
+        };
+        let mut body = Body::new(Scheme::Mixamo);
+        body.app
+            .insert_resource(ledge)
+            .add_plugins(IkGroundingPlugin::<TestGround>::default());
+        let tracked = tracked(&mut body, true);
+        let ankle = [B::LeftFoot, B::RightFoot].map(|foot| body.rest(foot).y);
+        let feet = [B::LeftFoot, B::RightFoot];
+        let middle = |body: &Body, index: usize| {
+            let toes = [B::LeftToes, B::RightToes][index];
+            (body.position(feet[index]) + body.position(toes)) * 0.5
+        };
+        // How far each foot's ankle stands off the ground under its middle, in the rest
+        // pose's height.
+        let off_ground = |body: &Body| {
+            feet.into_iter()
+                .zip(ankle)
+                .enumerate()
+                .map(|(index, (foot, ankle))| {
+                    let under = middle(body, index);
+                    body.position(foot).y - ankle - ledge.height(under.x, under.z)
+                })
+                .collect::<Vec<_>>()
+        };
+        // The player walks forward, onto the ledge and beyond, 5 mm a frame for two
+        // seconds, the head and the hands rising with the ground under them; then stands.
+        let mut worst = 0.0f32;
+        let mut landing = 0.0f32;
+        let mut on_the_ledge = [false, false];
+        let mut straddled = false;
+        let moved = |frame: u32| {
+            let travelled = Vec3::Z * 0.005 * frame.min(120) as f32;
+            travelled + Vec3::Y * ledge.height(0.0, travelled.z)
+        };
+        let steps = body.walk(tracked, moved, |body, now| {
+            let off = off_ground(body);
+            for (index, foot) in feet.into_iter().enumerate() {
+                match now[index] {
+                    // A planted foot stands on the ground under it.
+                    Foot::Planted => {
+                        worst = worst.max(off[index].abs());
+                        let at = body.position(foot).z;
+                        on_the_ledge[index] |= at > edge + 0.02;
+                        straddled |= at < edge && middle(body, index).z > edge;
                     }
+                    Foot::Landed => landing = landing.max(off[index].abs()),
+                    Foot::Stepping => {}
                 }
-                Foot::Landed => landing = landing.max(off[index].abs()),
-                Foot::Stepping => {}
             }
-        }
-    });
-    println!("steps {steps:?}, planted feet at most {worst} m off the ground, landing {landing}");
-    assert!(steps[0] >= 2 && steps[1] >= 2, "steps {steps:?}");
-    assert_eq!(on_the_ledge, [true, true], "both feet stood on the ledge");
-    // (0.09 mm here; 0.01 mm in the frames the feet land.)
-    assert!(
-        worst < 5e-4,
-        "a planted foot stood {worst} m off the ground under it"
-    );
-    assert!(
-        landing < 5e-4,
-        "a foot landed {landing} m off the ground under it"
-    );
-    for off in off_ground(&body) {
-        assert!(
-            off.abs() < 5e-4,
-            "standing, a foot is {off} m off the ground"
+        });
+        println!(
+            "edge {edge}: steps {steps:?}, planted feet at most {worst} m off the ground, landing {landing}"
         );
+        assert!(
+            steps[0] >= 2 && steps[1] >= 2,
+            "edge {edge}: steps {steps:?}"
+        );
+        assert_eq!(
+            on_the_ledge,
+            [true, true],
+            "edge {edge}: both feet on the ledge"
+        );
+        assert_eq!(
+            straddled, straddles,
+            "edge {edge}: a foot planted over the edge"
+        );
+        // (0.09 mm here; 0.01 mm in the frames the feet land.)
+        assert!(
+            worst < 5e-4,
+            "edge {edge}: a planted foot stood {worst} m off the ground under it"
+        );
+        assert!(
+            landing < 5e-4,
+            "edge {edge}: a foot landed {landing} m off the ground under it"
+        );
+        for off in off_ground(&body) {
+            assert!(
+                off.abs() < 5e-4,
+                "edge {edge}: standing, a foot is {off} m off the ground"
+            );
+        }
     }
 }
 

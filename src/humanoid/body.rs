@@ -21,6 +21,9 @@ pub(crate) struct RestPose {
     pub head_rotation: Quat,
     pub feet: [Vec3; 2],
     pub feet_rotation: [Quat; 2],
+    /// Where each foot stands on the ground, from its ankle along the ground: to below
+    /// the middle of the foot with toes (as the grounding's sole), else none.
+    pub soles: [Vec3; 2],
     pub thighs: [Vec3; 2],
     /// Each leg's length, thigh to knee to ankle.
     pub legs: [f32; 2],
@@ -410,6 +413,7 @@ pub(crate) fn plant_feet(
         {
             continue;
         }
+        let (soles, feet_rotation) = (rig.rest.soles, rig.rest.feet_rotation);
         let feet = &mut state.bypass_change_detection().feet;
         // A step lands ahead of the body by half a step's travel at its speed (at most
         // half a step length), as a walker's foot does.
@@ -429,6 +433,12 @@ pub(crate) fn plant_feet(
             .get(root)
             .map_or([None; 4], GroundProbes::heights)
             .map(|height| height.map(|height| height - plane));
+        // The ground is found under where each foot stands (see `RestPose::soles`).
+        let (_, root_rotation, _) = root_frame.to_scale_rotation_translation();
+        let sole = |plant: &Plant, foot: usize| {
+            let turn = plant.rotation * (root_rotation * feet_rotation[foot]).inverse();
+            turn * root_frame.transform_vector3(soles[foot])
+        };
         let on_plane = wanted.map(|plant| plant.at + lead);
         let landing: [Plant; 2] = core::array::from_fn(|foot| Plant {
             at: on_plane[foot] + Vec3::Y * heights[foot].unwrap_or(0.0),
@@ -446,13 +456,13 @@ pub(crate) fn plant_feet(
         if let Ok(mut probes) = probes.get_mut(root) {
             // (Where the feet are planted after this frame's step.)
             let planted = feet.planted.unwrap_or(wanted);
-            let planted = planted
-                .iter()
-                .zip(&wanted)
-                .map(|(plant, at)| plant.at.with_y(at.at.y));
+            let landing = (0..2).map(|foot| on_plane[foot] + sole(&wanted[foot], foot));
+            let planted = (0..2).map(|foot| {
+                planted[foot].at.with_y(wanted[foot].at.y) + sole(&planted[foot], foot)
+            });
             probes
                 .bypass_change_detection()
-                .set_points(on_plane.into_iter().chain(planted));
+                .set_points(landing.chain(planted));
         }
         let mut query = transforms.p1();
         for (entity, pose) in plants.into_iter().zip(poses) {

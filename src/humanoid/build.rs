@@ -438,6 +438,8 @@ impl Builder<'_, '_, '_, '_> {
                 (root * self.world(self.bones.bone(bone))).to_scale_rotation_translation();
             (translation, rotation.normalize())
         };
+        let in_root_entity =
+            |entity| Vec3::from(root.transform_point3a(self.world(entity).translation));
         let at = |bone| in_root(bone).0;
         let leg = |[upper, lower, end]: [B; 3]| {
             at(upper).distance(at(lower)) + at(lower).distance(at(end))
@@ -446,6 +448,14 @@ impl Builder<'_, '_, '_, '_> {
         let (head, head_rotation) = in_root(B::Head);
         let [(left, left_rotation), (right, right_rotation)] =
             [B::LeftFoot, B::RightFoot].map(in_root);
+        // Half way from the ankle to the toes' base, along the ground (as the grounding's
+        // sole, see `legs`).
+        let sole = |foot, toes| {
+            self.bones.get(toes).map_or(Vec3::ZERO, |toes| {
+                let (ankle, toes) = (at(foot), in_root_entity(toes));
+                ((toes - ankle) * 0.5).with_y(0.0)
+            })
+        };
         RestPose {
             hips,
             hips_rotation,
@@ -453,6 +463,10 @@ impl Builder<'_, '_, '_, '_> {
             head_rotation,
             feet: [left, right],
             feet_rotation: [left_rotation, right_rotation],
+            soles: [
+                sole(B::LeftFoot, B::LeftToes),
+                sole(B::RightFoot, B::RightToes),
+            ],
             thighs: [at(B::LeftUpperLeg), at(B::RightUpperLeg)],
             legs: [
                 leg([B::LeftUpperLeg, B::LeftLowerLeg, B::LeftFoot]),

@@ -231,7 +231,8 @@ pub struct IkHumanoid {
     /// Feet without a goal of their own stay planted and step after the body, and the
     /// pelvis (without a goal of its own) follows the head's goal: the VR case. With
     /// `grounding` too, the feet land and stand on the ground the grounding's caster
-    /// finds under them (the grounding's own feet and pelvis drop stay off).
+    /// finds under them, by their middle as the grounding stands them (the grounding's
+    /// own feet and pelvis drop stay off).
     pub stepping: Option<IkHumanoidStepping>,
     /// How much each spine joint resists turning, in `[0, 1]` (see
     /// [`IkJoint::stiffness`](crate::IkJoint::stiffness)); the neck takes half of it.
