@@ -438,8 +438,6 @@ impl Builder<'_, '_, '_, '_> {
                 (root * self.world(self.bones.bone(bone))).to_scale_rotation_translation();
             (translation, rotation.normalize())
         };
-        let in_root_entity =
-            |entity| Vec3::from(root.transform_point3a(self.world(entity).translation));
         let at = |bone| in_root(bone).0;
         let leg = |[upper, lower, end]: [B; 3]| {
             at(upper).distance(at(lower)) + at(lower).distance(at(end))
@@ -450,11 +448,9 @@ impl Builder<'_, '_, '_, '_> {
             [B::LeftFoot, B::RightFoot].map(in_root);
         // Half way from the ankle to the toes' base, along the ground (as the grounding's
         // sole, see `legs`).
-        let sole = |foot, toes| {
-            self.bones.get(toes).map_or(Vec3::ZERO, |toes| {
-                let (ankle, toes) = (at(foot), in_root_entity(toes));
-                ((toes - ankle) * 0.5).with_y(0.0)
-            })
+        let sole = |foot, toes| match self.bones.get(toes) {
+            Some(_) => ((at(toes) - at(foot)) * 0.5).with_y(0.0),
+            None => Vec3::ZERO,
         };
         RestPose {
             hips,

@@ -284,8 +284,10 @@ fn test(
     }
     println!("{}", picture::robot_drawn(&png)?);
 
-    // A click on the sphere gives it the gizmo; its X arrow, grabbed 35 pixels from the
-    // centre, drags it 60 pixels along.
+    // A click on the sphere gives it the gizmo; its X arrow, grabbed 60 pixels from the
+    // centre, drags it 60 pixels along. (Not nearer: the gizmo's XZ plane handle sits
+    // half its size, about 37 pixels, along X, and the Z axis points almost at the
+    // camera, so a grab at 35 pixels sometimes took the plane and dragged along Z too.)
     let sphere = solved.sphere.ok_or("no sphere")?;
     page.mouse("mouseMoved", sphere.screen, false)?;
     page.mouse("mousePressed", sphere.screen, true)?;
@@ -296,12 +298,12 @@ fn test(
             sphere.screen[1] + pixels * sphere.x_arrow[1],
         ]
     };
-    page.mouse("mouseMoved", along(35.0), false)?;
-    page.mouse("mousePressed", along(35.0), true)?;
+    page.mouse("mouseMoved", along(60.0), false)?;
+    page.mouse("mousePressed", along(60.0), true)?;
     for step in 1..=6 {
-        page.mouse("mouseMoved", along(35.0 + 10.0 * step as f32), true)?;
+        page.mouse("mouseMoved", along(60.0 + 10.0 * step as f32), true)?;
     }
-    page.mouse("mouseReleased", along(95.0), false)?;
+    page.mouse("mouseReleased", along(120.0), false)?;
     let grabbed = page.frame()?;
     let moved = |state: &PageState| {
         state.sphere.is_some_and(|now| {
