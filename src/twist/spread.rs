@@ -273,12 +273,16 @@ impl Split<'_> {
     /// not a child of the source beside its child).
     fn place(&self, joints: &TwistJoints) -> Result<Placement, &'static str> {
         let mut placement = Placement::default();
+        let bones = &self.twist.bones;
+        if bones
+            .iter()
+            .any(|bone| !(0.0..=1.0).contains(&bone.fraction))
+        {
+            return Err("a fraction is outside 0 to 1");
+        }
         if let Some(child) = self.outgoing {
             // About the outgoing bone every bone is beside the child.
-            for (index, bone) in self.twist.bones.iter().enumerate() {
-                if !(0.0..=1.0).contains(&bone.fraction) {
-                    return Err("a fraction is outside 0 to 1");
-                }
+            for (index, bone) in bones.iter().enumerate() {
                 if bone.joint == child || joints.parent(bone.joint) != self.parent {
                     return Err("a twist bone is not a child of the source beside its child");
                 }
@@ -287,10 +291,7 @@ impl Split<'_> {
             return Ok(placement);
         }
         let line = self.line(joints);
-        for (index, bone) in self.twist.bones.iter().enumerate() {
-            if !(0.0..=1.0).contains(&bone.fraction) {
-                return Err("a fraction is outside 0 to 1");
-            }
+        for (index, bone) in bones.iter().enumerate() {
             if let Some(&(_, child)) = line.iter().find(|(j, _)| *j == bone.joint) {
                 let Some(axis) = joints.bone_axis(child) else {
                     return Err("a twist bone's child sits on it");
