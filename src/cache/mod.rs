@@ -21,6 +21,22 @@ pub(crate) type PerJoint<T> = SmallVec<[T; 4]>;
 /// Per-effector data, inline for up to two effectors.
 pub(crate) type PerEffector<T> = SmallVec<[T; 2]>;
 
+/// Makes `list` hold `values`, in place when it already holds as many (the steady
+/// state: a `SmallVec`'s clear and extend check where it lives at every push).
+pub(crate) fn refill<A: smallvec::Array>(
+    list: &mut SmallVec<A>,
+    values: impl ExactSizeIterator<Item = A::Item>,
+) {
+    if list.len() == values.len() {
+        for (slot, value) in list.iter_mut().zip(values) {
+            *slot = value;
+        }
+    } else {
+        list.clear();
+        list.extend(values);
+    }
+}
+
 /// What the last solve of an [`IkChain`] or [`IkTree`] gathered and found. The plugin
 /// adds it next to each of them (it is not part of their definition); read it for the
 /// joint entities of the solve, each effector's errors, or debug drawing.

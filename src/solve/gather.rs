@@ -6,7 +6,7 @@ use bevy_ecs::prelude::*;
 use bevy_math::{Quat, Vec3};
 use jacobian_ik::{Effector, Goal, GoalKind, IkError, Joint, Skeleton};
 
-use crate::cache::{IkCache, Resolution, ResolvedJoints, StoredPose, Translations};
+use crate::cache::{IkCache, Resolution, ResolvedJoints, StoredPose, Translations, refill};
 use crate::components::{IkBlend, IkEffector, IkMethod, IkOrientation, IkSettings};
 use crate::hierarchy::{Hierarchy, MAX_DEPTH, Reads, line_of_sight};
 use crate::status::IkInvalid;
@@ -264,16 +264,17 @@ fn pose(
     }
     cache.frame.dependent = reads.depends;
     let last = &mut cache.last;
-    last.links.clear();
-    last.links.extend(
+    refill(
+        &mut last.links,
         work.skeleton
             .joints
             .iter()
             .map(|joint| joint.parent.map_or(u32::MAX, |parent| parent as u32)),
     );
-    last.targets.clear();
-    last.targets
-        .extend(work.goals.iter().map(|goal| goal.position));
+    refill(
+        &mut last.targets,
+        work.goals.iter().map(|goal| goal.position),
+    );
     Ok(())
 }
 

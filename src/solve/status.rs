@@ -7,7 +7,7 @@ use jacobian_ik::{SolveOutcome, Solver};
 
 use super::gather::{Gathered, Solve, gather, invalid, measure_as_is};
 use super::{IkDefinitionItem, Workspace};
-use crate::cache::{IkCache, Write};
+use crate::cache::{IkCache, Write, refill};
 use crate::components::{IkBlend, IkEffector, IkMethod, IkSettings};
 use crate::hierarchy::Hierarchy;
 use crate::status::{IkInvalid, IkState, IkStatus};
@@ -167,8 +167,7 @@ fn solve(
         // design (the errors say how far), frame after frame.
     }
     record_write(cache, work);
-    cache.last.errors.clear();
-    cache.last.errors.extend(solver.effector_errors());
+    refill(&mut cache.last.errors, solver.effector_errors());
     Ok(IkStatus {
         error,
         angle_error,
@@ -274,8 +273,7 @@ fn idle_status(
         .measure(skeleton, &work.goals)
         .map_err(|e| invalid(e, &cache.joints.entities))?;
     record_write(cache, work);
-    cache.last.errors.clear();
-    cache.last.errors.extend(solver.effector_errors());
+    refill(&mut cache.last.errors, solver.effector_errors());
     let (error, angle_error) = cache
         .last
         .errors

@@ -287,6 +287,11 @@ impl Step {
     /// effectors, or four with orientations) live on the stack; beyond that the
     /// decompositions use heap matrices.
     pub(crate) fn step(&self, columns: &[f64], error: &[f64], delta: &mut [f32]) -> bool {
+        if let &[e0, e1, e2] = error
+            && let Some(done) = self.damped_three(columns, [e0, e1, e2], delta)
+        {
+            return done;
+        }
         macro_rules! fixed {
             ($($n:literal)*) => {
                 match error.len() {
@@ -296,6 +301,54 @@ impl Step {
             };
         }
         fixed!(3 6 9 12 15 18 21 24)
+    }
+
+    /// [`Step::step`] of a damped method for one position effector (three rows: an arm,
+    /// a leg), the most common step: the same arithmetic in the same order as
+    /// [`Step::step_rows`] and [`Columns::damped`], unrolled and without the matrix
+    /// views. `None` for the other methods.
+    fn damped_three(&self, columns: &[f64], e: [f64; 3], delta: &mut [f32]) -> Option<bool> {
+        let damping = match *self {
+            Step::DampedLeastSquares { lambda } => f64::from(lambda) * f64::from(lambda),
+            Step::LevenbergMarquardt { bias } => {
+                // (`norm_squared`: a sum from zero.)
+                let norm_squared = 0.0 + (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+                0.5 * norm_squared + f64::from(bias) * f64::from(bias)
+            }
+            _ => return None,
+        };
+        let finite = |values: &[f64]| values.iter().fold(true, |ok, x| ok & x.is_finite());
+        if !(finite(&e) & finite(columns)) {
+            return Some(false);
+        }
+        // `J J^T` over the lower triangle, zeros skipped, then mirrored (see `gram`).
+        let mut g = [0.0f64; 9];
+        for c in columns.chunks_exact(3) {
+            for j in 0..3 {
+                let cj = c[j];
+                if cj == 0.0 {
+                    continue;
+                }
+                for i in j..3 {
+                    g[j * 3 + i] += c[i] * cj;
+                }
+            }
+        }
+        (g[3], g[6], g[7]) = (g[1], g[2], g[5]);
+        // (`trace`: a sum from zero.)
+        let trace = 0.0 + g[0] + g[4] + g[8];
+        let damping = damping.max(1e-12 * trace).max(f64::MIN_POSITIVE);
+        for i in [0, 4, 8] {
+            g[i] += damping;
+        }
+        let mut y = e;
+        if !ldl_solve(Const::<3>, &mut g, &mut y) {
+            return Some(false);
+        }
+        for (d, c) in delta.iter_mut().zip(columns.chunks_exact(3)) {
+            *d = (c[0] * y[0] + c[1] * y[1] + c[2] * y[2]) as f32;
+        }
+        Some(delta.iter().fold(true, |ok, d| ok & d.is_finite()))
     }
 
     /// [`Step::step`] for `rows` rows. Not inlined: each row count gets a stack frame

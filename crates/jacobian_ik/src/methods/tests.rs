@@ -231,3 +231,53 @@ fn parameters_are_validated() {
         assert_eq!(good.validate(), Ok(()));
     }
 }
+
+/// The unrolled three-row step of the damped methods against the general one on random
+/// columns (some entries exactly zero, which the Gram matrix skips), errors and
+/// dampings: the same steps to the bit, and the same verdicts on bad input.
+#[cfg(feature = "rigs")]
+#[test]
+fn the_unrolled_damped_step_is_the_general_one_bit_for_bit() {
+    let mut random = crate::rigs::SplitMix64::new(7);
+    let value = |random: &mut crate::rigs::SplitMix64| match random.next_u64() % 8 {
+        0 => 0.0,
+        1 => -0.0,
+        2 => f64::from(random.range(-1e-4, 1e-4)),
+        _ => f64::from(random.range(-2.0, 2.0)),
+    };
+    let mut unrolled_steps = 0;
+    for case in 0..20_000 {
+        let columns = 1 + (random.next_u64() % 8) as usize;
+        let mut j: Vec<f64> = (0..3 * columns).map(|_| value(&mut random)).collect();
+        let mut e = [0.0; 3].map(|_| value(&mut random));
+        match case % 100 {
+            0 => j[0] = f64::NAN,
+            1 => e[2] = f64::INFINITY,
+            _ => {}
+        }
+        let damping = random.range(1e-6, 1.0);
+        for step in [
+            Step::DampedLeastSquares { lambda: damping },
+            Step::LevenbergMarquardt { bias: damping },
+        ] {
+            let mut unrolled = vec![0.0f32; columns];
+            let mut general = vec![0.0f32; columns];
+            let done = step.damped_three(&j, e, &mut unrolled);
+            assert_eq!(
+                done,
+                Some(step.step_rows(Const::<3>, &j, &e, &mut general)),
+                "case {case}, {step:?}"
+            );
+            let bits = |d: &[f32]| d.iter().map(|d| d.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&unrolled), bits(&general), "case {case}, {step:?}");
+            unrolled_steps += usize::from(done == Some(true));
+        }
+    }
+    // Nearly every case steps (the bad inputs are 2%).
+    assert!(unrolled_steps > 39_000, "{unrolled_steps}");
+    // The other methods are the general step's.
+    assert_eq!(
+        Step::AdaptiveTranspose.damped_three(&[1.0; 3], [1.0; 3], &mut [0.0]),
+        None
+    );
+}

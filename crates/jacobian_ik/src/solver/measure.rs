@@ -162,7 +162,7 @@ impl Solver {
 
     /// Each effector's distance to its target (metres) and angle to its target rotation
     /// (radians, 0 without one) after the last solve.
-    pub fn effector_errors(&self) -> impl Iterator<Item = (f32, f32)> + '_ {
+    pub fn effector_errors(&self) -> impl ExactSizeIterator<Item = (f32, f32)> + '_ {
         self.errors.iter().map(|e| (e.distance, e.angle))
     }
 
