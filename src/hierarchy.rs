@@ -84,9 +84,31 @@ impl<'w, 's> IkHierarchy<'w, 's> {
 
     /// [`IkHierarchy::world`], noting what it reads.
     fn world_reading(&self, entity: Entity, reads: &mut Reads) -> Option<Affine3A> {
-        let (transform, mut parent, driven) = self.transforms.get(entity).ok()?;
+        let (transform, parent, driven) = self.transforms.get(entity).ok()?;
         reads.note(driven);
-        let mut world = transform.compute_affine();
+        self.above(transform.compute_affine(), parent, reads)
+    }
+
+    /// The world position of `entity` (the translation of [`IkHierarchy::world`]), noting
+    /// what it reads: without a parent, its translation as it stands.
+    fn position_reading(&self, entity: Entity, reads: &mut Reads) -> Option<Vec3> {
+        let (transform, parent, driven) = self.transforms.get(entity).ok()?;
+        reads.note(driven);
+        match parent {
+            None => Some(transform.translation),
+            Some(_) => self
+                .above(transform.compute_affine(), parent, reads)
+                .map(|world| world.translation.into()),
+        }
+    }
+
+    /// `world` (a transform below `parent`) composed with `parent` and its ancestors.
+    fn above<'a>(
+        &'a self,
+        mut world: Affine3A,
+        mut parent: Option<&'a ChildOf>,
+        reads: &mut Reads,
+    ) -> Option<Affine3A> {
         for _ in 0..MAX_DEPTH {
             let Some(child_of) = parent else {
                 return Some(world);
@@ -283,7 +305,12 @@ impl Hierarchy<'_, '_, '_> {
                 // An ancestor without a Transform: Bevy's propagation stops there too.
                 return Ok((None, frame, depth));
             };
-            frame = transform.compute_affine() * frame;
+            // (The first one is the frame: no product with the identity.)
+            frame = if depth == 0 {
+                transform.compute_affine()
+            } else {
+                transform.compute_affine() * frame
+            };
             current = next;
         }
         Err(IkInvalid::BadTransform(joint))
@@ -297,19 +324,22 @@ impl Hierarchy<'_, '_, '_> {
         reads: &mut Reads,
     ) -> Result<Goal, IkInvalid> {
         let (target, target_rotation) = match target {
-            IkTarget::Entity(target) => {
+            // The rotation costs a decomposition: only for orientation goals.
+            IkTarget::Entity(target)
+                if matches!(orientation, IkOrientation::MatchTarget { .. }) =>
+            {
                 let world = self
                     .world(target, reads)
                     .ok_or(IkInvalid::MissingTarget(target))?;
-                // The rotation costs a decomposition: only for orientation goals.
-                let rotation = match orientation {
-                    IkOrientation::MatchTarget { .. } => {
-                        let (_, rotation, _) = world.to_scale_rotation_translation();
-                        rotation.normalize()
-                    }
-                    _ => Quat::IDENTITY,
-                };
-                (world.translation.into(), rotation)
+                let (_, rotation, _) = world.to_scale_rotation_translation();
+                (world.translation.into(), rotation.normalize())
+            }
+            IkTarget::Entity(target) => {
+                let position = self
+                    .params
+                    .position_reading(target, reads)
+                    .ok_or(IkInvalid::MissingTarget(target))?;
+                (position, Quat::IDENTITY)
             }
             IkTarget::Point(point) => (point, Quat::IDENTITY),
         };

@@ -109,6 +109,9 @@ pub(crate) struct LastSolve {
     pub links: PerJoint<u32>,
     /// Each effector's distance and angle to its goal after the last solve.
     pub errors: PerEffector<(f32, f32)>,
+    /// Whether the settings passed their checks since they were last edited (they are
+    /// checked again only after an edit; the solver checks its own part every solve).
+    pub settings_checked: bool,
 }
 
 /// The copy of a solve's skeleton and goals that [`IkKeepSkeletons`] keeps.

@@ -343,11 +343,14 @@ fn joints(
     // then give the same pose, whatever the last frame did.
     let from_input = settings.repeatable || matches!(settings.method, IkMethod::TwoBone { .. });
     let mut first_depth = 0;
-    for (index, &entity) in joints.entities.iter().enumerate() {
+    // (Each list taken as a slice once: a `SmallVec` checks where it lives at each use.)
+    let (entities, parents) = (&joints.entities[..], &joints.parents[..]);
+    let (input, solved, written) = (&mut pose.input[..], &pose.solved[..], &pose.written[..]);
+    for (index, &entity) in entities.iter().enumerate() {
         let (transform, parent, driver) = hierarchy
             .local_driven(entity)
             .ok_or(IkInvalid::MissingJoint(entity))?;
-        if parent != joints.parents[index] {
+        if parent != parents[index] {
             return Err(PoseError::Stale(entity));
         }
         if let Some(other) = driver
@@ -357,12 +360,12 @@ fn joints(
         }
         let (parent, frame) = match parent {
             // The common case: directly under the joint before it.
-            Some(parent) if index > 0 && joints.entities[index - 1] == parent => {
+            Some(parent) if index > 0 && entities[index - 1] == parent => {
                 (Some(index - 1), bevy_math::Affine3A::IDENTITY)
             }
             _ => {
                 let (parent, frame, depth) =
-                    hierarchy.frame_below(parent, &joints.entities[..index], entity, reads)?;
+                    hierarchy.frame_below(parent, &entities[..index], entity, reads)?;
                 if index == 0 {
                     first_depth = depth;
                 }
@@ -377,14 +380,14 @@ fn joints(
         // A joint that holds what IK wrote last was written by nothing else since: its
         // input is the one stored then, and IK goes on from its own last result.
         let held = transform.rotation;
-        let kept = held == pose.written[index];
+        let kept = held == written[index];
         if !kept {
-            pose.input[index] = joint.rotation;
+            input[index] = joint.rotation;
         }
         if from_input {
-            joint.rotation = pose.input[index];
+            joint.rotation = input[index];
         } else if kept {
-            joint.rotation = pose.solved[index];
+            joint.rotation = solved[index];
         }
         work.held.push(held);
         if stretches {

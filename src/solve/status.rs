@@ -87,15 +87,21 @@ fn prepare(
     work: &mut Gathered,
     hierarchy: &Hierarchy,
 ) -> Result<(), IkInvalid> {
-    settings
-        .solve_settings()
-        .validate()
-        .map_err(|e| invalid(e, &cache.joints.entities))?;
-    if !(0.0..=1.0).contains(&settings.weight) {
-        return Err(IkInvalid::InvalidParameter {
-            name: "weight",
-            requirement: "between 0 and 1",
-        });
+    // Checked once after each edit (the change detection of the chain or tree): the
+    // checks cost a solve of an arm more than its gather's hierarchy walk does.
+    if read.changed || !cache.last.settings_checked {
+        cache.last.settings_checked = false;
+        settings
+            .solve_settings()
+            .validate()
+            .map_err(|e| invalid(e, &cache.joints.entities))?;
+        if !(0.0..=1.0).contains(&settings.weight) {
+            return Err(IkInvalid::InvalidParameter {
+                name: "weight",
+                requirement: "between 0 and 1",
+            });
+        }
+        cache.last.settings_checked = true;
     }
     gather(read, cache, work, hierarchy)?;
     if let IkMethod::TwoBone { stretch, .. } = settings.method
