@@ -525,6 +525,49 @@ fn a_tree_can_be_disabled_and_blended() {
     ));
 }
 
+/// The settings are checked once after each edit, and a tree that was beside a chain
+/// (invalid) is checked when the chain goes, though the tree was not edited since.
+#[test]
+fn a_tree_left_alone_by_a_chain_has_its_settings_checked() {
+    let mut scene = scene(4, [RIGHT, LEFT]);
+    scene.app.update();
+    assert_eq!(scene.status().state, IkState::Converged);
+    let effector = scene.tree_mut().effectors[0].clone();
+    let chain = IkChain {
+        effector,
+        settings: IkSettings::default(),
+    };
+    scene.tree_mut().settings.weight = 1.5;
+    let ik = scene.ik;
+    scene.app.world_mut().entity_mut(ik).insert(chain);
+    scene.app.update();
+    assert!(matches!(
+        scene.status().state,
+        IkState::Invalid(IkInvalid::InvalidParameter { name: "IkTree", .. })
+    ));
+    let before = scene.rotations();
+    scene.app.world_mut().entity_mut(ik).remove::<IkChain>();
+    for _ in 0..2 {
+        scene.app.update();
+        assert!(
+            matches!(
+                scene.status().state,
+                IkState::Invalid(IkInvalid::InvalidParameter { name: "weight", .. })
+            ),
+            "{:?}",
+            scene.status()
+        );
+    }
+    assert_eq!(scene.rotations(), before);
+    // Fixed, then broken again: each edit is checked.
+    scene.tree_mut().settings.weight = 1.0;
+    scene.app.update();
+    assert_eq!(scene.status().state, IkState::Converged);
+    scene.tree_mut().settings.max_joint_step = 0.0;
+    scene.app.update();
+    assert!(matches!(scene.status().state, IkState::Invalid(_)));
+}
+
 /// Both hands as a tree blended per effector, the right hand at `right`, the left at 1,
 /// after 30 frames: the scene and each listed joint's rotation before the first frame.
 fn blended_per_effector(right: f32) -> (Scene, Vec<(Entity, Quat)>) {

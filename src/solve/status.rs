@@ -26,6 +26,8 @@ pub(super) fn next_status(
     let (effectors, settings) = match definition.get() {
         Ok(solve) => solve,
         Err(reason) => {
+            // (The one left when the other goes is checked then, edited or not.)
+            cache.last.settings_checked = false;
             return Some(invalid_status(entity, status, reason, (f32::NAN, f32::NAN)));
         }
     };
