@@ -140,10 +140,16 @@ impl Joint {
             & frame.matrix3.y_axis.is_finite()
             & frame.matrix3.z_axis.is_finite()
             & frame.translation.is_finite();
-        finite
-            & (self.rotation.length_squared() > 1e-12)
+        finite & self.ranges_pass()
+    }
+
+    /// The checks of [`Joint::values_pass`] beyond finiteness: a rotation, a scale and a
+    /// frame that are not degenerate, the stiffness and the limits. (A non-finite value
+    /// makes the joint's world transform non-finite, which a solve can check instead.)
+    pub(crate) fn ranges_pass(&self) -> bool {
+        (self.rotation.length_squared() > 1e-12)
             & (self.scale.abs().min_element() >= 1e-12)
-            & (frame.matrix3.determinant().abs() >= 1e-24)
+            & (self.frame.matrix3.determinant().abs() >= 1e-24)
             & (0.0..=1.0).contains(&self.stiffness)
             & self.limits.is_none_or(|limits| limits.validate().is_ok())
     }

@@ -208,8 +208,9 @@ fn plain(skeleton: &Skeleton, goal: &Goal, settings: &SolveSettings) -> bool {
 impl Compact {
     /// Takes in the joints of a plain chain: each joint's columns and hinge axis, the
     /// rotations given; with whether some rotation is off unit length. `None` when the
-    /// chain is not plain (not a line, limits, a bad axis) or a value is bad (the general
-    /// checks name what is wrong).
+    /// chain is not plain (not a line, limits, a bad axis) or a value is out of range
+    /// (the general checks name what is wrong; a non-finite one shows in the evaluated
+    /// pose, see `take_reach`).
     fn take_in(&mut self, skeleton: &Skeleton) -> Option<([usize; COMPACT_JOINTS], bool)> {
         let mut dofs = [0; COMPACT_JOINTS];
         let mut valid = true;
@@ -234,7 +235,8 @@ impl Compact {
                 }
                 _ => Vec3A::ZERO,
             };
-            valid &= joint.values_pass();
+            // (Finiteness shows in the evaluated pose: see `take_reach`.)
+            valid &= joint.ranges_pass();
             self.given[j] = joint.rotation;
             unnormalised |= (joint.rotation.length_squared() - 1.0).abs() > 1e-6;
         }
@@ -246,11 +248,21 @@ impl Compact {
     }
 
     /// The chain's reach in the evaluated pose into `plain`, with the tolerances no finer
-    /// than `f32` resolves there; `None` for the general loop's cases (a last bone of no
-    /// length, a far target or one out of reach).
+    /// than `f32` resolves there; `None` for the general loop's cases (a non-finite pose,
+    /// a last bone of no length, a far target or one out of reach).
     fn take_reach(&self, plain: &mut Plain) -> Option<()> {
         let n = plain.skeleton.joints.len();
         let world = &self.world;
+        // A non-finite joint value (or a pose that overflows) gives a non-finite world
+        // transform; the general checks name it. One sum is finite only if every term is.
+        let mut sum = self.effector;
+        for world in &world[..n] {
+            sum += world.matrix3.x_axis + world.matrix3.y_axis + world.matrix3.z_axis;
+            sum += world.translation;
+        }
+        if !sum.is_finite() {
+            return None;
+        }
         // The chain's reach; a last bone of no length is an error the general checks
         // name.
         let last = self.effector.distance(world[n - 1].translation);

@@ -148,3 +148,52 @@ fn the_compact_path_is_the_general_loop_bit_for_bit() {
         "{iterated} of {solved} iterated"
     );
 }
+
+/// A non-finite value anywhere in a joint (its translation, rotation, scale or frame;
+/// NaN or either infinity) is declined, the skeleton left as it came, and the general
+/// checks then name it: the compact path checks finiteness in the evaluated pose, not
+/// value by value.
+#[test]
+fn a_non_finite_joint_value_is_left_to_the_general_checks() {
+    let mut random = SplitMix64::new(25);
+    let mut solver = Solver::default();
+    for case in 0..2_000usize {
+        let mut arm = chain(&mut random);
+        let goal = Goal::position(arm.effector_position(0) + Vec3::new(0.0, 0.01, 0.0));
+        let bad = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY][case % 3];
+        let n = arm.joints.len();
+        let joint = &mut arm.joints[(random.next_u64() as usize) % n];
+        let component = (random.next_u64() % 3) as usize;
+        match (case / 3) % 5 {
+            0 => joint.translation[component] = bad,
+            1 => {
+                let mut rotation = joint.rotation.to_array();
+                rotation[(random.next_u64() % 4) as usize] = bad;
+                joint.rotation = Quat::from_array(rotation);
+            }
+            2 => joint.scale[component] = bad,
+            3 => joint.frame.matrix3.y_axis[component] = bad,
+            _ => joint.frame.translation[component] = bad,
+        }
+        let given = arm.clone();
+        let settings = SolveSettings::default();
+        let mut fast = arm.clone();
+        assert!(
+            solver
+                .solve_compact(&mut fast, &[goal], &settings)
+                .is_none(),
+            "case {case}: solved a non-finite joint"
+        );
+        let bits = |s: &Skeleton| -> Vec<[u32; 4]> {
+            s.joints
+                .iter()
+                .map(|j| j.rotation.to_array().map(f32::to_bits))
+                .collect()
+        };
+        assert_eq!(bits(&fast), bits(&given), "case {case}: declined but moved");
+        assert!(
+            solver.solve(&mut fast, &[goal], &settings).is_err(),
+            "case {case}"
+        );
+    }
+}
