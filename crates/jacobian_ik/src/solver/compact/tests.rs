@@ -57,6 +57,15 @@ fn chain(random: &mut SplitMix64) -> Skeleton {
     arm
 }
 
+/// Each joint's rotation, to the bit.
+fn bits(skeleton: &Skeleton) -> Vec<[u32; 4]> {
+    skeleton
+        .joints
+        .iter()
+        .map(|j| j.rotation.to_array().map(f32::to_bits))
+        .collect()
+}
+
 /// The compact path against the general loop on many random chains, goals and
 /// settings: where the compact path solves, the rotations, the report and the
 /// effector's errors are the general loop's to the bit; where it declines, the
@@ -106,13 +115,7 @@ fn the_compact_path_is_the_general_loop_bit_for_bit() {
         let mut fast = arm.clone();
         let Some(report) = compact.solve_compact(&mut fast, &[goal], &settings) else {
             declined += 1;
-            for (kept, given) in fast.joints.iter().zip(&arm.joints) {
-                assert_eq!(
-                    kept.rotation.to_array().map(f32::to_bits),
-                    given.rotation.to_array().map(f32::to_bits),
-                    "case {case}: declined but moved"
-                );
-            }
+            assert_eq!(bits(&fast), bits(&arm), "case {case}: declined but moved");
             continue;
         };
         solved += 1;
@@ -121,12 +124,6 @@ fn the_compact_path_is_the_general_loop_bit_for_bit() {
         let expected = general
             .solve_general(&mut slow, &[goal], &settings)
             .unwrap();
-        let bits = |s: &Skeleton| -> Vec<[u32; 4]> {
-            s.joints
-                .iter()
-                .map(|j| j.rotation.to_array().map(f32::to_bits))
-                .collect()
-        };
         assert_eq!(bits(&fast), bits(&slow), "case {case}: rotations");
         assert_eq!(report, expected, "case {case}: report");
         let errors = |s: &Solver| -> Vec<(u32, u32)> {
@@ -184,12 +181,6 @@ fn a_non_finite_joint_value_is_left_to_the_general_checks() {
                 .is_none(),
             "case {case}: solved a non-finite joint"
         );
-        let bits = |s: &Skeleton| -> Vec<[u32; 4]> {
-            s.joints
-                .iter()
-                .map(|j| j.rotation.to_array().map(f32::to_bits))
-                .collect()
-        };
         assert_eq!(bits(&fast), bits(&given), "case {case}: declined but moved");
         assert!(
             solver.solve(&mut fast, &[goal], &settings).is_err(),
