@@ -291,9 +291,10 @@ fn steady_state_ik_frames_allocate_only_bevys_tasks() {
         "the solve runs on a pool of two threads"
     );
     // Measured 38 to 40 a frame (mostly 39) over 300 frames, on this project's 2-core
-    // machine (19 to 23 while the solve took one batch a thread; 16 to 24 before the
-    // grounding and the twist joined the scene; 25 to 28 before the solve and the
-    // write-back became one system and the sync points went): none is the plugin's own
+    // machine (on another of its kind 36 to 45, mostly 39; 19 to 23 while the solve took
+    // one batch a thread; 16 to 24 before the grounding and the twist joined the scene;
+    // 25 to 28 before the solve and the write-back became one system and the sync points
+    // went): none is the plugin's own
     // (see the test on one thread below, where the same window allocates nothing at
     // all). Every frame there are
     // - 5 system tasks of the multi-threaded executor (112 bytes each): the FK
@@ -309,11 +310,26 @@ fn steady_state_ik_frames_allocate_only_bevys_tasks() {
     // bytes, and two of 40) when the thread of a scope has to wait for the pool's tasks
     // and runs the executor meanwhile (two every frame on this project's 2-core
     // machines), and a 504-byte block whenever the executor's global queue has taken 31
-    // more tasks. So the count is not the same every frame.
+    // more tasks. So the count is not the same every frame: the typical frame is held
+    // close to what is measured, the worst one to what timing can stack on it (an
+    // allocation of the plugin's own in each of the 700 solves, or in each of the
+    // solve's batches, exceeds both).
     let (fewest, most) = (counts[0].0, counts[counts.len() - 1].0);
+    let mut seen = 0;
+    let median = counts
+        .iter()
+        .find(|(_, frames)| {
+            seen += frames;
+            seen * 2 >= 300
+        })
+        .map_or(usize::MAX, |(count, _)| *count);
     assert!(
         fewest >= FIXED_PER_FRAME,
         "the window sees every task of the IK frame: {counts:?}"
+    );
+    assert!(
+        median <= MEDIAN_PER_FRAME,
+        "allocations in the median of 300 steady-state frames: {counts:?}"
     );
     assert!(
         most <= MOST_PER_FRAME,
@@ -346,9 +362,15 @@ fn steady_state_ik_frames_allocate_nothing_on_one_thread() {
 /// The allocations every steady-state IK frame makes (see the test's last comment).
 const FIXED_PER_FRAME: usize = 29;
 
-/// At most: the fixed ones, two `Runner`s (4 each), and some of the executor's queue
-/// blocks: 40 measured at most, and four of headroom.
-const MOST_PER_FRAME: usize = 44;
+/// In the median frame: the fixed ones, two `Runner`s (4 each) and some of the
+/// executor's queue blocks: 39 measured on two machines (the 2-core AMD EPYC ones, on
+/// 2026-12-24 and 2026-12-25), and two of headroom.
+const MEDIAN_PER_FRAME: usize = 41;
+
+/// At most, in the frame where timing stacks a third `Runner` and more queue blocks on
+/// the median's: 40 and 45 measured (one frame of 300 on 2026-12-25), and four of
+/// headroom.
+const MOST_PER_FRAME: usize = 49;
 
 /// Runs 12 humanoids (the `mannequin` with `IkHumanoid`: head and hands chasing moving
 /// targets, six of them walking with stepping, six with grounded feet on a step) until
